@@ -1,0 +1,10 @@
+//! Geometry: voxel grids, radius neighbours, the KPConv pyramid and SE(3) helpers.
+
+pub mod neighbors;
+pub mod se3;
+pub mod pyramid;
+pub mod voxel;
+
+pub use neighbors::{Neighbors, batch_radius_neighbors};
+pub use pyramid::{Level, Pyramid, PyramidSettings};
+pub use voxel::{grid_subsample, voxel_filter, voxel_filter_indices};

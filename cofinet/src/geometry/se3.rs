@@ -1,0 +1,294 @@
+//! SE(3) helpers on homogeneous `Matrix4<f64>` transforms.
+//!
+//! Convention: a transform maps source coordinates into target coordinates,
+//! `tgt = T * src`; `compose(a, b)` applies `b` first, then `a`.
+
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
+use rand::{Rng, RngExt};
+
+/// Rotation angles below this (radians) use first-order series in `exp`/`log`.
+const SMALL_ANGLE: f64 = 1e-10;
+
+/// Composition `a * b`: the transform that applies `b`, then `a`.
+pub fn compose(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
+    a * b
+}
+
+/// Rigid inverse `[R^T | -R^T t]` (assumes `t` is rigid; no general inversion).
+pub fn inverse(t: &Matrix4<f64>) -> Matrix4<f64> {
+    let rt = rotation(t).transpose();
+    from_rotation_translation(&rt, &(-(rt * translation(t))))
+}
+
+/// Rotation block (upper-left 3x3) of `t`.
+pub fn rotation(t: &Matrix4<f64>) -> Matrix3<f64> {
+    t.fixed_view::<3, 3>(0, 0).into_owned()
+}
+
+/// Translation column (upper-right 3x1) of `t`.
+pub fn translation(t: &Matrix4<f64>) -> Vector3<f64> {
+    t.fixed_view::<3, 1>(0, 3).into_owned()
+}
+
+/// Homogeneous transform from a rotation matrix and a translation.
+pub fn from_rotation_translation(r: &Matrix3<f64>, t: &Vector3<f64>) -> Matrix4<f64> {
+    let mut m = Matrix4::identity();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
+    m.fixed_view_mut::<3, 1>(0, 3).copy_from(t);
+    m
+}
+
+/// Pure translation.
+pub fn from_translation(t: &Vector3<f64>) -> Matrix4<f64> {
+    from_rotation_translation(&Matrix3::identity(), t)
+}
+
+/// Applies `t` to one point (computed in f64).
+pub fn apply(t: &Matrix4<f64>, p: [f32; 3]) -> [f32; 3] {
+    let q = apply_f64(t, &Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+    [q.x as f32, q.y as f32, q.z as f32]
+}
+
+/// Applies `t` to an f64 point.
+pub fn apply_f64(t: &Matrix4<f64>, p: &Vector3<f64>) -> Vector3<f64> {
+    rotation(t) * p + translation(t)
+}
+
+/// Applies `t` to every point of a slice, returning new points.
+pub fn apply_all(t: &Matrix4<f64>, points: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    points.iter().map(|&p| apply(t, p)).collect()
+}
+
+/// Applies `t` to every point of a slice in place.
+pub fn apply_in_place(t: &Matrix4<f64>, points: &mut [[f32; 3]]) {
+    points.iter_mut().for_each(|p| *p = apply(t, *p));
+}
+
+/// Rotation from a unit axis and an angle in radians (the axis is normalised here).
+pub fn from_axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    let n = axis.norm();
+    if n == 0.0 {
+        return Matrix3::identity();
+    }
+    exp_so3(&(axis * (angle / n)))
+}
+
+/// Skew-symmetric (cross-product) matrix of `w`.
+pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+}
+
+/// Exponential map so(3) -> SO(3): rotation vector (axis * angle) to matrix (Rodrigues).
+pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = w.norm();
+    let k = hat(w);
+    // Series coefficients sin(t)/t and (1-cos(t))/t^2, first-order near zero.
+    let (a, b) = if theta < SMALL_ANGLE {
+        (1.0, 0.5)
+    } else {
+        (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta))
+    };
+    Matrix3::identity() + k * a + k * k * b
+}
+
+/// Logarithm SO(3) -> so(3): rotation vector with angle in [0, pi].
+///
+/// Goes through a unit quaternion (Shepperd's method inside nalgebra), which
+/// stays accurate near 0 and near pi. The input is assumed orthonormal.
+pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
+    let q = quaternion(r);
+    let v = q.imag();
+    let s = v.norm();
+    if s < SMALL_ANGLE {
+        // First order: angle ~ 2|v|, axis v/|v|.
+        return v * 2.0;
+    }
+    // w >= 0 here, so the angle 2*atan2(s, w) lies in [0, pi].
+    let angle = 2.0 * s.atan2(q.w);
+    v * (angle / s)
+}
+
+/// Unit quaternion of a rotation matrix, sign chosen so that `w >= 0`.
+pub fn quaternion(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    if q.w < 0.0 {
+        UnitQuaternion::new_unchecked(-q.into_inner())
+    } else {
+        q
+    }
+}
+
+/// Angle of a rotation matrix in degrees, `acos((tr R - 1) / 2)` with clamping.
+pub fn rotation_angle_deg_of(r: &Matrix3<f64>) -> f64 {
+    ((r.trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// Angle in degrees of the relative rotation `a^T b` between two rotations.
+pub fn rotation_angle_deg(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    rotation_angle_deg_of(&(a.transpose() * b))
+}
+
+/// Nearest proper rotation (Frobenius sense) to `m` via SVD, det = +1.
+pub fn orthonormalize(m: &Matrix3<f64>) -> Matrix3<f64> {
+    let svd = m.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Matrix3::identity();
+    };
+    let mut u = u;
+    // Flip the direction of the smallest singular value on a reflection.
+    if (u * v_t).determinant() < 0.0 {
+        let k = argmin(svd.singular_values.as_slice());
+        u.column_mut(k).neg_mut();
+    }
+    u * v_t
+}
+
+/// Re-orthonormalises the rotation block of a transform, keeping its translation.
+pub fn orthonormalize_transform(t: &Matrix4<f64>) -> Matrix4<f64> {
+    from_rotation_translation(&orthonormalize(&rotation(t)), &translation(t))
+}
+
+/// Random rigid transform: uniform rotation (Shoemake's unit quaternion) and a
+/// translation uniform in the box `[-max_translation, max_translation]^3`.
+pub fn random_rigid<R: Rng + ?Sized>(rng: &mut R, max_translation: f64) -> Matrix4<f64> {
+    let r = random_rotation(rng);
+    let m = max_translation.abs();
+    let t = if m > 0.0 {
+        Vector3::from_fn(|_, _| rng.random_range(-m..=m))
+    } else {
+        Vector3::zeros()
+    };
+    from_rotation_translation(&r, &t)
+}
+
+/// Uniformly distributed random rotation (Shoemake 1992).
+pub fn random_rotation<R: Rng + ?Sized>(rng: &mut R) -> Matrix3<f64> {
+    let u1: f64 = rng.random();
+    let u2: f64 = rng.random::<f64>() * std::f64::consts::TAU;
+    let u3: f64 = rng.random::<f64>() * std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let q = nalgebra::Quaternion::new(b * u3.cos(), a * u2.sin(), a * u2.cos(), b * u3.sin());
+    UnitQuaternion::from_quaternion(q)
+        .to_rotation_matrix()
+        .into_inner()
+}
+
+/// True when `t` is a finite rigid transform: `R^T R = I` and `det R = 1`
+/// within `tol`, bottom row `[0 0 0 1]`.
+pub fn is_rigid(t: &Matrix4<f64>, tol: f64) -> bool {
+    if t.iter().any(|v| !v.is_finite()) {
+        return false;
+    }
+    let r = rotation(t);
+    let ortho = (r.transpose() * r - Matrix3::identity()).amax() <= tol;
+    let det = (r.determinant() - 1.0).abs() <= tol;
+    let row = t.fixed_view::<1, 4>(3, 0);
+    let bottom = row[0].abs() <= tol && row[1].abs() <= tol && row[2].abs() <= tol;
+    ortho && det && bottom && (row[3] - 1.0).abs() <= tol
+}
+
+/// Index of the smallest value (first on ties).
+fn argmin(v: &[f64]) -> usize {
+    let mut k = 0;
+    for (i, &x) in v.iter().enumerate() {
+        if x < v[k] {
+            k = i;
+        }
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn rigid(seed: u64) -> Matrix4<f64> {
+        random_rigid(&mut ChaCha8Rng::seed_from_u64(seed), 5.0)
+    }
+
+    #[test]
+    fn exp_log_special_angles() {
+        // Identity, tiny, and exactly pi about z.
+        for w in [
+            Vector3::zeros(),
+            Vector3::new(1e-12, 0.0, 0.0),
+            Vector3::new(0.0, 0.0, std::f64::consts::PI),
+        ] {
+            let r = exp_so3(&w);
+            assert!((exp_so3(&log_so3(&r)) - r).amax() < 1e-9);
+        }
+        let rz = from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2);
+        assert!((rotation_angle_deg_of(&rz) - 90.0).abs() < 1e-9);
+        assert!(
+            (apply_f64(
+                &from_rotation_translation(&rz, &Vector3::zeros()),
+                &Vector3::x()
+            ) - Vector3::y())
+            .norm()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn orthonormalize_fixes_noise_and_reflection() {
+        let r = rotation(&rigid(3));
+        let noisy = r + Matrix3::from_element(1e-4);
+        let fixed = orthonormalize(&noisy);
+        assert!(is_rigid(
+            &from_rotation_translation(&fixed, &Vector3::zeros()),
+            1e-12
+        ));
+        assert!(rotation_angle_deg(&fixed, &r) < 0.1);
+        let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        assert!((orthonormalize(&mirror).determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn is_rigid_rejects_non_rigid() {
+        assert!(is_rigid(&rigid(1), 1e-9));
+        let mut scaled = rigid(1);
+        scaled[(0, 0)] *= 1.1;
+        assert!(!is_rigid(&scaled, 1e-6));
+        assert!(!is_rigid(&Matrix4::from_element(f64::NAN), 1.0));
+    }
+
+    proptest! {
+        #[test]
+        fn inverse_times_t_is_identity(seed in any::<u64>()) {
+            let t = rigid(seed);
+            prop_assert!((compose(&inverse(&t), &t) - Matrix4::identity()).amax() < 1e-12);
+        }
+
+        #[test]
+        fn exp_of_log_is_identity_map(seed in any::<u64>()) {
+            let r = rotation(&rigid(seed));
+            let w = log_so3(&r);
+            prop_assert!(w.norm() <= std::f64::consts::PI + 1e-12);
+            prop_assert!((exp_so3(&w) - r).amax() < 1e-9);
+        }
+
+        #[test]
+        fn composition_is_associative(a in any::<u64>(), b in any::<u64>(), c in any::<u64>()) {
+            let (a, b, c) = (rigid(a), rigid(b), rigid(c));
+            let l = compose(&compose(&a, &b), &c);
+            let r = compose(&a, &compose(&b, &c));
+            prop_assert!((l - r).amax() < 1e-9);
+        }
+
+        #[test]
+        fn apply_respects_composition(a in any::<u64>(), b in any::<u64>(), p in prop::array::uniform3(-10.0f32..10.0)) {
+            let (a, b) = (rigid(a), rigid(b));
+            let l = apply(&compose(&a, &b), p);
+            let r = apply(&a, apply(&b, p));
+            for k in 0..3 {
+                prop_assert!((l[k] - r[k]).abs() < 1e-4);
+            }
+        }
+    }
+}

@@ -1,0 +1,18 @@
+//! # cofinet
+//!
+//! The pure-Rust core of cofinet-rs: everything around the CoFiNet network that needs no tensor library.
+//!
+//! - [`io`]: point clouds in and out (PLY, PCD, KITTI `.bin`, `.npy`/`.npz`) and 3DMatch benchmark files.
+//! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, SE(3) helpers.
+//! - [`registration`]: Kabsch/SVD and RANSAC on correspondences.
+//! - [`eval`]: Inlier Ratio, Feature Matching Recall, Registration Recall, RRE, RTE.
+//! - [`synth`]: procedural indoor scenes and a simulated depth camera with exact ground truth.
+//!
+//! Conventions: metres; points are `[f32; 3]`; transforms are `nalgebra::Matrix4<f64>` mapping source into
+//! target (`tgt = T * src`).
+
+pub mod eval;
+pub mod geometry;
+pub mod io;
+pub mod registration;
+pub mod synth;

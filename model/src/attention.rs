@@ -1,0 +1,110 @@
+//! Attention as the reference computes it (ARCHITECTURE.md section 4): interleaved heads, scale 1/sqrt(d_head),
+//! a conv-IN-ReLU-conv MLP on [x; message] returning a residual delta, and the self / cross (sequential) /
+//! self pattern shared by the coarse nodes and the local patches.
+
+use crate::layers::{Conv1x1, instance_norm};
+use burn::prelude::*;
+use burn::tensor::activation::relu;
+use burn::tensor::module::attention;
+use burn::tensor::ops::AttentionModuleOptions;
+use rand_chacha::ChaCha8Rng;
+
+/// Number of heads of every attention module.
+pub const HEADS: usize = 4;
+
+/// Multi-head attention projections (torch `attn.proj.{0,1,2}` = q, k, v and `attn.merge`).
+#[derive(Module, Debug)]
+pub struct MultiHeadedAttention {
+    /// q, k, v projections.
+    pub proj: Vec<Conv1x1>,
+    /// Output projection.
+    pub merge: Conv1x1,
+}
+
+/// The two 1x1 convs of the message MLP (torch `mlp.0` and `mlp.3`; IN and ReLU between them).
+#[derive(Module, Debug)]
+pub struct MessageMlp {
+    /// 2b -> 2b.
+    pub conv1: Conv1x1,
+    /// 2b -> b.
+    pub conv2: Conv1x1,
+}
+
+/// One attentional propagation module A(x, s) -> delta.
+#[derive(Module, Debug)]
+pub struct AttentionalPropagation {
+    /// The attention.
+    pub attn: MultiHeadedAttention,
+    /// The message MLP.
+    pub mlp: MessageMlp,
+}
+
+/// (B, N, C) with interleaved heads (channel c = pos * H + head) -> (B, H, N, C / H).
+fn split_heads(x: Tensor<3>) -> Tensor<4> {
+    let [b, n, c] = x.dims();
+    x.reshape([b, n, c / HEADS, HEADS]).permute([0, 3, 1, 2])
+}
+
+/// Inverse of [`split_heads`].
+fn merge_heads(x: Tensor<4>) -> Tensor<3> {
+    let [b, h, n, d] = x.dims();
+    x.permute([0, 2, 3, 1]).reshape([b, n, d * h])
+}
+
+impl AttentionalPropagation {
+    /// Random init for width `b`; like the reference, q/k/v/merge start as copies of one conv.
+    pub fn new(rng: &mut ChaCha8Rng, width: usize, device: &Device) -> Self {
+        let base = Conv1x1::new(rng, width, width, false, device);
+        Self {
+            attn: MultiHeadedAttention { proj: vec![base.clone(), base.clone(), base.clone()], merge: base },
+            mlp: MessageMlp {
+                conv1: Conv1x1::new(rng, 2 * width, 2 * width, false, device),
+                conv2: Conv1x1::new(rng, 2 * width, width, true, device),
+            },
+        }
+    }
+
+    /// x (B, N, b) attends to s (B, M, b) -> delta (B, N, b). IN runs over the N axis of each batch item.
+    pub fn forward(&self, x: Tensor<3>, s: Tensor<3>) -> Tensor<3> {
+        // Step 1: projections and interleaved heads.
+        let q = split_heads(self.attn.proj[0].forward(x.clone())); // (B, H, N, d)
+        let k = split_heads(self.attn.proj[1].forward(s.clone())); // (B, H, M, d)
+        let v = split_heads(self.attn.proj[2].forward(s)); // (B, H, M, d)
+        // Step 2: softmax(q k^T / sqrt(d)) v, heads re-interleaved, merged.
+        let message = attention(q, k, v, None, None, AttentionModuleOptions::default());
+        let message = self.attn.merge.forward(merge_heads(message)); // (B, N, b)
+        // Step 3: delta = conv2(relu(IN(conv1([x; message])))).
+        let h = self.mlp.conv1.forward(Tensor::cat(vec![x, message], 2)); // (B, N, 2b)
+        self.mlp.conv2.forward(relu(instance_norm(h, 1)))
+    }
+}
+
+/// Self / cross / self attention with a final projection, weights shared between the two sides.
+#[derive(Debug, Clone)]
+pub struct AttentionOutput {
+    /// src after each of the three steps and after the final projection.
+    pub src: [Tensor<3>; 4],
+    /// tgt after each of the three steps and after the final projection.
+    pub tgt: [Tensor<3>; 4],
+}
+
+/// Runs the reference's order: S += A1(S,S); T += A1(T,T); S += Ac(S,T); T += Ac(T,S_new); S += A2(S,S);
+/// T += A2(T,T); then the final projection on both.
+pub fn self_cross_self(
+    sattn1: &AttentionalPropagation,
+    cattn: &AttentionalPropagation,
+    sattn2: &AttentionalPropagation,
+    final_proj: &Conv1x1,
+    s: Tensor<3>,
+    t: Tensor<3>,
+) -> AttentionOutput {
+    let s1 = s.clone() + sattn1.forward(s.clone(), s);
+    let t1 = t.clone() + sattn1.forward(t.clone(), t);
+    let s2 = s1.clone() + cattn.forward(s1.clone(), t1.clone());
+    let t2 = t1.clone() + cattn.forward(t1.clone(), s2.clone());
+    let s3 = s2.clone() + sattn2.forward(s2.clone(), s2.clone());
+    let t3 = t2.clone() + sattn2.forward(t2.clone(), t2.clone());
+    let s4 = final_proj.forward(s3.clone());
+    let t4 = final_proj.forward(t3.clone());
+    AttentionOutput { src: [s1, s2, s3, s4], tgt: [t1, t2, t3, t4] }
+}

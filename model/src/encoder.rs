@@ -1,0 +1,140 @@
+//! The KPConv encoder (ARCHITECTURE.md section 3.4): a simple block, then resnet bottleneck blocks with a
+//! strided block between levels, and the 1x1 bottleneck down to the coarse width.
+
+use crate::inputs::PyramidTensors;
+use crate::kpconv::KPConv;
+use crate::layers::{Conv1x1, Unary, gather_rows, instance_norm, leaky};
+use burn::module::Param;
+use burn::prelude::*;
+use rand_chacha::ChaCha8Rng;
+
+/// What a block does with its level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BlockKind {
+    /// KPConv -> IN -> LeakyReLU.
+    Simple,
+    /// Bottleneck resnet block within a level.
+    Resnet,
+    /// Bottleneck resnet block from level l to l+1 (queries = next-level points, max-pool shortcut).
+    Strided,
+}
+
+/// One encoder block. `unary1`/`unary2`/`unary_shortcut` are absent where the reference has none.
+#[derive(Module, Debug)]
+#[allow(non_snake_case)]
+pub struct EncoderBlock {
+    /// The point convolution (torch key `KPConv`).
+    pub KPConv: KPConv,
+    /// Input reduction to out/4 (resnet blocks).
+    pub unary1: Option<Unary>,
+    /// Expansion back to out (resnet blocks, no activation).
+    pub unary2: Option<Unary>,
+    /// Shortcut projection where in != out (non-strided resnet blocks).
+    pub unary_shortcut: Option<Unary>,
+    /// Pyramid level of the block's input.
+    pub level: usize,
+    /// 0 = simple, 1 = resnet, 2 = strided (stored as a number: modules hold plain constants).
+    pub kind: usize,
+}
+
+impl EncoderBlock {
+    /// A block of `kind` at `level` mapping `c_in` to `c_out` channels, with the layer's kernel points (K, 3).
+    pub fn new(rng: &mut ChaCha8Rng, kind: BlockKind, level: usize, c_in: usize, c_out: usize, kernel_points: Tensor<2>, sigma: f32) -> Self {
+        let device = kernel_points.device();
+        match kind {
+            BlockKind::Simple => Self {
+                KPConv: KPConv::new(rng, kernel_points, c_in, c_out, sigma),
+                unary1: None,
+                unary2: None,
+                unary_shortcut: None,
+                level,
+                kind: 0,
+            },
+            BlockKind::Resnet | BlockKind::Strided => {
+                let mid = c_out / 4;
+                let shortcut = (kind == BlockKind::Resnet && c_in != c_out).then(|| Unary::new(rng, c_in, c_out, true, false, &device));
+                Self {
+                    unary1: Some(Unary::new(rng, c_in, mid, true, true, &device)),
+                    KPConv: KPConv::new(rng, kernel_points, mid, mid, sigma),
+                    unary2: Some(Unary::new(rng, mid, c_out, true, false, &device)),
+                    unary_shortcut: shortcut,
+                    level,
+                    kind: if kind == BlockKind::Resnet { 1 } else { 2 },
+                }
+            }
+        }
+    }
+
+    /// Features of this block's input level (N_l, C_in) -> output (N_l or N_{l+1}, C_out).
+    pub fn forward(&self, x: Tensor<2>, p: &PyramidTensors) -> Tensor<2> {
+        let l = self.level;
+        if self.kind == 0 {
+            let y = self.KPConv.forward(p.points[l].clone(), p.points[l].clone(), p.neighbors[l].clone(), x);
+            return leaky(instance_norm(y, 0));
+        }
+        let strided = self.kind == 2;
+        // Step 1: queries and neighbourhoods (next level and pools when strided).
+        let (q, nb) = if strided { (p.points[l + 1].clone(), p.pools[l].clone()) } else { (p.points[l].clone(), p.neighbors[l].clone()) };
+        // Step 2: reduce, convolve, expand.
+        let mut y = x.clone();
+        if let Some(u) = &self.unary1 {
+            y = u.forward(y);
+        }
+        y = self.KPConv.forward(q, p.points[l].clone(), nb.clone(), y);
+        y = leaky(instance_norm(y, 0));
+        if let Some(u) = &self.unary2 {
+            y = u.forward(y);
+        }
+        // Step 3: shortcut (max-pool over the pooling neighbourhood, shadow rows count as 0) and residual.
+        let shortcut = if strided {
+            gather_rows(x, nb, 0.0).max_dim(1).squeeze_dim::<2>(1)
+        } else if let Some(u) = &self.unary_shortcut {
+            u.forward(x)
+        } else {
+            x
+        };
+        leaky(y + shortcut)
+    }
+}
+
+/// The encoder of the 3DMatch architecture plus the bottleneck.
+#[derive(Module, Debug)]
+pub struct Encoder {
+    /// Blocks 0..7 (torch `encoder.encoder_blocks.i`).
+    pub encoder_blocks: Vec<EncoderBlock>,
+    /// 1x1 conv from the last block width to the coarse width, with bias (torch `encoder.bottle`).
+    pub bottle: Conv1x1,
+    /// An unused scalar of the reference (kept so checkpoints round-trip exactly).
+    pub epsilon: Param<Tensor<1>>,
+}
+
+/// Encoder outputs: skip features for the decoder and the bottleneck node features.
+#[derive(Debug, Clone)]
+pub struct EncoderOutput {
+    /// Skip features of levels 0..L-2 (last block of each level before the strided block), (N_l, C_l).
+    pub skips: Vec<Tensor<2>>,
+    /// Output of every block, for parity tests.
+    pub blocks: Vec<Tensor<2>>,
+    /// (N_nodes, C_coarse) bottleneck output, src nodes first.
+    pub nodes: Tensor<2>,
+}
+
+impl Encoder {
+    /// Runs all blocks on the stacked pyramid with the all-ones input feature.
+    pub fn forward(&self, p: &PyramidTensors) -> EncoderOutput {
+        let n0 = p.points[0].dims()[0];
+        let mut x = Tensor::ones([n0, 1], &p.points[0].device()); // (N_0, 1)
+        let mut skips = Vec::new();
+        let mut blocks = Vec::new();
+        for (i, block) in self.encoder_blocks.iter().enumerate() {
+            x = block.forward(x, p);
+            blocks.push(x.clone());
+            // The block before a strided one closes its level: its output is that level's skip feature.
+            if self.encoder_blocks.get(i + 1).is_some_and(|b| b.kind == 2) {
+                skips.push(x.clone());
+            }
+        }
+        let nodes = self.bottle.forward(x);
+        EncoderOutput { skips, blocks, nodes }
+    }
+}

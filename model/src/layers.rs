@@ -1,0 +1,121 @@
+//! Small building blocks in the reference's tensor layouts: bias-free dense layers (`nn.Linear`), 1x1
+//! convolutions (`nn.Conv1d(k=1)`), InstanceNorm without affine parameters, LeakyReLU.
+
+use burn::module::Param;
+use burn::prelude::*;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+/// InstanceNorm epsilon (torch default).
+pub const NORM_EPS: f64 = 1e-5;
+/// LeakyReLU slope of the KPConv backbone.
+pub const LEAKY_SLOPE: f64 = 0.1;
+
+/// A parameter tensor drawn uniformly from (-bound, bound), as torch's default (Kaiming-uniform) init.
+pub fn uniform_param<const D: usize>(rng: &mut ChaCha8Rng, shape: [usize; D], bound: f32, device: &Device) -> Param<Tensor<D>> {
+    let n: usize = shape.iter().product();
+    let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
+    Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), device))
+}
+
+/// A parameter tensor filled with one value.
+pub fn constant_param<const D: usize>(shape: [usize; D], value: f32, device: &Device) -> Param<Tensor<D>> {
+    Param::from_tensor(Tensor::full(shape, value, device))
+}
+
+/// `nn.Linear(in, out, bias=False)`: weight stored as torch does, (out, in); y = x W^T.
+#[derive(Module, Debug)]
+pub struct Dense {
+    /// (C_out, C_in)
+    pub weight: Param<Tensor<2>>,
+}
+
+impl Dense {
+    /// Random init (uniform, bound 1/sqrt(in)).
+    pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, device: &Device) -> Self {
+        Self { weight: uniform_param(rng, [c_out, c_in], 1.0 / (c_in as f32).sqrt(), device) }
+    }
+
+    /// (..., C_in) -> (..., C_out)
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        x.matmul(self.weight.val().transpose().unsqueeze::<D>())
+    }
+}
+
+/// `nn.Conv1d(in, out, 1)` with bias, applied to row-major features: weight (out, in, 1), bias (out).
+#[derive(Module, Debug)]
+pub struct Conv1x1 {
+    /// (C_out, C_in, 1)
+    pub weight: Param<Tensor<3>>,
+    /// (C_out)
+    pub bias: Param<Tensor<1>>,
+}
+
+impl Conv1x1 {
+    /// Random init (uniform, bound 1/sqrt(in)); `zero_bias` for layers the reference initialises to 0.
+    pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, zero_bias: bool, device: &Device) -> Self {
+        let bound = 1.0 / (c_in as f32).sqrt();
+        let bias = if zero_bias { constant_param([c_out], 0.0, device) } else { uniform_param(rng, [c_out], bound, device) };
+        Self { weight: uniform_param(rng, [c_out, c_in, 1], bound, device), bias }
+    }
+
+    /// (..., C_in) -> (..., C_out)
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        let [c_out, c_in, _] = self.weight.dims();
+        let w = self.weight.val().reshape([c_out, c_in]).transpose(); // (C_in, C_out)
+        x.matmul(w.unsqueeze::<D>()) + self.bias.val().unsqueeze::<D>()
+    }
+}
+
+/// InstanceNorm1d (affine=False, biased variance) with statistics over axis `dim` (the point/slot axis).
+pub fn instance_norm<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
+    let (var, mean) = x.clone().var_mean_bias(dim);
+    (x - mean) / (var + NORM_EPS).sqrt()
+}
+
+/// LeakyReLU(0.1).
+pub fn leaky(x: Tensor<2>) -> Tensor<2> {
+    burn::tensor::activation::leaky_relu(x, LEAKY_SLOPE)
+}
+
+/// A UnaryBlock: dense (no bias) -> InstanceNorm over all stacked rows -> optional LeakyReLU.
+#[derive(Module, Debug)]
+pub struct Unary {
+    /// The linear map.
+    pub mlp: Dense,
+    /// Whether InstanceNorm follows (false only for the decoder's last layer).
+    pub norm: bool,
+    /// Whether LeakyReLU follows the norm.
+    pub relu: bool,
+}
+
+impl Unary {
+    /// Random init.
+    pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, norm: bool, relu: bool, device: &Device) -> Self {
+        Self { mlp: Dense::new(rng, c_in, c_out, device), norm, relu }
+    }
+
+    /// (N, C_in) -> (N, C_out)
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let mut x = self.mlp.forward(x);
+        if self.norm {
+            x = instance_norm(x, 0);
+        }
+        if self.relu { leaky(x) } else { x }
+    }
+}
+
+/// Appends one row of `value` to a (N, C) tensor: the shadow row that padded neighbour indices point to.
+pub fn with_shadow_row(x: Tensor<2>, value: f32) -> Tensor<2> {
+    let [_, c] = x.dims();
+    let device = x.device();
+    Tensor::cat(vec![x, Tensor::full([1, c], value, &device)], 0)
+}
+
+/// Gathers rows of `x` (N, C) by a (M, H) index matrix whose shadow value is N: returns (M, H, C), shadow rows
+/// filled with `shadow_value`.
+pub fn gather_rows(x: Tensor<2>, index: Tensor<2, Int>, shadow_value: f32) -> Tensor<3> {
+    let [m, h] = index.dims();
+    let [_, c] = x.dims();
+    with_shadow_row(x, shadow_value).select(0, index.reshape([m * h])).reshape([m, h, c])
+}

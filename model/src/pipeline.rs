@@ -1,0 +1,138 @@
+//! One forward pass from raw points to point correspondences, stage by stage with timings:
+//! pyramid -> encoder -> coarse attention + OT -> tau_c selection -> decoder -> patches -> fine matches.
+
+use crate::coarse::{CoarsePairs, select_pairs};
+use crate::cofinet::CoFiNet;
+use crate::fine::{FineMatches, PatchPairs, extract};
+use crate::inputs::PyramidTensors;
+use crate::patches::{build_patches, point_to_node};
+use burn::prelude::*;
+use cofinet::geometry::{Pyramid, PyramidSettings};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// Test-time settings of the matcher (the paper's defaults).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchSettings {
+    /// Pyramid geometry (must match the model's training configuration).
+    pub pyramid: PyramidSettings,
+    /// Initial coarse confidence threshold tau_c.
+    pub tau_c: f64,
+    /// Minimum number of coarse pairs tau_m.
+    pub tau_m: usize,
+    /// Step by which tau_c is lowered.
+    pub tau_step: f64,
+    /// Patch size k.
+    pub patch_size: usize,
+    /// Sinkhorn iterations (both solvers).
+    pub sinkhorn_iters: usize,
+    /// Seed of the patch-overflow choice.
+    pub seed: u64,
+}
+
+impl Default for MatchSettings {
+    fn default() -> Self {
+        Self { pyramid: PyramidSettings::default(), tau_c: 0.2, tau_m: 200, tau_step: 0.001, patch_size: 64, sinkhorn_iters: 100, seed: 0 }
+    }
+}
+
+/// Wall time of each stage in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageTimings {
+    /// Grid subsampling and radius neighbours.
+    pub pyramid_us: u64,
+    /// Copying the pyramid to the device.
+    pub upload_us: u64,
+    /// KPConv encoder and bottleneck.
+    pub encoder_us: u64,
+    /// Coarse attention, similarity and Sinkhorn.
+    pub coarse_us: u64,
+    /// tau_c / tau_m selection.
+    pub selection_us: u64,
+    /// Decoder.
+    pub decoder_us: u64,
+    /// Point-to-node grouping and patch gathering.
+    pub patches_us: u64,
+    /// Local attention and fine Sinkhorn.
+    pub fine_us: u64,
+    /// Correspondence extraction.
+    pub extraction_us: u64,
+}
+
+/// Everything the matcher produced.
+#[derive(Debug, Clone)]
+pub struct MatchOutput {
+    /// Selected coarse node pairs.
+    pub coarse: CoarsePairs,
+    /// Their patches.
+    pub patches: PatchPairs,
+    /// Point correspondences with c_global.
+    pub fine: FineMatches,
+    /// Node counts `[n_src, n_tgt]`.
+    pub nodes: [usize; 2],
+    /// Per-stage times.
+    pub timings: StageTimings,
+}
+
+fn us(t: Instant) -> u64 {
+    t.elapsed().as_micros() as u64
+}
+
+fn host(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_into_vec_as::<f32>().unwrap_or_default()
+}
+
+/// Runs CoFiNet on a src/tgt pair of (pre-voxelised) points.
+pub fn match_points(model: &CoFiNet, src: &[[f32; 3]], tgt: &[[f32; 3]], settings: &MatchSettings, device: &Device) -> MatchOutput {
+    let mut timings = StageTimings::default();
+    // Step 1: pyramid on the CPU, uploaded once.
+    let t = Instant::now();
+    let pyramid = Pyramid::build(src, tgt, &settings.pyramid);
+    timings.pyramid_us = us(t);
+    let t = Instant::now();
+    let p = PyramidTensors::upload(&pyramid, device);
+    timings.upload_us = us(t);
+    // Step 2: encoder.
+    let t = Instant::now();
+    let enc = model.encode(&p);
+    timings.encoder_us = us(t);
+    // Step 3: coarse attention and OT.
+    let t = Instant::now();
+    let nodes = pyramid.nodes();
+    let [n, m] = nodes.lengths;
+    let coarse_out = model.coarse(enc.nodes.clone(), n, settings.sinkhorn_iters);
+    let conf = host(coarse_out.log_ot.clone().exp());
+    timings.coarse_us = us(t);
+    // Step 4: tau_c with the tau_m floor.
+    let t = Instant::now();
+    let coarse = select_pairs(&conf, n, m, settings.tau_c, settings.tau_m, settings.tau_step);
+    timings.selection_us = us(t);
+    // Step 5: decoder to dense descriptors.
+    let t = Instant::now();
+    let dec = model.decode(&coarse_out, &enc.skips, &p);
+    let dense = dec.levels.last().cloned().unwrap_or(enc.nodes);
+    timings.decoder_us = us(t);
+    // Step 6: point-to-node grouping and patches of the selected pairs.
+    let t = Instant::now();
+    let level0 = &pyramid.levels[0];
+    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+    let src_patches = build_patches(&point_to_node(level0.src_points(), nodes.src_points()), n, settings.patch_size, &mut rng);
+    let tgt_patches = build_patches(&point_to_node(level0.tgt_points(), nodes.tgt_points()), m, settings.patch_size, &mut rng);
+    let patches = PatchPairs::gather(&coarse, &src_patches, &tgt_patches, settings.patch_size);
+    timings.patches_us = us(t);
+    // Step 7: local attention and fine OT.
+    let t = Instant::now();
+    let fine = if patches.is_empty() {
+        FineMatches::default()
+    } else {
+        let local = model.local(dense, level0.lengths[0], &patches, settings.sinkhorn_iters);
+        let log_ot: Vec<f32> = local.log_ot.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        timings.fine_us = us(t);
+        let t = Instant::now();
+        let fine = extract(&log_ot, &patches, &coarse.conf);
+        timings.extraction_us = us(t);
+        fine
+    };
+    MatchOutput { coarse, patches, fine, nodes: [n, m], timings }
+}
