@@ -1,9 +1,10 @@
+#![allow(non_snake_case)] // the official key `KPConv` names a field
 //! The KPConv encoder (ARCHITECTURE.md section 3.4): a simple block, then resnet bottleneck blocks with a
 //! strided block between levels, and the 1x1 bottleneck down to the coarse width.
 
 use crate::inputs::PyramidTensors;
 use crate::kpconv::KPConv;
-use crate::layers::{Conv1x1, Unary, gather_rows, instance_norm, leaky};
+use crate::layers::{Conv1x1, Unary, gather_rows, instance_norm_rows, leaky};
 use burn::module::Param;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
@@ -70,7 +71,7 @@ impl EncoderBlock {
         let l = self.level;
         if self.kind == 0 {
             let y = self.KPConv.forward(p.points[l].clone(), p.points[l].clone(), p.neighbors[l].clone(), x);
-            return leaky(instance_norm(y, 0));
+            return leaky(instance_norm_rows(y));
         }
         let strided = self.kind == 2;
         // Step 1: queries and neighbourhoods (next level and pools when strided).
@@ -81,7 +82,7 @@ impl EncoderBlock {
             y = u.forward(y);
         }
         y = self.KPConv.forward(q, p.points[l].clone(), nb.clone(), y);
-        y = leaky(instance_norm(y, 0));
+        y = leaky(instance_norm_rows(y));
         if let Some(u) = &self.unary2 {
             y = u.forward(y);
         }

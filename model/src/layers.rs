@@ -67,10 +67,34 @@ impl Conv1x1 {
     }
 }
 
-/// InstanceNorm1d (affine=False, biased variance) with statistics over axis `dim` (the point/slot axis).
+/// InstanceNorm1d (affine=False, biased variance) with statistics over axis `dim` (the slot/node axis of
+/// (B, N, C) attention features). Two passes: the mean, then the mean of squared deviations.
 pub fn instance_norm<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
-    let (var, mean) = x.clone().var_mean_bias(dim);
-    (x - mean) / (var + NORM_EPS).sqrt()
+    let centred = x.clone() - x.mean_dim(dim);
+    let var = centred.clone().powi_scalar(2).mean_dim(dim);
+    centred / (var + NORM_EPS).sqrt()
+}
+
+/// Rows summed in blocks of 256 and then the block sums: float32 error grows with ~(256 + N/256) instead
+/// of N, close to torch's pairwise reductions over the ~35k stacked points of a level. (N, C) -> (1, C).
+fn blocked_row_sum(x: Tensor<2>) -> Tensor<2> {
+    const BLOCK: usize = 256;
+    let [n, c] = x.dims();
+    if n <= BLOCK {
+        return x.sum_dim(0);
+    }
+    let padded = n.div_ceil(BLOCK) * BLOCK;
+    let device = x.device();
+    let x = Tensor::cat(vec![x, Tensor::zeros([padded - n, c], &device)], 0);
+    x.reshape([padded / BLOCK, BLOCK, c]).sum_dim(1).sum_dim(0).reshape([1, c])
+}
+
+/// InstanceNorm1d over all stacked rows of a (N, C) point-feature matrix (the backbone's "batch norm").
+pub fn instance_norm_rows(x: Tensor<2>) -> Tensor<2> {
+    let n = x.dims()[0] as f64;
+    let centred = x.clone() - blocked_row_sum(x) / n;
+    let var = blocked_row_sum(centred.clone().powi_scalar(2)) / n;
+    centred / (var + NORM_EPS).sqrt()
 }
 
 /// LeakyReLU(0.1).
@@ -99,7 +123,7 @@ impl Unary {
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let mut x = self.mlp.forward(x);
         if self.norm {
-            x = instance_norm(x, 0);
+            x = instance_norm_rows(x);
         }
         if self.relu { leaky(x) } else { x }
     }
