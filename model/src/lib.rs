@@ -21,6 +21,7 @@ pub mod kpconv;
 pub mod layers;
 pub mod patches;
 pub mod pipeline;
+pub mod registrar;
 pub mod sinkhorn;
 
 pub use crate::cofinet::CoFiNet;

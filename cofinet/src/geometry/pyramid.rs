@@ -26,9 +26,11 @@ impl Default for PyramidSettings {
 }
 
 impl PyramidSettings {
-    /// The KITTI configuration: 5 levels, 30 cm base cell, radius 4.25 cells (Predator/CoFiNet KITTI yaml).
+    /// An outdoor (KITTI-scale) configuration: the same 4 levels with a 30 cm base cell and a radius of 4.25
+    /// cells (the KITTI yaml's values). The neighbour limits are an assumption (the official code calibrates
+    /// them on training data that is not available here).
     pub fn kitti() -> Self {
-        Self { num_levels: 5, first_subsampling_dl: 0.3, conv_radius: 4.25, neighbor_limits: vec![40; 5] }
+        Self { num_levels: 4, first_subsampling_dl: 0.3, conv_radius: 4.25, neighbor_limits: vec![40, 40, 40, 40] }
     }
 
     /// Neighbour radius of level `l` in metres.

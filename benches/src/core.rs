@@ -1,0 +1,55 @@
+//! Voxel grid, pyramid construction and RANSAC (5000 correspondences, 50% inliers).
+
+use crate::data::parity_pair;
+use crate::report::{Report, Row, time};
+use cofinet::geometry::se3::{apply_all, random_rigid};
+use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
+use cofinet::registration::{RansacSettings, ransac};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// 5000 correspondences: half true (1 cm noise) under a random rigid motion, half random pairs.
+fn correspondences() -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let t = random_rigid(&mut rng, 1.0);
+    let src: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect();
+    let mut tgt = apply_all(&t, &src);
+    for (i, p) in tgt.iter_mut().enumerate() {
+        if i % 2 == 1 {
+            *p = [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-1.0..4.0)];
+        } else {
+            for v in p.iter_mut() {
+                *v += rng.random_range(-0.01..0.01);
+            }
+        }
+    }
+    (src, tgt)
+}
+
+/// Runs the core benchmark.
+pub fn run(reps: usize) -> Result<Report, String> {
+    let pair = parity_pair()?;
+    let settings = PyramidSettings::default();
+    let (voxel, voxel_min) = time(reps, || (grid_subsample(&pair.src, 0.05), grid_subsample(&pair.tgt, 0.05)));
+    let (pyr, pyr_min) = time(reps, || Pyramid::build(&pair.src, &pair.tgt, &settings));
+    let (cs, ct) = correspondences();
+    let fast = RansacSettings::default();
+    let o3d = RansacSettings::open3d_benchmark();
+    let (r_fast, r_fast_min) = time(reps, || ransac(&cs, &ct, &fast));
+    let (r_o3d, r_o3d_min) = time(reps, || ransac(&cs, &ct, &o3d));
+    let iters = ransac(&cs, &ct, &fast).map(|r| r.iterations).unwrap_or(0);
+    Ok(Report {
+        title: "core stages (CPU)".into(),
+        facts: vec![
+            ("input".into(), format!("{}: {} + {} points", pair.origin, pair.src.len(), pair.tgt.len())),
+            ("threads".into(), rayon::current_num_threads().to_string()),
+            ("ransac".into(), format!("5000 correspondences, 50% inliers; early exit after {iters} hypotheses; Open3D preset runs all 50,000")),
+        ],
+        rows: vec![
+            Row { name: "voxel grid (0.05 m, both clouds)".into(), median_ms: voxel, min_ms: voxel_min, reference_ms: None, target_ms: None },
+            Row { name: "pyramid (4 levels, neighbours/pools/upsamples)".into(), median_ms: pyr, min_ms: pyr_min, reference_ms: Some(270.0), target_ms: Some(100.0) },
+            Row { name: "RANSAC default (early exit, refit)".into(), median_ms: r_fast, min_ms: r_fast_min, reference_ms: Some(21_000.0), target_ms: Some(200.0) },
+            Row { name: "RANSAC Open3D benchmark preset (50k hypotheses)".into(), median_ms: r_o3d, min_ms: r_o3d_min, reference_ms: Some(21_000.0), target_ms: None },
+        ],
+    })
+}

@@ -1,0 +1,305 @@
+//! The one call for library users: `Registrar::register(&src, &tgt)` -> transform, inliers, fitness,
+//! correspondences and per-stage timings. Input handling follows the reference (voxelise to the preset's
+//! cell, cap the point count deterministically) and refuses clouds whose scale does not fit the preset.
+
+use crate::checkpoint::{CheckpointError, load};
+use crate::cofinet::CoFiNet;
+use crate::config::ModelConfig;
+use crate::pipeline::{MatchSettings, StageTimings, match_points};
+use burn::prelude::*;
+use cofinet::geometry::{PyramidSettings, grid_subsample};
+use cofinet::registration::{RansacSettings, RegistrationError, kabsch, ransac, weighted_sample_without_replacement};
+use nalgebra::Matrix4;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use std::time::Instant;
+
+/// Everything that shapes a registration, with the paper's defaults per preset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegistrarSettings {
+    /// Preset name, for logs and errors.
+    pub preset: &'static str,
+    /// Network architecture (must match the weights).
+    pub model: ModelConfig,
+    /// Test-time matcher settings (pyramid, tau_c, tau_m, patch size, Sinkhorn iterations).
+    pub matcher: MatchSettings,
+    /// Input voxel size in metres: denser clouds are grid-subsampled to it first.
+    pub voxel_size: f32,
+    /// At most this many points per cloud after voxelisation (a seeded random subset beyond).
+    pub max_points: usize,
+    /// Correspondences sampled by confidence for RANSAC (the benchmark's N).
+    pub samples: usize,
+    /// Robust pose estimation; `None` fits Kabsch/SVD on all correspondences weighted by c_global.
+    pub ransac: Option<RansacSettings>,
+    /// Whether to return the correspondences.
+    pub return_correspondences: bool,
+    /// Seed of every random choice (cap, patch overflow, sampling, RANSAC).
+    pub seed: u64,
+}
+
+impl RegistrarSettings {
+    /// Indoor RGB-D fragments (3DMatch): 2.5 cm voxels, 30k points, N = 5000, RANSAC 5 cm.
+    pub fn indoor_3dmatch() -> Self {
+        Self {
+            preset: "indoor_3dmatch",
+            model: ModelConfig::default(),
+            matcher: MatchSettings::default(),
+            voxel_size: 0.025,
+            max_points: 30_000,
+            samples: 5000,
+            ransac: Some(RansacSettings::default()),
+            return_correspondences: false,
+            seed: 0,
+        }
+    }
+
+    /// Outdoor LiDAR scans (KITTI scale): 30 cm voxels, RANSAC 0.3 m with 4-point samples.
+    pub fn outdoor_kitti() -> Self {
+        let pyramid = PyramidSettings::kitti();
+        let model = ModelConfig { first_subsampling_dl: pyramid.first_subsampling_dl, conv_radius: pyramid.conv_radius, ..ModelConfig::default() };
+        Self {
+            preset: "outdoor_kitti",
+            model,
+            matcher: MatchSettings { pyramid, ..MatchSettings::default() },
+            voxel_size: 0.3,
+            max_points: 30_000,
+            samples: 5000,
+            ransac: Some(RansacSettings::kitti()),
+            return_correspondences: false,
+            seed: 0,
+        }
+    }
+
+    /// A preset by name: `indoor_3dmatch` (alias `indoor`, `3dmatch`) or `outdoor_kitti` (`outdoor`, `kitti`).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "indoor_3dmatch" | "indoor" | "3dmatch" => Some(Self::indoor_3dmatch()),
+            "outdoor_kitti" | "outdoor" | "kitti" => Some(Self::outdoor_kitti()),
+            _ => None,
+        }
+    }
+}
+
+impl Default for RegistrarSettings {
+    fn default() -> Self {
+        Self::indoor_3dmatch()
+    }
+}
+
+/// A point correspondence (indices into the clouds as given to `register`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Correspondence {
+    /// Index into `src`.
+    pub src: usize,
+    /// Index into `tgt`.
+    pub tgt: usize,
+    /// c_global = c_fine * c_coarse.
+    pub confidence: f32,
+}
+
+/// Per-stage wall times in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Timings {
+    /// Validation, voxelisation and capping.
+    pub prepare_us: u64,
+    /// The network stages.
+    pub network: StageTimings,
+    /// Sampling and RANSAC (or Kabsch).
+    pub pose_us: u64,
+    /// Everything.
+    pub total_us: u64,
+}
+
+/// The result of one registration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// Maps src into tgt: tgt = T * src.
+    pub transform: Matrix4<f64>,
+    /// Inlier correspondences under `transform` (of the sampled ones).
+    pub inliers: usize,
+    /// Inliers / sampled correspondences.
+    pub fitness: f64,
+    /// RMS residual of the inliers in metres.
+    pub inlier_rmse: f64,
+    /// All correspondences the network found (before sampling).
+    pub num_correspondences: usize,
+    /// The correspondences, when asked for.
+    pub correspondences: Option<Vec<Correspondence>>,
+    /// Points per cloud that entered the network.
+    pub points_used: [usize; 2],
+    /// Per-stage times.
+    pub timings: Timings,
+}
+
+/// Why a registration could not be done.
+#[derive(Debug, thiserror::Error)]
+pub enum RegistrarError {
+    /// The input failed a check; the message says which and what to change.
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+    /// The weights could not be loaded.
+    #[error(transparent)]
+    Weights(#[from] CheckpointError),
+    /// Pose estimation failed (too few or degenerate correspondences).
+    #[error("pose estimation failed: {0}")]
+    Pose(#[from] RegistrationError),
+}
+
+/// Holds the network on its device and registers pairs.
+#[derive(Debug)]
+pub struct Registrar {
+    model: CoFiNet,
+    device: Device,
+    settings: RegistrarSettings,
+}
+
+impl Registrar {
+    /// Builds the network on `device` and loads `weights` (`.pth` official checkpoint or `.safetensors`).
+    pub fn new(settings: RegistrarSettings, weights: &Path, device: &Device) -> Result<Self, RegistrarError> {
+        let model = load(CoFiNet::new(&settings.model, settings.seed, device), weights)?;
+        Ok(Self { model, device: device.clone(), settings })
+    }
+
+    /// Wraps an existing network (e.g. one being trained).
+    pub fn from_model(model: CoFiNet, settings: RegistrarSettings, device: &Device) -> Self {
+        Self { model, device: device.clone(), settings }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &RegistrarSettings {
+        &self.settings
+    }
+
+    /// Registers `src` onto `tgt` (metres). The same input always gives the same output.
+    pub fn register(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<Registration, RegistrarError> {
+        let t_total = Instant::now();
+        let s = &self.settings;
+        // Step 1: checks, voxelisation, cap.
+        let t = Instant::now();
+        let (src_idx, src_pts) = prepare("src", src, s, s.seed)?;
+        let (tgt_idx, tgt_pts) = prepare("tgt", tgt, s, s.seed.wrapping_add(1))?;
+        let prepare_us = t.elapsed().as_micros() as u64;
+        // Step 2: the network.
+        let out = match_points(&self.model, &src_pts, &tgt_pts, &s.matcher, &self.device);
+        if out.nodes[0] < 3 || out.nodes[1] < 3 {
+            return Err(RegistrarError::InvalidInput(format!(
+                "only {} src / {} tgt coarse nodes at the {} preset's {:.3} m node spacing: the clouds are too small for this preset (scale them or choose a smaller voxel)",
+                out.nodes[0],
+                out.nodes[1],
+                s.preset,
+                s.matcher.pyramid.cell(s.matcher.pyramid.num_levels.saturating_sub(2))
+            )));
+        }
+        // Step 3: sample N correspondences by confidence, then the pose.
+        let t = Instant::now();
+        let fine = &out.fine;
+        let pick = weighted_sample_without_replacement(&fine.conf, s.samples, s.seed);
+        let cs: Vec<[f32; 3]> = pick.iter().map(|&i| src_pts[fine.src[i]]).collect();
+        let ct: Vec<[f32; 3]> = pick.iter().map(|&i| tgt_pts[fine.tgt[i]]).collect();
+        let (transform, inliers, inlier_rmse) = match &s.ransac {
+            Some(r) => {
+                let r = RansacSettings { seed: s.seed, ..r.clone() };
+                let res = ransac(&cs, &ct, &r)?;
+                (res.transform, res.inlier_count, res.inlier_rmse)
+            }
+            None => {
+                let w: Vec<f32> = pick.iter().map(|&i| fine.conf[i]).collect();
+                let t = kabsch(&cs, &ct, Some(&w))?;
+                (t, cs.len(), 0.0)
+            }
+        };
+        let pose_us = t.elapsed().as_micros() as u64;
+        // Step 4: report, with indices into the clouds as given.
+        let correspondences = s.return_correspondences.then(|| {
+            (0..fine.len()).map(|i| Correspondence { src: src_idx[fine.src[i]], tgt: tgt_idx[fine.tgt[i]], confidence: fine.conf[i] }).collect()
+        });
+        Ok(Registration {
+            transform,
+            inliers,
+            fitness: if cs.is_empty() { 0.0 } else { inliers as f64 / cs.len() as f64 },
+            inlier_rmse,
+            num_correspondences: fine.len(),
+            correspondences,
+            points_used: [src_pts.len(), tgt_pts.len()],
+            timings: Timings { prepare_us, network: out.timings, pose_us, total_us: t_total.elapsed().as_micros() as u64 },
+        })
+    }
+}
+
+/// Median distance to the nearest other point over a deterministic subset of up to 2000 points.
+fn median_spacing(points: &[[f32; 3]]) -> f32 {
+    let Ok(tree) = kiddo_tree(points) else { return 0.0 };
+    let step = (points.len() / 2000).max(1);
+    let mut d: Vec<f32> = points
+        .iter()
+        .step_by(step)
+        .map(|p| {
+            let nn = tree.query(p).nearest_n::<kiddo::SquaredEuclidean<f32>>(std::num::NonZero::<usize>::MIN.saturating_add(1)).execute();
+            nn.get(1).map(|h| h.distance.sqrt()).unwrap_or(0.0)
+        })
+        .collect();
+    d.sort_by(f32::total_cmp);
+    d.get(d.len() / 2).copied().unwrap_or(0.0)
+}
+
+fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, String> {
+    kiddo::ImmutableKdTree::new_from_slice(points).map_err(|e| format!("{e:?}"))
+}
+
+/// Checks a cloud, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
+/// for each, its index in the input (for voxelised clouds: the first input point of its cell).
+fn prepare(name: &str, points: &[[f32; 3]], s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
+    let bad = |m: String| Err(RegistrarError::InvalidInput(format!("{name}: {m}")));
+    // Step 1: basic checks.
+    if points.len() < 3 {
+        return bad(format!("{} points; at least 3 are needed", points.len()));
+    }
+    if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+        return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
+    }
+    // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
+    let mut min = [f32::INFINITY; 3];
+    let mut max = [f32::NEG_INFINITY; 3];
+    for p in points {
+        for a in 0..3 {
+            min[a] = min[a].min(p[a]);
+            max[a] = max[a].max(p[a]);
+        }
+    }
+    let diag = (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt();
+    let v = s.voxel_size;
+    if diag < 10.0 * v {
+        return bad(format!(
+            "the cloud spans only {diag:.4} m, {:.1} voxels of {v} m (preset {}): scale it to metres of a real scene or use a smaller voxel",
+            diag / v,
+            s.preset
+        ));
+    }
+    if diag > 20_000.0 * v {
+        return bad(format!(
+            "the cloud spans {diag:.1} m, {:.0} voxels of {v} m (preset {}): are the coordinates in millimetres? Scale by 0.001, or use the outdoor preset for LiDAR",
+            diag / v,
+            s.preset
+        ));
+    }
+    // Step 3: voxelise clouds denser than the voxel (pre-voxelised fragments pass through unchanged).
+    let (mut idx, mut pts): (Vec<usize>, Vec<[f32; 3]>) = if median_spacing(points) < 0.7 * v {
+        let kept = grid_subsample(points, v);
+        let first = cofinet::geometry::voxel_filter_indices(points, v);
+        (first, kept)
+    } else {
+        ((0..points.len()).collect(), points.to_vec())
+    };
+    // Step 4: deterministic cap.
+    if pts.len() > s.max_points {
+        let mut order: Vec<usize> = (0..pts.len()).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        order.truncate(s.max_points);
+        order.sort_unstable();
+        idx = order.iter().map(|&i| idx[i]).collect();
+        pts = order.iter().map(|&i| pts[i]).collect();
+    }
+    Ok((idx, pts))
+}

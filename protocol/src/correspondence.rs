@@ -1,0 +1,16 @@
+//! One correspondence of the response payload.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// A putative match: `src` indexes the request's source points, `tgt` its target points
+/// (both from 0, as sent).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct Correspondence {
+    /// Index into the source points.
+    pub src: u32,
+    /// Index into the target points.
+    pub tgt: u32,
+    /// Confidence in [0, 1] (CoFiNet's c_global).
+    pub confidence: f32,
+}

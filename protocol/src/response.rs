@@ -1,0 +1,113 @@
+//! The response's user header.
+
+use crate::{FixedText, StageTimings, StatusCode};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bits of [`ResponseHeader::flags`].
+#[derive(Debug)]
+pub struct ResponseFlags;
+
+impl ResponseFlags {
+    /// The engine trusts the transform (enough inliers, fitness above its threshold). Without it the
+    /// transform is a best effort: treat it as a failed registration.
+    pub const CONFIDENT: u32 = 1;
+}
+
+/// Header of one response. The `[Correspondence]` payload holds `n_correspondences` entries.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("cofinet::ResponseHeader")]
+#[repr(C)]
+pub struct ResponseHeader {
+    /// The protocol version of the service.
+    pub version: u32,
+    /// [`StatusCode`] as `u32`.
+    pub status: u32,
+    /// The request's id.
+    pub request_id: u64,
+    /// 4x4 row-major, maps source into target. Identity unless `status` is Ok.
+    pub transform: [f64; 16],
+    /// Inlier correspondences under `transform`.
+    pub inliers: u32,
+    /// Correspondences in the payload.
+    pub n_correspondences: u32,
+    /// Inlier ratio of the correspondences.
+    pub fitness: f32,
+    /// RMSE of the inliers in metres.
+    pub inlier_rmse: f32,
+    /// Engine confidence in [0, 1].
+    pub confidence: f32,
+    /// [`ResponseFlags`] bits.
+    pub flags: u32,
+    /// Engine stages.
+    pub timings: StageTimings,
+    /// Time the request waited in the queue.
+    pub queue_us: u64,
+    /// From receipt to response, as the service saw it.
+    pub service_us: u64,
+    /// Human-readable detail (which check failed, the engine's error).
+    pub message: FixedText<192>,
+}
+
+/// The 4x4 identity, row-major.
+pub const IDENTITY: [f64; 16] = [1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.];
+
+impl ResponseHeader {
+    /// A response without a result: identity transform, zero scores.
+    ///
+    /// ```
+    /// use cofinet_protocol::{ResponseHeader, StatusCode};
+    /// let h = ResponseHeader::failure(3, StatusCode::Busy, "queue full");
+    /// assert_eq!(h.status_code(), Some(StatusCode::Busy));
+    /// assert_eq!(h.message.as_str(), "queue full");
+    /// ```
+    pub fn failure(request_id: u64, status: StatusCode, message: &str) -> Self {
+        Self {
+            status: status as u32,
+            request_id,
+            message: FixedText::new(message),
+            ..Self::default()
+        }
+    }
+
+    /// The decoded status; `None` for a code this client does not know.
+    pub fn status_code(&self) -> Option<StatusCode> {
+        StatusCode::from_wire(self.status)
+    }
+
+    /// The transform as rows.
+    pub fn transform_rows(&self) -> [[f64; 4]; 4] {
+        let t = &self.transform;
+        [
+            [t[0], t[1], t[2], t[3]],
+            [t[4], t[5], t[6], t[7]],
+            [t[8], t[9], t[10], t[11]],
+            [t[12], t[13], t[14], t[15]],
+        ]
+    }
+
+    /// Whether a flag bit is set.
+    pub fn has(&self, flag: u32) -> bool {
+        self.flags & flag != 0
+    }
+}
+
+impl Default for ResponseHeader {
+    fn default() -> Self {
+        Self {
+            version: crate::PROTOCOL_VERSION,
+            status: StatusCode::Ok as u32,
+            request_id: 0,
+            transform: IDENTITY,
+            inliers: 0,
+            n_correspondences: 0,
+            fitness: 0.0,
+            inlier_rmse: 0.0,
+            confidence: 0.0,
+            flags: 0,
+            timings: StageTimings::default(),
+            queue_us: 0,
+            service_us: 0,
+            message: FixedText::default(),
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The cofinet registration daemon.
