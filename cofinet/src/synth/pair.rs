@@ -417,20 +417,4 @@ mod tests {
             );
         }
     }
-
-    #[test]
-    #[ignore = "timing report for the default settings"]
-    fn default_pair_stats() {
-        for seed in 0..20 {
-            let t = std::time::Instant::now();
-            let p = make_pair(seed, &PairSettings::default()).expect("pair");
-            println!(
-                "seed {seed}: src {} tgt {} overlap {:.3} in {:?}",
-                p.src.len(),
-                p.tgt.len(),
-                p.overlap,
-                t.elapsed()
-            );
-        }
-    }
 }

@@ -172,26 +172,3 @@ fn candidate_order_is_count_then_sse_then_index() {
     assert!(c(1, 10, 0.5).better_than(&c(5, 10, 0.5)));
     assert!(!c(5, 10, 0.5).better_than(&c(1, 10, 0.5)));
 }
-
-/// Timing: `cargo test --release -- --ignored --nocapture ransac_timing`.
-#[test]
-#[ignore]
-fn ransac_timing() {
-    for (fraction, name, s) in [
-        (0.5, "default", RansacSettings::default()),
-        (0.5, "open3d_benchmark", RansacSettings::open3d_benchmark()),
-        (0.1, "default", RansacSettings::default()),
-        (0.1, "open3d_benchmark", RansacSettings::open3d_benchmark()),
-    ] {
-        let (src, tgt, _) = scene(5000, fraction, 8);
-        let _ = ransac(&src, &tgt, &s);
-        let t0 = std::time::Instant::now();
-        let r = ransac(&src, &tgt, &s).expect("ransac");
-        println!(
-            "{fraction} inliers, {name}: {:?}, {} iterations, {} inliers",
-            t0.elapsed(),
-            r.iterations,
-            r.inlier_count
-        );
-    }
-}

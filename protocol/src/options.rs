@@ -1,0 +1,71 @@
+//! Registration options, decoded from and encoded into a [`RequestHeader`].
+
+use crate::{Preset, RequestFlags, RequestHeader};
+use std::time::Duration;
+
+/// What a client may ask for per request. Zero / `None` fields keep the service's defaults.
+///
+/// ```
+/// use cofinet_protocol::{RegisterOptions, RequestHeader, Preset};
+/// let opts = RegisterOptions { icp: true, samples: Some(2000), preset: Preset::OutdoorKitti, ..Default::default() };
+/// let mut h = RequestHeader::new(1, 10, 10);
+/// opts.encode(&mut h);
+/// assert_eq!(RegisterOptions::decode(&h), Ok(opts));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RegisterOptions {
+    /// Parameter set.
+    pub preset: Preset,
+    /// Input voxel size in metres.
+    pub voxel_size: Option<f32>,
+    /// Correspondences sampled for RANSAC.
+    pub samples: Option<u32>,
+    /// ICP refinement after RANSAC.
+    pub icp: bool,
+    /// Return the correspondences.
+    pub return_correspondences: bool,
+    /// Budget from receipt by the service (millisecond resolution).
+    pub deadline: Option<Duration>,
+}
+
+impl RegisterOptions {
+    /// Writes the options into `header` (flags, preset, voxel, samples, deadline).
+    pub fn encode(&self, header: &mut RequestHeader) {
+        header.flags = 0;
+        if self.icp {
+            header.flags |= RequestFlags::ICP;
+        }
+        if self.return_correspondences {
+            header.flags |= RequestFlags::CORRESPONDENCES;
+        }
+        header.preset = self.preset as u32;
+        header.voxel_size = self.voxel_size.unwrap_or(0.0);
+        header.samples = self.samples.unwrap_or(0);
+        header.deadline_ms = self
+            .deadline
+            .map(|d| u32::try_from(d.as_millis().max(1)).unwrap_or(u32::MAX))
+            .unwrap_or(0);
+    }
+
+    /// Reads the options of `header`; `Err` names the field that is out of range.
+    pub fn decode(header: &RequestHeader) -> Result<Self, String> {
+        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES;
+        if header.flags & !known != 0 {
+            return Err(format!("unknown flag bits {:#x}", header.flags & !known));
+        }
+        let preset = Preset::from_wire(header.preset).ok_or_else(|| format!("unknown preset {}", header.preset))?;
+        let voxel_size = match header.voxel_size {
+            v if v == 0.0 => None,
+            v if v.is_finite() && v > 0.0 => Some(v),
+            v => return Err(format!("voxel size {v} must be a positive finite number of metres")),
+        };
+        Ok(Self {
+            preset,
+            voxel_size,
+            samples: (header.samples != 0).then_some(header.samples),
+            icp: header.has(RequestFlags::ICP),
+            return_correspondences: header.has(RequestFlags::CORRESPONDENCES),
+            deadline: (header.deadline_ms != 0).then(|| Duration::from_millis(header.deadline_ms.into())),
+        })
+    }
+}

@@ -1,0 +1,153 @@
+//! Service configuration: a TOML file, overridden by command-line flags.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for [`Config`].
+    #[error("invalid config {path}: {source}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's error.
+        source: toml::de::Error,
+    },
+    /// A value is out of range.
+    #[error("invalid config: {0}")]
+    Invalid(String),
+}
+
+/// Request limits.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Limits {
+    /// Most points per cloud; more is answered `TooLarge`.
+    pub max_points: u32,
+    /// Most connected clients (iceoryx2 ports are preallocated for this many).
+    pub max_clients: usize,
+    /// Most requests accepted but not yet answered (queued plus running); one more is answered `Busy`.
+    pub queue_depth: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self { max_points: 500_000, max_clients: 64, queue_depth: 16 }
+    }
+}
+
+/// Everything the service needs to start.
+///
+/// ```
+/// let c: cofinet_service::Config = toml::from_str("engine = \"echo\"\n[limits]\nqueue_depth = 4").unwrap();
+/// assert_eq!(c.limits.queue_depth, 4);
+/// assert!(c.validate().is_ok());
+/// ```
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Engine: `echo`, `slow` (testing); the model engine adds `model`.
+    pub engine: String,
+    /// Weights file of the model engine.
+    pub weights: Option<PathBuf>,
+    /// Default preset (`indoor_3dmatch`, `outdoor_kitti`).
+    pub preset: String,
+    /// Device of the model engine (`cpu`, `wgpu`, `cuda`, ...).
+    pub device: String,
+    /// Service name prefix; `None`: `$COFINET_SERVICE_PREFIX` or `cofinet`.
+    pub service_prefix: Option<String>,
+    /// Exit after this many seconds without a request; 0: never.
+    pub idle_timeout_s: u64,
+    /// On SIGINT/SIGTERM, wait at most this long for in-flight requests.
+    pub drain_timeout_s: u64,
+    /// Interval of housekeeping (dead-peer cleanup, idle check), milliseconds.
+    pub housekeeping_ms: u64,
+    /// Delay per request of the `slow` engine, milliseconds.
+    pub slow_ms: u64,
+    /// Limits.
+    pub limits: Limits,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            engine: "echo".into(),
+            weights: None,
+            preset: "indoor_3dmatch".into(),
+            device: "cpu".into(),
+            service_prefix: None,
+            idle_timeout_s: 0,
+            drain_timeout_s: 30,
+            housekeeping_ms: 1000,
+            slow_ms: 200,
+            limits: Limits::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Reads and validates a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.to_owned(), source })?;
+        let config: Self =
+            toml::from_str(&text).map_err(|source| ConfigError::Parse { path: path.to_owned(), source })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError::Invalid(m));
+        if self.limits.max_points < 3 {
+            return bad(format!("limits.max_points = {} must be >= 3", self.limits.max_points));
+        }
+        if !(1..=4096).contains(&self.limits.max_clients) {
+            return bad(format!("limits.max_clients = {} must be in 1..=4096", self.limits.max_clients));
+        }
+        if !(1..=4096).contains(&self.limits.queue_depth) {
+            return bad(format!("limits.queue_depth = {} must be in 1..=4096", self.limits.queue_depth));
+        }
+        if cofinet_protocol::Preset::from_name(&self.preset).is_none() {
+            return bad(format!("unknown preset {:?} (indoor_3dmatch, outdoor_kitti)", self.preset));
+        }
+        if self.housekeeping_ms == 0 {
+            return bad("housekeeping_ms must be > 0".into());
+        }
+        Ok(())
+    }
+
+    /// `idle_timeout_s` as a duration; `None` when 0.
+    pub fn idle_timeout(&self) -> Option<Duration> {
+        (self.idle_timeout_s > 0).then(|| Duration::from_secs(self.idle_timeout_s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_unknown_keys_and_bad_limits() {
+        assert!(toml::from_str::<Config>("engin = \"echo\"").is_err());
+        let c: Config = toml::from_str("[limits]\nqueue_depth = 0").expect("parses");
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn example_config_parses() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/cofinet.toml");
+        let c = Config::from_file(&path).expect("deploy/cofinet.toml is valid");
+        assert!(c.limits.max_clients >= 32);
+    }
+}

@@ -1,0 +1,75 @@
+//! An engine without a network, for tests and wiring checks.
+
+use super::{Engine, EngineError, EngineInfo, RegisterInput, RegisterOutput};
+use cofinet_protocol::Correspondence;
+
+/// Answers with the translation that maps the source centroid onto the target centroid, deterministically
+/// and at once. Correspondences (if asked for) pair point `i` with point `i`.
+///
+/// ```
+/// use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
+/// let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+/// let tgt = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
+/// let input = RegisterInput { request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
+/// let out = EchoEngine::new().register(&input).unwrap();
+/// assert_eq!(out.transform[0][3], 1.0);
+/// ```
+#[derive(Debug, Default, Clone)]
+pub struct EchoEngine;
+
+impl EchoEngine {
+    /// The engine.
+    pub fn new() -> Self {
+        Self
+    }
+}
+
+/// Mean of the points, summed in order in f64 (so equal inputs give bit-equal results).
+fn centroid(points: &[[f32; 3]]) -> [f64; 3] {
+    let mut sum = [0.0f64; 3];
+    for p in points {
+        for (s, v) in sum.iter_mut().zip(p) {
+            *s += f64::from(*v);
+        }
+    }
+    let n = points.len().max(1) as f64;
+    sum.map(|s| s / n)
+}
+
+/// The echo result for a pair; shared with [`SlowEngine`](super::SlowEngine).
+pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
+    let (cs, ct) = (centroid(input.src), centroid(input.tgt));
+    let mut transform = [[0.0; 4]; 4];
+    for (i, row) in transform.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for k in 0..3 {
+        transform[k][3] = ct[k] - cs[k];
+    }
+    let n = input.src.len().min(input.tgt.len());
+    let correspondences = if input.options.return_correspondences {
+        (0..n as u32).map(|i| Correspondence { src: i, tgt: i, confidence: 1.0 }).collect()
+    } else {
+        Vec::new()
+    };
+    RegisterOutput {
+        transform,
+        inliers: n as u32,
+        fitness: 1.0,
+        inlier_rmse: 0.0,
+        confidence: 1.0,
+        confident: true,
+        timings: Default::default(),
+        correspondences,
+    }
+}
+
+impl Engine for EchoEngine {
+    fn describe(&self) -> EngineInfo {
+        EngineInfo { name: "echo".into(), device: "none".into(), weights: "none (centroid translation)".into() }
+    }
+
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+        Ok(echo(input))
+    }
+}

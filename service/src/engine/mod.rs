@@ -1,0 +1,56 @@
+//! The registration engine behind the service, and the one place that picks it.
+//!
+//! The service never sees the network: it hands validated clouds to an [`Engine`] on a worker thread that
+//! owns the device. Optional [`CpuStages`] run before and after the device call on their own threads, so the
+//! pyramid of the next request and the RANSAC of the previous one overlap the device work.
+
+mod echo;
+mod slow;
+mod types;
+
+pub use echo::EchoEngine;
+pub use slow::SlowEngine;
+pub use types::{EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+
+use crate::Config;
+use std::sync::Arc;
+
+/// A registration backend.
+pub trait Engine: Send {
+    /// Name, device and weights, for the status service and logs.
+    fn describe(&self) -> EngineInfo;
+
+    /// Registers one validated pair (the device part when [`Engine::cpu_stages`] is `Some`).
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError>;
+
+    /// CPU stages to run on their own threads around [`Engine::register`]; `None` (the default) runs
+    /// everything in `register`.
+    fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
+        None
+    }
+}
+
+/// CPU work before and after the device, shared by the pipeline's threads.
+pub trait CpuStages: Send + Sync {
+    /// Before the device (e.g. the pyramid). The value reaches `register` and `finish` as
+    /// [`RegisterInput::prepared`].
+    fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError>;
+
+    /// After the device (e.g. RANSAC on the correspondences `register` left in `output`).
+    fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError>;
+}
+
+/// Builds the engine `config.engine` names. **Extension point**: the model engine adds its arm here
+/// (`"model" => Ok(Box::new(ModelEngine::load(config)?))`).
+///
+/// ```
+/// let engine = cofinet_service::engine::build(&cofinet_service::Config::default()).unwrap();
+/// assert_eq!(engine.describe().name, "echo");
+/// ```
+pub fn build(config: &Config) -> Result<Box<dyn Engine>, EngineError> {
+    match config.engine.as_str() {
+        "echo" => Ok(Box::new(EchoEngine::new())),
+        "slow" => Ok(Box::new(SlowEngine::new(std::time::Duration::from_millis(config.slow_ms)))),
+        other => Err(EngineError::Unavailable(format!("unknown engine {other:?} (available: echo, slow)"))),
+    }
+}

@@ -1,0 +1,81 @@
+//! What goes into and out of an engine.
+
+use cofinet_protocol::{Correspondence, RegisterOptions, StageTimings};
+use std::any::Any;
+
+/// A value of [`CpuStages::prepare`](super::CpuStages::prepare), opaque to the service.
+pub type Prepared = Box<dyn Any + Send>;
+
+/// One validated registration request: both clouds have >= 3 finite points, are not degenerate and
+/// are within the service's limits.
+pub struct RegisterInput<'a> {
+    /// The request's id (for logs).
+    pub request_id: u64,
+    /// Source points (metres).
+    pub src: &'a [[f32; 3]],
+    /// Target points (metres).
+    pub tgt: &'a [[f32; 3]],
+    /// Options of the request, `preset` already resolved against the service default.
+    pub options: RegisterOptions,
+    /// Output of the prepare stage, if the engine has one.
+    pub prepared: Option<&'a Prepared>,
+}
+
+impl std::fmt::Debug for RegisterInput<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RegisterInput")
+            .field("request_id", &self.request_id)
+            .field("n_src", &self.src.len())
+            .field("n_tgt", &self.tgt.len())
+            .field("options", &self.options)
+            .field("prepared", &self.prepared.is_some())
+            .finish()
+    }
+}
+
+/// The result of one registration.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RegisterOutput {
+    /// Maps source into target (`tgt = T * src`), row-major.
+    pub transform: [[f64; 4]; 4],
+    /// Inlier correspondences under `transform`.
+    pub inliers: u32,
+    /// Inlier ratio.
+    pub fitness: f32,
+    /// RMSE of the inliers (metres).
+    pub inlier_rmse: f32,
+    /// Confidence in [0, 1].
+    pub confidence: f32,
+    /// Whether the engine trusts the transform.
+    pub confident: bool,
+    /// Per-stage wall times (the pipeline sets `total`).
+    pub timings: StageTimings,
+    /// Correspondences, returned when the request asked for them.
+    pub correspondences: Vec<Correspondence>,
+}
+
+/// Name, device and weights of an engine.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct EngineInfo {
+    /// `echo`, `slow`, `model`, ...
+    pub name: String,
+    /// Where it runs.
+    pub device: String,
+    /// What it loaded.
+    pub weights: String,
+}
+
+/// Why an engine could not register a pair or could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The engine cannot be built (unknown name, weights missing, no device).
+    #[error("engine unavailable: {0}")]
+    Unavailable(String),
+    /// The input passed the service's checks but the engine refuses it (e.g. wrong scale for the preset);
+    /// answered `InvalidInput`.
+    #[error("{0}")]
+    Rejected(String),
+    /// Anything else; answered `Internal`.
+    #[error("{0}")]
+    Failed(String),
+}

@@ -1,0 +1,221 @@
+//! The worker threads: prepare (CPU) -> engine (device) -> finish (CPU), connected by channels.
+//!
+//! Requests are copied out of shared memory by the server thread (one memcpy) so that the threads own
+//! their data; the server thread keeps the `ActiveRequest` to answer on. Each stage is its own thread, so
+//! with [`CpuStages`] the pyramid of request k+1 and the RANSAC of request k-1 run while request k is on
+//! the device.
+
+use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+use crate::validate::Rejection;
+use cofinet_protocol::{RegisterOptions, StatusCode};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError, channel, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A validated request on its way through the pipeline.
+#[derive(Debug)]
+pub struct Job {
+    /// The server's key for the waiting `ActiveRequest`.
+    pub id: u64,
+    /// The client's request id.
+    pub request_id: u64,
+    /// Source points.
+    pub src: Vec<[f32; 3]>,
+    /// Target points.
+    pub tgt: Vec<[f32; 3]>,
+    /// Decoded options.
+    pub options: RegisterOptions,
+    /// When the server received it.
+    pub received: Instant,
+}
+
+/// The outcome of a [`Job`].
+#[derive(Debug)]
+pub struct JobResult {
+    /// The job's id.
+    pub id: u64,
+    /// The registration or why there is none.
+    pub outcome: Result<RegisterOutput, Rejection>,
+    /// Time from receipt until the engine started on it.
+    pub queue_us: u64,
+}
+
+/// Makes, on the finishing thread, the function that wakes the server thread after each result. (iceoryx2
+/// ports are not `Send`, so the notifier is created on the thread that uses it.)
+pub type WakerFactory = Box<dyn FnOnce() -> Box<dyn FnMut()> + Send>;
+
+/// The running pipeline.
+pub struct Pipeline {
+    jobs: Option<SyncSender<Job>>,
+    results: Receiver<JobResult>,
+    threads: Vec<JoinHandle<()>>,
+    info: EngineInfo,
+}
+
+struct Staged {
+    job: Job,
+    prepared: Result<Option<Prepared>, Rejection>,
+    prepare_us: u64,
+}
+
+struct Done {
+    staged: Staged,
+    output: Result<RegisterOutput, Rejection>,
+    queue_us: u64,
+    device_us: u64,
+}
+
+fn micros(since: Instant) -> u64 {
+    u64::try_from(since.elapsed().as_micros()).unwrap_or(u64::MAX)
+}
+
+fn to_rejection(e: EngineError) -> Rejection {
+    match e {
+        EngineError::Rejected(m) => Rejection::new(StatusCode::InvalidInput, m),
+        other => Rejection::new(StatusCode::Internal, other.to_string()),
+    }
+}
+
+fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, EngineError>) -> Result<T, Rejection> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r.map_err(to_rejection),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            tracing::error!(stage = what, "engine panicked: {msg}");
+            Err(Rejection::new(StatusCode::Internal, format!("engine panicked in {what}: {msg}")))
+        }
+    }
+}
+
+fn input<'a>(job: &'a Job, prepared: Option<&'a Prepared>) -> RegisterInput<'a> {
+    RegisterInput { request_id: job.request_id, src: &job.src, tgt: &job.tgt, options: job.options, prepared }
+}
+
+impl Pipeline {
+    /// Starts the three threads. `capacity` bounds every channel; the server never has more than that
+    /// many jobs in flight, so no send blocks.
+    pub fn start(engine: Box<dyn Engine>, capacity: usize, make_waker: WakerFactory) -> std::io::Result<Self> {
+        let info = engine.describe();
+        let stages = engine.cpu_stages();
+        let (job_tx, job_rx) = sync_channel::<Job>(capacity);
+        let (staged_tx, staged_rx) = sync_channel::<Staged>(capacity);
+        let (done_tx, done_rx) = sync_channel::<Done>(capacity);
+        let (result_tx, result_rx) = channel::<JobResult>();
+        let prep_stages = stages.clone();
+        let threads = vec![
+            std::thread::Builder::new()
+                .name("cofinet-prepare".into())
+                .spawn(move || prepare_loop(job_rx, staged_tx, prep_stages))?,
+            std::thread::Builder::new()
+                .name("cofinet-engine".into())
+                .spawn(move || engine_loop(engine, staged_rx, done_tx))?,
+            std::thread::Builder::new()
+                .name("cofinet-finish".into())
+                .spawn(move || finish_loop(done_rx, result_tx, stages, make_waker))?,
+        ];
+        Ok(Self { jobs: Some(job_tx), results: result_rx, threads, info })
+    }
+
+    /// The engine's description.
+    pub fn info(&self) -> &EngineInfo {
+        &self.info
+    }
+
+    /// Hands a job to the pipeline; gives it back if the pipeline is full or gone.
+    pub fn submit(&self, job: Job) -> Result<(), Job> {
+        match &self.jobs {
+            Some(tx) => tx.try_send(job).map_err(|e| match e {
+                TrySendError::Full(j) | TrySendError::Disconnected(j) => j,
+            }),
+            None => Err(job),
+        }
+    }
+
+    /// A finished job, if any.
+    pub fn try_result(&self) -> Option<JobResult> {
+        self.results.try_recv().ok()
+    }
+
+    /// Waits up to `timeout` for a finished job; `None` on timeout or when the pipeline has stopped.
+    pub fn result_timeout(&self, timeout: Duration) -> Option<JobResult> {
+        match self.results.recv_timeout(timeout) {
+            Ok(r) => Some(r),
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
+        }
+    }
+
+    /// Stops accepting jobs and joins the threads once they have finished what they hold.
+    pub fn shutdown(mut self) {
+        self.jobs = None;
+        for t in self.threads.drain(..) {
+            if t.join().is_err() {
+                tracing::error!("a pipeline thread panicked");
+            }
+        }
+    }
+}
+
+fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>) {
+    for job in jobs {
+        let start = Instant::now();
+        let prepared = match &stages {
+            Some(s) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
+            None => Ok(None),
+        };
+        let staged = Staged { job, prepared, prepare_us: micros(start) };
+        if out.send(staged).is_err() {
+            return;
+        }
+    }
+}
+
+fn engine_loop(mut engine: Box<dyn Engine>, staged: Receiver<Staged>, out: SyncSender<Done>) {
+    for s in staged {
+        let queue_us = micros(s.job.received);
+        let start = Instant::now();
+        let expired = s.job.options.deadline.is_some_and(|d| s.job.received.elapsed() > d);
+        let output = match (&s.prepared, expired) {
+            (_, true) => Err(Rejection::new(
+                StatusCode::DeadlineExceeded,
+                format!("waited {} ms in the queue, the deadline was {:?}", queue_us / 1000, s.job.options.deadline),
+            )),
+            (Err(e), false) => Err(e.clone()),
+            (Ok(p), false) => guarded("register", || engine.register(&input(&s.job, p.as_ref()))),
+        };
+        let done = Done { device_us: micros(start), staged: s, output, queue_us };
+        if out.send(done).is_err() {
+            return;
+        }
+    }
+}
+
+fn finish_loop(
+    done: Receiver<Done>,
+    out: Sender<JobResult>,
+    stages: Option<Arc<dyn CpuStages>>,
+    make_waker: WakerFactory,
+) {
+    let mut wake = make_waker();
+    for d in done {
+        let start = Instant::now();
+        let Done { staged, output, queue_us, device_us } = d;
+        let outcome = output.and_then(|mut o| {
+            if let Some(s) = &stages {
+                let prepared = staged.prepared.as_ref().ok().and_then(|p| p.as_ref());
+                guarded("finish", || s.finish(&input(&staged.job, prepared), &mut o))?;
+            }
+            o.timings.total = staged.prepare_us + device_us + micros(start);
+            Ok(o)
+        });
+        if out.send(JobResult { id: staged.job.id, outcome, queue_us }).is_err() {
+            return;
+        }
+        wake();
+    }
+}
