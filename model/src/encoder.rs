@@ -70,18 +70,24 @@ impl EncoderBlock {
     pub fn forward(&self, x: Tensor<2>, p: &PyramidTensors) -> Tensor<2> {
         let l = self.level;
         if self.kind == 0 {
-            let y = self.KPConv.forward(p.points[l].clone(), p.points[l].clone(), p.neighbors[l].clone(), x);
+            let pts = &p.host.levels[l].points;
+            let y = self.KPConv.forward(pts, pts, &p.host.levels[l].neighbors, p.neighbors[l].clone(), x);
             return leaky(instance_norm_rows(y));
         }
         let strided = self.kind == 2;
         // Step 1: queries and neighbourhoods (next level and pools when strided).
-        let (q, nb) = if strided { (p.points[l + 1].clone(), p.pools[l].clone()) } else { (p.points[l].clone(), p.neighbors[l].clone()) };
+        let level = &p.host.levels[l];
+        let (q, nb_host, nb) = if strided {
+            (&p.host.levels[l + 1].points, &level.pools, p.pools[l].clone())
+        } else {
+            (&level.points, &level.neighbors, p.neighbors[l].clone())
+        };
         // Step 2: reduce, convolve, expand.
         let mut y = x.clone();
         if let Some(u) = &self.unary1 {
             y = u.forward(y);
         }
-        y = self.KPConv.forward(q, p.points[l].clone(), nb.clone(), y);
+        y = self.KPConv.forward(q, &level.points, nb_host, nb.clone(), y);
         y = leaky(instance_norm_rows(y));
         if let Some(u) = &self.unary2 {
             y = u.forward(y);

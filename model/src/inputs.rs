@@ -2,6 +2,7 @@
 
 use burn::prelude::*;
 use cofinet::geometry::{Neighbors, Pyramid};
+use std::sync::Arc;
 
 /// Device copies of a [`Pyramid`]: points (N_l, 3) and index matrices per level.
 #[derive(Debug, Clone)]
@@ -16,6 +17,8 @@ pub struct PyramidTensors {
     pub upsamples: Vec<Tensor<2, Int>>,
     /// `[n_src, n_tgt]` per level.
     pub lengths: Vec<[usize; 2]>,
+    /// The host pyramid (KPConv computes its kernel influences from host points).
+    pub host: Arc<Pyramid>,
 }
 
 fn index_tensor(n: &Neighbors, device: &Device) -> Tensor<2, Int> {
@@ -44,6 +47,7 @@ impl PyramidTensors {
             pools: pyramid.levels[..last].iter().map(|l| index_tensor(&l.pools, device)).collect(),
             upsamples: pyramid.levels[..last].iter().map(|l| first_column(&l.upsamples, device)).collect(),
             lengths: pyramid.levels.iter().map(|l| l.lengths).collect(),
+            host: Arc::new(pyramid.clone()),
         }
     }
 }

@@ -80,13 +80,13 @@ pub fn instance_norm<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
 fn blocked_row_sum(x: Tensor<2>) -> Tensor<2> {
     const BLOCK: usize = 256;
     let [n, c] = x.dims();
-    if n <= BLOCK {
+    let full = n / BLOCK * BLOCK;
+    if full == 0 {
         return x.sum_dim(0);
     }
-    let padded = n.div_ceil(BLOCK) * BLOCK;
-    let device = x.device();
-    let x = Tensor::cat(vec![x, Tensor::zeros([padded - n, c], &device)], 0);
-    x.reshape([padded / BLOCK, BLOCK, c]).sum_dim(1).sum_dim(0).reshape([1, c])
+    // Whole blocks as a (n / 256, 256, C) view, then the remaining rows.
+    let blocks = x.clone().slice([0..full, 0..c]).reshape([full / BLOCK, BLOCK, c]).sum_dim(1).sum_dim(0).reshape([1, c]);
+    if full == n { blocks } else { blocks + x.slice([full..n, 0..c]).sum_dim(0) }
 }
 
 /// InstanceNorm1d over all stacked rows of a (N, C) point-feature matrix (the backbone's "batch norm").

@@ -1,1 +1,21 @@
 //! The cofinet registration daemon.
+//!
+//! [`run`] serves registrations over iceoryx2 (see `cofinet-protocol` for the wire format) until SIGINT /
+//! SIGTERM or an idle timeout. Requests are validated ([`validate`]) on the event-loop thread, copied out
+//! of shared memory into a bounded queue, and registered by an [`engine::Engine`] on its own thread
+//! ([`pipeline`]). The engine is chosen by [`engine::build`].
+
+mod cleanup;
+mod config;
+pub mod engine;
+mod error;
+pub mod pipeline;
+mod server;
+mod stats;
+pub mod validate;
+
+pub use cleanup::remove_dead_nodes;
+pub use config::{Config, ConfigError, Limits};
+pub use error::ServiceError;
+pub use server::{RunSummary, StopReason, run};
+pub use stats::Stats;

@@ -1,0 +1,462 @@
+//! The event loop: one thread owns every iceoryx2 port and sleeps on a WaitSet until a client or the
+//! pipeline wakes it, or the housekeeping interval passes.
+
+use crate::cleanup::remove_dead_nodes;
+use crate::engine::{Engine, RegisterOutput};
+use crate::error::{ServiceError, ipc_err};
+use crate::pipeline::{Job, JobResult, Pipeline, WakerFactory};
+use crate::validate::{Rejection, check_header, copy_cloud};
+use crate::{Config, Stats};
+use cofinet_protocol::{
+    Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, Preset, RequestHeader, ResponseFlags,
+    ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
+};
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+use tracing::{debug, info, warn};
+
+type RegServer = Server<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
+type RegActive = ActiveRequest<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
+type StatusServer = Server<ipc::Service, StatusRequest, (), StatusReport, ()>;
+
+/// Why [`run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// No request for `idle_timeout_s`.
+    IdleTimeout,
+}
+
+/// What the service did before it stopped.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// Why it stopped.
+    pub reason: StopReason,
+    /// Requests answered Ok.
+    pub ok: u64,
+    /// Requests answered otherwise.
+    pub failed: u64,
+    /// In-flight requests left unanswered when the drain timeout passed.
+    pub abandoned: usize,
+}
+
+struct InFlight {
+    active: RegActive,
+    request_id: u64,
+    reply_to: u128,
+    received: Instant,
+}
+
+/// Everything the loop touches, borrowed from `run`'s stack.
+struct Loop<'a> {
+    config: &'a Config,
+    server: &'a RegServer,
+    status: &'a StatusServer,
+    reply: &'a Notifier<ipc::Service>,
+    pipeline: &'a Pipeline,
+    default_preset: Preset,
+    in_flight: HashMap<u64, InFlight>,
+    next_id: u64,
+    stats: Stats,
+    started: Instant,
+    last_activity: Instant,
+    draining: bool,
+}
+
+/// Serves until SIGINT/SIGTERM (then drains) or the idle timeout. Builds every iceoryx2 resource, cleans
+/// those of dead nodes first, and starts the pipeline on `engine`.
+pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, ServiceError> {
+    config.validate()?;
+    let names = ServiceNames::resolve(config.service_prefix.as_deref());
+    let iox = iox_config()?;
+    let node = NodeBuilder::new()
+        .config(&iox)
+        .create::<ipc::Service>()
+        .map_err(ipc_err("creating the node"))?;
+    remove_dead_nodes(&node);
+
+    let limits = &config.limits;
+    let max_nodes = limits.max_clients + 8;
+    let register = node
+        .service_builder(&ServiceNames::iox(&names.register)?)
+        .request_response::<[f32], [Correspondence]>()
+        .request_user_header::<RequestHeader>()
+        .response_user_header::<ResponseHeader>()
+        .max_clients(limits.max_clients)
+        .max_servers(1)
+        .max_nodes(max_nodes)
+        .open_or_create()
+        .map_err(ipc_err("opening the register service"))?;
+    let server = register
+        .server_builder()
+        .initial_max_slice_len(1024)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(|e| ServiceError::Ipc {
+            what: "creating the register server (is another cofinet-service serving this prefix?)",
+            detail: format!("{e:?}"),
+        })?;
+    let status_service = node
+        .service_builder(&ServiceNames::iox(&names.status)?)
+        .request_response::<StatusRequest, StatusReport>()
+        .max_clients(limits.max_clients)
+        .max_servers(1)
+        .max_nodes(max_nodes)
+        .open_or_create()
+        .map_err(ipc_err("opening the status service"))?;
+    let status = status_service.server_builder().create().map_err(ipc_err("creating the status server"))?;
+    let wake = node
+        .service_builder(&ServiceNames::iox(&names.wake)?)
+        .event()
+        .max_notifiers(limits.max_clients + 4)
+        .max_listeners(2)
+        .max_nodes(max_nodes)
+        .open_or_create()
+        .map_err(ipc_err("opening the wake event service"))?;
+    let wake_listener = wake.listener_builder().create().map_err(ipc_err("creating the wake listener"))?;
+    let reply_service = node
+        .service_builder(&ServiceNames::iox(&names.reply)?)
+        .event()
+        .max_listeners(limits.max_clients + 4)
+        .max_notifiers(4)
+        .max_nodes(max_nodes)
+        .open_or_create()
+        .map_err(ipc_err("opening the reply event service"))?;
+    let reply = reply_service.notifier_builder().create().map_err(ipc_err("creating the reply notifier"))?;
+
+    let pipeline = Pipeline::start(engine, limits.queue_depth, waker_factory(iox.clone(), names.wake.clone()))?;
+    let info = pipeline.info().clone();
+    info!(
+        prefix = %names.prefix, engine = %info.name, device = %info.device, weights = %info.weights,
+        max_points = limits.max_points, max_clients = limits.max_clients, queue_depth = limits.queue_depth,
+        "cofinet-service ready on {}", names.register
+    );
+
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(ipc_err("creating the waitset"))?;
+    let _wake_guard = waitset.attach_notification(&wake_listener).map_err(ipc_err("attaching the listener"))?;
+    let housekeeping = Duration::from_millis(config.housekeeping_ms);
+    let _tick = waitset.attach_interval(housekeeping).map_err(ipc_err("attaching the interval"))?;
+
+    let mut state = Loop {
+        config,
+        server: &server,
+        status: &status,
+        reply: &reply,
+        pipeline: &pipeline,
+        default_preset: Preset::from_name(&config.preset).unwrap_or(Preset::IndoorThreeDMatch),
+        in_flight: HashMap::new(),
+        next_id: 1,
+        stats: Stats::default(),
+        started: Instant::now(),
+        last_activity: Instant::now(),
+        draining: false,
+    };
+    let mut last_housekeeping = Instant::now();
+    let reason = loop {
+        let run = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(ipc_err("waiting on the waitset"))?;
+        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            break StopReason::Signal;
+        }
+        // Drain the listener, or the WaitSet wakes at once again.
+        if let Err(e) = wake_listener.try_wait(|_| {}) {
+            warn!("draining the wake listener failed: {e:?}");
+        }
+        state.pump();
+        if last_housekeeping.elapsed() >= housekeeping {
+            last_housekeeping = Instant::now();
+            remove_dead_nodes(&node);
+            if let Some(idle) = config.idle_timeout()
+                && state.in_flight.is_empty()
+                && state.last_activity.elapsed() >= idle
+            {
+                break StopReason::IdleTimeout;
+            }
+        }
+    };
+    info!(?reason, in_flight = state.in_flight.len(), "stopping: draining in-flight requests");
+    let abandoned = state.drain(Duration::from_secs(config.drain_timeout_s));
+    let summary = RunSummary { reason, ok: state.stats.ok, failed: state.stats.failed, abandoned };
+    drop(state);
+    if abandoned == 0 {
+        pipeline.shutdown();
+    }
+    info!(ok = summary.ok, failed = summary.failed, abandoned, "cofinet-service stopped");
+    Ok(summary)
+}
+
+/// The finish thread's waker: its own node and a notifier on the wake service.
+fn waker_factory(iox: iceoryx2::config::Config, wake_name: String) -> WakerFactory {
+    Box::new(move || {
+        let make = || -> Result<(Node<ipc::Service>, Notifier<ipc::Service>), String> {
+            let node = NodeBuilder::new()
+                .config(&iox)
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| format!("{e:?}"))?;
+            let name = ServiceNames::iox(&wake_name).map_err(|e| e.to_string())?;
+            let service = node.service_builder(&name).event().open().map_err(|e| format!("{e:?}"))?;
+            let notifier = service.notifier_builder().create().map_err(|e| format!("{e:?}"))?;
+            Ok((node, notifier))
+        };
+        match make() {
+            Ok((node, notifier)) => Box::new(move || {
+                let _keep = &node;
+                if let Err(e) = notifier.notify() {
+                    warn!("cannot wake the server thread: {e:?}");
+                }
+            }),
+            Err(e) => {
+                warn!("no waker for the pipeline ({e}); results wait for the housekeeping tick");
+                Box::new(|| {})
+            }
+        }
+    })
+}
+
+fn micros(d: Duration) -> u64 {
+    u64::try_from(d.as_micros()).unwrap_or(u64::MAX)
+}
+
+impl Loop<'_> {
+    /// Handles everything pending: finished jobs, new requests, status queries.
+    fn pump(&mut self) {
+        while let Some(result) = self.pipeline.try_result() {
+            self.finish(result);
+        }
+        self.receive_requests();
+        self.answer_status();
+    }
+
+    fn receive_requests(&mut self) {
+        loop {
+            match self.server.receive() {
+                Ok(Some(active)) => self.accept(active),
+                Ok(None) => return,
+                Err(e) => {
+                    warn!("receiving a request failed: {e:?}");
+                    return;
+                }
+            }
+        }
+    }
+
+    fn accept(&mut self, active: RegActive) {
+        let received = Instant::now();
+        self.last_activity = received;
+        let header = *active.user_header();
+        let rid = header.request_id;
+        debug!(request_id = rid, n_src = header.n_src, n_tgt = header.n_tgt, "request received");
+        if self.draining {
+            return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, "the service is shutting down"));
+        }
+        let payload = active.payload();
+        let mut options = match check_header(&header, payload.len(), &self.config.limits) {
+            Ok(o) => o,
+            Err(r) => return self.reject(&active, &header, received, r),
+        };
+        if self.in_flight.len() >= self.config.limits.queue_depth {
+            let msg = format!("{} requests in flight, the queue holds {}", self.in_flight.len(), self.config.limits.queue_depth);
+            return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, msg));
+        }
+        let split = header.n_src as usize * FLOATS_PER_POINT;
+        let clouds = copy_cloud("src", &payload[..split]).and_then(|s| Ok((s, copy_cloud("tgt", &payload[split..])?)));
+        let (src, tgt) = match clouds {
+            Ok(c) => c,
+            Err(r) => return self.reject(&active, &header, received, r),
+        };
+        if options.preset == Preset::Default {
+            options.preset = self.default_preset;
+        }
+        let id = self.next_id;
+        self.next_id += 1;
+        let job = Job { id, request_id: rid, src, tgt, options, received };
+        if self.pipeline.submit(job).is_err() {
+            let r = Rejection::new(StatusCode::Internal, "the engine pipeline has stopped");
+            return self.reject(&active, &header, received, r);
+        }
+        self.in_flight.insert(id, InFlight { active, request_id: rid, reply_to: header.reply_to, received });
+    }
+
+    fn reject(&mut self, active: &RegActive, header: &RequestHeader, received: Instant, r: Rejection) {
+        let busy = r.code == StatusCode::Busy;
+        if busy {
+            debug!(request_id = header.request_id, "busy: {}", r.message);
+        } else {
+            warn!(request_id = header.request_id, status = r.code.name(), "rejected: {}", r.message);
+        }
+        let mut h = ResponseHeader::failure(header.request_id, r.code, &r.message);
+        h.service_us = micros(received.elapsed());
+        self.respond(active, header.request_id, header.reply_to, &h, &[]);
+        self.stats.record_failure(busy);
+    }
+
+    fn finish(&mut self, result: JobResult) {
+        let Some(f) = self.in_flight.remove(&result.id) else {
+            warn!(job = result.id, "result for an unknown job");
+            return;
+        };
+        let service_us = micros(f.received.elapsed());
+        match result.outcome.and_then(|o| check_output(&o).map(|()| o)) {
+            Ok(out) => {
+                let h = ok_header(f.request_id, &out, result.queue_us, service_us);
+                info!(
+                    request_id = f.request_id, inliers = out.inliers, fitness = out.fitness,
+                    total_us = out.timings.total, queue_us = result.queue_us, service_us, "registered"
+                );
+                let corr = if h.n_correspondences > 0 { &out.correspondences[..] } else { &[] };
+                self.respond(&f.active, f.request_id, f.reply_to, &h, corr);
+                self.stats.record_ok(&out.timings, result.queue_us, service_us);
+            }
+            Err(r) => {
+                warn!(request_id = f.request_id, status = r.code.name(), "failed: {}", r.message);
+                let mut h = ResponseHeader::failure(f.request_id, r.code, &r.message);
+                h.queue_us = result.queue_us;
+                h.service_us = service_us;
+                self.respond(&f.active, f.request_id, f.reply_to, &h, &[]);
+                self.stats.record_failure(false);
+            }
+        }
+    }
+
+    fn respond(&self, active: &RegActive, request_id: u64, reply_to: u128, h: &ResponseHeader, corr: &[Correspondence]) {
+        if !active.is_connected() {
+            debug!(request_id, "client gone before the answer");
+            return;
+        }
+        let sent = active.loan_slice_uninit(corr.len()).map_err(|e| format!("{e:?}")).and_then(|mut r| {
+            *r.user_header_mut() = *h;
+            r.write_from_slice(corr).send().map_err(|e| format!("{e:?}"))
+        });
+        match sent {
+            Ok(()) => notify(self.reply, reply_to),
+            Err(e) => warn!(request_id, "cannot send the response: {e}"),
+        }
+    }
+
+    fn answer_status(&mut self) {
+        loop {
+            match self.status.receive() {
+                Ok(Some(active)) => {
+                    let query = *active.payload();
+                    let report = self.report();
+                    match active.send_copy(report) {
+                        Ok(()) => notify(self.reply, query.reply_to),
+                        Err(e) => warn!("cannot answer a status query: {e:?}"),
+                    }
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    warn!("receiving a status query failed: {e:?}");
+                    return;
+                }
+            }
+        }
+    }
+
+    fn report(&self) -> StatusReport {
+        let info = self.pipeline.info();
+        StatusReport {
+            version: PROTOCOL_VERSION,
+            ready: u32::from(!self.draining),
+            pid: std::process::id(),
+            queue_depth: u32::try_from(self.in_flight.len()).unwrap_or(u32::MAX),
+            queue_capacity: u32::try_from(self.config.limits.queue_depth).unwrap_or(u32::MAX),
+            max_points: self.config.limits.max_points,
+            uptime_s: self.started.elapsed().as_secs_f64(),
+            requests_ok: self.stats.ok,
+            requests_failed: self.stats.failed,
+            requests_busy: self.stats.busy,
+            engine: FixedText::new(&info.name),
+            device: FixedText::new(&info.device),
+            weights: FixedText::new(&info.weights),
+            stages: self.stats.stage_stats(),
+            queue: self.stats.queue_stats(),
+            service: self.stats.service_stats(),
+        }
+    }
+
+    /// Answers the in-flight requests as they finish (new ones get Busy) until none is left or `timeout`
+    /// passes; returns how many were left.
+    fn drain(&mut self, timeout: Duration) -> usize {
+        self.draining = true;
+        let deadline = Instant::now() + timeout;
+        while !self.in_flight.is_empty() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            if let Some(result) = self.pipeline.result_timeout(left.min(Duration::from_millis(50))) {
+                self.finish(result);
+            }
+            self.receive_requests();
+            self.answer_status();
+        }
+        let abandoned = self.in_flight.len();
+        for (_, f) in self.in_flight.drain() {
+            let h = ResponseHeader::failure(f.request_id, StatusCode::Internal, "the service stopped before finishing");
+            if f.active.is_connected()
+                && let Ok(mut r) = f.active.loan_slice_uninit(0)
+            {
+                *r.user_header_mut() = h;
+                let _ = r.write_from_slice(&[]).send();
+                notify(self.reply, f.reply_to);
+            }
+        }
+        abandoned
+    }
+}
+
+/// Wakes exactly the listener `reply_to` names.
+fn notify(reply: &Notifier<ipc::Service>, reply_to: u128) {
+    if reply_to == 0 {
+        return;
+    }
+    reply.for_each_listener(|monofier, details| {
+        if details.listener_id.value() == reply_to {
+            if let Err(e) = monofier.notify() {
+                debug!("cannot wake client listener: {e:?}");
+            }
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+}
+
+/// An engine result the service will not pass on.
+fn check_output(out: &RegisterOutput) -> Result<(), Rejection> {
+    if out.transform.iter().flatten().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Rejection::new(StatusCode::Internal, "the engine returned a non-finite transform"))
+    }
+}
+
+fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u64) -> ResponseHeader {
+    let mut transform = [0.0; 16];
+    for (dst, src) in transform.iter_mut().zip(out.transform.iter().flatten()) {
+        *dst = *src;
+    }
+    ResponseHeader {
+        request_id,
+        transform,
+        inliers: out.inliers,
+        n_correspondences: u32::try_from(out.correspondences.len()).unwrap_or(u32::MAX),
+        fitness: out.fitness,
+        inlier_rmse: out.inlier_rmse,
+        confidence: out.confidence,
+        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 },
+        timings: out.timings,
+        queue_us,
+        service_us,
+        ..ResponseHeader::default()
+    }
+}

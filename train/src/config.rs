@@ -1,0 +1,230 @@
+//! Training configuration (TOML, every field optional) with the reference's defaults scaled to the chosen
+//! training voxel. Radii given in metres; `None` means "the reference value scaled by voxel / 0.025".
+
+use crate::error::TrainError;
+use cofinet::geometry::PyramidSettings;
+use cofinet_model::ModelConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Network widths (the rest of [`ModelConfig`] follows the 3DMatch model and `voxel`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelSection {
+    /// Width of the first encoder level (3DMatch: 128).
+    pub first_feats_dim: usize,
+    /// Coarse attention width b (256).
+    pub gnn_feats_dim: usize,
+    /// Dense descriptor width c (32).
+    pub final_feats_dim: usize,
+    /// Patch size k (64).
+    pub patch_size: usize,
+    /// Sinkhorn iterations of both solvers (100).
+    pub sinkhorn_iters: usize,
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        let m = ModelConfig::default();
+        Self { first_feats_dim: m.first_feats_dim, gnn_feats_dim: m.gnn_feats_dim, final_feats_dim: m.final_feats_dim, patch_size: m.patch_size, sinkhorn_iters: m.sinkhorn_iters }
+    }
+}
+
+/// Which optimiser.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// Adam (reference: betas 0.9/0.99, eps 1e-8, L2 weight decay 1e-6).
+    Adam,
+    /// Plain SGD (tests).
+    Sgd,
+}
+
+/// Noise model of the augmentation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoiseKind {
+    /// N(0, noise^2) per coordinate.
+    Gaussian,
+    /// U(-noise/2, noise/2) per coordinate (what the reference's dataset code actually does).
+    Uniform,
+}
+
+/// Everything a training run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Network widths.
+    pub model: ModelSection,
+    /// Training voxel (= the pyramid's first_subsampling_dl) in metres. 3DMatch: 0.025; 0.05 fits 2 CPU cores.
+    pub voxel: f32,
+    /// At most this many points per cloud after voxelisation (random subset per step).
+    pub max_points: usize,
+    /// GT point-correspondence radius tau_p for the coarse weights (reference overlap_radius 0.0375 at 0.025).
+    pub overlap_radius: Option<f32>,
+    /// Fine GT radius for B~ (reference pos_margin 0.1 at 0.025).
+    pub fine_radius: Option<f32>,
+    /// Coarse node pairs sampled per step for the fine loss (reference corr_sel 128).
+    pub corr_sel: usize,
+    /// Sample with replacement (numpy's default in the reference) or up to corr_sel without.
+    pub corr_replace: bool,
+    /// lambda in L = L_c + lambda L_f (paper: 1).
+    pub lambda: f32,
+    /// Optimiser.
+    pub optimizer: OptimizerKind,
+    /// Initial learning rate (reference 3e-4 train yaml, 1e-4 test yaml).
+    pub lr: f64,
+    /// Adam beta_1.
+    pub beta1: f32,
+    /// Adam beta_2 (reference 0.99).
+    pub beta2: f32,
+    /// Adam epsilon (torch 1e-8).
+    pub epsilon: f32,
+    /// L2 weight decay (reference 1e-6).
+    pub weight_decay: f32,
+    /// Exponential decay factor per epoch-equivalent (reference 0.95).
+    pub lr_decay: f64,
+    /// Steps per epoch-equivalent.
+    pub steps_per_epoch: u64,
+    /// Total steps.
+    pub steps: u64,
+    /// Checkpoint every N steps (0 = only at the end).
+    pub checkpoint_every: u64,
+    /// Validate every N steps (0 = never).
+    pub validate_every: u64,
+    /// Held-in synthetic pairs used for validation.
+    pub validate_pairs: usize,
+    /// RANSAC iterations during validation (the benchmark uses 50k).
+    pub validate_ransac_iters: usize,
+    /// Random rotation augmentation.
+    pub rotate: bool,
+    /// Noise amplitude in metres (reference augment_noise 0.005).
+    pub noise: f32,
+    /// Noise model.
+    pub noise_kind: NoiseKind,
+    /// Seed of the model init, the data order and every random choice of a step.
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            model: ModelSection::default(),
+            voxel: 0.05,
+            max_points: 6000,
+            overlap_radius: None,
+            fine_radius: None,
+            corr_sel: 128,
+            corr_replace: true,
+            lambda: 1.0,
+            optimizer: OptimizerKind::Adam,
+            lr: 3e-4,
+            beta1: 0.9,
+            beta2: 0.99,
+            epsilon: 1e-8,
+            weight_decay: 1e-6,
+            lr_decay: 0.95,
+            steps_per_epoch: 500,
+            steps: 2000,
+            checkpoint_every: 100,
+            validate_every: 200,
+            validate_pairs: 4,
+            validate_ransac_iters: 10_000,
+            rotate: true,
+            noise: 0.005,
+            noise_kind: NoiseKind::Gaussian,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Reads a TOML file (missing fields take the defaults).
+    pub fn from_toml_file(path: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        toml::from_str(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// A small network for tests and quick experiments.
+    pub fn tiny() -> Self {
+        Self { model: ModelSection { first_feats_dim: 32, gnn_feats_dim: 64, final_feats_dim: 16, patch_size: 32, sinkhorn_iters: 20 }, ..Self::default() }
+    }
+
+    /// Scale from the reference voxel (0.025 m) to ours.
+    fn scale(&self) -> f32 {
+        self.voxel / 0.025
+    }
+
+    /// tau_p for the coarse weights.
+    pub fn overlap_radius(&self) -> f32 {
+        self.overlap_radius.unwrap_or(0.0375 * self.scale())
+    }
+
+    /// tau_p for B~.
+    pub fn fine_radius(&self) -> f32 {
+        self.fine_radius.unwrap_or(0.1 * self.scale())
+    }
+
+    /// The network configuration.
+    pub fn model_config(&self) -> ModelConfig {
+        let m = &self.model;
+        ModelConfig {
+            first_subsampling_dl: self.voxel,
+            first_feats_dim: m.first_feats_dim,
+            gnn_feats_dim: m.gnn_feats_dim,
+            final_feats_dim: m.final_feats_dim,
+            patch_size: m.patch_size,
+            sinkhorn_iters: m.sinkhorn_iters,
+            ..ModelConfig::default()
+        }
+    }
+
+    /// The pyramid geometry.
+    pub fn pyramid(&self) -> PyramidSettings {
+        PyramidSettings { first_subsampling_dl: self.voxel, ..PyramidSettings::default() }
+    }
+
+    /// Learning rate at `step`: lr * decay^(step / steps_per_epoch).
+    pub fn lr_at(&self, step: u64) -> f64 {
+        self.lr * self.lr_decay.powi((step / self.steps_per_epoch.max(1)) as i32)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let bad = |m: &str| Err(TrainError::Config(m.to_string()));
+        if !(self.voxel > 0.0 && self.voxel.is_finite()) {
+            return bad("voxel must be positive");
+        }
+        if self.max_points < 100 {
+            return bad("max_points must be at least 100");
+        }
+        if self.corr_sel == 0 || self.model.patch_size == 0 {
+            return bad("corr_sel and model.patch_size must be positive");
+        }
+        if !(self.lr > 0.0) || !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
+            return bad("lr must be positive and lr_decay in (0, 1]");
+        }
+        if self.model.first_feats_dim % 2 != 0 || self.model.gnn_feats_dim % 4 != 0 || self.model.final_feats_dim % 4 != 0 {
+            return bad("first_feats_dim must be even, gnn_feats_dim and final_feats_dim multiples of 4 (4 heads)");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_partial_files() {
+        let c = TrainConfig::default();
+        let text = toml::to_string(&c).expect("serialise");
+        let back: TrainConfig = toml::from_str(&text).expect("parse");
+        assert_eq!(back, c);
+        let partial: TrainConfig = toml::from_str("voxel = 0.08\n[model]\npatch_size = 16\n").expect("parse");
+        assert_eq!(partial.model.patch_size, 16);
+        assert!((partial.overlap_radius() - 0.12).abs() < 1e-6);
+        assert!(toml::from_str::<TrainConfig>("nope = 1").is_err());
+        assert!((c.lr_at(1000) - 3e-4 * 0.95f64.powi(2)).abs() < 1e-12);
+    }
+}

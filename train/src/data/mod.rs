@@ -1,0 +1,36 @@
+//! Where training pairs come from: endless synthetic rooms, a folder of PLY pairs with `pairs.json`, or pairs
+//! cut from single real scans. Every source is deterministic in the index.
+
+mod crops;
+mod folder;
+mod synthetic;
+
+pub use crops::{CropSettings, CropSource};
+pub use folder::{FolderPair, FolderSource, read_pairs_json};
+pub use synthetic::SyntheticSource;
+
+use crate::error::DataError;
+use nalgebra::Matrix4;
+
+/// One registration pair with ground truth `tgt = gt * src` (metres).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainPair {
+    /// For logs.
+    pub name: String,
+    /// Source points.
+    pub src: Vec<[f32; 3]>,
+    /// Target points.
+    pub tgt: Vec<[f32; 3]>,
+    /// Maps src into tgt.
+    pub gt: Matrix4<f64>,
+}
+
+/// A deterministic, indexable stream of pairs.
+pub trait PairSource: Send + Sync {
+    /// Number of distinct pairs; `None` for an endless source. Trainers wrap indices modulo this.
+    fn len(&self) -> Option<usize>;
+    /// The pair at `index` (the same index always gives the same pair).
+    fn pair(&self, index: u64) -> Result<TrainPair, DataError>;
+    /// One line for logs.
+    fn describe(&self) -> String;
+}
