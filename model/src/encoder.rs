@@ -4,7 +4,7 @@
 
 use crate::inputs::PyramidTensors;
 use crate::kpconv::KPConv;
-use crate::layers::{Conv1x1, Unary, gather_rows, instance_norm_rows, leaky};
+use crate::layers::{Conv1x1, Unary, instance_norm_rows, leaky, max_pool};
 use burn::module::Param;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
@@ -94,7 +94,7 @@ impl EncoderBlock {
         }
         // Step 3: shortcut (max-pool over the pooling neighbourhood, shadow rows count as 0) and residual.
         let shortcut = if strided {
-            gather_rows(x, nb, 0.0).max_dim(1).squeeze_dim::<2>(1)
+            max_pool(x, nb_host, nb)
         } else if let Some(u) = &self.unary_shortcut {
             u.forward(x)
         } else {

@@ -1,6 +1,6 @@
 //! The rigid KPConv operator (linear influence, sum aggregation) with Predator's positive-feature normaliser.
 
-use crate::layers::{gather_rows, uniform_param};
+use crate::layers::{gather_rows, host_fast_path, uniform_param};
 use cofinet::geometry::Neighbors;
 use rayon::prelude::*;
 use burn::module::Param;
@@ -67,7 +67,7 @@ impl KPConv {
         // Step 1: influence of every kernel point on every neighbour (host, no gradient).
         let influence = self.influence(q_points, s_points, neighbors); // (M, H, K)
         // Step 2: per kernel point, the influence-weighted sum of neighbour features, and the normaliser.
-        let (weighted, count) = if !device.is_autodiff() && device == Device::flex() {
+        let (weighted, count) = if host_fast_path(&device) {
             let host_x: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
             let (w, n) = aggregate_host(&influence, neighbors, k, &host_x, c_in);
             (Tensor::<2>::from_data(TensorData::new(w, [m, k * c_in]), &device), Tensor::<2>::from_data(TensorData::new(n, [m, 1]), &device))

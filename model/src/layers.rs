@@ -143,3 +143,34 @@ pub fn gather_rows(x: Tensor<2>, index: Tensor<2, Int>, shadow_value: f32) -> Te
     let [_, c] = x.dims();
     with_shadow_row(x, shadow_value).select(0, index.reshape([m * h])).reshape([m, h, c])
 }
+
+/// Whether `device` runs host-side fused kernels: the CPU backend without autodiff.
+pub fn host_fast_path(device: &Device) -> bool {
+    !device.is_autodiff() && *device == Device::flex()
+}
+
+/// Channel-wise max over each row's neighbours (shadow slots count as zero rows, as in the reference):
+/// x (N, C), neighbours (M, H) -> (M, C).
+pub fn max_pool(x: Tensor<2>, neighbors: &cofinet::geometry::Neighbors, index: Tensor<2, Int>) -> Tensor<2> {
+    use rayon::prelude::*;
+    let device = x.device();
+    if !host_fast_path(&device) {
+        return gather_rows(x, index, 0.0).max_dim(1).squeeze_dim::<2>(1);
+    }
+    let [_, c] = x.dims();
+    let host: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+    let mut out = vec![f32::NEG_INFINITY; neighbors.rows * c];
+    out.par_chunks_mut(c).enumerate().for_each(|(m, acc)| {
+        for &j in neighbors.row(m) {
+            if j == neighbors.shadow {
+                acc.iter_mut().for_each(|a| *a = a.max(0.0));
+                continue;
+            }
+            let row = &host[j as usize * c..(j as usize + 1) * c];
+            for (a, &v) in acc.iter_mut().zip(row) {
+                *a = a.max(v);
+            }
+        }
+    });
+    Tensor::from_data(TensorData::new(out, [neighbors.rows, c]), &device)
+}

@@ -1,0 +1,71 @@
+//! Client errors.
+
+use cofinet_protocol::StatusCode;
+use std::time::Duration;
+
+/// Why a call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// No service serves the name (not started, or stopped and cleaned up).
+    #[error("no cofinet service is running on {service}")]
+    NotRunning {
+        /// The register service name.
+        service: String,
+    },
+    /// No answer within the timeout (the service is overloaded, hung, or was killed).
+    #[error("no answer from {service} within {after:?} (is the service alive?)")]
+    Timeout {
+        /// The service name.
+        service: String,
+        /// The timeout.
+        after: Duration,
+    },
+    /// The service disconnected while the request was pending.
+    #[error("the service {service} went away while the request was pending")]
+    Disconnected {
+        /// The service name.
+        service: String,
+    },
+    /// The service answered with a failure status.
+    #[error("service answered {code}: {message}")]
+    Rejected {
+        /// The status.
+        code: StatusCode,
+        /// The service's detail (which check failed, the engine's error).
+        message: String,
+        /// The request's id.
+        request_id: u64,
+    },
+    /// The request cannot be expressed on the wire (e.g. more than `u32::MAX` points).
+    #[error("invalid request: {0}")]
+    Input(String),
+    /// The service's answer does not follow the protocol.
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    /// A name or setting was refused.
+    #[error(transparent)]
+    Name(#[from] cofinet_protocol::NameError),
+    /// iceoryx2 failed.
+    #[error("iceoryx2: {what}: {detail}")]
+    Ipc {
+        /// What was being done.
+        what: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
+}
+
+impl ClientError {
+    /// The service's status code, when it answered.
+    pub fn status(&self) -> Option<StatusCode> {
+        match self {
+            Self::Rejected { code, .. } => Some(*code),
+            _ => None,
+        }
+    }
+}
+
+/// `.map_err(ipc("loaning the request"))`.
+pub(crate) fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
+    move |e| ClientError::Ipc { what, detail: format!("{e:?}") }
+}

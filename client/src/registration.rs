@@ -1,0 +1,71 @@
+//! A successful registration as the client sees it.
+
+use cofinet_protocol::{Correspondence, ResponseFlags, ResponseHeader, StageTimings};
+
+/// The service's answer to a registration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// The request's id.
+    pub request_id: u64,
+    /// Maps source into target: `tgt = T * src`.
+    pub transform: [[f64; 4]; 4],
+    /// Inlier correspondences.
+    pub inliers: u32,
+    /// Inlier ratio.
+    pub fitness: f32,
+    /// Inlier RMSE (metres).
+    pub inlier_rmse: f32,
+    /// Engine confidence in [0, 1].
+    pub confidence: f32,
+    /// Whether the engine trusts the transform; if not, treat the registration as failed.
+    pub confident: bool,
+    /// Engine stages (microseconds).
+    pub timings: StageTimings,
+    /// Queue wait in the service (microseconds).
+    pub queue_us: u64,
+    /// Receipt to response in the service (microseconds).
+    pub service_us: u64,
+    /// Correspondences, if asked for.
+    pub correspondences: Vec<Correspondence>,
+}
+
+impl Registration {
+    pub(crate) fn from_wire(h: &ResponseHeader, correspondences: &[Correspondence]) -> Self {
+        Self {
+            request_id: h.request_id,
+            transform: h.transform_rows(),
+            inliers: h.inliers,
+            fitness: h.fitness,
+            inlier_rmse: h.inlier_rmse,
+            confidence: h.confidence,
+            confident: h.has(ResponseFlags::CONFIDENT),
+            timings: h.timings,
+            queue_us: h.queue_us,
+            service_us: h.service_us,
+            correspondences: correspondences.to_vec(),
+        }
+    }
+
+    /// Applies the transform to points (e.g. to align the source with the target).
+    ///
+    /// ```
+    /// # let mut r = cofinet_client::Registration::identity_for_docs();
+    /// r.transform[0][3] = 2.0;
+    /// assert_eq!(r.apply(&[[1.0, 0.0, 0.0]]), vec![[3.0, 0.0, 0.0]]);
+    /// ```
+    pub fn apply(&self, points: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        let t = &self.transform;
+        points
+            .iter()
+            .map(|p| {
+                let (x, y, z) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                std::array::from_fn(|r| (t[r][0] * x + t[r][1] * y + t[r][2] * z + t[r][3]) as f32)
+            })
+            .collect()
+    }
+
+    #[doc(hidden)]
+    pub fn identity_for_docs() -> Self {
+        Self::from_wire(&ResponseHeader::default(), &[])
+    }
+}
