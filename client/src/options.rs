@@ -14,13 +14,16 @@ pub struct ClientOptions {
     pub prefix: Option<String>,
     /// Longest wait for one answer.
     pub timeout: Duration,
+    /// iceoryx2 file prefix; `None`: `$COFINET_IOX2_PREFIX` or iceoryx2's default. Only processes with
+    /// the same prefix see each other (tests use it for isolation).
+    pub iox_prefix: Option<String>,
     /// Points per request the shared-memory pool is first sized for (it grows by powers of two).
     pub initial_points: usize,
 }
 
 impl Default for ClientOptions {
     fn default() -> Self {
-        Self { prefix: None, timeout: Duration::from_secs(60), initial_points: 65_536 }
+        Self { prefix: None, timeout: Duration::from_secs(60), iox_prefix: None, initial_points: 65_536 }
     }
 }
 

@@ -33,7 +33,10 @@ impl CoarsePairs {
 /// strict `>`) while fewer than `tau_m` real entries pass; it stops early if every real entry already passes.
 pub fn select_pairs(conf: &[f32], n: usize, m: usize, tau_c: f64, tau_m: usize, step: f64) -> CoarsePairs {
     let at = |i: usize, j: usize| conf[i * (m + 1) + j];
-    let count_above = |tau: f32| (0..n).map(|i| (0..m).filter(|&j| at(i, j) > tau).count()).sum::<usize>();
+    // Real entries sorted descending: the count above a threshold is a binary search.
+    let mut sorted: Vec<f32> = (0..n).flat_map(|i| (0..m).map(move |j| at(i, j))).collect();
+    sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+    let count_above = |tau: f32| sorted.partition_point(|&c| c > tau);
     // Step 1: lower tau until at least tau_m pairs pass (or all of them do).
     let mut tau = tau_c;
     let mut evaluations = 1;

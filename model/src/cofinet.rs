@@ -6,8 +6,8 @@ use crate::decoder::{Decoder, DecoderOutput};
 use crate::encoder::{Encoder, EncoderBlock, EncoderOutput};
 use crate::fine::PatchPairs;
 use crate::inputs::PyramidTensors;
-use crate::layers::{Conv1x1, Unary, constant_param};
-use crate::sinkhorn::{coarse_log_ot, fine_log_ot};
+use crate::layers::{Conv1x1, Unary, constant_param, host_fast_path};
+use crate::sinkhorn::{coarse_log_ot, coarse_log_ot_host, fine_log_ot, fine_log_ot_host};
 use burn::module::Param;
 use burn::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -150,7 +150,15 @@ impl CoFiNet {
         let s = attention.src[3].clone().squeeze_dim::<2>(0);
         let t = attention.tgt[3].clone().squeeze_dim::<2>(0);
         let scores = s.matmul(t.transpose()) / (b as f64).sqrt(); // (n', m')
-        let log_ot = coarse_log_ot(scores.clone(), self.bin_score.val(), sinkhorn_iters);
+        let log_ot = if host_fast_path(&scores.device()) {
+            let device = scores.device();
+            let [n, m] = scores.dims();
+            let host: Vec<f32> = scores.clone().into_data().try_into_vec_as::<f32>().unwrap_or_default();
+            let bin: f32 = self.bin_score.val().into_data().try_into_vec_as::<f32>().unwrap_or_default().first().copied().unwrap_or(1.0);
+            Tensor::from_data(TensorData::new(coarse_log_ot_host(&host, n, m, bin, sinkhorn_iters), [n + 1, m + 1]), &device)
+        } else {
+            coarse_log_ot(scores.clone(), self.bin_score.val(), sinkhorn_iters)
+        };
         CoarseOutput { attention, scores, log_ot }
     }
 
@@ -180,7 +188,13 @@ impl CoFiNet {
         // Step 3: scores, muted padding, fine OT with zero slack.
         let scores = attention.src[3].clone().matmul(attention.tgt[3].clone().swap_dims(1, 2)) / (c as f64).sqrt(); // (K, k, k)
         let mask = Tensor::<3, Bool>::from_data(TensorData::new(patches.score_mask(), [kk, k, k]), &device);
-        let log_ot = fine_log_ot(scores.mask_fill(mask, -1e6), sinkhorn_iters);
+        let scores = scores.mask_fill(mask, -1e6);
+        let log_ot = if host_fast_path(&device) {
+            let host: Vec<f32> = scores.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+            Tensor::from_data(TensorData::new(fine_log_ot_host(&host, k, sinkhorn_iters), [kk, k + 1, k + 1]), &device)
+        } else {
+            fine_log_ot(scores, sinkhorn_iters)
+        };
         LocalOutput { attention, log_ot }
     }
 }

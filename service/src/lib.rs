@@ -6,6 +6,7 @@
 //! ([`pipeline`]). The engine is chosen by [`engine::build`].
 
 mod cleanup;
+pub mod cli;
 mod config;
 pub mod engine;
 mod error;

@@ -74,7 +74,7 @@ struct Loop<'a> {
 pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, ServiceError> {
     config.validate()?;
     let names = ServiceNames::resolve(config.service_prefix.as_deref());
-    let iox = iox_config()?;
+    let iox = iox_config(None)?;
     let node = NodeBuilder::new()
         .config(&iox)
         .create::<ipc::Service>()

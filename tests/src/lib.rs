@@ -1,1 +1,195 @@
 //! Helpers for the multi-process integration tests in `tests/tests/`.
+//!
+//! Every test gets its own [`Env`]: a unique service prefix and a unique iceoryx2 file prefix, so tests run
+//! in parallel without seeing each other and can count exactly their own iceoryx2 resources. Every child
+//! process is killed when its [`Proc`] drops and every wait has a timeout.
+
+use cofinet_client::{Client, ClientError, ClientOptions};
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// One test's isolated namespace.
+#[derive(Debug, Clone)]
+pub struct Env {
+    /// Service name prefix.
+    pub prefix: String,
+    /// iceoryx2 file prefix.
+    pub iox_prefix: String,
+    /// Directory for logs.
+    pub dir: PathBuf,
+}
+
+/// A binary of this package, next to the test executable's `deps/` directory.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe.parent().and_then(|d| d.parent()).expect("target dir");
+    let p = dir.join(name);
+    assert!(p.is_file(), "{} not built (run the tests through cargo)", p.display());
+    p
+}
+
+impl Env {
+    /// A fresh namespace named after the test.
+    pub fn new(test: &str) -> Self {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let id = format!("{}x{n}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("cofinet-test-{test}-{id}"));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        Self { prefix: format!("t{id}/{test}"), iox_prefix: format!("cft{id}_"), dir }
+    }
+
+    /// Client options for this namespace.
+    pub fn client_options(&self, timeout: Duration) -> ClientOptions {
+        ClientOptions {
+            prefix: Some(self.prefix.clone()),
+            iox_prefix: Some(self.iox_prefix.clone()),
+            timeout,
+            initial_points: 4096,
+        }
+    }
+
+    /// Connects a client in this process.
+    pub fn client(&self, timeout: Duration) -> Result<Client, ClientError> {
+        Client::connect(self.client_options(timeout))
+    }
+
+    /// A command for `t-service` or `t-client` in this namespace.
+    pub fn command(&self, program: &str) -> Command {
+        let mut c = Command::new(bin(program));
+        c.env("COFINET_IOX2_PREFIX", &self.iox_prefix)
+            .env("COFINET_SERVICE_PREFIX", &self.prefix)
+            .env("COFINET_LOG", "info")
+            .stdin(Stdio::null());
+        c
+    }
+
+    /// Starts the service with extra flags and waits until it is ready.
+    pub fn start_service(&self, flags: &[&str]) -> Proc {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let log = self.dir.join(format!("service-{n}.log"));
+        let file = std::fs::File::create(&log).expect("log file");
+        let child = self
+            .command("t-service")
+            .args(["--housekeeping-ms", "100"])
+            .args(flags)
+            .stdout(Stdio::null())
+            .stderr(file)
+            .spawn()
+            .expect("start t-service");
+        let proc = Proc { child: Some(child), log: Some(log) };
+        self.wait_ready(&proc, Duration::from_secs(10));
+        proc
+    }
+
+    /// Waits until the service answers a status query with `ready`.
+    pub fn wait_ready(&self, service: &Proc, within: Duration) {
+        let start = Instant::now();
+        loop {
+            let ready = self.client(Duration::from_millis(500)).and_then(|mut c| c.status());
+            match ready {
+                Ok(s) if s.ready => return,
+                other => assert!(
+                    start.elapsed() < within,
+                    "service not ready within {within:?}: {other:?}\n{}",
+                    service.log()
+                ),
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Files iceoryx2 keeps for this namespace (shared memory, service, node and port files).
+    pub fn iox_resources(&self) -> Vec<String> {
+        let mut found = Vec::new();
+        let config = cofinet_protocol::iox_config(Some(&self.iox_prefix)).expect("config");
+        let root = PathBuf::from(config.global.root_path().to_string());
+        let mut stack = vec![root, PathBuf::from("/dev/shm")];
+        while let Some(dir) = stack.pop() {
+            let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+            for e in entries.flatten() {
+                let path = e.path();
+                let name = e.file_name().to_string_lossy().into_owned();
+                if path.is_dir() && dir.as_os_str() != "/dev/shm" {
+                    stack.push(path);
+                } else if name.starts_with(&self.iox_prefix) && !name.ends_with(".global_mgmt") {
+                    found.push(path.display().to_string());
+                }
+            }
+        }
+        found.sort();
+        found
+    }
+}
+
+/// A child process, killed (SIGKILL) on drop.
+#[derive(Debug)]
+pub struct Proc {
+    child: Option<Child>,
+    log: Option<PathBuf>,
+}
+
+impl Proc {
+    /// Wraps a spawned child.
+    pub fn new(child: Child) -> Self {
+        Self { child: Some(child), log: None }
+    }
+
+    /// Its pid.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map(|c| c.id()).unwrap_or(0)
+    }
+
+    /// Its stderr so far (for failure messages).
+    pub fn log(&self) -> String {
+        self.log.as_ref().and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default()
+    }
+
+    /// SIGKILL and reap.
+    pub fn kill(&mut self) {
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// Sends a signal by name (`TERM`, `INT`).
+    pub fn signal(&self, name: &str) {
+        let status = Command::new("kill").arg(format!("-{name}")).arg(self.pid().to_string()).status();
+        assert!(status.is_ok_and(|s| s.success()), "kill -{name} failed");
+    }
+
+    /// Waits at most `within` for the process to exit; `None` if it is still running.
+    pub fn wait_exit(&mut self, within: Duration) -> Option<ExitStatus> {
+        let start = Instant::now();
+        let c = self.child.as_mut()?;
+        loop {
+            if let Ok(Some(s)) = c.try_wait() {
+                return Some(s);
+            }
+            if start.elapsed() >= within {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// The demo pair of `seed` (small settings so tests stay fast).
+pub fn pair(seed: u64) -> cofinet::synth::SyntheticPair {
+    cofinet::synth::make_pair(seed, &cofinet::synth::PairSettings::default()).expect("synthetic pair")
+}
+
+/// A simple valid cloud of `n` points.
+pub fn cloud(n: usize, offset: f32) -> Vec<[f32; 3]> {
+    (0..n).map(|i| [i as f32 * 0.01 + offset, (i % 7) as f32 * 0.1, (i % 3) as f32 * 0.2]).collect()
+}

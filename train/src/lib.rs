@@ -19,6 +19,7 @@ pub mod log;
 pub mod loss;
 pub mod memory;
 pub mod overlap;
+pub mod run;
 pub mod sampling;
 pub mod step;
 pub mod trainer;

@@ -34,3 +34,25 @@ pub trait PairSource: Send + Sync {
     /// One line for logs.
     fn describe(&self) -> String;
 }
+
+/// Pairs held in memory (tests, validation sets, single-pair overfitting).
+#[derive(Debug, Clone)]
+pub struct MemorySource {
+    /// The pairs, cycled by index.
+    pub pairs: Vec<TrainPair>,
+}
+
+impl PairSource for MemorySource {
+    fn len(&self) -> Option<usize> {
+        Some(self.pairs.len())
+    }
+
+    fn pair(&self, index: u64) -> Result<TrainPair, DataError> {
+        let n = self.pairs.len().max(1) as u64;
+        self.pairs.get((index % n) as usize).cloned().ok_or_else(|| DataError::Empty("memory source".into()))
+    }
+
+    fn describe(&self) -> String {
+        format!("{} in-memory pairs", self.pairs.len())
+    }
+}

@@ -1,0 +1,265 @@
+//! The client.
+
+use crate::connection::Connection;
+use crate::error::ipc;
+use crate::{ClientError, ClientOptions, Registration, ServiceStatus};
+use cofinet_protocol::{
+    Correspondence, FLOATS_PER_POINT, PROTOCOL_VERSION, RegisterOptions, RequestHeader, ResponseHeader,
+    ServiceNames, StatusCode, StatusRequest,
+};
+use std::time::{Duration, Instant};
+
+/// A connection to the registration service.
+///
+/// Every call waits at most [`ClientOptions::timeout`]. After a timeout or a lost service the next call
+/// reconnects, so a client survives a service restart. A `Client` is not `Send` (iceoryx2 ports are
+/// single-threaded): create one per thread.
+///
+/// ```no_run
+/// use cofinet_client::{Client, ClientOptions, RegisterOptions};
+/// let mut client = Client::connect(ClientOptions::default())?;
+/// let src = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+/// let tgt = src.clone();
+/// let r = client.register(&src, &tgt, &RegisterOptions::default())?;
+/// println!("{:?}", r.transform);
+/// # Ok::<(), cofinet_client::ClientError>(())
+/// ```
+pub struct Client {
+    names: ServiceNames,
+    options: ClientOptions,
+    conn: Option<Connection>,
+    next_request_id: u64,
+}
+
+impl std::fmt::Debug for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client")
+            .field("service", &self.names.register)
+            .field("connected", &self.conn.is_some())
+            .finish()
+    }
+}
+
+impl Client {
+    /// Connects; [`ClientError::NotRunning`] when no service serves the prefix.
+    pub fn connect(options: ClientOptions) -> Result<Self, ClientError> {
+        let names = ServiceNames::resolve(options.prefix.as_deref());
+        let conn = Connection::open(&names, &options)?;
+        // Request ids: unique per process and client, readable in the service's logs.
+        let next_request_id = (u64::from(std::process::id()) << 32) | u64::from(rand_start());
+        Ok(Self { names, options, conn: Some(conn), next_request_id })
+    }
+
+    /// The service names this client talks to.
+    pub fn names(&self) -> &ServiceNames {
+        &self.names
+    }
+
+    /// Registers `src` onto `tgt` (copies both into shared memory).
+    pub fn register(
+        &mut self,
+        src: &[[f32; 3]],
+        tgt: &[[f32; 3]],
+        options: &RegisterOptions,
+    ) -> Result<Registration, ClientError> {
+        let (s, t) = (src.as_flattened(), tgt.as_flattened());
+        self.register_from_fn(src.len(), tgt.len(), options, |i| if i < s.len() { s[i] } else { t[i - s.len()] })
+    }
+
+    /// Zero-copy registration: `coordinate(i)` is called once for every float `i` in order (source points
+    /// first, `x y z` each, then the target points) and writes straight into the loaned request buffer.
+    ///
+    /// ```no_run
+    /// # let mut client = cofinet_client::Client::connect(Default::default())?;
+    /// // A producer that computes its points writes them into shared memory directly.
+    /// let r = client.register_from_fn(1000, 1000, &Default::default(), |i| (i % 97) as f32 * 0.01)?;
+    /// # Ok::<(), cofinet_client::ClientError>(())
+    /// ```
+    pub fn register_from_fn(
+        &mut self,
+        n_src: usize,
+        n_tgt: usize,
+        options: &RegisterOptions,
+        coordinate: impl FnMut(usize) -> f32,
+    ) -> Result<Registration, ClientError> {
+        let header = self.header(n_src, n_tgt, options)?;
+        self.send_and_wait(header, n_src.saturating_add(n_tgt).saturating_mul(FLOATS_PER_POINT), coordinate)
+    }
+
+    /// Zero-copy registration with slices: `fill(src, tgt)` writes the points into the loaned request
+    /// buffer (zero-initialised).
+    pub fn register_in_place(
+        &mut self,
+        n_src: usize,
+        n_tgt: usize,
+        options: &RegisterOptions,
+        fill: impl FnOnce(&mut [[f32; 3]], &mut [[f32; 3]]),
+    ) -> Result<Registration, ClientError> {
+        let header = self.header(n_src, n_tgt, options)?;
+        let conn = self.connection()?;
+        let mut request = conn
+            .register
+            .loan_slice((n_src + n_tgt) * FLOATS_PER_POINT)
+            .map_err(ipc("loaning the request"))?;
+        *request.user_header_mut() = header;
+        let (points, _) = request.payload_mut().as_chunks_mut::<FLOATS_PER_POINT>();
+        let (src, tgt) = points.split_at_mut(n_src);
+        fill(src, tgt);
+        let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
+        self.wait_registration(header.request_id, pending)
+    }
+
+    /// Sends `header` as given (only `reply_to` is set) with `payload`: for tests and tools that need to
+    /// send what [`Client::register`] would refuse to build (wrong counts, another version).
+    #[doc(hidden)]
+    pub fn register_raw(&mut self, mut header: RequestHeader, payload: &[f32]) -> Result<Registration, ClientError> {
+        header.reply_to = self.connection()?.reply_to();
+        self.send_and_wait(header, payload.len(), |i| payload[i])
+    }
+
+    /// Asks the service for its status (liveness: any answer; readiness: [`ServiceStatus::ready`]).
+    pub fn status(&mut self) -> Result<ServiceStatus, ClientError> {
+        let timeout = self.options.timeout;
+        let service = self.names.status.clone();
+        let sent = {
+            let conn = self.connection()?;
+            conn.status.send_copy(StatusRequest::new(conn.reply_to())).inspect(|_| {
+                let _ = conn.wake.notify();
+            })
+        };
+        let pending = sent.map_err(|e| self.broken(ipc("sending the status query")(e)))?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            match pending.receive() {
+                Ok(Some(r)) => return Ok(ServiceStatus::from(&*r.payload())),
+                Ok(None) => {}
+                Err(e) => return Err(self.broken(ipc("receiving the status")(e))),
+            }
+            if !pending.is_connected() {
+                return Err(self.broken(ClientError::Disconnected { service }));
+            }
+            if !self.nap(deadline) {
+                return Err(self.broken(ClientError::Timeout { service, after: timeout }));
+            }
+        }
+    }
+
+    fn header(&mut self, n_src: usize, n_tgt: usize, options: &RegisterOptions) -> Result<RequestHeader, ClientError> {
+        let count = |n: usize, what| u32::try_from(n).map_err(|_| ClientError::Input(format!("{n} {what} points")));
+        let mut h = RequestHeader::new(self.next_request_id, count(n_src, "src")?, count(n_tgt, "tgt")?);
+        self.next_request_id = self.next_request_id.wrapping_add(1);
+        options.encode(&mut h);
+        h.reply_to = self.connection()?.reply_to();
+        Ok(h)
+    }
+
+    fn send_and_wait(
+        &mut self,
+        header: RequestHeader,
+        len: usize,
+        coordinate: impl FnMut(usize) -> f32,
+    ) -> Result<Registration, ClientError> {
+        let conn = self.connection()?;
+        let mut request = conn.register.loan_slice_uninit(len).map_err(ipc("loaning the request"))?;
+        *request.user_header_mut() = header;
+        let request = request.write_from_fn(coordinate);
+        let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
+        self.wait_registration(header.request_id, pending)
+    }
+
+    fn wait_registration(
+        &mut self,
+        request_id: u64,
+        pending: iceoryx2::pending_response::PendingResponse<
+            iceoryx2::prelude::ipc::Service,
+            [f32],
+            RequestHeader,
+            [Correspondence],
+            ResponseHeader,
+        >,
+    ) -> Result<Registration, ClientError> {
+        let timeout = self.options.timeout;
+        let service = self.names.register.clone();
+        if let Some(c) = &self.conn {
+            let _ = c.wake.notify();
+        }
+        let deadline = Instant::now() + timeout;
+        loop {
+            match pending.receive() {
+                Ok(Some(r)) => return decode(request_id, r.user_header(), r.payload()),
+                Ok(None) => {}
+                Err(e) => return Err(self.broken(ipc("receiving the response")(e))),
+            }
+            if !pending.is_connected() {
+                return Err(self.broken(ClientError::Disconnected { service }));
+            }
+            if !self.nap(deadline) {
+                return Err(self.broken(ClientError::Timeout { service, after: timeout }));
+            }
+        }
+    }
+
+    /// Sleeps on the reply listener until notified, for at most 100 ms and never past `deadline`; false
+    /// when the deadline has passed.
+    fn nap(&self, deadline: Instant) -> bool {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return false;
+        }
+        if let Some(c) = &self.conn {
+            let _ = c.reply.timed_wait(|_| {}, left.min(Duration::from_millis(100)));
+        }
+        true
+    }
+
+    fn connection(&mut self) -> Result<&Connection, ClientError> {
+        if self.conn.is_none() {
+            self.conn = Some(Connection::open(&self.names, &self.options)?);
+        }
+        self.conn.as_ref().ok_or_else(|| ClientError::NotRunning { service: self.names.register.clone() })
+    }
+
+    /// Drops the connection (the next call reconnects) and passes `e` on.
+    fn broken(&mut self, e: ClientError) -> ClientError {
+        self.conn = None;
+        e
+    }
+}
+
+fn decode(request_id: u64, h: &ResponseHeader, payload: &[Correspondence]) -> Result<Registration, ClientError> {
+    if h.version != PROTOCOL_VERSION {
+        return Err(ClientError::Protocol(format!(
+            "service speaks protocol version {}, this client {PROTOCOL_VERSION}",
+            h.version
+        )));
+    }
+    if h.request_id != request_id {
+        return Err(ClientError::Protocol(format!("answer to request {} while waiting for {request_id}", h.request_id)));
+    }
+    match h.status_code() {
+        Some(StatusCode::Ok) => {
+            if h.n_correspondences as usize != payload.len() {
+                return Err(ClientError::Protocol(format!(
+                    "{} correspondences announced, {} sent",
+                    h.n_correspondences,
+                    payload.len()
+                )));
+            }
+            Ok(Registration::from_wire(h, payload))
+        }
+        Some(code) => {
+            let message = match h.message.as_str() {
+                "" => code.message().to_owned(),
+                m => m.to_owned(),
+            };
+            Err(ClientError::Rejected { code, message, request_id })
+        }
+        None => Err(ClientError::Protocol(format!("unknown status code {}", h.status))),
+    }
+}
+
+/// A per-client start for request ids (time-based; uniqueness within a process comes from the pid half).
+fn rand_start() -> u32 {
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    t.subsec_nanos() ^ (t.as_secs() as u32).rotate_left(16)
+}

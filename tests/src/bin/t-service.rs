@@ -1,0 +1,5 @@
+//! `cofinet-service` for the tests.
+
+fn main() -> std::process::ExitCode {
+    cofinet_service::cli::main()
+}

@@ -1,0 +1,219 @@
+//! `cofinet train` and `cofinet eval`.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use cofinet_train::config::TrainConfig;
+use cofinet_train::data::{CropSettings, CropSource, FolderSource, MemorySource, PairSource, SyntheticSource, TrainPair};
+use cofinet_train::error::TrainError;
+use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
+use cofinet_train::{Trainer, checkpoint, run};
+use indicatif::ProgressBar;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "cofinet", version, about = "Train and evaluate the CoFiNet point-cloud registration network on the CPU")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Train CoFiNet (losses of the paper, Adam, exponential lr decay) on synthetic, folder or cropped pairs.
+    ///
+    /// Settings come from the defaults, then --config TOML (any subset of the fields printed by
+    /// --print-config), then the flags. Writes OUT/train.csv, OUT/val.csv, OUT/loss.png and
+    /// OUT/checkpoints/step_*.{safetensors,optim.bpk,json} (+ latest.json).
+    Train(TrainArgs),
+    /// Register every pair of a pairs folder with given weights and report IR / FMR / RR / RRE / RTE.
+    Eval(EvalArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SourceKind {
+    /// Endless synthetic indoor rooms (cofinet::synth).
+    Synthetic,
+    /// The pairs of a folder with pairs.json (--data).
+    Folder,
+    /// Two overlapping crops of each single scan of a pairs folder (--data), randomly moved.
+    Crops,
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// TOML configuration file.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder (logs, plot, checkpoints).
+    #[arg(long, default_value = "runs/cofinet")]
+    out: PathBuf,
+    /// Where training pairs come from.
+    #[arg(long, value_enum, default_value = "synthetic")]
+    source: SourceKind,
+    /// Pairs folder (with pairs.json) for --source folder / crops.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Pair kinds to use from pairs.json (comma-separated; empty = all).
+    #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
+    kinds: Vec<String>,
+    /// Total steps (one pair per step).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Training voxel in metres (the model's first_subsampling_dl).
+    #[arg(long)]
+    voxel: Option<f32>,
+    /// Cap of points per cloud after voxelisation.
+    #[arg(long)]
+    max_points: Option<usize>,
+    /// Coarse node pairs sampled per step for the fine loss.
+    #[arg(long)]
+    corr_sel: Option<usize>,
+    /// Initial learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Steps per epoch-equivalent (lr *= lr_decay after each).
+    #[arg(long)]
+    steps_per_epoch: Option<u64>,
+    /// Checkpoint every N steps.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Validate every N steps (0 = never).
+    #[arg(long)]
+    validate_every: Option<u64>,
+    /// Number of held-in synthetic validation pairs.
+    #[arg(long)]
+    validate_pairs: Option<usize>,
+    /// Seed of model init, data and sampling.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Use the small test network (widths 32/64/16, k = 32, 20 Sinkhorn iterations).
+    #[arg(long)]
+    tiny: bool,
+    /// Resume from a checkpoint JSON or a checkpoints folder (weights, Adam state and step are restored;
+    /// the stored config is used, only --steps may change it).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct EvalArgs {
+    /// Weights: a .safetensors checkpoint (its step_*.json next to it selects architecture and voxel) or an
+    /// official .pth (3DMatch preset).
+    #[arg(long)]
+    weights: PathBuf,
+    /// Pairs folder with pairs.json.
+    #[arg(long)]
+    pairs: PathBuf,
+    /// Pair kinds (comma-separated; empty = all).
+    #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
+    kinds: Vec<String>,
+    /// RANSAC iterations (default: the preset's).
+    #[arg(long)]
+    ransac_iters: Option<usize>,
+    /// Print the report as JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn apply_flags(cfg: &mut TrainConfig, a: &TrainArgs) {
+    macro_rules! set {
+        ($($f:ident),*) => { $( if let Some(v) = a.$f { cfg.$f = v; } )* };
+    }
+    set!(steps, voxel, max_points, corr_sel, lr, steps_per_epoch, checkpoint_every, validate_every, validate_pairs, seed);
+}
+
+fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, TrainError> {
+    let need_dir = || a.data.clone().ok_or_else(|| TrainError::Config("--data DIR is required for this --source".into()));
+    Ok(match a.source {
+        SourceKind::Synthetic => Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
+        SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
+        SourceKind::Crops => {
+            let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
+            let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
+            Box::new(CropSource::new(clouds, CropSettings::default(), cfg.seed)?)
+        }
+    })
+}
+
+/// Held-in validation pairs: the first synthetic training pairs (or the folder's first pairs).
+fn validation_pairs(source: &dyn PairSource, n: usize) -> Result<Vec<TrainPair>, TrainError> {
+    let n = source.len().map_or(n, |l| l.min(n));
+    (0..n as u64).map(|i| source.pair(i).map_err(TrainError::from)).collect()
+}
+
+fn train(a: TrainArgs) -> Result<(), TrainError> {
+    // Step 1: configuration.
+    let mut cfg = match &a.config {
+        Some(p) => TrainConfig::from_toml_file(p)?,
+        None if a.tiny => TrainConfig::tiny(),
+        None => TrainConfig::default(),
+    };
+    apply_flags(&mut cfg, &a);
+    cfg.validate()?;
+    if a.print_config {
+        print!("{}", toml::to_string(&cfg).map_err(|e| TrainError::Config(e.to_string()))?);
+        return Ok(());
+    }
+    // Step 2: data, trainer (fresh or resumed).
+    let source = source_for(&a, &cfg)?;
+    eprintln!("data: {}", source.describe());
+    let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
+    let val_source = MemorySource { pairs: val.clone() };
+    let mut trainer = match &a.resume {
+        Some(p) => checkpoint::resume(p, source, a.steps)?,
+        None => Trainer::new(cfg, source)?,
+    };
+    drop(val_source);
+    eprintln!("training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})", trainer.step(), trainer.cfg.steps, trainer.cfg.voxel, trainer.cfg.max_points, trainer.cfg.corr_sel, trainer.cfg.model.patch_size);
+    // Step 3: run and report.
+    let s = run::run(&mut trainer, &a.out, &val, a.quiet)?;
+    println!("steps: {}  {:.2} s/step ({:.3} steps/s, incl. data, checkpoints, validation)", s.steps, s.secs_per_step, 1.0 / s.secs_per_step.max(1e-9));
+    println!("peak memory: {}", s.peak_mib.map(|m| format!("{m:.0} MiB")).unwrap_or("unknown".into()));
+    println!("loss: first 20 steps {:.4} -> last 20 steps {:.4}", s.first_loss, s.last_loss);
+    if let Some(v) = &s.validation {
+        println!("validation: IR {:.3} FMR {:.3} RR {:.3} on {} held-in pairs", v.inlier_ratio, v.fmr, v.rr, v.pairs);
+    }
+    if let Some(c) = &s.checkpoint {
+        println!("checkpoint: {}", c.display());
+    }
+    println!("logs: {0}/train.csv {0}/val.csv, plot {0}/loss.png (x: steps from 0, y: loss from 0)", a.out.display());
+    Ok(())
+}
+
+fn eval(a: EvalArgs) -> Result<(), TrainError> {
+    let settings = settings_for(&a.weights, a.ransac_iters);
+    let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings)?;
+    let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
+    let report = run_eval(&a.weights, model, settings, &pairs, |r| {
+        bar.set_message(r.name.clone());
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| TrainError::Config(e.to_string()))?);
+    } else {
+        print!("{}", format_table(&report));
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Train(a) => train(a),
+        Command::Eval(a) => eval(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

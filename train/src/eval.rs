@@ -1,0 +1,86 @@
+//! `cofinet eval`: a pairs folder, a weights file, per-pair and summary IR / FMR / RR / RRE / RTE.
+
+use crate::checkpoint::config_for_weights;
+use crate::data::{FolderSource, TrainPair};
+use crate::error::TrainError;
+use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
+use burn::prelude::*;
+use cofinet_model::CoFiNet;
+use cofinet_model::checkpoint::load;
+use cofinet_model::registrar::RegistrarSettings;
+use serde::Serialize;
+use std::path::Path;
+
+/// The full evaluation result (what `--json` prints).
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    /// Weights evaluated.
+    pub weights: String,
+    /// Settings used: preset name, voxel, points cap.
+    pub preset: String,
+    /// Voxel size in metres.
+    pub voxel: f32,
+    /// Per pair.
+    pub pairs: Vec<PairResult>,
+    /// Over all pairs.
+    pub summary: EvalSummary,
+}
+
+/// Settings for `weights`: its training config when a checkpoint JSON sits next to it, else the 3DMatch preset.
+pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSettings {
+    let mut s = match config_for_weights(weights) {
+        Some(cfg) => registrar_settings(&cfg),
+        None => RegistrarSettings::indoor_3dmatch(),
+    };
+    if let (Some(n), Some(r)) = (ransac_iters, s.ransac.as_mut()) {
+        r.max_iterations = n;
+    }
+    s
+}
+
+/// Loads the pairs of `dir` (voxelised at the settings' voxel) and the weights.
+pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &RegistrarSettings) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
+    let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
+    let source = FolderSource::open(dir, kinds, settings.voxel_size)?;
+    Ok((model, source.pairs().to_vec()))
+}
+
+/// Runs the evaluation, calling `on_pair` after each pair.
+pub fn run_eval(weights: &Path, model: CoFiNet, settings: RegistrarSettings, pairs: &[TrainPair], on_pair: impl FnMut(&PairResult)) -> EvalReport {
+    let (preset, voxel) = (settings.preset.to_string(), settings.voxel_size);
+    let (pairs, summary) = evaluate(model, settings, pairs, on_pair);
+    EvalReport { weights: weights.display().to_string(), preset, voxel, pairs, summary }
+}
+
+/// A plain-text table of the report.
+pub fn format_table(r: &EvalReport) -> String {
+    let mut out = format!("{:<40} {:>7} {:>9} {:>9} {:>8} {:>6} {:>7} {:>6}\n", "pair", "IR", "RRE(deg)", "RTE(m)", "RMSE(m)", "reg", "corr", "s");
+    for p in &r.pairs {
+        out += &format!(
+            "{:<40} {:>7.3} {:>9.2} {:>9.3} {:>8.3} {:>6} {:>7} {:>6.1}{}\n",
+            p.name,
+            p.inlier_ratio,
+            p.rre_deg,
+            p.rte_m,
+            p.rmse,
+            if p.registered { "yes" } else { "no" },
+            p.correspondences,
+            p.secs,
+            p.error.as_ref().map(|e| format!("  ({e})")).unwrap_or_default()
+        );
+    }
+    let s = &r.summary;
+    let opt = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
+    out += &format!(
+        "\n{} pairs  IR {:.3}  FMR {:.3}  RR {:.3}  RRE {} deg  RTE {} m  (preset {}, voxel {} m)\n",
+        s.pairs,
+        s.inlier_ratio,
+        s.fmr,
+        s.rr,
+        opt(s.rre_deg, 2),
+        opt(s.rte_m, 3),
+        r.preset,
+        r.voxel
+    );
+    out
+}
