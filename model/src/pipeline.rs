@@ -85,13 +85,20 @@ fn host(t: Tensor<2>) -> Vec<f32> {
 
 /// Runs CoFiNet on a src/tgt pair of (pre-voxelised) points.
 pub fn match_points(model: &CoFiNet, src: &[[f32; 3]], tgt: &[[f32; 3]], settings: &MatchSettings, device: &Device) -> MatchOutput {
-    let mut timings = StageTimings::default();
-    // Step 1: pyramid on the CPU, uploaded once.
     let t = Instant::now();
     let pyramid = Pyramid::build(src, tgt, &settings.pyramid);
-    timings.pyramid_us = us(t);
+    let pyramid_us = us(t);
+    let mut out = match_pyramid(model, &pyramid, settings, device);
+    out.timings.pyramid_us = pyramid_us;
+    out
+}
+
+/// Runs CoFiNet on an already built pyramid (the device part of a registration).
+pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSettings, device: &Device) -> MatchOutput {
+    let mut timings = StageTimings::default();
+    // Step 1: upload the pyramid once.
     let t = Instant::now();
-    let p = PyramidTensors::upload(&pyramid, device);
+    let p = PyramidTensors::upload(pyramid, device);
     timings.upload_us = us(t);
     // Step 2: encoder.
     let t = Instant::now();

@@ -5,9 +5,9 @@
 use crate::checkpoint::{CheckpointError, load};
 use crate::cofinet::CoFiNet;
 use crate::config::ModelConfig;
-use crate::pipeline::{MatchSettings, StageTimings, match_points};
+use crate::pipeline::{MatchOutput, MatchSettings, StageTimings, match_pyramid};
 use burn::prelude::*;
-use cofinet::geometry::{PyramidSettings, grid_subsample};
+use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
 use cofinet::registration::{RansacSettings, RegistrationError, kabsch, ransac, weighted_sample_without_replacement};
 use nalgebra::Matrix4;
 use rand::SeedableRng;
@@ -174,15 +174,19 @@ impl Registrar {
 
     /// Registers `src` onto `tgt` (metres). The same input always gives the same output.
     pub fn register(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<Registration, RegistrarError> {
-        let t_total = Instant::now();
-        let s = &self.settings;
-        // Step 1: checks, voxelisation, cap.
         let t = Instant::now();
-        let (src_idx, src_pts) = prepare("src", src, s, s.seed)?;
-        let (tgt_idx, tgt_pts) = prepare("tgt", tgt, s, s.seed.wrapping_add(1))?;
-        let prepare_us = t.elapsed().as_micros() as u64;
-        // Step 2: the network.
-        let out = match_points(&self.model, &src_pts, &tgt_pts, &s.matcher, &self.device);
+        let prepared = self.settings.prepare(src, tgt)?;
+        let matches = self.run_network(&prepared)?;
+        let mut reg = self.settings.estimate_pose(&prepared, &matches)?;
+        reg.timings.total_us = t.elapsed().as_micros() as u64;
+        Ok(reg)
+    }
+
+    /// The device part: the network on a prepared pair.
+    pub fn run_network(&self, prepared: &PreparedPair) -> Result<MatchOutput, RegistrarError> {
+        let s = &self.settings;
+        let mut out = match_pyramid(&self.model, &prepared.pyramid, &s.matcher, &self.device);
+        out.timings.pyramid_us = prepared.pyramid_us;
         if out.nodes[0] < 3 || out.nodes[1] < 3 {
             return Err(RegistrarError::InvalidInput(format!(
                 "only {} src / {} tgt coarse nodes at the {} preset's {:.3} m node spacing: the clouds are too small for this preset (scale them or choose a smaller voxel)",
@@ -192,15 +196,53 @@ impl Registrar {
                 s.matcher.pyramid.cell(s.matcher.pyramid.num_levels.saturating_sub(2))
             )));
         }
-        // Step 3: sample N correspondences by confidence, then the pose.
+        Ok(out)
+    }
+}
+
+/// A pair after the CPU preparation: checked, voxelised, capped, with its pyramid.
+#[derive(Debug, Clone)]
+pub struct PreparedPair {
+    /// For each kept src point, its index in the input.
+    pub src_idx: Vec<usize>,
+    /// Kept src points.
+    pub src: Vec<[f32; 3]>,
+    /// For each kept tgt point, its index in the input.
+    pub tgt_idx: Vec<usize>,
+    /// Kept tgt points.
+    pub tgt: Vec<[f32; 3]>,
+    /// The KPConv pyramid of the kept points.
+    pub pyramid: Pyramid,
+    /// Time of checks, voxelisation and cap.
+    pub prepare_us: u64,
+    /// Time of the pyramid.
+    pub pyramid_us: u64,
+}
+
+impl RegistrarSettings {
+    /// The CPU part before the device: checks, voxelisation, cap and pyramid. Needs no network, so it can run
+    /// on another thread while the device works on the previous pair.
+    pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
         let t = Instant::now();
-        let fine = &out.fine;
-        let pick = weighted_sample_without_replacement(&fine.conf, s.samples, s.seed);
+        let (src_idx, src_pts) = prepare("src", src, self, self.seed)?;
+        let (tgt_idx, tgt_pts) = prepare("tgt", tgt, self, self.seed.wrapping_add(1))?;
+        let prepare_us = t.elapsed().as_micros() as u64;
+        let t = Instant::now();
+        let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
+        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64 })
+    }
+
+    /// The CPU part after the device: confidence-weighted sampling of N correspondences and the pose.
+    pub fn estimate_pose(&self, prepared: &PreparedPair, matches: &MatchOutput) -> Result<Registration, RegistrarError> {
+        let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
+        let t = Instant::now();
+        let fine = &matches.fine;
+        let pick = weighted_sample_without_replacement(&fine.conf, self.samples, self.seed);
         let cs: Vec<[f32; 3]> = pick.iter().map(|&i| src_pts[fine.src[i]]).collect();
         let ct: Vec<[f32; 3]> = pick.iter().map(|&i| tgt_pts[fine.tgt[i]]).collect();
-        let (transform, inliers, inlier_rmse) = match &s.ransac {
+        let (transform, inliers, inlier_rmse) = match &self.ransac {
             Some(r) => {
-                let r = RansacSettings { seed: s.seed, ..r.clone() };
+                let r = RansacSettings { seed: self.seed, ..r.clone() };
                 let res = ransac(&cs, &ct, &r)?;
                 (res.transform, res.inlier_count, res.inlier_rmse)
             }
@@ -211,10 +253,14 @@ impl Registrar {
             }
         };
         let pose_us = t.elapsed().as_micros() as u64;
-        // Step 4: report, with indices into the clouds as given.
-        let correspondences = s.return_correspondences.then(|| {
-            (0..fine.len()).map(|i| Correspondence { src: src_idx[fine.src[i]], tgt: tgt_idx[fine.tgt[i]], confidence: fine.conf[i] }).collect()
+        // Report with indices into the clouds as given.
+        let correspondences = self.return_correspondences.then(|| {
+            (0..fine.len())
+                .map(|i| Correspondence { src: prepared.src_idx[fine.src[i]], tgt: prepared.tgt_idx[fine.tgt[i]], confidence: fine.conf[i] })
+                .collect()
         });
+        let network = StageTimings { pyramid_us: prepared.pyramid_us, ..matches.timings };
+        let total_us = prepared.prepare_us + prepared.pyramid_us + pose_us + network_us(&matches.timings);
         Ok(Registration {
             transform,
             inliers,
@@ -223,9 +269,14 @@ impl Registrar {
             num_correspondences: fine.len(),
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],
-            timings: Timings { prepare_us, network: out.timings, pose_us, total_us: t_total.elapsed().as_micros() as u64 },
+            timings: Timings { prepare_us: prepared.prepare_us, network, pose_us, total_us },
         })
     }
+}
+
+/// Sum of the device-side stages.
+fn network_us(t: &StageTimings) -> u64 {
+    t.upload_us + t.encoder_us + t.coarse_us + t.selection_us + t.decoder_us + t.patches_us + t.fine_us + t.extraction_us
 }
 
 /// Median distance to the nearest other point over a deterministic subset of up to 2000 points.
