@@ -131,7 +131,7 @@ impl Client {
         let deadline = Instant::now() + timeout;
         loop {
             match pending.receive() {
-                Ok(Some(r)) => return Ok(ServiceStatus::from(&*r.payload())),
+                Ok(Some(r)) => return Ok(ServiceStatus::from(r.payload())),
                 Ok(None) => {}
                 Err(e) => return Err(self.broken(ipc("receiving the status")(e))),
             }

@@ -55,6 +55,25 @@ impl RegistrarSettings {
         }
     }
 
+    /// Indoor fragments at 5 cm voxels: the resolution the project's own weights are trained at (a network
+    /// trained on 2 CPU cores); RANSAC threshold two voxels.
+    pub fn indoor_light() -> Self {
+        let dl = 0.05;
+        let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
+        let ransac = RansacSettings { max_correspondence_distance: 2.0 * dl as f64, distance_check: Some(2.0 * dl as f64), ..RansacSettings::default() };
+        Self {
+            preset: "indoor_light",
+            model: ModelConfig { first_subsampling_dl: dl, ..ModelConfig::default() },
+            matcher: MatchSettings { pyramid, ..MatchSettings::default() },
+            voxel_size: dl,
+            max_points: 10_000,
+            samples: 5000,
+            ransac: Some(ransac),
+            return_correspondences: false,
+            seed: 0,
+        }
+    }
+
     /// Outdoor LiDAR scans (KITTI scale): 30 cm voxels, RANSAC 0.3 m with 4-point samples.
     pub fn outdoor_kitti() -> Self {
         let pyramid = PyramidSettings::kitti();
@@ -72,11 +91,13 @@ impl RegistrarSettings {
         }
     }
 
-    /// A preset by name: `indoor_3dmatch` (alias `indoor`, `3dmatch`) or `outdoor_kitti` (`outdoor`, `kitti`).
+    /// A preset by name: `indoor_3dmatch` (alias `indoor`, `3dmatch`), `indoor_light` (`light`) or
+    /// `outdoor_kitti` (`outdoor`, `kitti`).
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "indoor_3dmatch" | "indoor" | "3dmatch" => Some(Self::indoor_3dmatch()),
             "outdoor_kitti" | "outdoor" | "kitti" => Some(Self::outdoor_kitti()),
+            "indoor_light" | "light" => Some(Self::indoor_light()),
             _ => None,
         }
     }

@@ -55,7 +55,7 @@ impl RegisterOptions {
         }
         let preset = Preset::from_wire(header.preset).ok_or_else(|| format!("unknown preset {}", header.preset))?;
         let voxel_size = match header.voxel_size {
-            v if v == 0.0 => None,
+            0.0 => None,
             v if v.is_finite() && v > 0.0 => Some(v),
             v => return Err(format!("voxel size {v} must be a positive finite number of metres")),
         };

@@ -56,7 +56,7 @@ impl Default for Limits {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Config {
-    /// Engine: `echo`, `slow` (testing); the model engine adds `model`.
+    /// Engine: `model` (CoFiNet, the default), `echo` or `slow` (wiring tests).
     pub engine: String,
     /// Weights file of the model engine.
     pub weights: Option<PathBuf>,
@@ -81,7 +81,7 @@ pub struct Config {
 impl Default for Config {
     fn default() -> Self {
         Self {
-            engine: "echo".into(),
+            engine: "model".into(),
             weights: None,
             preset: "indoor_3dmatch".into(),
             device: "cpu".into(),

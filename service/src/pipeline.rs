@@ -10,7 +10,7 @@ use crate::validate::Rejection;
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError, channel, sync_channel};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError, channel, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -144,10 +144,7 @@ impl Pipeline {
 
     /// Waits up to `timeout` for a finished job; `None` on timeout or when the pipeline has stopped.
     pub fn result_timeout(&self, timeout: Duration) -> Option<JobResult> {
-        match self.results.recv_timeout(timeout) {
-            Ok(r) => Some(r),
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
-        }
+        self.results.recv_timeout(timeout).ok()
     }
 
     /// Stops accepting jobs and joins the threads once they have finished what they hold.
@@ -217,5 +214,61 @@ fn finish_loop(
             return;
         }
         wake();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::EchoEngine;
+
+    /// An engine whose prepare stage counts points and whose finish stage records that count.
+    struct Staged3;
+    struct Count;
+
+    impl CpuStages for Count {
+        fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError> {
+            Ok(Box::new(input.src.len()))
+        }
+        fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+            let n = input.prepared.and_then(|p| p.downcast_ref::<usize>()).ok_or(EngineError::Failed("no prepared".into()))?;
+            output.inliers = *n as u32 * 10;
+            Ok(())
+        }
+    }
+
+    impl Engine for Staged3 {
+        fn describe(&self) -> EngineInfo {
+            EngineInfo::default()
+        }
+        fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+            assert!(input.prepared.is_some(), "prepare ran first");
+            EchoEngine::new().register(input)
+        }
+        fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
+            Some(Arc::new(Count))
+        }
+    }
+
+    fn job(id: u64) -> Job {
+        let src: Vec<[f32; 3]> = (0..5).map(|i| [i as f32, 0.0, 1.0]).collect();
+        Job { id, request_id: id, tgt: src.clone(), src, options: Default::default(), received: Instant::now() }
+    }
+
+    #[test]
+    fn cpu_stages_run_around_the_engine_in_order() {
+        let p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        for id in 0..3 {
+            assert!(p.submit(job(id)).is_ok());
+        }
+        let ids: Vec<u64> = (0..3)
+            .map(|_| {
+                let r = p.result_timeout(Duration::from_secs(5)).expect("result");
+                assert_eq!(r.outcome.as_ref().map(|o| o.inliers), Ok(50));
+                r.id
+            })
+            .collect();
+        assert_eq!(ids, [0, 1, 2]);
+        p.shutdown();
     }
 }

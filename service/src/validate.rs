@@ -135,7 +135,7 @@ mod tests {
         assert_eq!(copy_cloud("src", &cloud(4)).map(|c| c.len()), Ok(4));
         let mut bad = cloud(4);
         bad[7] = f32::INFINITY;
-        assert!(copy_cloud("src", &bad).unwrap_err().message.contains("point 2"));
+        assert!(copy_cloud("src", &bad).is_err_and(|r| r.message.contains("point 2")));
         bad[7] = f32::NAN;
         assert!(copy_cloud("src", &bad).is_err());
         assert!(copy_cloud("src", &[0.5; 12]).is_err());

@@ -75,6 +75,8 @@ impl Env {
         let child = self
             .command("t-service")
             .args(["--housekeeping-ms", "100"])
+            // The wiring tests use the echo engine unless they pick one.
+            .args(if flags.contains(&"--engine") { &[][..] } else { &["--engine", "echo"][..] })
             .args(flags)
             .stdout(Stdio::null())
             .stderr(file)
@@ -146,6 +148,22 @@ impl Proc {
     /// Its stderr so far (for failure messages).
     pub fn log(&self) -> String {
         self.log.as_ref().and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default()
+    }
+
+    /// What the process wrote to piped stdout and stderr (call after it exited).
+    pub fn output(&mut self) -> (String, String) {
+        use std::io::Read;
+        let mut out = String::new();
+        let mut err = String::new();
+        if let Some(c) = self.child.as_mut() {
+            if let Some(mut s) = c.stdout.take() {
+                let _ = s.read_to_string(&mut out);
+            }
+            if let Some(mut s) = c.stderr.take() {
+                let _ = s.read_to_string(&mut err);
+            }
+        }
+        (out, err)
     }
 
     /// SIGKILL and reap.

@@ -34,7 +34,7 @@ fn four_client_processes_get_the_in_process_result() {
         .collect();
     for (mut proc, (seed, want)) in clients.into_iter().zip(seeds.iter().zip(expected)) {
         assert!(proc.wait_exit(Duration::from_secs(30)).is_some(), "client {seed} hangs");
-        let out = take_output(&mut proc);
+        let out = proc.output();
         let v: serde_json::Value = serde_json::from_str(&out.0).unwrap_or_else(|e| panic!("seed {seed}: {e}: {out:?}"));
         let got: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone()).expect("4x4 transform");
         assert_eq!(got, want, "seed {seed}");
@@ -64,8 +64,4 @@ fn zero_copy_paths_match_the_copying_path() {
     assert_eq!(copied.transform, in_place.transform);
     assert_eq!(copied.transform, from_fn.transform);
     assert!(copied.request_id != in_place.request_id);
-}
-
-fn take_output(proc: &mut Proc) -> (String, String) {
-    proc.output()
 }

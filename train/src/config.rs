@@ -62,7 +62,8 @@ pub struct TrainConfig {
     pub max_points: usize,
     /// GT point-correspondence radius tau_p for the coarse weights (reference overlap_radius 0.0375 at 0.025).
     pub overlap_radius: Option<f32>,
-    /// Fine GT radius for B~ (reference pos_margin 0.1 at 0.025).
+    /// Fine GT radius for B~. Default: the paper's single tau_p (= overlap_radius); the reference code uses
+    /// its `pos_margin` instead (0.1 m at 0.025, i.e. 4 voxels: set `fine_radius = 0.2` at a 0.05 voxel).
     pub fine_radius: Option<f32>,
     /// Coarse node pairs sampled per step for the fine loss (reference corr_sel 128).
     pub corr_sel: usize,
@@ -160,9 +161,9 @@ impl TrainConfig {
         self.overlap_radius.unwrap_or(0.0375 * self.scale())
     }
 
-    /// tau_p for B~.
+    /// tau_p for B~ (the paper uses the same tau_p as for W').
     pub fn fine_radius(&self) -> f32 {
-        self.fine_radius.unwrap_or(0.1 * self.scale())
+        self.fine_radius.unwrap_or_else(|| self.overlap_radius())
     }
 
     /// The network configuration.

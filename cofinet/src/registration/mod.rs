@@ -3,11 +3,13 @@
 //!
 //! Transforms map source into target: `tgt = T * src`.
 
+pub mod icp;
 pub mod kabsch;
 pub mod ransac;
 pub mod sampling;
 mod scoring;
 
+pub use icp::{IcpResult, IcpSettings, icp};
 pub use kabsch::kabsch;
 pub use ransac::{RansacResult, RansacSettings, ransac};
 pub use sampling::weighted_sample_without_replacement;

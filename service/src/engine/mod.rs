@@ -5,10 +5,12 @@
 //! pyramid of the next request and the RANSAC of the previous one overlap the device work.
 
 mod echo;
+mod model;
 mod slow;
 mod types;
 
 pub use echo::EchoEngine;
+pub use model::{ModelEngine, SHIPPED_PRESET, SHIPPED_WEIGHTS, shipped_weights};
 pub use slow::SlowEngine;
 pub use types::{EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
 
@@ -40,17 +42,18 @@ pub trait CpuStages: Send + Sync {
     fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError>;
 }
 
-/// Builds the engine `config.engine` names. **Extension point**: the model engine adds its arm here
-/// (`"model" => Ok(Box::new(ModelEngine::load(config)?))`).
+/// Builds the engine `config.engine` names: `model` (CoFiNet), `echo` or `slow` (wiring tests).
 ///
 /// ```
-/// let engine = cofinet_service::engine::build(&cofinet_service::Config::default()).unwrap();
+/// let config = cofinet_service::Config { engine: "echo".into(), ..Default::default() };
+/// let engine = cofinet_service::engine::build(&config).unwrap();
 /// assert_eq!(engine.describe().name, "echo");
 /// ```
 pub fn build(config: &Config) -> Result<Box<dyn Engine>, EngineError> {
     match config.engine.as_str() {
         "echo" => Ok(Box::new(EchoEngine::new())),
         "slow" => Ok(Box::new(SlowEngine::new(std::time::Duration::from_millis(config.slow_ms)))),
-        other => Err(EngineError::Unavailable(format!("unknown engine {other:?} (available: echo, slow)"))),
+        "model" => Ok(Box::new(ModelEngine::load(config)?)),
+        other => Err(EngineError::Unavailable(format!("unknown engine {other:?} (available: model, echo, slow)"))),
     }
 }

@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use cofinet_train::config::TrainConfig;
-use cofinet_train::data::{CropSettings, CropSource, FolderSource, MemorySource, PairSource, SyntheticSource, TrainPair};
+use cofinet_train::data::{CropSettings, CropSource, FolderSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_train::{Trainer, checkpoint, run};
@@ -35,6 +35,8 @@ enum SourceKind {
     Synthetic,
     /// The pairs of a folder with pairs.json (--data).
     Folder,
+    /// Synthetic pairs interleaved with crops of the folder's scans (--data).
+    Mixed,
     /// Two overlapping crops of each single scan of a pairs folder (--data), randomly moved.
     Crops,
 }
@@ -138,6 +140,16 @@ fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, T
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
             Box::new(CropSource::new(clouds, CropSettings::default(), cfg.seed)?)
         }
+        SourceKind::Mixed => {
+            let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
+            let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
+            Box::new(MixedSource {
+                sources: vec![
+                    Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
+                    Box::new(CropSource::new(clouds, CropSettings::default(), cfg.seed)?),
+                ],
+            })
+        }
     })
 }
 
@@ -149,12 +161,18 @@ fn validation_pairs(source: &dyn PairSource, n: usize) -> Result<Vec<TrainPair>,
 
 fn train(a: TrainArgs) -> Result<(), TrainError> {
     // Step 1: configuration.
-    let mut cfg = match &a.config {
-        Some(p) => TrainConfig::from_toml_file(p)?,
-        None if a.tiny => TrainConfig::tiny(),
-        None => TrainConfig::default(),
+    let mut cfg = match (&a.resume, &a.config) {
+        (Some(r), _) => checkpoint::read_meta(r)?.0.config,
+        (None, Some(p)) => TrainConfig::from_toml_file(p)?,
+        (None, None) if a.tiny => TrainConfig::tiny(),
+        (None, None) => TrainConfig::default(),
     };
-    apply_flags(&mut cfg, &a);
+    // A resumed run keeps its stored configuration; only the total step count may change.
+    match (&a.resume, a.steps) {
+        (Some(_), Some(s)) => cfg.steps = s,
+        (Some(_), None) => {}
+        (None, _) => apply_flags(&mut cfg, &a),
+    }
     cfg.validate()?;
     if a.print_config {
         print!("{}", toml::to_string(&cfg).map_err(|e| TrainError::Config(e.to_string()))?);
@@ -164,12 +182,10 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
     let source = source_for(&a, &cfg)?;
     eprintln!("data: {}", source.describe());
     let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
-    let val_source = MemorySource { pairs: val.clone() };
     let mut trainer = match &a.resume {
         Some(p) => checkpoint::resume(p, source, a.steps)?,
         None => Trainer::new(cfg, source)?,
     };
-    drop(val_source);
     eprintln!("training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})", trainer.step(), trainer.cfg.steps, trainer.cfg.voxel, trainer.cfg.max_points, trainer.cfg.corr_sel, trainer.cfg.model.patch_size);
     // Step 3: run and report.
     let s = run::run(&mut trainer, &a.out, &val, a.quiet)?;

@@ -56,3 +56,28 @@ impl PairSource for MemorySource {
         format!("{} in-memory pairs", self.pairs.len())
     }
 }
+
+/// Interleaves several sources: index i takes pair i / n of source i % n (n sources).
+pub struct MixedSource {
+    /// The sources, in turn.
+    pub sources: Vec<Box<dyn PairSource>>,
+}
+
+impl PairSource for MixedSource {
+    fn len(&self) -> Option<usize> {
+        None
+    }
+
+    fn pair(&self, index: u64) -> Result<TrainPair, DataError> {
+        let n = self.sources.len().max(1) as u64;
+        let source = self.sources.get((index % n) as usize).ok_or_else(|| DataError::Empty("mixed source".into()))?;
+        let inner = index / n;
+        let inner = source.len().map_or(inner, |l| inner % l.max(1) as u64);
+        source.pair(inner)
+    }
+
+    fn describe(&self) -> String {
+        let parts: Vec<String> = self.sources.iter().map(|s| s.describe()).collect();
+        format!("interleaved: {}", parts.join(" | "))
+    }
+}

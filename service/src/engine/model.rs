@@ -1,0 +1,182 @@
+//! The CoFiNet engine: a [`Registrar`] resident on its device. The pyramid (before) and RANSAC (after) run
+//! as [`CpuStages`] on the pipeline's CPU threads, so they overlap the network of neighbouring requests.
+
+use super::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+use crate::Config;
+use cofinet::registration::{IcpSettings, icp};
+use cofinet_model::backend::{DeviceChoice, select};
+use cofinet_model::pipeline::MatchOutput;
+use cofinet_model::registrar::{PreparedPair, Registrar, RegistrarError, RegistrarSettings};
+use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// The weights the project ships, and the preset they were trained for.
+pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
+/// Preset of [`SHIPPED_WEIGHTS`].
+pub const SHIPPED_PRESET: &str = "indoor_light";
+
+/// Where the shipped weights are: `$COFINET_WEIGHTS`, `./weights/...`, or the source checkout's copy.
+pub fn shipped_weights() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("COFINET_WEIGHTS") {
+        return Some(p.into());
+    }
+    let here = PathBuf::from(SHIPPED_WEIGHTS);
+    let checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(SHIPPED_WEIGHTS);
+    [here, checkout].into_iter().find(|p| p.is_file())
+}
+
+/// Network results waiting for their RANSAC, by request id.
+type Pending = Arc<Mutex<HashMap<u64, MatchOutput>>>;
+
+/// CoFiNet behind the service.
+pub struct ModelEngine {
+    registrar: Registrar,
+    stages: Arc<ModelStages>,
+    info: EngineInfo,
+}
+
+/// The CPU halves of a registration.
+struct ModelStages {
+    settings: RegistrarSettings,
+    pending: Pending,
+}
+
+impl ModelEngine {
+    /// Picks the device, loads the weights once and keeps them resident.
+    pub fn load(config: &Config) -> Result<Self, EngineError> {
+        let (weights, preset) = match &config.weights {
+            Some(w) => (w.clone(), config.preset.clone()),
+            None => {
+                let w = shipped_weights().ok_or_else(|| {
+                    EngineError::Unavailable(format!("no weights: pass --weights FILE (.pth or .safetensors) or set COFINET_WEIGHTS; the shipped file {SHIPPED_WEIGHTS} was not found"))
+                })?;
+                (w, SHIPPED_PRESET.to_string())
+            }
+        };
+        let settings = RegistrarSettings::preset(&preset)
+            .ok_or_else(|| EngineError::Unavailable(format!("unknown preset {preset:?} (indoor_3dmatch, indoor_light, outdoor_kitti)")))?;
+        let choice: DeviceChoice = config.device.parse().map_err(|e| EngineError::Unavailable(format!("{e}")))?;
+        let device = select(choice).map_err(|e| EngineError::Unavailable(e.to_string()))?;
+        let registrar = Registrar::new(settings.clone(), &weights, &device.device).map_err(|e| EngineError::Unavailable(e.to_string()))?;
+        tracing::info!(weights = %weights.display(), preset = %preset, device = %device.description, "model engine ready");
+        let info = EngineInfo { name: "model".into(), device: device.description, weights: format!("{} ({preset})", weights.display()) };
+        Ok(Self { registrar, stages: Arc::new(ModelStages { settings, pending: Arc::default() }), info })
+    }
+}
+
+fn rejected(e: RegistrarError) -> EngineError {
+    match e {
+        RegistrarError::InvalidInput(m) => EngineError::Rejected(m),
+        other => EngineError::Failed(other.to_string()),
+    }
+}
+
+impl ModelStages {
+    /// The preset's settings with the request's overrides.
+    fn settings_for(&self, options: &RegisterOptions) -> Result<RegistrarSettings, EngineError> {
+        let mut s = self.settings.clone();
+        let asked = match options.preset {
+            Preset::Default => None,
+            Preset::IndoorThreeDMatch => Some("indoor"),
+            Preset::OutdoorKitti => Some("outdoor_kitti"),
+        };
+        if let Some(a) = asked {
+            if !s.preset.starts_with(a) {
+                return Err(EngineError::Rejected(format!(
+                    "this service runs the {} preset (its weights are trained for it); start a service with --preset and matching --weights for {a}",
+                    s.preset
+                )));
+            }
+        }
+        if let Some(v) = options.voxel_size.filter(|v| *v > 0.0) {
+            s.voxel_size = v;
+        }
+        if let Some(n) = options.samples.filter(|n| *n > 0) {
+            s.samples = n as usize;
+        }
+        s.return_correspondences = options.return_correspondences;
+        Ok(s)
+    }
+}
+
+impl CpuStages for ModelStages {
+    fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError> {
+        let s = self.settings_for(&input.options)?;
+        Ok(Box::new(s.prepare(input.src, input.tgt).map_err(rejected)?))
+    }
+
+    fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+        let s = self.settings_for(&input.options)?;
+        let prepared = prepared(input)?;
+        let matches = self.pending.lock().map_err(|_| EngineError::Failed("poisoned".into()))?.remove(&input.request_id);
+        let matches = matches.ok_or_else(|| EngineError::Failed("network result missing".into()))?;
+        let t = std::time::Instant::now();
+        let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
+        let mut transform = reg.transform;
+        let (mut inliers, mut fitness, mut rmse) = (reg.inliers as u32, reg.fitness as f32, reg.inlier_rmse as f32);
+        // Optional ICP on the prepared (voxelised) clouds.
+        if input.options.icp {
+            let r = icp(&prepared.src, &prepared.tgt, &transform, &IcpSettings { max_correspondence_distance: 2.0 * s.voxel_size, ..IcpSettings::default() })
+                .map_err(|e| EngineError::Failed(format!("ICP: {e}")))?;
+            transform = r.transform;
+            (inliers, fitness, rmse) = (r.inliers as u32, r.fitness as f32, r.inlier_rmse as f32);
+        }
+        output.transform = std::array::from_fn(|i| std::array::from_fn(|j| transform[(i, j)]));
+        output.inliers = inliers;
+        output.fitness = fitness;
+        output.inlier_rmse = rmse;
+        output.confidence = reg.fitness as f32;
+        output.confident = reg.inliers >= 20 && reg.fitness >= 0.05;
+        output.timings.ransac = t.elapsed().as_micros() as u64;
+        output.correspondences = reg
+            .correspondences
+            .unwrap_or_default()
+            .iter()
+            .map(|c| Correspondence { src: c.src as u32, tgt: c.tgt as u32, confidence: c.confidence })
+            .collect();
+        Ok(())
+    }
+}
+
+fn prepared<'a>(input: &RegisterInput<'a>) -> Result<&'a PreparedPair, EngineError> {
+    input.prepared.and_then(|p| p.downcast_ref::<PreparedPair>()).ok_or_else(|| EngineError::Failed("prepare stage did not run".into()))
+}
+
+impl Engine for ModelEngine {
+    fn describe(&self) -> EngineInfo {
+        self.info.clone()
+    }
+
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+        // Direct callers (no pipeline) get the CPU stages run here, before and after.
+        let local: Option<Prepared> = if input.prepared.is_none() { Some(self.stages.prepare(input)?) } else { None };
+        let input = RegisterInput { request_id: input.request_id, src: input.src, tgt: input.tgt, options: input.options, prepared: input.prepared.or(local.as_ref()) };
+        let prepared = prepared(&input)?;
+        let m = self.registrar.run_network(prepared).map_err(rejected)?;
+        let t = &m.timings;
+        let timings = StageTimings {
+            pyramid: prepared.prepare_us + prepared.pyramid_us,
+            upload: t.upload_us,
+            encoder: t.encoder_us,
+            coarse: t.coarse_us,
+            selection: t.selection_us,
+            decoder: t.decoder_us,
+            patches: t.patches_us,
+            fine: t.fine_us,
+            extraction: t.extraction_us,
+            ..StageTimings::default()
+        };
+        self.stages.pending.lock().map_err(|_| EngineError::Failed("poisoned".into()))?.insert(input.request_id, m);
+        let mut out = RegisterOutput { timings, ..RegisterOutput::default() };
+        if local.is_some() {
+            self.stages.finish(&input, &mut out)?;
+        }
+        Ok(out)
+    }
+
+    fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
+        Some(self.stages.clone())
+    }
+}

@@ -1,0 +1,62 @@
+//! Bad input is answered with the right status, and the service keeps serving.
+
+use cofinet_client::{ClientError, RegisterOptions, StatusCode};
+use cofinet_protocol::RequestHeader;
+use cofinet_tests::{Env, cloud};
+use std::time::Duration;
+
+fn flat(src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Vec<f32> {
+    src.iter().chain(tgt).flatten().copied().collect()
+}
+
+#[test]
+fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
+    let env = Env::new("badinput");
+    let service = env.start_service(&["--max-points", "1000"]);
+    let mut client = env.client(Duration::from_secs(5)).expect("connect");
+    let good = cloud(50, 0.0);
+    let opts = RegisterOptions::default();
+
+    let mut nan = good.clone();
+    nan[7][1] = f32::NAN;
+    let mut inf = good.clone();
+    inf[3][2] = f32::INFINITY;
+    let identical = vec![[1.0, 2.0, 3.0]; 20];
+    let big = cloud(1001, 0.0);
+    let cases: Vec<(&str, Vec<[f32; 3]>, StatusCode, &str)> = vec![
+        ("NaN", nan, StatusCode::InvalidInput, "non-finite"),
+        ("inf", inf, StatusCode::InvalidInput, "non-finite"),
+        ("empty", vec![], StatusCode::InvalidInput, "empty"),
+        ("two points", good[..2].to_vec(), StatusCode::InvalidInput, "at least 3"),
+        ("identical", identical, StatusCode::InvalidInput, "identical"),
+        ("too many", big, StatusCode::TooLarge, "at most 1000"),
+    ];
+    for (what, src, code, needle) in cases {
+        match client.register(&src, &good, &opts) {
+            Err(ClientError::Rejected { code: got, message, .. }) => {
+                assert_eq!(got, code, "{what}: {message}");
+                assert!(message.contains(needle), "{what}: {message:?} lacks {needle:?}");
+            }
+            other => panic!("{what}: expected {code:?}, got {other:?}"),
+        }
+    }
+
+    // Counts that do not match the payload, and another protocol version, need the raw path.
+    let payload = flat(&good, &good);
+    let mismatched = RequestHeader::new(1, 50, 49);
+    let err = client.register_raw(mismatched, &payload).expect_err("count mismatch");
+    assert_eq!(err.status(), Some(StatusCode::InvalidInput), "{err}");
+    assert!(err.to_string().contains("payload has 300"), "{err}");
+    let old = RequestHeader { version: 0, ..RequestHeader::new(2, 50, 50) };
+    let err = client.register_raw(old, &payload).expect_err("version");
+    assert_eq!(err.status(), Some(StatusCode::VersionMismatch), "{err}");
+
+    // Still serving, and counting.
+    let ok = client.register(&good, &cloud(50, 1.0), &opts).unwrap_or_else(|e| panic!("{e}\n{}", service.log()));
+    assert!((ok.transform[0][3] - 1.0).abs() < 1e-6, "{:?}", ok.transform);
+    let status = client.status().expect("status");
+    assert!(status.ready);
+    assert_eq!(status.requests_ok, 1);
+    assert_eq!(status.requests_failed, 8);
+    assert!(service.log().contains("rejected"), "logs name the rejection");
+}
