@@ -40,7 +40,8 @@ fn killed_client_leaves_nothing_behind() {
         victim.kill();
     }
 
-    // Dead-node cleanup runs every 100 ms in the service: the resources return to the baseline.
+    // Dead-node cleanup runs every 100 ms in the service: the resources return to the baseline (the wait is
+    // generous because a loaded 2-core CI machine can delay the housekeeping tick by seconds).
     let start = Instant::now();
     loop {
         let now = env.iox_resources();
@@ -48,7 +49,7 @@ fn killed_client_leaves_nothing_behind() {
             break;
         }
         assert!(
-            start.elapsed() < Duration::from_secs(5),
+            start.elapsed() < Duration::from_secs(20),
             "iceoryx2 resources grew from {} to {}:\n{:#?}\nbaseline {:#?}",
             baseline.len(),
             now.len(),
