@@ -60,7 +60,7 @@ pub struct Config {
     pub engine: String,
     /// Weights file of the model engine.
     pub weights: Option<PathBuf>,
-    /// Default preset (`indoor_3dmatch`, `outdoor_kitti`).
+    /// Default preset (`indoor_3dmatch`, `indoor_light`, `outdoor_kitti`); the shipped weights use `indoor_light`.
     pub preset: String,
     /// Device of the model engine (`cpu`, `wgpu`, `cuda`, ...).
     pub device: String,
@@ -118,8 +118,8 @@ impl Config {
         if !(1..=4096).contains(&self.limits.queue_depth) {
             return bad(format!("limits.queue_depth = {} must be in 1..=4096", self.limits.queue_depth));
         }
-        if cofinet_protocol::Preset::from_name(&self.preset).is_none() {
-            return bad(format!("unknown preset {:?} (indoor_3dmatch, outdoor_kitti)", self.preset));
+        if cofinet_model::registrar::RegistrarSettings::preset(&self.preset).is_none() {
+            return bad(format!("unknown preset {:?} (indoor_3dmatch, indoor_light, outdoor_kitti)", self.preset));
         }
         if self.housekeeping_ms == 0 {
             return bad("housekeeping_ms must be > 0".into());

@@ -1,0 +1,50 @@
+//! The real network behind the service: 4 client processes register concurrently through the model engine
+//! (the shipped weights), and each result equals the in-process `Registrar` result for the same input.
+
+use burn::prelude::Device;
+use cofinet_model::registrar::{Registrar, RegistrarSettings};
+use cofinet_service::engine::{SHIPPED_PRESET, shipped_weights};
+use cofinet_tests::{Env, Proc, pair};
+use std::time::Duration;
+
+#[test]
+fn four_client_processes_match_the_in_process_registrar() {
+    let Some(weights) = shipped_weights() else {
+        panic!("the shipped weights (weights/) are part of the repository and must be present");
+    };
+    let env = Env::new("model");
+    let _service = env.start_service(&["--engine", "model", "--weights", &weights.to_string_lossy(), "--preset", SHIPPED_PRESET]);
+    let seeds = [11u64, 12, 13, 14];
+    let clients: Vec<Proc> = seeds
+        .iter()
+        .map(|s| {
+            let child = env
+                .command("t-client")
+                .args(["--timeout", "60", "--no-spawn", "register", "--demo", "--json", "--seed", &s.to_string()])
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("start t-client");
+            Proc::new(child)
+        })
+        .collect();
+    // The same pairs through the library, in this process.
+    let settings = RegistrarSettings::preset(SHIPPED_PRESET).expect("preset");
+    let registrar = Registrar::new(settings, &weights, &Device::flex()).expect("weights load");
+    for (mut proc, seed) in clients.into_iter().zip(seeds) {
+        let p = pair(seed);
+        let want = registrar.register(&p.src, &p.tgt).expect("in-process registration");
+        assert!(proc.wait_exit(Duration::from_secs(90)).is_some(), "client {seed} hangs");
+        let out = proc.output();
+        let v: serde_json::Value = serde_json::from_str(&out.0).unwrap_or_else(|e| panic!("seed {seed}: {e}: {out:?}"));
+        let got: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone()).expect("4x4 transform");
+        // Equal up to float rounding: the service runs its pyramid, network and RANSAC threads concurrently on
+        // one rayon pool, which can reorder floating-point reductions by an ulp; every discrete result (the
+        // correspondences, the RANSAC inliers) is the same.
+        let worst = (0..4).flat_map(|i| (0..4).map(move |j| (i, j))).map(|(i, j)| (got[i][j] - want.transform[(i, j)]).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-9, "seed {seed}: service and library disagree by {worst}: {got:?} vs {}", want.transform);
+        assert_eq!(v["service"]["engine"], "model");
+        assert_eq!(v["inliers"].as_u64(), Some(want.inliers as u64), "seed {seed}: inliers");
+        assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
+    }
+}
