@@ -70,7 +70,7 @@ data:
     engine = "model"
     weights = "/var/lib/cofinet/cofinet_3dmatch.pth"
     preset = "indoor_3dmatch"
-    device = "cuda"
+    device = "gpu"
     [limits]
     max_points = 500000
     max_clients = 64
