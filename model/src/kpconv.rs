@@ -7,6 +7,9 @@ use burn::module::Param;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 
+/// Largest gathered neighbour-feature buffer of the device path, bytes.
+const CHUNK_BYTES: usize = 64 << 20;
+
 /// One KPConv layer.
 #[derive(Module, Debug)]
 pub struct KPConv {
@@ -72,14 +75,31 @@ impl KPConv {
             let (w, n) = aggregate_host(&influence, neighbors, k, &host_x, c_in);
             (Tensor::<2>::from_data(TensorData::new(w, [m, k * c_in]), &device), Tensor::<2>::from_data(TensorData::new(n, [m, 1]), &device))
         } else {
-            let influence = Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device); // (M, H, K)
-            let nx = gather_rows(x, neighbor_index, 0.0); // (M, H, C_in)
-            let count = nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([m, 1]).clamp_min(1.0); // (M, 1)
-            (influence.swap_dims(1, 2).matmul(nx).reshape([m, k * c_in]), count) // (M, K * C_in)
+            // Device path (training, GPU), in row chunks so no gathered buffer exceeds ~64 MiB (wgpu refuses
+            // single buffers over 128 MiB).
+            let rows = (CHUNK_BYTES / (h * c_in.max(k) * 4).max(1)).max(1);
+            aggregate_device(Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device), x, neighbor_index, rows)
         };
         // Step 3: the kernel weights, divided by the number of neighbours with a positive feature sum.
         weighted.matmul(self.weights.val().reshape([k * c_in, c_out])) / count // (M, C_out)
     }
+}
+
+/// Device version of step 2 in chunks of `rows` queries: influence (M, H, K), x (N, C), index (M, H) ->
+/// weighted (M, K * C) and the normaliser (M, 1).
+fn aggregate_device(influence: Tensor<3>, x: Tensor<2>, index: Tensor<2, Int>, rows: usize) -> (Tensor<2>, Tensor<2>) {
+    let [m, h, k] = influence.dims();
+    let [_, c] = x.dims();
+    let mut weighted = Vec::new();
+    let mut counts = Vec::new();
+    for start in (0..m).step_by(rows.max(1)) {
+        let end = (start + rows).min(m);
+        let nx = gather_rows(x.clone(), index.clone().slice([start..end, 0..h]), 0.0); // (r, H, C)
+        counts.push(nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([end - start, 1]).clamp_min(1.0)); // (r, 1)
+        let infl = influence.clone().slice([start..end, 0..h, 0..k]); // (r, H, K)
+        weighted.push(infl.swap_dims(1, 2).matmul(nx).reshape([end - start, k * c])); // (r, K * C)
+    }
+    (Tensor::cat(weighted, 0), Tensor::cat(counts, 0))
 }
 
 /// Host version of step 2: for every query, sum_h influence[h, k] * x[neighbour h] per kernel point k
@@ -112,4 +132,35 @@ fn aggregate_host(influence: &[f32], neighbors: &Neighbors, k: usize, x: &[f32],
         })
         .collect();
     (out, count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The fused host loop and the chunked device path compute the same aggregation.
+    #[test]
+    fn host_and_chunked_device_paths_agree() {
+        let device = Device::flex();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (n, c) = (40usize, 5usize);
+        let pts: Vec<[f32; 3]> = (0..n).map(|i| [(i % 7) as f32 * 0.02, (i / 7) as f32 * 0.02, (i % 3) as f32 * 0.01]).collect();
+        let nb = cofinet::geometry::batch_radius_neighbors(&pts, &pts, &[n], &[n], 0.0625, 12);
+        let kp = Tensor::<2>::from_data(TensorData::new((0..45).map(|i| ((i * 7 % 11) as f32 - 5.0) * 0.008).collect::<Vec<f32>>(), [15, 3]), &device);
+        let conv = KPConv::new(&mut rng, kp, c, 3, 0.05);
+        let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
+        let infl = conv.influence(&pts, &pts, &nb);
+        let (host_w, host_n) = aggregate_host(&infl, &nb, 15, &x, c);
+        let xt = Tensor::<2>::from_data(TensorData::new(x, [n, c]), &device);
+        let idx = Tensor::<2, Int>::from_data(TensorData::new(nb.data.iter().map(|&v| v as i32).collect::<Vec<i32>>(), [nb.rows, nb.cols]), &device);
+        let it = Tensor::<3>::from_data(TensorData::new(infl, [n, nb.cols, 15]), &device);
+        let (dw, dn) = aggregate_device(it, xt, idx, 7);
+        let dw: Vec<f32> = dw.into_data().try_into_vec_as::<f32>().expect("f32");
+        let dn: Vec<f32> = dn.into_data().try_into_vec_as::<f32>().expect("f32");
+        assert_eq!(host_n, dn);
+        for (a, b) in host_w.iter().zip(&dw) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+    }
 }
