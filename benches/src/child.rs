@@ -10,8 +10,9 @@ use std::time::{Duration, Instant};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
-/// A service prefix and an iceoryx2 file prefix nobody else uses.
-#[derive(Debug, Clone)]
+/// A service prefix and an iceoryx2 file prefix nobody else uses. Dropping it removes what iceoryx2 left
+/// under the prefix in /dev/shm (its `.global_mgmt` file): drop it after every process using it.
+#[derive(Debug)]
 pub struct Namespace {
     /// Service name prefix.
     pub prefix: String,
@@ -74,6 +75,17 @@ impl Namespace {
     }
 }
 
+impl Drop for Namespace {
+    fn drop(&mut self) {
+        let Ok(entries) = std::fs::read_dir("/dev/shm") else { return };
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&self.iox_prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// A child process: SIGTERM then SIGKILL on drop.
 pub struct Proc {
     child: Option<Child>,
@@ -107,6 +119,10 @@ impl Proc {
     /// SIGTERM (the service drains and removes its iceoryx2 files), then SIGKILL after `grace`.
     pub fn stop(&mut self, grace: Duration) {
         let Some(c) = self.child.as_mut() else { return };
+        if let Ok(Some(_)) = c.try_wait() {
+            self.child = None;
+            return;
+        }
         let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
         let start = Instant::now();
         while start.elapsed() < grace {
@@ -116,7 +132,7 @@ impl Proc {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        tracing_kill(self.what, c.id());
+        warn_kill(self.what, c.id());
         self.kill();
     }
 
@@ -129,7 +145,7 @@ impl Proc {
     }
 }
 
-fn tracing_kill(what: &str, pid: u32) {
+fn warn_kill(what: &str, pid: u32) {
     eprintln!("cofinet-bench: the {what} child (pid {pid}) ignored SIGTERM; killing it");
 }
 

@@ -51,5 +51,6 @@ pub fn run(reps: usize) -> Result<Report, String> {
             Row { name: "RANSAC default (early exit, refit)".into(), median_ms: r_fast, min_ms: r_fast_min, reference_ms: Some(21_000.0), target_ms: Some(200.0) },
             Row { name: "RANSAC Open3D benchmark preset (50k hypotheses)".into(), median_ms: r_o3d, min_ms: r_o3d_min, reference_ms: Some(21_000.0), target_ms: None },
         ],
+        tables: Vec::new(),
     })
 }

@@ -1,6 +1,8 @@
 //! Bench inputs: the parity pair from ../shared when present, else a synthetic pair.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// A src/tgt pair and where it came from.
 pub struct Pair {
@@ -32,4 +34,86 @@ pub fn parity_pair() -> Result<Pair, String> {
     let src = cofinet::geometry::grid_subsample(&p.src, 0.025);
     let tgt = cofinet::geometry::grid_subsample(&p.tgt, 0.025);
     Ok(Pair { src, tgt, origin: "synthetic room pair (../shared absent)".into() })
+}
+
+/// One pair of a request stream: two cloud files of ../shared/data, or a synthetic pair by seed.
+#[derive(Debug, Clone)]
+pub enum PairSpec {
+    /// 3DMatch fragments listed in ../shared/data/pairs.json.
+    File {
+        /// The pair's name in pairs.json.
+        name: String,
+        /// Source cloud file.
+        src: PathBuf,
+        /// Target cloud file.
+        tgt: PathBuf,
+    },
+    /// `cofinet::synth::make_pair(seed, default settings)`.
+    Synthetic(u64),
+}
+
+/// ../shared/data, if present.
+fn shared_data_dir() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    dir.join("pairs.json").is_file().then_some(dir)
+}
+
+/// The stream's pairs: the 3DMatch pairs of ../shared/data/pairs.json, else eight synthetic room pairs.
+/// The string says which.
+pub fn stream_pairs() -> Result<(Vec<PairSpec>, String), String> {
+    let Some(dir) = shared_data_dir() else {
+        return Ok(((1..=8).map(PairSpec::Synthetic).collect(), "synthetic room pairs (../shared/data absent)".into()));
+    };
+    let path = dir.join("pairs.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let list: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let entries = list.as_array().ok_or_else(|| format!("{} is not a JSON array", path.display()))?;
+    let mut specs = Vec::new();
+    for e in entries {
+        let field = |k: &str| e.get(k).and_then(|v| v.as_str());
+        if let (Some(name), Some(src), Some(tgt)) = (field("name"), field("src"), field("tgt"))
+            && name.starts_with("3dmatch")
+        {
+            specs.push(PairSpec::File { name: name.into(), src: dir.join(src), tgt: dir.join(tgt) });
+        }
+    }
+    if specs.is_empty() {
+        return Err(format!("{} lists no 3dmatch pair", path.display()));
+    }
+    let origin = format!("{} 3DMatch pairs of ../shared/data/pairs.json, full resolution", specs.len());
+    Ok((specs, origin))
+}
+
+/// A shared, read-only cloud.
+pub type Cloud = Arc<Vec<[f32; 3]>>;
+
+/// A loaded pair of a request stream.
+pub struct StreamPair {
+    /// Name for the report.
+    pub name: String,
+    /// Source points.
+    pub src: Cloud,
+    /// Target points.
+    pub tgt: Cloud,
+}
+
+/// Loads a pair; `cache` keeps clouds already read (fragments appear in several pairs).
+pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result<StreamPair, String> {
+    match spec {
+        PairSpec::File { name, src, tgt } => {
+            let mut get = |p: &PathBuf| -> Result<Cloud, String> {
+                if let Some(c) = cache.get(p) {
+                    return Ok(c.clone());
+                }
+                let c = Arc::new(cofinet::io::read_points(p).map_err(|e| format!("{}: {e}", p.display()))?);
+                cache.insert(p.clone(), c.clone());
+                Ok(c)
+            };
+            Ok(StreamPair { name: name.clone(), src: get(src)?, tgt: get(tgt)? })
+        }
+        PairSpec::Synthetic(seed) => {
+            let p = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default()).map_err(|e| e.to_string())?;
+            Ok(StreamPair { name: format!("synthetic seed {seed}"), src: Arc::new(p.src), tgt: Arc::new(p.tgt) })
+        }
+    }
 }

@@ -15,8 +15,6 @@ pub struct Percentiles {
     pub p99: f64,
     /// Largest value.
     pub max: f64,
-    /// Smallest value.
-    pub min: f64,
 }
 
 impl Percentiles {
@@ -28,7 +26,7 @@ impl Percentiles {
         let mut v = values.to_vec();
         v.sort_by(f64::total_cmp);
         let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
-        Self { n: v.len(), p50: rank(0.50), p90: rank(0.90), p99: rank(0.99), max: v[v.len() - 1], min: v[0] }
+        Self { n: v.len(), p50: rank(0.50), p90: rank(0.90), p99: rank(0.99), max: v[v.len() - 1] }
     }
 
     /// `[p50, p90, p99, max]` as JSON numbers, scaled by `scale`.

@@ -1,14 +1,31 @@
 //! `cofinet-bench`: timings of the core stages and of the network, next to the reference's figures
-//! (ARCHITECTURE.md section 17, measured on this kind of 2-core machine).
+//! (ARCHITECTURE.md section 17, measured on this kind of 2-core machine), and the latency harness of the
+//! service (transport, e2e, stages).
 
+mod child;
 mod core;
 mod data;
+mod e2e;
+mod error;
+mod fleet;
+mod latency;
 mod network;
+mod plot;
+mod producer;
 mod report;
+mod serve;
+mod stages;
+mod table;
+mod transport;
+mod uds;
+mod wire;
 
 use clap::{Parser, Subcommand};
+use error::BenchError;
+use std::path::PathBuf;
 
-/// Benchmarks for cofinet-rs. Every subcommand prints a table, or one JSON document with --json.
+/// Benchmarks for cofinet-rs. Every subcommand prints a table, or one JSON document with --json, and
+/// writes both to benches/results/<subcommand>.{json,md}.
 #[derive(Parser)]
 #[command(version, about, long_about = None)]
 struct Cli {
@@ -28,20 +45,74 @@ enum Command {
     Core,
     /// Per-stage times of one CoFiNet forward on the parity pair, CPU backend, and peak memory.
     Network,
+    /// Echo-engine round trips, 1 KB to 2.4 MB: iceoryx2 service against a Unix socket, same framing.
+    Transport,
+    /// The model service under 1, 2, 4, 8 producer processes (closed loop), then an open loop.
+    E2e {
+        /// Open-loop rate, requests per second over all producers (default: 0.8 x the 1-producer throughput).
+        #[arg(long)]
+        rate: Option<f64>,
+    },
+    /// Per-stage medians of real requests from the response timings, and the transport on top.
+    Stages {
+        /// Requests after the warm-up (default 3 with --quick, else 10).
+        #[arg(long)]
+        requests: Option<usize>,
+    },
+    /// (internal) The service's server loop, for transport/e2e/stages.
+    #[command(hide = true)]
+    Serve {
+        #[arg(long, default_value = "echo")]
+        engine: String,
+        #[arg(long, default_value_t = 16)]
+        queue_depth: usize,
+        #[arg(long, default_value_t = 600)]
+        idle_timeout: u64,
+    },
+    /// (internal) The Unix-socket echo server of `transport`.
+    #[command(hide = true)]
+    UdsEcho {
+        #[arg(long)]
+        socket: PathBuf,
+    },
+    /// (internal) One producer process of `e2e`.
+    #[command(hide = true)]
+    Producer(producer::ProducerArgs),
 }
 
 fn main() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     let reps = if cli.quick { 3 } else { 7 };
-    let result = match cli.command {
-        Command::Core => core::run(reps),
-        Command::Network => network::run(reps.min(3)),
+    let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
+        Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
+        Command::Network => ("network", network::run(reps.min(3)).map_err(BenchError::Data)),
+        Command::Transport => ("transport", transport::run(cli.quick)),
+        Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate)),
+        Command::Stages { requests } => ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }))),
+        Command::Serve { engine, queue_depth, idle_timeout } => return exit(serve::run(&engine, queue_depth, idle_timeout)),
+        Command::UdsEcho { socket } => return exit(uds::serve(&socket)),
+        Command::Producer(args) => return exit(producer::run(&args)),
     };
     match result {
-        Ok(report) => report.print(cli.json),
+        Ok(report) => {
+            report.print(cli.json);
+            match report.save(name) {
+                Ok(paths) => eprintln!("cofinet-bench: wrote {}", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")),
+                Err(e) => eprintln!("cofinet-bench: cannot write benches/results/{name}.*: {e}"),
+            }
+        }
         Err(e) => {
             eprintln!("cofinet-bench: {e}");
             std::process::exit(1);
         }
+    }
+}
+
+/// Exit status of an internal subcommand.
+fn exit(result: Result<(), BenchError>) {
+    if let Err(e) = result {
+        eprintln!("cofinet-bench: {e}");
+        std::process::exit(1);
     }
 }

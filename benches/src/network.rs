@@ -50,5 +50,6 @@ pub fn run(reps: usize) -> Result<Report, String> {
             row("forward (all but pyramid)", forward, Some(5290.0)),
             row("total", total, Some(5560.0)),
         ],
+        tables: Vec::new(),
     })
 }

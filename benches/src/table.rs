@@ -39,8 +39,9 @@ impl Table {
     /// A markdown section.
     pub fn markdown(&self) -> String {
         let mut s = format!("## {}\n\n| {} |\n|", self.title, self.columns.join(" | "));
-        for _ in &self.columns {
-            s.push_str("---:|");
+        for i in 0..self.columns.len() {
+            let text = self.rows.first().and_then(|r| r.get(i)).is_some_and(Value::is_string);
+            s.push_str(if text { "---|" } else { "---:|" });
         }
         s.push('\n');
         for r in &self.rows {

@@ -1,0 +1,141 @@
+//! `transport`: round trips through the service's protocol with the model replaced by the echo engine,
+//! iceoryx2 (the server loop in a child process) against a Unix socket with the same framing (echo server
+//! in a child process), interleaved request by request in the same run.
+
+use crate::child::{Namespace, Proc};
+use crate::error::{BenchError, client, io};
+use crate::latency::Percentiles;
+use crate::report::Report;
+use crate::table::Table;
+use crate::uds::UdsClient;
+use cofinet_client::{Client, RegisterOptions};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::json;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// (label, points in both clouds together): 12 bytes per point.
+const PAYLOADS: [(&str, usize); 4] = [("1 KB", 85), ("64 KB", 5_461), ("600 KB", 51_200), ("2.4 MB (2 x 100k points)", 200_000)];
+
+/// Round trips per payload (full run, --quick).
+fn reps(points: usize, quick: bool) -> usize {
+    let full = if points >= 100_000 { 300 } else if points >= 50_000 { 1000 } else { 3000 };
+    if quick { full / 5 } else { full }
+}
+
+/// Samples of one transport at one payload, microseconds.
+#[derive(Default)]
+struct Samples {
+    rtt: Vec<f64>,
+    server: Vec<f64>,
+    echo: Vec<f64>,
+}
+
+impl Samples {
+    fn add(&mut self, rtt: Duration, server_us: u64, echo_us: u64) {
+        self.rtt.push(rtt.as_secs_f64() * 1e6);
+        self.server.push(server_us as f64);
+        self.echo.push(echo_us as f64);
+    }
+}
+
+fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect()
+}
+
+/// The three paths, each alive for the whole run.
+struct Paths {
+    iox: Client,
+    uds: UdsClient,
+    socket: std::path::PathBuf,
+    _service: Proc,
+    _uds_server: Proc,
+}
+
+impl Drop for Paths {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.socket);
+    }
+}
+
+fn start(ns: &Namespace) -> Result<Paths, BenchError> {
+    let args: Vec<String> = ["--engine", "echo", "--queue-depth", "16", "--idle-timeout", "600"].map(String::from).to_vec();
+    let service = ns.start_service(&args, Duration::from_secs(30))?;
+    let socket = std::env::temp_dir().join(format!("cofinet-bench-{}.sock", ns.iox_prefix));
+    let uds_args = vec!["uds-echo".to_string(), "--socket".into(), socket.display().to_string()];
+    let child = ns.command(&uds_args)?.stdout(Stdio::null()).spawn().map_err(io("starting the uds-echo child"))?;
+    let uds_server = Proc::new(child, "uds-echo");
+    let uds = UdsClient::connect(&socket, Duration::from_secs(10))?;
+    let iox = Client::connect(ns.client_options(Duration::from_secs(10), 200_000)).map_err(client("connecting to the echo service"))?;
+    Ok(Paths { iox, uds, socket, _service: service, _uds_server: uds_server })
+}
+
+/// One round of the three paths on one pair; checks that both transports computed the same answer.
+fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 3]) -> Result<(), BenchError> {
+    let opts = RegisterOptions::default();
+    let t = Instant::now();
+    let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
+    s[0].add(t.elapsed(), copy.service_us, copy.timings.total);
+    let t = Instant::now();
+    let fill = |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| {
+        a.copy_from_slice(src);
+        b.copy_from_slice(tgt);
+    };
+    let in_place = p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
+    s[1].add(t.elapsed(), in_place.service_us, in_place.timings.total);
+    let t = Instant::now();
+    let uds = p.uds.register(src, tgt)?;
+    s[2].add(t.elapsed(), uds.service_us, uds.total_us);
+    let same = (0..3).all(|k| (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9 && in_place.transform[k][3] == copy.transform[k][3]);
+    if !same {
+        return Err(BenchError::Child(format!("the transports disagree: iceoryx2 {:?}, uds {:?}", copy.transform, uds.translation)));
+    }
+    Ok(())
+}
+
+/// Runs the transport benchmark.
+pub fn run(quick: bool) -> Result<Report, BenchError> {
+    let ns = Namespace::new("transport");
+    let mut paths = start(&ns)?;
+    let names = ["iceoryx2, register (copy into shm)", "iceoryx2, register_in_place", "Unix socket, same framing"];
+    let mut lat = Table::new("round trip (client send to answer decoded), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "echo engine p50 us"]);
+    let mut ratio = Table::new("Unix socket / iceoryx2 (above 1: iceoryx2 is faster)", &["payload", "p50 vs copy", "p99 vs copy", "p50 vs in-place", "p99 vs in-place"]);
+    for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
+        let src = cloud(n / 2, 2 * i as u64);
+        let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
+        let mut s: [Samples; 3] = Default::default();
+        for _ in 0..10 {
+            round(&mut paths, &src, &tgt, &mut s)?;
+        }
+        s = Default::default();
+        for _ in 0..reps(n, quick) {
+            round(&mut paths, &src, &tgt, &mut s)?;
+        }
+        let p: Vec<Percentiles> = s.iter().map(|x| Percentiles::of(&x.rtt)).collect();
+        for (k, name) in names.iter().enumerate() {
+            let mut row = vec![json!(label), json!(name), json!(p[k].n)];
+            row.extend(p[k].cells(1.0));
+            row.push(json!(Percentiles::of(&s[k].server).p50));
+            row.push(json!(Percentiles::of(&s[k].echo).p50));
+            lat.push(row);
+        }
+        ratio.push(vec![json!(label), json!(p[2].p50 / p[0].p50), json!(p[2].p99 / p[0].p99), json!(p[2].p50 / p[1].p50), json!(p[2].p99 / p[1].p99)]);
+    }
+    lat.caption = Some(CAPTION.into());
+    Ok(Report {
+        title: "transport: iceoryx2 service vs Unix socket, echo engine".into(),
+        facts: vec![
+            ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
+            ("rounds".into(), format!("the three paths alternate request by request; 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
+            ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, copy_cloud out of shared memory, the 3-thread pipeline (prepare, engine, finish) and its waker, the response loan, the reply event".into()),
+            ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and copy_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
+            ("build".into(), "dev profile of the workspace (benches and client at opt-level 1, dependencies at 3)".into()),
+        ],
+        rows: Vec::new(),
+        tables: vec![lat, ratio],
+    })
+}
+
+const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place: a memcpy into the loaned buffer). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Echo engine: the centroid computation of both clouds (response timings.total), included in both the round trip and the server time.";
