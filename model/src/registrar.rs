@@ -332,14 +332,7 @@ fn prepare(name: &str, points: &[[f32; 3]], s: &RegistrarSettings, seed: u64) ->
         return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
     }
     // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
-    let mut min = [f32::INFINITY; 3];
-    let mut max = [f32::NEG_INFINITY; 3];
-    for p in points {
-        for a in 0..3 {
-            min[a] = min[a].min(p[a]);
-            max[a] = max[a].max(p[a]);
-        }
-    }
+    let (min, max) = cofinet::geometry::voxel::bounds(points);
     let diag = (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt();
     let v = s.voxel_size;
     if diag < 10.0 * v {

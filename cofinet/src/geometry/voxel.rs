@@ -3,10 +3,8 @@
 
 use std::collections::HashMap;
 
-/// Integer cell coordinates of every point for a grid of cell size `dl` anchored at `floor(min / dl) * dl`,
-/// computed in float32 exactly as the reference's C++ does.
-fn cell_keys(points: &[[f32; 3]], dl: f32) -> Vec<u64> {
-    // Step 1: bounding box of the cloud.
+/// Axis-aligned bounding box `(min, max)` of a cloud (infinite bounds for an empty one).
+pub fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
     let mut min = [f32::INFINITY; 3];
     let mut max = [f32::NEG_INFINITY; 3];
     for p in points {
@@ -15,6 +13,14 @@ fn cell_keys(points: &[[f32; 3]], dl: f32) -> Vec<u64> {
             max[a] = max[a].max(p[a]);
         }
     }
+    (min, max)
+}
+
+/// Integer cell coordinates of every point for a grid of cell size `dl` anchored at `floor(min / dl) * dl`,
+/// computed in float32 exactly as the reference's C++ does.
+fn cell_keys(points: &[[f32; 3]], dl: f32) -> Vec<u64> {
+    // Step 1: bounding box of the cloud.
+    let (min, max) = bounds(points);
     // Step 2: grid origin and extent in cells (float32 arithmetic, as the reference). The origin can land a
     // hair above the minimum (min * (1/dl) rounding up); such points get cell -1, which the reference's
     // size_t arithmetic wraps into a key of its own, so keys are computed with the same wrapping.
