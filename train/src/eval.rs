@@ -38,11 +38,25 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
     s
 }
 
-/// Loads the pairs of `dir` (voxelised at the settings' voxel) and the weights.
-pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &RegistrarSettings) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
+/// Loads the pairs of `dir` and the weights. Clouds are scaled by `scale` (e.g. 15 cm objects to room
+/// size; the ground truth's translation scales with them) and voxelised at the settings' voxel.
+pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
     let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
-    let source = FolderSource::open(dir, kinds, settings.voxel_size)?;
-    Ok((model, source.pairs().to_vec()))
+    // Voxelising at voxel / scale and then scaling equals scaling and then voxelising at voxel.
+    let source = FolderSource::open(dir, kinds, settings.voxel_size / scale)?;
+    let scaled = source
+        .pairs()
+        .iter()
+        .map(|p| {
+            let mut gt = p.gt;
+            for r in 0..3 {
+                gt[(r, 3)] *= scale as f64;
+            }
+            let up = |pts: &[[f32; 3]]| pts.iter().map(|q| q.map(|v| v * scale)).collect();
+            TrainPair { name: p.name.clone(), src: up(&p.src), tgt: up(&p.tgt), gt }
+        })
+        .collect();
+    Ok((model, scaled))
 }
 
 /// Runs the evaluation, calling `on_pair` after each pair.

@@ -118,6 +118,10 @@ struct EvalArgs {
     /// RANSAC iterations (default: the preset's).
     #[arg(long)]
     ransac_iters: Option<usize>,
+    /// Scale both clouds (and the ground-truth translation) by this factor first, e.g. 15 for the 15 cm
+    /// Stanford bunny at room scale.
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -204,7 +208,7 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
 
 fn eval(a: EvalArgs) -> Result<(), TrainError> {
     let settings = settings_for(&a.weights, a.ransac_iters);
-    let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings)?;
+    let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings, a.scale)?;
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
     let report = run_eval(&a.weights, model, settings, &pairs, |r| {
         bar.set_message(r.name.clone());
