@@ -67,6 +67,24 @@ impl Env {
         c
     }
 
+    /// Starts one `t-client register --demo --json --seed S` process per seed, all at once, each waiting at
+    /// most `timeout_s` for its answer; stdout and stderr are piped.
+    pub fn demo_clients(&self, seeds: &[u64], timeout_s: u64) -> Vec<Proc> {
+        seeds
+            .iter()
+            .map(|s| {
+                let child = self
+                    .command("t-client")
+                    .args(["--timeout", &timeout_s.to_string(), "--no-spawn", "register", "--demo", "--json", "--seed", &s.to_string()])
+                    .stdout(Stdio::piped())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .expect("start t-client");
+                Proc::new(child)
+            })
+            .collect()
+    }
+
     /// Starts the service with extra flags and waits until it is ready.
     pub fn start_service(&self, flags: &[&str]) -> Proc {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);

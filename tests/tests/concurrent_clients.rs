@@ -2,7 +2,7 @@
 //! in-process engine's result for the same input.
 
 use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
-use cofinet_tests::{Env, Proc, pair};
+use cofinet_tests::{Env, pair};
 use std::time::Duration;
 
 #[test]
@@ -10,19 +10,7 @@ fn four_client_processes_get_the_in_process_result() {
     let env = Env::new("concurrent");
     let _service = env.start_service(&["--engine", "echo"]);
     let seeds = [1u64, 2, 3, 4];
-    let clients: Vec<Proc> = seeds
-        .iter()
-        .map(|s| {
-            let child = env
-                .command("t-client")
-                .args(["--timeout", "20", "--no-spawn", "register", "--demo", "--json", "--seed", &s.to_string()])
-                .stdout(std::process::Stdio::piped())
-                .stderr(std::process::Stdio::piped())
-                .spawn()
-                .expect("start t-client");
-            Proc::new(child)
-        })
-        .collect();
+    let clients = env.demo_clients(&seeds, 20);
     // Compute the in-process reference while the clients run.
     let expected: Vec<[[f64; 4]; 4]> = seeds
         .iter()

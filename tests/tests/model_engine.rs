@@ -4,7 +4,7 @@
 use burn::prelude::Device;
 use cofinet_model::registrar::{Registrar, RegistrarSettings};
 use cofinet_service::engine::{SHIPPED_PRESET, shipped_weights};
-use cofinet_tests::{Env, Proc, pair};
+use cofinet_tests::{Env, pair};
 use std::time::Duration;
 
 #[test]
@@ -15,19 +15,7 @@ fn four_client_processes_match_the_in_process_registrar() {
     let env = Env::new("model");
     let _service = env.start_service(&["--engine", "model", "--weights", &weights.to_string_lossy(), "--preset", SHIPPED_PRESET]);
     let seeds = [11u64, 12, 13, 14];
-    let clients: Vec<Proc> = seeds
-        .iter()
-        .map(|s| {
-            let child = env
-                .command("t-client")
-                .args(["--timeout", "60", "--no-spawn", "register", "--demo", "--json", "--seed", &s.to_string()])
-                .stdout(std::process::Stdio::piped())
-                .stderr(std::process::Stdio::piped())
-                .spawn()
-                .expect("start t-client");
-            Proc::new(child)
-        })
-        .collect();
+    let clients = env.demo_clients(&seeds, 60);
     // The same pairs through the library, in this process.
     let settings = RegistrarSettings::preset(SHIPPED_PRESET).expect("preset");
     let registrar = Registrar::new(settings, &weights, &Device::flex()).expect("weights load");
