@@ -5,6 +5,6 @@ pub mod se3;
 pub mod pyramid;
 pub mod voxel;
 
-pub use neighbors::{Neighbors, batch_radius_neighbors};
+pub use neighbors::{Neighbors, SupportIndex, batch_radius_neighbors};
 pub use pyramid::{Level, Pyramid, PyramidSettings};
 pub use voxel::{bounds, grid_subsample, voxel_filter, voxel_filter_indices};

@@ -36,10 +36,108 @@ impl Neighbors {
     }
 }
 
-/// A kd-tree over one cloud's support points, remembering where they start in the stacked array.
-struct Support {
-    tree: ImmutableKdTree<f32, 3>,
-    offset: u32,
+/// Kd-trees over the support points of each cloud of a stacked batch, built once and shared by every
+/// query set searched among those supports (a level's conv neighbours and pools, the finer level's upsamples).
+pub struct SupportIndex {
+    trees: Vec<Option<(ImmutableKdTree<f32, 3>, u32, usize)>>,
+    shadow: u32,
+}
+
+impl SupportIndex {
+    /// One tree per cloud of `supports` (split by `lengths`); an empty cloud gets none.
+    pub fn new(supports: &[[f32; 3]], lengths: &[usize]) -> Self {
+        let mut offsets = Vec::with_capacity(lengths.len());
+        let mut offset = 0usize;
+        for &len in lengths {
+            offsets.push((offset, len));
+            offset += len;
+        }
+        let trees = offsets
+            .into_par_iter()
+            .map(|(o, len)| {
+                let slice = &supports[o..o + len];
+                if slice.is_empty() { None } else { ImmutableKdTree::new_from_slice(slice).ok().map(|t| (t, o as u32, len)) }
+            })
+            .collect();
+        Self { trees, shadow: supports.len() as u32 }
+    }
+
+    /// The largest number of strict-radius neighbours of any query.
+    fn count_widest(&self, queries: &[[f32; 3]], query_lengths: &[usize], r2: f32) -> usize {
+        let mut cloud_of = Vec::with_capacity(queries.len());
+        for (b, &len) in query_lengths.iter().enumerate() {
+            cloud_of.extend(std::iter::repeat_n(b, len));
+        }
+        queries
+            .par_iter()
+            .zip(cloud_of.par_iter())
+            .map(|(q, &b)| match self.trees.get(b) {
+                Some(Some((tree, _, _))) => tree.query(q).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().into_iter().filter(|h| h.distance < r2).count(),
+                _ => 0,
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Radius neighbours of stacked `queries` (split by `query_lengths`, cloud b searched among support
+    /// cloud b only); see [`batch_radius_neighbors`].
+    pub fn search(&self, queries: &[[f32; 3]], query_lengths: &[usize], radius: f32, limit: usize) -> Neighbors {
+        let r2 = radius * radius;
+        // Rows are written into a flat buffer of width `limit`; a huge (or absent) limit is bounded by the
+        // largest support cloud, and past 256 columns by the widest row found (a first counting pass).
+        let largest = self.trees.iter().flatten().map(|t| t.2).max().unwrap_or(0);
+        let mut width = limit.min(largest).max(1);
+        if width > 256 {
+            width = self.count_widest(queries, query_lengths, r2).clamp(1, width);
+        }
+        let limit = width;
+        // Step 1: which cloud each query belongs to.
+        let mut cloud_of = Vec::with_capacity(queries.len());
+        for (b, &len) in query_lengths.iter().enumerate() {
+            cloud_of.extend(std::iter::repeat_n(b, len));
+        }
+        // Step 2: the `limit` nearest within the strict radius, in (distance, index) order, written straight
+        // into rows of width `limit`.
+        let mut data = vec![self.shadow; queries.len() * width];
+        let counts: Vec<usize> = data
+            .par_chunks_mut(width)
+            .zip(queries.par_iter().zip(cloud_of.par_iter()))
+            .map_init(Vec::new, |hits: &mut Vec<(f32, u32)>, (row, (q, &b))| {
+                let Some(Some((tree, offset, _))) = self.trees.get(b) else { return 0 };
+                hits.clear();
+                // The `limit` nearest inside the radius: kiddo shrinks the search ball to the current worst of
+                // them, which prunes most of the tree (ties at the boundary may resolve either way, as in the
+                // reference's unstable sort).
+                let Some(k) = std::num::NonZero::new(limit) else { return 0 };
+                hits.extend(
+                    tree.query(q)
+                        .nearest_n::<SquaredEuclidean<f32>>(k)
+                        .within(r2)
+                        .exclusive_boundaries()
+                        .execute()
+                        .into_iter()
+                        .filter(|h| h.distance < r2)
+                        .map(|h| (h.distance, h.item + offset)),
+                );
+                let order = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+                if hits.len() > limit {
+                    hits.select_nth_unstable_by(limit, order);
+                    hits.truncate(limit);
+                }
+                hits.sort_unstable_by(order);
+                for (slot, h) in row.iter_mut().zip(hits.iter()) {
+                    *slot = h.1;
+                }
+                hits.len()
+            })
+            .collect();
+        // Step 3: narrow to the widest row (as the reference pads to the widest row, then truncates).
+        let cols = counts.iter().copied().max().unwrap_or(0).clamp(1, width);
+        if cols < width {
+            data = data.chunks(width).flat_map(|row| row[..cols].to_vec()).collect();
+        }
+        Neighbors { rows: queries.len(), cols, data, shadow: self.shadow }
+    }
 }
 
 /// Radius neighbours for stacked batches: queries of cloud `b` are searched among supports of cloud `b` only
@@ -54,50 +152,7 @@ pub fn batch_radius_neighbors(
     radius: f32,
     limit: usize,
 ) -> Neighbors {
-    let shadow = supports.len() as u32;
-    let r2 = radius * radius;
-    // Step 1: one tree per cloud of the batch (an empty cloud gets none).
-    let mut trees: Vec<Option<Support>> = Vec::with_capacity(support_lengths.len());
-    let mut offset = 0usize;
-    for &len in support_lengths {
-        let slice = &supports[offset..offset + len];
-        let tree = if slice.is_empty() { None } else { ImmutableKdTree::new_from_slice(slice).ok() };
-        trees.push(tree.map(|tree| Support { tree, offset: offset as u32 }));
-        offset += len;
-    }
-    // Step 2: which cloud each query belongs to.
-    let mut cloud_of = Vec::with_capacity(queries.len());
-    for (b, &len) in query_lengths.iter().enumerate() {
-        cloud_of.extend(std::iter::repeat_n(b, len));
-    }
-    // Step 3: sorted, truncated neighbour lists in parallel.
-    let lists: Vec<Vec<u32>> = queries
-        .par_iter()
-        .zip(cloud_of.par_iter())
-        .map(|(q, &b)| {
-            let Some(Some(s)) = trees.get(b) else { return Vec::new() };
-            let mut hits: Vec<(f32, u32)> = s
-                .tree
-                .query(q)
-                .within::<SquaredEuclidean<f32>>(r2)
-                .unsorted()
-                .execute()
-                .into_iter()
-                .filter(|h| h.distance < r2)
-                .map(|h| (h.distance, h.item + s.offset))
-                .collect();
-            hits.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            hits.truncate(limit);
-            hits.into_iter().map(|h| h.1).collect()
-        })
-        .collect();
-    // Step 4: pad to a dense matrix.
-    let cols = lists.iter().map(Vec::len).max().unwrap_or(0).max(1);
-    let mut data = vec![shadow; lists.len() * cols];
-    for (row, list) in data.chunks_mut(cols).zip(&lists) {
-        row[..list.len()].copy_from_slice(list);
-    }
-    Neighbors { rows: lists.len(), cols, data, shadow }
+    SupportIndex::new(supports, support_lengths).search(queries, query_lengths, radius, limit)
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The KPConv pyramid of a stacked src/tgt pair: points, neighbours, pools and upsamples per level
 //! (ARCHITECTURE.md section 2).
 
-use super::neighbors::{Neighbors, batch_radius_neighbors};
+use super::neighbors::{Neighbors, SupportIndex};
 use super::voxel::grid_subsample;
 use rayon::prelude::*;
 
@@ -108,19 +108,21 @@ impl Pyramid {
     /// own subsampled points, to test later stages in isolation).
     pub fn connect(level_points: Vec<(Vec<[f32; 3]>, [usize; 2])>, settings: &PyramidSettings) -> Self {
         let n = level_points.len();
+        // Step 1: one tree set per level, shared by its neighbours and pools and the finer level's upsamples.
+        let index: Vec<SupportIndex> = level_points.par_iter().map(|(p, len)| SupportIndex::new(p, len)).collect();
         let levels = (0..n)
             .into_par_iter()
             .map(|l| {
                 let (points, lengths) = &level_points[l];
                 let limit = settings.neighbor_limits.get(l).copied().unwrap_or(usize::MAX);
                 let r = settings.radius(l);
-                // Step 1: conv neighbours within the level.
-                let neighbors = batch_radius_neighbors(points, points, lengths, lengths, r, limit);
-                // Step 2: pools and upsamples against the next level.
+                // Step 2: conv neighbours within the level.
+                let neighbors = index[l].search(points, lengths, r, limit);
+                // Step 3: pools and upsamples against the next level.
                 let (pools, upsamples) = match level_points.get(l + 1) {
                     Some((next, next_lengths)) => rayon::join(
-                        || batch_radius_neighbors(next, points, next_lengths, lengths, r, limit),
-                        || batch_radius_neighbors(points, next, lengths, next_lengths, 2.0 * r, limit),
+                        || index[l].search(next, next_lengths, r, limit),
+                        || index[l + 1].search(points, lengths, 2.0 * r, limit),
                     ),
                     None => (Neighbors::empty(points.len() as u32), Neighbors::empty(0)),
                 };
