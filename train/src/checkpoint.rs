@@ -104,8 +104,46 @@ pub fn resume(path: &Path, source: Box<dyn PairSource>, steps: Option<u64>) -> R
     Ok(Trainer::from_parts(cfg, model, optim, meta.step, source))
 }
 
+/// A trainer that starts from trained weights with a fresh optimizer (no Adam state shipped with them), at
+/// step `step` so the learning-rate schedule and the per-step seeds continue where those weights stopped.
+pub fn warm_start(weights: &Path, cfg: TrainConfig, step: u64, source: Box<dyn PairSource>) -> Result<Trainer, TrainError> {
+    cfg.validate()?;
+    let device = Device::flex().autodiff();
+    let model = load_safetensors(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;
+    Ok(Trainer::from_parts(cfg.clone(), model, make_optimizer(&cfg), step, source))
+}
+
+/// The step recorded next to a weights file (`W.json`'s `step`), if any.
+pub fn step_for_weights(weights: &Path) -> Option<u64> {
+    #[derive(Deserialize)]
+    struct WithStep {
+        step: u64,
+    }
+    let text = std::fs::read_to_string(weights.with_extension("json")).ok()?;
+    serde_json::from_str::<WithStep>(&text).ok().map(|w| w.step)
+}
+
 /// The training config stored next to a weights file (`W.safetensors` -> `W.json`), if there is one.
+/// Only the `config` field is read, so a shipped card JSON (no optimizer state) works as well as a checkpoint's.
 pub fn config_for_weights(weights: &Path) -> Option<TrainConfig> {
-    let json = weights.with_extension("json");
-    read_meta(&json).ok().map(|(m, _)| m.config)
+    #[derive(Deserialize)]
+    struct WithConfig {
+        config: TrainConfig,
+    }
+    let text = std::fs::read_to_string(weights.with_extension("json")).ok()?;
+    serde_json::from_str::<WithConfig>(&text).ok().map(|w| w.config)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_card_json_gives_the_training_config_and_step() {
+        let w = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
+        let cfg = config_for_weights(&w).expect("weights/cofinet-indoor-light.json holds a config");
+        assert_eq!(cfg.voxel, 0.05);
+        assert!(step_for_weights(&w).is_some_and(|s| s > 0));
+        assert!(config_for_weights(Path::new("/nonexistent/w.safetensors")).is_none());
+    }
 }

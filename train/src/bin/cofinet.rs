@@ -7,7 +7,7 @@ use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_train::{Trainer, checkpoint, run};
 use indicatif::ProgressBar;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -95,6 +95,11 @@ struct TrainArgs {
     /// the stored config is used, only --steps may change it).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Start from trained weights (a .safetensors with its .json next to it, e.g. the shipped
+    /// weights/cofinet-indoor-light.safetensors) with a fresh Adam: their config and step are used, then
+    /// the flags. For a run that still has its checkpoints folder, --resume is exact; this is not.
+    #[arg(long, conflicts_with_all = ["resume", "config", "tiny"])]
+    init: Option<PathBuf>,
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -165,8 +170,13 @@ fn validation_pairs(source: &dyn PairSource, n: usize) -> Result<Vec<TrainPair>,
 
 fn train(a: TrainArgs) -> Result<(), TrainError> {
     // Step 1: configuration.
+    let init_cfg = || {
+        let w = a.init.as_deref().unwrap_or(Path::new(""));
+        checkpoint::config_for_weights(w).ok_or_else(|| TrainError::Config(format!("--init {}: no training config in {}", w.display(), w.with_extension("json").display())))
+    };
     let mut cfg = match (&a.resume, &a.config) {
         (Some(r), _) => checkpoint::read_meta(r)?.0.config,
+        (None, _) if a.init.is_some() => init_cfg()?,
         (None, Some(p)) => TrainConfig::from_toml_file(p)?,
         (None, None) if a.tiny => TrainConfig::tiny(),
         (None, None) => TrainConfig::default(),
@@ -186,9 +196,10 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
     let source = source_for(&a, &cfg)?;
     eprintln!("data: {}", source.describe());
     let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
-    let mut trainer = match &a.resume {
-        Some(p) => checkpoint::resume(p, source, a.steps)?,
-        None => Trainer::new(cfg, source)?,
+    let mut trainer = match (&a.resume, &a.init) {
+        (Some(p), _) => checkpoint::resume(p, source, a.steps)?,
+        (None, Some(w)) => checkpoint::warm_start(w, cfg, checkpoint::step_for_weights(w).unwrap_or(0), source)?,
+        (None, None) => Trainer::new(cfg, source)?,
     };
     eprintln!("training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})", trainer.step(), trainer.cfg.steps, trainer.cfg.voxel, trainer.cfg.max_points, trainer.cfg.corr_sel, trainer.cfg.model.patch_size);
     // Step 3: run and report.
