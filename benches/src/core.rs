@@ -1,30 +1,9 @@
 //! Voxel grid, pyramid construction and RANSAC (5000 correspondences, 50% inliers).
 
-use crate::data::parity_pair;
+use crate::data::{parity_pair, ransac_correspondences};
 use crate::report::{Report, Row, time};
-use cofinet::geometry::se3::{apply_all, random_rigid};
 use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
 use cofinet::registration::{RansacSettings, ransac};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-/// 5000 correspondences: half true (1 cm noise) under a random rigid motion, half random pairs.
-fn correspondences() -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let t = random_rigid(&mut rng, 1.0);
-    let src: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect();
-    let mut tgt = apply_all(&t, &src);
-    for (i, p) in tgt.iter_mut().enumerate() {
-        if i % 2 == 1 {
-            *p = [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-1.0..4.0)];
-        } else {
-            for v in p.iter_mut() {
-                *v += rng.random_range(-0.01..0.01);
-            }
-        }
-    }
-    (src, tgt)
-}
 
 /// Runs the core benchmark.
 pub fn run(reps: usize) -> Result<Report, String> {
@@ -32,7 +11,7 @@ pub fn run(reps: usize) -> Result<Report, String> {
     let settings = PyramidSettings::default();
     let (voxel, voxel_min) = time(reps, || (grid_subsample(&pair.src, 0.05), grid_subsample(&pair.tgt, 0.05)));
     let (pyr, pyr_min) = time(reps, || Pyramid::build(&pair.src, &pair.tgt, &settings));
-    let (cs, ct) = correspondences();
+    let (cs, ct) = ransac_correspondences();
     let fast = RansacSettings::default();
     let o3d = RansacSettings::open3d_benchmark();
     let (r_fast, r_fast_min) = time(reps, || ransac(&cs, &ct, &fast));

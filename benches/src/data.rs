@@ -1,5 +1,7 @@
 //! Bench inputs: the parity pair from ../shared when present, else a synthetic pair.
 
+use cofinet::geometry::se3::{apply_all, random_rigid};
+use rand::{RngExt, SeedableRng};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -116,4 +118,22 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
             Ok(StreamPair { name: format!("synthetic seed {seed}"), src: Arc::new(p.src), tgt: Arc::new(p.tgt) })
         }
     }
+}
+
+/// 5000 correspondences: half true (1 cm noise) under a random rigid motion, half random pairs.
+pub fn ransac_correspondences() -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let t = random_rigid(&mut rng, 1.0);
+    let src: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect();
+    let mut tgt = apply_all(&t, &src);
+    for (i, p) in tgt.iter_mut().enumerate() {
+        if i % 2 == 1 {
+            *p = [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-1.0..4.0)];
+        } else {
+            for v in p.iter_mut() {
+                *v += rng.random_range(-0.01..0.01);
+            }
+        }
+    }
+    (src, tgt)
 }

@@ -4,7 +4,7 @@
 
 mod child;
 mod core;
-mod data;
+use cofinet_benches::data;
 mod e2e;
 mod error;
 mod fleet;

@@ -60,29 +60,96 @@ impl KPConv {
         out
     }
 
+    /// The (K, 3) kernel points on the host.
+    fn kernel_points_host(&self) -> Vec<[f32; 3]> {
+        let kp: Vec<f32> = self.kernel_points.val().into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        kp.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+    }
+
     /// Queries (M) among supports (N) with the (M, H) neighbour matrix (host copy and device copy, shadow N);
-    /// x (N, C_in) -> (M, C_out). On the CPU without autodiff the neighbour aggregation runs as one fused
-    /// host loop that skips zero influences; otherwise as gathers and batched matmuls on the device.
+    /// x (N, C_in) -> (M, C_out). On the CPU without autodiff, influences, aggregation and the kernel
+    /// weights run fused in blocks of queries (no (M, H, K) or (M, K, C) buffer); otherwise as gathers and
+    /// batched matmuls on the device.
     pub fn forward(&self, q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors, neighbor_index: Tensor<2, Int>, x: Tensor<2>) -> Tensor<2> {
         let [m, h] = neighbor_index.dims();
         let [k, c_in, c_out] = self.weights.dims();
         let device = x.device();
+        let weights = self.weights.val().reshape([k * c_in, c_out]); // (K * C_in, C_out)
+        if host_fast_path(&device) {
+            let host_x: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+            let kp = self.kernel_points_host();
+            return conv_host(q_points, s_points, neighbors, &kp, self.sigma, &host_x, c_in, weights);
+        }
         // Step 1: influence of every kernel point on every neighbour (host, no gradient).
         let influence = self.influence(q_points, s_points, neighbors); // (M, H, K)
-        // Step 2: per kernel point, the influence-weighted sum of neighbour features, and the normaliser.
-        let (weighted, count) = if host_fast_path(&device) {
-            let host_x: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
-            let (w, n) = aggregate_host(&influence, neighbors, k, &host_x, c_in);
-            (Tensor::<2>::from_data(TensorData::new(w, [m, k * c_in]), &device), Tensor::<2>::from_data(TensorData::new(n, [m, 1]), &device))
-        } else {
-            // Device path (training, GPU), in row chunks so no gathered buffer exceeds ~64 MiB (wgpu refuses
-            // single buffers over 128 MiB).
-            let rows = (CHUNK_BYTES / (h * c_in.max(k) * 4).max(1)).max(1);
-            aggregate_device(Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device), x, neighbor_index, rows)
-        };
+        // Step 2: per kernel point, the influence-weighted sum of neighbour features, and the normaliser, in
+        // row chunks so no gathered buffer exceeds ~64 MiB (wgpu refuses single buffers over 128 MiB).
+        let rows = (CHUNK_BYTES / (h * c_in.max(k) * 4).max(1)).max(1);
+        let (weighted, count) = aggregate_device(Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device), x, neighbor_index, rows);
         // Step 3: the kernel weights, divided by the number of neighbours with a positive feature sum.
-        weighted.matmul(self.weights.val().reshape([k * c_in, c_out])) / count // (M, C_out)
+        weighted.matmul(weights) / count // (M, C_out)
     }
+}
+
+/// Queries per block of the host path: the block's (rows, K * C) aggregation buffer stays near 4 MiB, so it
+/// is reused from the heap instead of being mapped and unmapped by the allocator at every layer.
+fn block_rows(k: usize, c: usize) -> usize {
+    ((4 << 20) / (k * c * 4).max(1)).clamp(64, 8192)
+}
+
+/// The host (inference) KPConv: for each block of queries, the influence-weighted neighbour sums per kernel
+/// point (influences computed on the fly, zero ones skipped), one matmul with the kernel weights, and the
+/// division by max(1, #neighbours whose feature sum is > 0). x is (N, C) row-major; returns (M, C_out).
+#[allow(clippy::too_many_arguments)]
+fn conv_host(q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors, kp: &[[f32; 3]], sigma: f32, x: &[f32], c: usize, weights: Tensor<2>) -> Tensor<2> {
+    let device = weights.device();
+    let [kc, c_out] = weights.dims();
+    let k = kp.len();
+    let positive: Vec<bool> = x.chunks_exact(c.max(1)).map(|row| row.iter().sum::<f32>() > 0.0).collect();
+    let rows = block_rows(k, c);
+    let sigma2 = sigma * sigma;
+    let mut out: Vec<f32> = Vec::with_capacity(neighbors.rows * c_out);
+    for start in (0..neighbors.rows).step_by(rows) {
+        let end = (start + rows).min(neighbors.rows);
+        // Step 1: aggregation of the block, (r, K * C), and its normalisers.
+        let mut acc = vec![0.0f32; (end - start) * kc];
+        let counts: Vec<f32> = acc
+            .par_chunks_mut(kc)
+            .enumerate()
+            .map(|(i, acc)| {
+                let m = start + i;
+                let q = q_points[m];
+                let mut n = 0usize;
+                for &j in neighbors.row(m) {
+                    if j == neighbors.shadow {
+                        continue;
+                    }
+                    let j = j as usize;
+                    n += positive[j] as usize;
+                    let s = s_points[j];
+                    let y = [s[0] - q[0], s[1] - q[1], s[2] - q[2]];
+                    let row = &x[j * c..(j + 1) * c];
+                    for (kk, p) in kp.iter().enumerate() {
+                        let d = [y[0] - p[0], y[1] - p[1], y[2] - p[2]];
+                        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if d2 >= sigma2 {
+                            continue;
+                        }
+                        let w = 1.0 - d2.sqrt() / sigma;
+                        for (a, &v) in acc[kk * c..(kk + 1) * c].iter_mut().zip(row) {
+                            *a += w * v;
+                        }
+                    }
+                }
+                n.max(1) as f32
+            })
+            .collect();
+        // Step 2: kernel weights, (r, K * C) x (K * C, C_out), then the normaliser.
+        let y = Tensor::<2>::from_data(TensorData::new(acc, [end - start, kc]), &device).matmul(weights.clone());
+        let y: Vec<f32> = y.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        out.extend(y.chunks_exact(c_out).zip(&counts).flat_map(|(row, &n)| row.iter().map(move |v| v / n)));
+    }
+    Tensor::from_data(TensorData::new(out, [neighbors.rows, c_out]), &device)
 }
 
 /// Device version of step 2 in chunks of `rows` queries: influence (M, H, K), x (N, C), index (M, H) ->
@@ -102,44 +169,12 @@ fn aggregate_device(influence: Tensor<3>, x: Tensor<2>, index: Tensor<2, Int>, r
     (Tensor::cat(weighted, 0), Tensor::cat(counts, 0))
 }
 
-/// Host version of step 2: for every query, sum_h influence[h, k] * x[neighbour h] per kernel point k
-/// (zero influences skipped), and max(1, #neighbours whose feature sum is > 0). Returns (M * K * C) and (M).
-fn aggregate_host(influence: &[f32], neighbors: &Neighbors, k: usize, x: &[f32], c: usize) -> (Vec<f32>, Vec<f32>) {
-    let positive: Vec<bool> = x.chunks_exact(c).map(|row| row.iter().sum::<f32>() > 0.0).collect();
-    let (h, shadow) = (neighbors.cols, neighbors.shadow);
-    let mut out = vec![0.0f32; neighbors.rows * k * c];
-    let count: Vec<f32> = out
-        .par_chunks_mut(k * c)
-        .enumerate()
-        .map(|(m, acc)| {
-            let mut n = 0usize;
-            for (slot, &j) in neighbors.row(m).iter().enumerate() {
-                if j == shadow {
-                    continue;
-                }
-                let j = j as usize;
-                n += positive[j] as usize;
-                let row = &x[j * c..(j + 1) * c];
-                for (kk, &w) in influence[(m * h + slot) * k..(m * h + slot + 1) * k].iter().enumerate() {
-                    if w != 0.0 {
-                        for (a, &v) in acc[kk * c..(kk + 1) * c].iter_mut().zip(row) {
-                            *a += w * v;
-                        }
-                    }
-                }
-            }
-            n.max(1) as f32
-        })
-        .collect();
-    (out, count)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    /// The fused host loop and the chunked device path compute the same aggregation.
+    /// The fused host path and the chunked device path give the same convolution.
     #[test]
     fn host_and_chunked_device_paths_agree() {
         let device = Device::flex();
@@ -150,16 +185,17 @@ mod tests {
         let kp = Tensor::<2>::from_data(TensorData::new((0..45).map(|i| ((i * 7 % 11) as f32 - 5.0) * 0.008).collect::<Vec<f32>>(), [15, 3]), &device);
         let conv = KPConv::new(&mut rng, kp, c, 3, 0.05);
         let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
-        let infl = conv.influence(&pts, &pts, &nb);
-        let (host_w, host_n) = aggregate_host(&infl, &nb, 15, &x, c);
-        let xt = Tensor::<2>::from_data(TensorData::new(x, [n, c]), &device);
+        let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [n, c]), &device);
         let idx = Tensor::<2, Int>::from_data(TensorData::new(nb.data.iter().map(|&v| v as i32).collect::<Vec<i32>>(), [nb.rows, nb.cols]), &device);
-        let it = Tensor::<3>::from_data(TensorData::new(infl, [n, nb.cols, 15]), &device);
+        let weights = conv.weights.val().reshape([15 * c, 3]);
+        let host: Vec<f32> = conv_host(&pts, &pts, &nb, &conv.kernel_points_host(), conv.sigma, &x, c, weights.clone()).into_data().try_into_vec_as::<f32>().expect("f32");
+        // Device path with 7-row chunks (several chunks, one partial).
+        let it = Tensor::<3>::from_data(TensorData::new(conv.influence(&pts, &pts, &nb), [n, nb.cols, 15]), &device);
         let (dw, dn) = aggregate_device(it, xt, idx, 7);
-        let dw: Vec<f32> = dw.into_data().try_into_vec_as::<f32>().expect("f32");
-        let dn: Vec<f32> = dn.into_data().try_into_vec_as::<f32>().expect("f32");
-        assert_eq!(host_n, dn);
-        for (a, b) in host_w.iter().zip(&dw) {
+        let dev: Vec<f32> = (dw.matmul(weights) / dn).into_data().try_into_vec_as::<f32>().expect("f32");
+        assert_eq!(host.len(), n * 3);
+        assert!(host.iter().any(|v| v.abs() > 1e-3), "the test case has non-zero outputs");
+        for (a, b) in host.iter().zip(&dev) {
             assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
     }
