@@ -102,12 +102,13 @@ impl SupportIndex {
         let counts: Vec<usize> = data
             .par_chunks_mut(width)
             .zip(queries.par_iter().zip(cloud_of.par_iter()))
-            .map_init(Vec::new, |hits: &mut Vec<(f32, u32)>, (row, (q, &b))| {
+            .map_init(Vec::new, |hits: &mut Vec<u64>, (row, (q, &b))| {
                 let Some(Some((tree, offset, _))) = self.trees.get(b) else { return 0 };
                 hits.clear();
                 // The `limit` nearest inside the radius: kiddo shrinks the search ball to the current worst of
                 // them, which prunes most of the tree (ties at the boundary may resolve either way, as in the
-                // reference's unstable sort).
+                // reference's unstable sort). Each hit becomes one (distance, index) key: the bits of a
+                // non-negative f32 order as the value, so sorting the u64 keys sorts by distance, then index.
                 let Some(k) = std::num::NonZero::new(limit) else { return 0 };
                 hits.extend(
                     tree.query(q)
@@ -117,16 +118,18 @@ impl SupportIndex {
                         .execute()
                         .into_iter()
                         .filter(|h| h.distance < r2)
-                        .map(|h| (h.distance, h.item + offset)),
+                        .map(|h| ((h.distance.max(0.0).to_bits() as u64) << 32) | (h.item + offset) as u64),
                 );
-                let order = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
                 if hits.len() > limit {
-                    hits.select_nth_unstable_by(limit, order);
+                    hits.select_nth_unstable(limit);
                     hits.truncate(limit);
                 }
-                hits.sort_unstable_by(order);
-                for (slot, h) in row.iter_mut().zip(hits.iter()) {
-                    *slot = h.1;
+                // kiddo returns the nearest by distance already; only exact ties may need reordering.
+                if !hits.is_sorted() {
+                    hits.sort_unstable();
+                }
+                for (slot, &h) in row.iter_mut().zip(hits.iter()) {
+                    *slot = h as u32;
                 }
                 hits.len()
             })
