@@ -113,25 +113,27 @@ pub fn warm_start(weights: &Path, cfg: TrainConfig, step: u64, source: Box<dyn P
     Ok(Trainer::from_parts(cfg.clone(), model, make_optimizer(&cfg), step, source))
 }
 
-/// The step recorded next to a weights file (`W.json`'s `step`), if any.
-pub fn step_for_weights(weights: &Path) -> Option<u64> {
-    #[derive(Deserialize)]
-    struct WithStep {
-        step: u64,
-    }
-    let text = std::fs::read_to_string(weights.with_extension("json")).ok()?;
-    serde_json::from_str::<WithStep>(&text).ok().map(|w| w.step)
+/// What a weights file's JSON (`W.safetensors` -> `W.json`) says: a checkpoint's or a shipped card's. Only
+/// these fields are read, so a card without optimizer state works as well as a checkpoint.
+#[derive(Deserialize)]
+struct WeightsMeta {
+    step: Option<u64>,
+    config: TrainConfig,
 }
 
-/// The training config stored next to a weights file (`W.safetensors` -> `W.json`), if there is one.
-/// Only the `config` field is read, so a shipped card JSON (no optimizer state) works as well as a checkpoint's.
-pub fn config_for_weights(weights: &Path) -> Option<TrainConfig> {
-    #[derive(Deserialize)]
-    struct WithConfig {
-        config: TrainConfig,
-    }
+fn weights_meta(weights: &Path) -> Option<WeightsMeta> {
     let text = std::fs::read_to_string(weights.with_extension("json")).ok()?;
-    serde_json::from_str::<WithConfig>(&text).ok().map(|w| w.config)
+    serde_json::from_str(&text).ok()
+}
+
+/// The step recorded next to a weights file, if any.
+pub fn step_for_weights(weights: &Path) -> Option<u64> {
+    weights_meta(weights).and_then(|m| m.step)
+}
+
+/// The training config stored next to a weights file, if there is one.
+pub fn config_for_weights(weights: &Path) -> Option<TrainConfig> {
+    weights_meta(weights).map(|m| m.config)
 }
 
 #[cfg(test)]
