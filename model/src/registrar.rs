@@ -37,7 +37,15 @@ pub struct RegistrarSettings {
     pub return_correspondences: bool,
     /// Seed of every random choice (cap, patch overflow, sampling, RANSAC).
     pub seed: u64,
+    /// Object scans: when both clouds span less than [`OBJECT_BELOW_M`] (a scanned object, e.g. the 15 cm
+    /// Stanford bunny, far below the scale the network was trained at), both are scaled by one factor so the
+    /// larger spans this many metres, registered, and the transform is scaled back. `None` registers them as
+    /// given (and clouds too small for the voxel are refused).
+    pub object_span: Option<f32>,
 }
+
+/// Clouds whose bounding-box diagonals are both below this many metres count as object scans.
+pub const OBJECT_BELOW_M: f32 = 1.0;
 
 impl RegistrarSettings {
     /// Indoor RGB-D fragments (3DMatch): 2.5 cm voxels, 30k points, N = 5000, RANSAC 5 cm.
@@ -52,6 +60,7 @@ impl RegistrarSettings {
             ransac: Some(RansacSettings::default()),
             return_correspondences: false,
             seed: 0,
+            object_span: Some(3.5),
         }
     }
 
@@ -71,6 +80,7 @@ impl RegistrarSettings {
             ransac: Some(ransac),
             return_correspondences: false,
             seed: 0,
+            object_span: Some(3.5),
         }
     }
 
@@ -88,6 +98,7 @@ impl RegistrarSettings {
             ransac: Some(RansacSettings::kitti()),
             return_correspondences: false,
             seed: 0,
+            object_span: None,
         }
     }
 
@@ -238,6 +249,44 @@ pub struct PreparedPair {
     pub prepare_us: u64,
     /// Time of the pyramid.
     pub pyramid_us: u64,
+    /// Factor the input was multiplied by before voxelisation (1 unless an object scan was scaled up); the
+    /// kept points and the pyramid are in scaled units, `Registration`s in the input's.
+    pub scale: f32,
+}
+
+impl PreparedPair {
+    /// A transform of the input's units in the prepared (scaled) units: the translation times `scale`.
+    pub fn to_prepared_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+        scale_translation(t, self.scale as f64)
+    }
+
+    /// A transform of the prepared units in the input's: the translation divided by `scale`.
+    pub fn to_input_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+        scale_translation(t, 1.0 / self.scale as f64)
+    }
+}
+
+/// T with its translation multiplied by `f` (the same rotation between clouds scaled by `f`).
+fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
+    let mut out = *t;
+    for r in 0..3 {
+        out[(r, 3)] *= f;
+    }
+    out
+}
+
+/// The factor that brings an object scan to `span` metres (see [`RegistrarSettings::object_span`]), else 1.
+fn object_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], span: Option<f32>) -> f32 {
+    let diag = |p: &[[f32; 3]]| {
+        let (min, max) = cofinet::geometry::voxel::bounds(p);
+        (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
+    };
+    let d = diag(src).max(diag(tgt));
+    match span {
+        // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
+        Some(span) if d.is_finite() && d > 0.0 && d < OBJECT_BELOW_M => span / d,
+        _ => 1.0,
+    }
 }
 
 impl RegistrarSettings {
@@ -245,12 +294,18 @@ impl RegistrarSettings {
     /// on another thread while the device works on the previous pair.
     pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
         let t = Instant::now();
-        let (src_idx, src_pts) = prepare("src", src, self, self.seed)?;
-        let (tgt_idx, tgt_pts) = prepare("tgt", tgt, self, self.seed.wrapping_add(1))?;
+        // Step 1: object scans scaled up to the scene size the network knows (one factor for both).
+        let scale = object_scale(src, tgt, self.object_span);
+        let scaled = |p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * scale)).collect() };
+        let (src, tgt): (std::borrow::Cow<'_, [[f32; 3]]>, std::borrow::Cow<'_, [[f32; 3]]>) =
+            if scale == 1.0 { (src.into(), tgt.into()) } else { (scaled(src).into(), scaled(tgt).into()) };
+        // Step 2: checks, voxel grid, cap; then the pyramid.
+        let (src_idx, src_pts) = prepare("src", &src, self, self.seed)?;
+        let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, self, self.seed.wrapping_add(1))?;
         let prepare_us = t.elapsed().as_micros() as u64;
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
-        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64 })
+        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64, scale })
     }
 
     /// The CPU part after the device: confidence-weighted sampling of N correspondences and the pose.
@@ -274,6 +329,8 @@ impl RegistrarSettings {
             }
         };
         let pose_us = t.elapsed().as_micros() as u64;
+        // Back to the input's units (object scans were scaled up).
+        let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);
         // Report with indices into the clouds as given.
         let correspondences = self.return_correspondences.then(|| {
             (0..fine.len())

@@ -57,3 +57,33 @@ fn bad_input_is_refused_with_a_reason() {
     let same = vec![[1.0f32, 2.0, 3.0]; 100];
     assert!(r.register(&same, &pair.tgt).is_err());
 }
+
+/// Object scans (both clouds under 1 m) are scaled up to the scene size the network knows and the pose comes
+/// back in the input's units: the same scan at twice the size gives the same rotation and twice the
+/// translation (power-of-two factors keep every float identical after scaling). Without `object_span` they
+/// are refused as too small.
+#[test]
+fn object_scans_are_scaled_up_and_the_pose_scaled_back() {
+    let pair = make_pair(5, &PairSettings::default()).expect("synthetic pair");
+    let shrink = |f: f32, p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * f)).collect() };
+    let r = small_registrar();
+    let a = r.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect("object scan at 4 %");
+    let b = r.register(&shrink(0.08, &pair.src), &shrink(0.08, &pair.tgt)).expect("object scan at 8 %");
+    for i in 0..3 {
+        for j in 0..3 {
+            assert_eq!(a.transform[(i, j)], b.transform[(i, j)], "rotation ({i}, {j})");
+        }
+        let (ta, tb) = (a.transform[(i, 3)], b.transform[(i, 3)]);
+        assert!((tb - 2.0 * ta).abs() <= 1e-9 * (1.0 + tb.abs()), "translation {i}: {tb} vs 2 x {ta}");
+    }
+    assert!((b.inlier_rmse - 2.0 * a.inlier_rmse).abs() <= 1e-9 + 1e-6 * b.inlier_rmse);
+    // Room-sized clouds are not rescaled: the translation of the full-size pair is in metres of the input.
+    let full = r.register(&pair.src, &pair.tgt).expect("room");
+    assert!(full.transform.iter().all(|v| v.is_finite()));
+    // Without the object rule the same scans are refused.
+    let device = Device::flex();
+    let mut settings = r.settings().clone();
+    settings.object_span = None;
+    let strict = Registrar::from_model(CoFiNet::new(&settings.model, 0, &device), settings, &device);
+    assert!(message(strict.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect_err("tiny")).contains("smaller voxel"));
+}

@@ -42,8 +42,9 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
 /// size; the ground truth's translation scales with them) and voxelised at the settings' voxel.
 pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
     let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
-    // Voxelising at voxel / scale and then scaling equals scaling and then voxelising at voxel.
-    let source = FolderSource::open(dir, kinds, settings.voxel_size / scale)?;
+    // A light pre-voxelisation only (a sixteenth of the voxel, in the clouds' own units): the registrar
+    // voxelises itself, as the service does with raw clouds, after scaling object scans up.
+    let source = FolderSource::open(dir, kinds, settings.voxel_size / scale / 16.0)?;
     let scaled = source
         .pairs()
         .iter()

@@ -118,10 +118,12 @@ impl CpuStages for ModelStages {
         let (mut inliers, mut fitness, mut rmse) = (reg.inliers as u32, reg.fitness as f32, reg.inlier_rmse as f32);
         // Optional ICP on the prepared (voxelised) clouds.
         if input.options.icp {
-            let r = icp(&prepared.src, &prepared.tgt, &transform, &IcpSettings { max_correspondence_distance: 2.0 * s.voxel_size, ..IcpSettings::default() })
+            // The prepared clouds are in the prepared units (object scans scaled up), the pose in the input's.
+            let start = prepared.to_prepared_units(&transform);
+            let r = icp(&prepared.src, &prepared.tgt, &start, &IcpSettings { max_correspondence_distance: 2.0 * s.voxel_size, ..IcpSettings::default() })
                 .map_err(|e| EngineError::Failed(format!("ICP: {e}")))?;
-            transform = r.transform;
-            (inliers, fitness, rmse) = (r.inliers as u32, r.fitness as f32, r.inlier_rmse as f32);
+            transform = prepared.to_input_units(&r.transform);
+            (inliers, fitness, rmse) = (r.inliers as u32, r.fitness as f32, (r.inlier_rmse / prepared.scale as f64) as f32);
         }
         output.transform = std::array::from_fn(|i| std::array::from_fn(|j| transform[(i, j)]));
         output.inliers = inliers;

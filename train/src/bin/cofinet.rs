@@ -5,6 +5,7 @@ use cofinet_train::config::TrainConfig;
 use cofinet_train::data::{CropSettings, CropSource, FolderSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
+use cofinet_model::registrar::RegistrarSettings;
 use cofinet_train::{Trainer, checkpoint, run};
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
@@ -120,9 +121,16 @@ struct EvalArgs {
     /// Pair kinds (comma-separated; empty = all).
     #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
     kinds: Vec<String>,
+    /// Register with a named preset (indoor_3dmatch, indoor_light, outdoor_kitti) instead of the weights'
+    /// training settings, e.g. `--preset indoor_light` for exactly what the service does with them.
+    #[arg(long)]
+    preset: Option<String>,
     /// RANSAC iterations (default: the preset's).
     #[arg(long)]
     ransac_iters: Option<usize>,
+    /// Cap of points per cloud after voxelisation (default: the preset's).
+    #[arg(long)]
+    max_points: Option<usize>,
     /// Scale both clouds (and the ground-truth translation) by this factor first, e.g. 15 for the 15 cm
     /// Stanford bunny at room scale.
     #[arg(long, default_value_t = 1.0)]
@@ -218,7 +226,19 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
 }
 
 fn eval(a: EvalArgs) -> Result<(), TrainError> {
-    let settings = settings_for(&a.weights, a.ransac_iters);
+    let mut settings = settings_for(&a.weights, a.ransac_iters);
+    if let Some(name) = &a.preset {
+        let mut p = RegistrarSettings::preset(name).ok_or_else(|| TrainError::Config(format!("unknown preset {name:?} (indoor_3dmatch, indoor_light, outdoor_kitti)")))?;
+        // The metrics need the correspondences; RANSAC iterations as asked.
+        p.return_correspondences = true;
+        if let (Some(n), Some(r)) = (a.ransac_iters, p.ransac.as_mut()) {
+            r.max_iterations = n;
+        }
+        settings = p;
+    }
+    if let Some(n) = a.max_points {
+        settings.max_points = n;
+    }
     let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings, a.scale)?;
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
     let report = run_eval(&a.weights, model, settings, &pairs, |r| {
