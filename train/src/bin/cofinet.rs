@@ -53,7 +53,7 @@ struct TrainArgs {
     /// Where training pairs come from.
     #[arg(long, value_enum, default_value = "synthetic")]
     source: SourceKind,
-    /// Pairs folder (with pairs.json) for --source folder / crops.
+    /// Pairs folder (pairs.json, or the 3DMatch benchmark layout) for --source folder / crops / mixed.
     #[arg(long)]
     data: Option<PathBuf>,
     /// Pair kinds to use from pairs.json (comma-separated; empty = all).
@@ -115,7 +115,8 @@ struct EvalArgs {
     /// official .pth (3DMatch preset).
     #[arg(long)]
     weights: PathBuf,
-    /// Pairs folder with pairs.json.
+    /// Pairs folder: a pairs.json, or the 3DMatch / 3DLoMatch benchmark layout (scene folders of
+    /// cloud_bin_K.ply with a gt.log in the scene folder or in <scene>-evaluation/).
     #[arg(long)]
     pairs: PathBuf,
     /// Pair kinds (comma-separated; empty = all).

@@ -1,6 +1,10 @@
-//! A folder of PLY pairs described by `pairs.json` (the layout of `shared/data`): entries with `name`, `src`,
-//! `tgt` (paths relative to the folder), `T_src_to_tgt` (4x4 row-major, tgt = T src) and `kind`. Clouds are
-//! voxelised once at load time.
+//! A folder of pairs, in one of two layouts; clouds are voxelised once at load time.
+//!
+//! - `pairs.json` (the layout of `shared/data`): entries with `name`, `src`, `tgt` (paths relative to the
+//!   folder), `T_src_to_tgt` (4x4 row-major, tgt = T src) and `kind`.
+//! - The 3DMatch / 3DLoMatch benchmark: scene folders of fragments `cloud_bin_K.ply`, and per scene a
+//!   `gt.log` either in the scene folder or in `<scene>-evaluation/` (the original's spelling
+//!   `-evalution` too). Record `i j` maps fragment j into fragment i: src = j, tgt = i. Kind `indoor-rgbd`.
 
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
@@ -55,10 +59,55 @@ pub struct FolderSource {
     pairs: Vec<TrainPair>,
 }
 
+/// The pairs of a 3DMatch-benchmark-layout folder (see the module docs), sorted by scene, as pairs.json
+/// entries with paths relative to `dir`. Empty when `dir` holds no `gt.log`.
+pub fn read_benchmark_layout(dir: &Path) -> Result<Vec<FolderPair>, DataError> {
+    let file = |path: &Path, m: String| DataError::File { path: path.to_path_buf(), message: m };
+    let mut logs: Vec<(String, PathBuf)> = Vec::new();
+    let entries = std::fs::read_dir(dir).map_err(|e| file(dir, e.to_string()))?;
+    for entry in entries.flatten() {
+        let sub = entry.path();
+        let log = sub.join("gt.log");
+        if !log.is_file() {
+            continue;
+        }
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let scene = name.trim_end_matches("-evaluation").trim_end_matches("-evalution").to_string();
+        logs.push((scene, log));
+    }
+    logs.sort();
+    let mut pairs = Vec::new();
+    for (scene, log) in logs {
+        let records = cofinet::io::read_gt_log(&log).map_err(|e| file(&log, e.to_string()))?;
+        // Fragments sit in the scene folder, or next to gt.log.
+        let frag_dir = if dir.join(&scene).is_dir() { scene.clone() } else { log.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default() };
+        for r in records {
+            let t = r.transform;
+            pairs.push(FolderPair {
+                name: format!("3dmatch_{scene}_{:03}_to_{:03}", r.src(), r.tgt()),
+                src: format!("{frag_dir}/cloud_bin_{}.ply", r.src()),
+                tgt: format!("{frag_dir}/cloud_bin_{}.ply", r.tgt()),
+                t_src_to_tgt: std::array::from_fn(|i| std::array::from_fn(|j| t[(i, j)])),
+                kind: "indoor-rgbd".into(),
+            });
+        }
+    }
+    Ok(pairs)
+}
+
 impl FolderSource {
-    /// Loads `dir/pairs.json` (kinds filter, empty = all) and voxelises every cloud at `voxel`.
+    /// Loads `dir/pairs.json`, or else the 3DMatch benchmark layout of `dir` (kinds filter, empty = all), and
+    /// voxelises every cloud at `voxel`.
     pub fn open(dir: &Path, kinds: &[String], voxel: f32) -> Result<Self, DataError> {
-        let entries = read_pairs_json(dir, kinds)?;
+        let entries = if dir.join("pairs.json").is_file() {
+            read_pairs_json(dir, kinds)?
+        } else {
+            let all = read_benchmark_layout(dir)?;
+            if all.is_empty() {
+                return Err(DataError::Empty(format!("{}: neither a pairs.json nor a 3DMatch benchmark layout (scene folders with gt.log)", dir.display())));
+            }
+            all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect()
+        };
         if entries.is_empty() {
             return Err(DataError::Empty(format!("{}: no pair of kinds {kinds:?}", dir.display())));
         }
@@ -87,5 +136,38 @@ impl PairSource for FolderSource {
 
     fn describe(&self) -> String {
         format!("{} pairs from {}", self.pairs.len(), self.dir.display())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cofinet::io::{GtLogEntry, PlyFormat, write_gt_log, write_ply};
+
+    /// A two-fragment scene in the original benchmark's layout: fragments in `scene/`, gt.log in
+    /// `scene-evalution/`; record "0 1" makes fragment 1 the source.
+    #[test]
+    fn reads_the_3dmatch_benchmark_layout() {
+        let root = std::env::temp_dir().join(format!("cofinet-bench-layout-{}", std::process::id()));
+        let scene = root.join("7-scenes-demo");
+        std::fs::create_dir_all(&scene).expect("scene dir");
+        std::fs::create_dir_all(root.join("7-scenes-demo-evalution")).expect("evaluation dir");
+        let a: Vec<[f32; 3]> = (0..50).map(|i| [i as f32 * 0.1, (i % 7) as f32 * 0.1, 0.0]).collect();
+        let b: Vec<[f32; 3]> = a.iter().map(|p| [p[0] + 1.0, p[1], p[2]]).collect();
+        write_ply(scene.join("cloud_bin_0.ply"), &a, PlyFormat::BinaryLittleEndian).expect("ply 0");
+        write_ply(scene.join("cloud_bin_1.ply"), &b, PlyFormat::BinaryLittleEndian).expect("ply 1");
+        let mut t = Matrix4::identity();
+        t[(0, 3)] = -1.0;
+        write_gt_log(root.join("7-scenes-demo-evalution/gt.log"), &[GtLogEntry { first: 0, second: 1, n_fragments: 2, transform: t }]).expect("gt.log");
+        let source = FolderSource::open(&root, &["indoor-rgbd".to_string()], 0.0).expect("benchmark layout");
+        let p = &source.pairs()[0];
+        assert_eq!(source.pairs().len(), 1);
+        assert_eq!(p.name, "3dmatch_7-scenes-demo_001_to_000");
+        assert_eq!((p.src.clone(), p.tgt.clone(), p.gt), (b, a, t));
+        // A folder with neither layout says so.
+        let empty = root.join("empty");
+        std::fs::create_dir_all(&empty).expect("empty dir");
+        assert!(FolderSource::open(&empty, &[], 0.0).expect_err("no layout").to_string().contains("neither"));
+        std::fs::remove_dir_all(&root).ok();
     }
 }

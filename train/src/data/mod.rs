@@ -6,7 +6,7 @@ mod folder;
 mod synthetic;
 
 pub use crops::{CropSettings, CropSource};
-pub use folder::{FolderPair, FolderSource, read_pairs_json};
+pub use folder::{FolderPair, FolderSource, read_benchmark_layout, read_pairs_json};
 pub use synthetic::SyntheticSource;
 
 use crate::error::DataError;
