@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use cofinet_train::config::TrainConfig;
-use cofinet_train::data::{CropSettings, CropSource, FolderSource, MixedSource, PairSource, SyntheticSource, TrainPair};
+use cofinet_train::data::{CropSettings, CropSource, FolderSource, KittiSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_model::registrar::RegistrarSettings;
@@ -40,6 +40,8 @@ enum SourceKind {
     Mixed,
     /// Two overlapping crops of each single scan of a pairs folder (--data), randomly moved.
     Crops,
+    /// KITTI odometry (--data ROOT with sequences/ and poses/, --sequences): scans >= 10 m apart.
+    Kitti,
 }
 
 #[derive(clap::Args, Debug)]
@@ -59,6 +61,9 @@ struct TrainArgs {
     /// Pair kinds to use from pairs.json (comma-separated; empty = all).
     #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
     kinds: Vec<String>,
+    /// KITTI sequences for --source kitti (the seed trains on 00-05, validates on 06-07).
+    #[arg(long, default_value = "00,01,02,03,04,05", value_delimiter = ',')]
+    sequences: Vec<String>,
     /// Total steps (one pair per step).
     #[arg(long)]
     steps: Option<u64>,
@@ -153,6 +158,7 @@ fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, T
     Ok(match a.source {
         SourceKind::Synthetic => Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
         SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
+        SourceKind::Kitti => Box::new(KittiSource::open(&need_dir()?, &a.sequences, cfg.voxel)?),
         SourceKind::Crops => {
             let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
