@@ -117,6 +117,58 @@ pub fn save_safetensors(model: &CoFiNet, path: &Path) -> Result<(), CheckpointEr
     model.valid().save_into(&mut store).map_err(|e| CheckpointError::Write { path: path.to_path_buf(), message: e.to_string() })
 }
 
+/// Saves `model` like [`save_safetensors`], with every float32 tensor stored as float16 (half the size; the
+/// loader casts back to float32).
+pub fn save_safetensors_f16(model: &CoFiNet, path: &Path) -> Result<(), CheckpointError> {
+    save_safetensors(model, path)?;
+    let write_err = |m: String| CheckpointError::Write { path: path.to_path_buf(), message: m };
+    let bytes = std::fs::read(path).map_err(|e| write_err(e.to_string()))?;
+    std::fs::write(path, safetensors_to_f16(&bytes).map_err(write_err)?).map_err(|e| write_err(e.to_string()))
+}
+
+/// A safetensors file with its F32 tensors converted to F16 (others copied).
+fn safetensors_to_f16(bytes: &[u8]) -> Result<Vec<u8>, String> {
+    // Step 1: the header, an 8-byte little-endian length and a JSON map name -> {dtype, shape, data_offsets}.
+    let n = bytes.get(..8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize).ok_or("truncated")?;
+    let header: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(bytes.get(8..8 + n).ok_or("truncated header")?).map_err(|e| e.to_string())?;
+    let data = &bytes[8 + n..];
+    // Step 2: tensors in data order, converted, with new offsets.
+    let mut entries: Vec<(String, serde_json::Value)> = header.into_iter().collect();
+    let offsets = |v: &serde_json::Value| -> Option<(usize, usize)> {
+        let o = v.get("data_offsets")?.as_array()?;
+        Some((o.first()?.as_u64()? as usize, o.get(1)?.as_u64()? as usize))
+    };
+    entries.sort_by_key(|(_, v)| offsets(v).map_or(0, |o| o.0));
+    let (mut out_header, mut out_data) = (serde_json::Map::new(), Vec::with_capacity(data.len() / 2));
+    for (name, mut v) in entries {
+        let Some((start, end)) = offsets(&v) else {
+            out_header.insert(name, v); // __metadata__
+            continue;
+        };
+        let raw = data.get(start..end).ok_or_else(|| format!("tensor {name}: offsets past the end"))?;
+        let begin = out_data.len();
+        if v.get("dtype").and_then(|d| d.as_str()) == Some("F32") {
+            for c in raw.chunks_exact(4) {
+                let x = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                out_data.extend_from_slice(&half::f16::from_f32(x).to_le_bytes());
+            }
+            v["dtype"] = "F16".into();
+        } else {
+            out_data.extend_from_slice(raw);
+        }
+        v["data_offsets"] = serde_json::json!([begin, out_data.len()]);
+        out_header.insert(name, v);
+    }
+    // Step 3: reassemble (header padded with spaces to 8 bytes, as writers do).
+    let mut h = serde_json::to_vec(&out_header).map_err(|e| e.to_string())?;
+    h.resize(h.len().div_ceil(8) * 8, b' ');
+    let mut out = Vec::with_capacity(8 + h.len() + out_data.len());
+    out.extend_from_slice(&(h.len() as u64).to_le_bytes());
+    out.extend_from_slice(&h);
+    out.extend_from_slice(&out_data);
+    Ok(out)
+}
+
 /// Loads weights by extension: `.pth`/`.pt` (official) or `.safetensors` (project).
 pub fn load(model: CoFiNet, path: &Path) -> Result<CoFiNet, CheckpointError> {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {

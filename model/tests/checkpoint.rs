@@ -3,7 +3,7 @@
 
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, bridge};
-use cofinet_model::checkpoint::{CheckpointError, load_pth, load_safetensors, save_safetensors};
+use cofinet_model::checkpoint::{CheckpointError, load_pth, load_safetensors, save_safetensors, save_safetensors_f16};
 use cofinet_model::{CoFiNet, ModelConfig};
 use std::path::PathBuf;
 
@@ -133,4 +133,29 @@ fn official_checkpoint_loads_and_truncated_checkpoint_fails() {
     // A checkpoint of another architecture: the 3DMatch file into a smaller network.
     let e = load_pth(CoFiNet::new(&small(), 7, &device), &pth).expect_err("wrong architecture must fail");
     assert!(matches!(&e, CheckpointError::Shape { .. }), "{e}");
+}
+
+/// Float16 files are half the size and load back within float16 precision (relative 2^-11, plus the
+/// subnormal floor for tiny values).
+#[test]
+fn float16_files_are_half_the_size_and_load_back_within_precision() {
+    let device = Device::flex();
+    let a = CoFiNet::new(&small(), 3, &device);
+    let (p32, p16) = (tmp("f32.safetensors"), tmp("f16.safetensors"));
+    let original = tensors(&a, &p32);
+    save_safetensors_f16(&a, &p16).expect("save f16");
+    let (n32, n16) = (std::fs::metadata(&p32).expect("f32").len(), std::fs::metadata(&p16).expect("f16").len());
+    let ratio = n16 as f64 / n32 as f64;
+    assert!((0.45..0.55).contains(&ratio), "{n16} vs {n32} bytes");
+    let b = load_safetensors(CoFiNet::new(&small(), 4, &device), &p16).expect("load f16");
+    let back = tensors(&b, &tmp("f16-back.safetensors"));
+    assert_eq!(original.len(), back.len());
+    for ((ka, sa, va), (kb, sb, vb)) in original.iter().zip(&back) {
+        assert_eq!((ka, sa), (kb, sb));
+        for (x, y) in va.iter().zip(vb) {
+            assert!((x - y).abs() <= x.abs() / 2048.0 + 1e-7, "{ka}: {x} vs {y}");
+        }
+    }
+    // And it is not the seed-4 model it was loaded into.
+    assert_ne!(back, tensors(&CoFiNet::new(&small(), 4, &device), &tmp("seed4.safetensors")));
 }

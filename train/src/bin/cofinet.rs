@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use cofinet_train::config::TrainConfig;
 use cofinet_train::data::{CropSettings, CropSource, FolderSource, KittiSource, MixedSource, PairSource, SyntheticSource, TrainPair};
+use cofinet_model::CoFiNet;
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_model::registrar::RegistrarSettings;
@@ -28,6 +29,22 @@ enum Command {
     Train(TrainArgs),
     /// Register every pair of a pairs folder with given weights and report IR / FMR / RR / RRE / RTE.
     Eval(EvalArgs),
+    /// Write weights (an official .pth or a .safetensors) as a project safetensors file, float32 or float16.
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ExportArgs {
+    /// Input weights: an official .pth (3DMatch architecture) or a .safetensors (its .json next to it gives
+    /// the architecture, and is copied next to the output).
+    #[arg(long)]
+    weights: PathBuf,
+    /// Output .safetensors.
+    #[arg(long)]
+    out: PathBuf,
+    /// Store float16 (half the size; loaded back as float32).
+    #[arg(long)]
+    f16: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -261,11 +278,34 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     Ok(())
 }
 
+fn export(a: ExportArgs) -> Result<(), TrainError> {
+    // Step 1: the architecture (from the JSON next to the weights, else the 3DMatch model) and the weights.
+    let settings = settings_for(&a.weights, None);
+    let model = cofinet_model::checkpoint::load(CoFiNet::new(&settings.model, 0, &burn::prelude::Device::flex()), &a.weights)?;
+    // Step 2: write, then carry the training JSON along (naming the new file).
+    if a.f16 {
+        cofinet_model::checkpoint::save_safetensors_f16(&model, &a.out)?;
+    } else {
+        cofinet_model::checkpoint::save_safetensors(&model, &a.out)?;
+    }
+    let json = a.weights.with_extension("json");
+    if let Ok(text) = std::fs::read_to_string(&json) {
+        let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| TrainError::Config(format!("{}: {e}", json.display())))?;
+        v["weights"] = a.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().into();
+        let out_json = a.out.with_extension("json");
+        std::fs::write(&out_json, serde_json::to_string_pretty(&v).unwrap_or_default()).map_err(|e| TrainError::Config(format!("{}: {e}", out_json.display())))?;
+    }
+    let bytes = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
+    println!("wrote {} ({}, {:.1} MB)", a.out.display(), if a.f16 { "float16" } else { "float32" }, bytes as f64 / 1e6);
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Train(a) => train(a),
         Command::Eval(a) => eval(a),
+        Command::Export(a) => export(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
