@@ -275,6 +275,9 @@ fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
     out
 }
 
+/// Input points, borrowed as given or owned when scaled.
+type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
+
 /// The factor that brings an object scan to `span` metres (see [`RegistrarSettings::object_span`]), else 1.
 fn object_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], span: Option<f32>) -> f32 {
     let diag = |p: &[[f32; 3]]| {
@@ -297,8 +300,7 @@ impl RegistrarSettings {
         // Step 1: object scans scaled up to the scene size the network knows (one factor for both).
         let scale = object_scale(src, tgt, self.object_span);
         let scaled = |p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * scale)).collect() };
-        let (src, tgt): (std::borrow::Cow<'_, [[f32; 3]]>, std::borrow::Cow<'_, [[f32; 3]]>) =
-            if scale == 1.0 { (src.into(), tgt.into()) } else { (scaled(src).into(), scaled(tgt).into()) };
+        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scaled(src).into(), scaled(tgt).into()) };
         // Step 2: checks, voxel grid, cap; then the pyramid.
         let (src_idx, src_pts) = prepare("src", &src, self, self.seed)?;
         let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, self, self.seed.wrapping_add(1))?;

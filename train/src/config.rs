@@ -205,7 +205,7 @@ impl TrainConfig {
         if !(self.lr > 0.0) || !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
             return bad("lr must be positive and lr_decay in (0, 1]");
         }
-        if self.model.first_feats_dim % 2 != 0 || self.model.gnn_feats_dim % 4 != 0 || self.model.final_feats_dim % 4 != 0 {
+        if !self.model.first_feats_dim.is_multiple_of(2) || !self.model.gnn_feats_dim.is_multiple_of(4) || !self.model.final_feats_dim.is_multiple_of(4) {
             return bad("first_feats_dim must be even, gnn_feats_dim and final_feats_dim multiples of 4 (4 heads)");
         }
         Ok(())

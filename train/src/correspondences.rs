@@ -20,7 +20,7 @@ pub fn ground_truth_correspondences(src: &[[f32; 3]], tgt: &[[f32; 3]], gt: &Mat
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
-            let mut hits: Vec<u32> = tree.query(p).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().into_iter().filter(|h| h.distance < r2).map(|h| h.item as u32).collect();
+            let mut hits: Vec<u32> = tree.query(p).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().into_iter().filter(|h| h.distance < r2).map(|h| h.item).collect();
             hits.sort_unstable();
             hits.into_iter().map(|j| [i as u32, j]).collect()
         })

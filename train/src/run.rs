@@ -63,7 +63,7 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
         bar.set_position(trainer.step());
         let s = trainer.step();
         // Step 2: checkpoint and validation on schedule.
-        let every = |n: u64| n > 0 && s % n == 0;
+        let every = |n: u64| n > 0 && s.is_multiple_of(n);
         if every(trainer.cfg.checkpoint_every) || s == total {
             ckpt = Some(checkpoint::save(trainer, &out.join("checkpoints"))?);
         }
