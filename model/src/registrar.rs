@@ -42,10 +42,19 @@ pub struct RegistrarSettings {
     /// larger spans this many metres, registered, and the transform is scaled back. `None` registers them as
     /// given (and clouds too small for the voxel are refused).
     pub object_span: Option<f32>,
+    /// LiDAR scans: when both clouds span between [`LIDAR_ABOVE_M`] and [`LIDAR_BELOW_M`] (outdoor scans; above
+    /// that, coordinates in millimetres are the likelier cause and are refused), both are scaled by
+    /// `voxel_size / lidar_voxel`, so that a cell of `lidar_voxel` metres (the reference's 0.3 m for KITTI)
+    /// becomes one network voxel; the pose is scaled back. `None` registers them as given.
+    pub lidar_voxel: Option<f32>,
 }
 
 /// Clouds whose bounding-box diagonals are both below this many metres count as object scans.
 pub const OBJECT_BELOW_M: f32 = 1.0;
+/// Clouds whose bounding-box diagonals are both above this many metres count as LiDAR scans...
+pub const LIDAR_ABOVE_M: f32 = 30.0;
+/// ... up to this many.
+pub const LIDAR_BELOW_M: f32 = 1000.0;
 
 impl RegistrarSettings {
     /// Indoor RGB-D fragments (3DMatch): 2.5 cm voxels, 30k points, N = 5000, RANSAC 5 cm.
@@ -61,6 +70,7 @@ impl RegistrarSettings {
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
+            lidar_voxel: Some(0.3),
         }
     }
 
@@ -81,6 +91,7 @@ impl RegistrarSettings {
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
+            lidar_voxel: Some(0.3),
         }
     }
 
@@ -99,6 +110,7 @@ impl RegistrarSettings {
             return_correspondences: false,
             seed: 0,
             object_span: None,
+            lidar_voxel: None,
         }
     }
 
@@ -278,16 +290,22 @@ fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
 /// Input points, borrowed as given or owned when scaled.
 type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
 
-/// The factor that brings an object scan to `span` metres (see [`RegistrarSettings::object_span`]), else 1.
-fn object_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], span: Option<f32>) -> f32 {
+/// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
+/// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
+fn scene_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &RegistrarSettings) -> f32 {
     let diag = |p: &[[f32; 3]]| {
         let (min, max) = cofinet::geometry::voxel::bounds(p);
         (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
     };
-    let d = diag(src).max(diag(tgt));
-    match span {
-        // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
-        Some(span) if d.is_finite() && d > 0.0 && d < OBJECT_BELOW_M => span / d,
+    let (a, b) = (diag(src), diag(tgt));
+    let (small, large) = (a.min(b), a.max(b));
+    // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
+    if !(small > 0.0 && large.is_finite()) {
+        return 1.0;
+    }
+    match (s.object_span, s.lidar_voxel) {
+        (Some(span), _) if large < OBJECT_BELOW_M => span / large,
+        (_, Some(cell)) if small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M && cell > 0.0 => s.voxel_size / cell,
         _ => 1.0,
     }
 }
@@ -297,8 +315,8 @@ impl RegistrarSettings {
     /// on another thread while the device works on the previous pair.
     pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
         let t = Instant::now();
-        // Step 1: object scans scaled up to the scene size the network knows (one factor for both).
-        let scale = object_scale(src, tgt, self.object_span);
+        // Step 1: object scans scaled up, LiDAR scans down, to the scale the network knows (one factor for both).
+        let scale = scene_scale(src, tgt, self);
         let scaled = |p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * scale)).collect() };
         let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scaled(src).into(), scaled(tgt).into()) };
         // Step 2: checks, voxel grid, cap; then the pyramid.

@@ -87,3 +87,26 @@ fn object_scans_are_scaled_up_and_the_pose_scaled_back() {
     let strict = Registrar::from_model(CoFiNet::new(&settings.model, 0, &device), settings, &device);
     assert!(message(strict.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect_err("tiny")).contains("smaller voxel"));
 }
+
+/// LiDAR-sized scans (both over 30 m) are scaled so that a 0.3 m cell becomes one network voxel; clouds in
+/// millimetres (thousands of "metres") are still refused.
+#[test]
+fn lidar_scans_are_scaled_to_the_outdoor_voxel() {
+    let pair = make_pair(6, &PairSettings::default()).expect("synthetic pair");
+    let grow = |f: f32, p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * f)).collect() };
+    let r = small_registrar();
+    let s = r.settings();
+    let (src, tgt) = (grow(10.0, &pair.src), grow(10.0, &pair.tgt));
+    let prepared = s.prepare(&src, &tgt).expect("lidar-sized pair");
+    let want = s.voxel_size / 0.3;
+    assert!((prepared.scale - want).abs() < 1e-6, "scale {} vs {want}", prepared.scale);
+    // The kept points span the input's extent times the scale (up to a voxel).
+    let (lo, hi) = cofinet::geometry::bounds(&prepared.src);
+    let (lo_in, hi_in) = cofinet::geometry::bounds(&src);
+    let (d, d_in) = ((hi[0] - lo[0]) as f64, (hi_in[0] - lo_in[0]) as f64);
+    assert!((d / d_in - want as f64).abs() < 0.05 * want as f64, "extent {d} vs {d_in} x {want}");
+    assert!(r.register(&src, &tgt).expect("registered").transform.iter().all(|v| v.is_finite()));
+    // A room in millimetres is not taken for a LiDAR scan.
+    let mm = grow(1000.0, &pair.src);
+    assert!(message(r.register(&mm, &grow(1000.0, &pair.tgt)).expect_err("mm")).contains("millimetres"));
+}
