@@ -47,6 +47,9 @@ pub struct RegistrarSettings {
     /// `voxel_size / lidar_voxel`, so that a cell of `lidar_voxel` metres (the reference's 0.3 m for KITTI)
     /// becomes one network voxel; the pose is scaled back. `None` registers them as given.
     pub lidar_voxel: Option<f32>,
+    /// Apply the `lidar_voxel` scale whatever the extent (an outdoor request to a service with indoor
+    /// weights); without `lidar_voxel` it does nothing.
+    pub lidar_always: bool,
 }
 
 /// Clouds whose bounding-box diagonals are both below this many metres count as object scans.
@@ -71,6 +74,7 @@ impl RegistrarSettings {
             seed: 0,
             object_span: Some(3.5),
             lidar_voxel: Some(0.3),
+            lidar_always: false,
         }
     }
 
@@ -92,6 +96,7 @@ impl RegistrarSettings {
             seed: 0,
             object_span: Some(3.5),
             lidar_voxel: Some(0.3),
+            lidar_always: false,
         }
     }
 
@@ -111,6 +116,7 @@ impl RegistrarSettings {
             seed: 0,
             object_span: None,
             lidar_voxel: None,
+            lidar_always: false,
         }
     }
 
@@ -305,7 +311,7 @@ fn scene_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &RegistrarSettings) -> f32
     }
     match (s.object_span, s.lidar_voxel) {
         (Some(span), _) if large < OBJECT_BELOW_M => span / large,
-        (_, Some(cell)) if small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M && cell > 0.0 => s.voxel_size / cell,
+        (_, Some(cell)) if cell > 0.0 && (s.lidar_always || (small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M)) => s.voxel_size / cell,
         _ => 1.0,
     }
 }

@@ -106,6 +106,11 @@ fn lidar_scans_are_scaled_to_the_outdoor_voxel() {
     let (d, d_in) = ((hi[0] - lo[0]) as f64, (hi_in[0] - lo_in[0]) as f64);
     assert!((d / d_in - want as f64).abs() < 0.05 * want as f64, "extent {d} vs {d_in} x {want}");
     assert!(r.register(&src, &tgt).expect("registered").transform.iter().all(|v| v.is_finite()));
+    // An outdoor request (lidar_always) scales whatever the extent; a plain room-sized pair is not scaled.
+    assert_eq!(s.prepare(&pair.src, &pair.tgt).expect("room").scale, 1.0);
+    let mut always = s.clone();
+    always.lidar_always = true;
+    assert!((always.prepare(&pair.src, &pair.tgt).expect("room as lidar").scale - want).abs() < 1e-6);
     // A room in millimetres is not taken for a LiDAR scan.
     let mm = grow(1000.0, &pair.src);
     assert!(message(r.register(&mm, &grow(1000.0, &pair.tgt)).expect_err("mm")).contains("millimetres"));

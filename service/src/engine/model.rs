@@ -82,7 +82,10 @@ impl ModelStages {
             Preset::IndoorThreeDMatch => Some("indoor"),
             Preset::OutdoorKitti => Some("outdoor_kitti"),
         };
-        if let Some(a) = asked {
+        // An outdoor request to indoor weights that know the LiDAR scaling: register as LiDAR.
+        if asked == Some("outdoor_kitti") && s.lidar_voxel.is_some() && !s.preset.starts_with("outdoor") {
+            s.lidar_always = true;
+        } else if let Some(a) = asked {
             if !s.preset.starts_with(a) {
                 return Err(EngineError::Rejected(format!(
                     "this service runs the {} preset (its weights are trained for it); start a service with --preset and matching --weights for {a}",
@@ -180,5 +183,30 @@ impl Engine for ModelEngine {
 
     fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
         Some(self.stages.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stages(preset: &str) -> ModelStages {
+        ModelStages { settings: RegistrarSettings::preset(preset).expect("preset"), pending: Arc::default() }
+    }
+
+    /// An outdoor request to the shipped indoor weights is registered as LiDAR (scaled to the 0.3 m voxel);
+    /// an indoor request to an outdoor service is refused with what to do.
+    #[test]
+    fn outdoor_requests_to_indoor_weights_use_the_lidar_scale() {
+        let outdoor = RegisterOptions { preset: Preset::OutdoorKitti, ..Default::default() };
+        let s = stages(SHIPPED_PRESET).settings_for(&outdoor).expect("outdoor request accepted");
+        assert!(s.lidar_always);
+        let plain = stages(SHIPPED_PRESET).settings_for(&RegisterOptions::default()).expect("default");
+        assert!(!plain.lidar_always);
+        let indoor = RegisterOptions { preset: Preset::IndoorThreeDMatch, ..Default::default() };
+        match stages("outdoor_kitti").settings_for(&indoor) {
+            Err(EngineError::Rejected(m)) => assert!(m.contains("--preset"), "{m}"),
+            other => panic!("expected a rejection, got {other:?}"),
+        }
     }
 }
