@@ -17,9 +17,10 @@ pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
 /// Preset of [`SHIPPED_WEIGHTS`].
 pub const SHIPPED_PRESET: &str = "indoor_light";
 
-/// Where the shipped weights are: `$COFINET_WEIGHTS`, `./weights/...`, or the source checkout's copy.
+/// Where the shipped weights are: `$COFINET_WEIGHTS` (when set and not empty), `./weights/...`, or the
+/// source checkout's copy.
 pub fn shipped_weights() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("COFINET_WEIGHTS") {
+    if let Some(p) = std::env::var_os("COFINET_WEIGHTS").filter(|p| !p.is_empty()) {
         return Some(p.into());
     }
     let here = PathBuf::from(SHIPPED_WEIGHTS);
