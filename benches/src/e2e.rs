@@ -17,10 +17,11 @@ use std::time::Duration;
 /// Producer counts of the closed loop.
 const PRODUCERS: [usize; 4] = [1, 2, 4, 8];
 /// Producers (and clients per producer) of the open loop.
-const OPEN_PRODUCERS: usize = 2;
-const OPEN_THREADS: usize = 4;
+const OPEN_PRODUCERS: usize = 8;
+const OPEN_THREADS: usize = 1;
 
-/// Runs the e2e benchmark; `rate` (requests/s over the fleet) defaults to 0.8 x the 1-producer throughput.
+/// Runs the e2e benchmark; `rate` (requests/s over the fleet) defaults to half the saturation throughput
+/// (the best closed-loop throughput).
 pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("e2e");
@@ -37,7 +38,8 @@ pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
         let r = fleet::run(&ns, FleetPlan { producers: p, requests, rate: 0.0, threads: 1 })?;
         runs.push(("closed".into(), r));
     }
-    let rate = rate.unwrap_or(0.8 * runs[0].1.throughput()).max(0.01);
+    let saturation = runs.iter().map(|(_, r)| r.throughput()).fold(0.0, f64::max);
+    let rate = rate.unwrap_or(0.5 * saturation).max(0.01);
     let open = FleetPlan { producers: OPEN_PRODUCERS, requests: if quick { 3 } else { 15 }, rate, threads: OPEN_THREADS };
     runs.push((format!("open, {rate:.2} req/s"), fleet::run(&ns, open)?));
     let status = c.status().map_err(client("asking the service's status"))?;

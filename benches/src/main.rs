@@ -49,7 +49,7 @@ enum Command {
     Transport,
     /// The model service under 1, 2, 4, 8 producer processes (closed loop), then an open loop.
     E2e {
-        /// Open-loop rate, requests per second over all producers (default: 0.8 x the 1-producer throughput).
+        /// Open-loop rate, requests per second over all 8 producers (default: half the saturation throughput, the best closed-loop one).
         #[arg(long)]
         rate: Option<f64>,
     },

@@ -116,10 +116,13 @@ fn worker(shared: &Shared<'_>) {
         }
     };
     let rate = shared.args.rate;
+    // Producers interleave: producer i of P sends i/P of a period after producer 0, so the fleet's requests
+    // arrive evenly at the total rate instead of in bursts of P.
+    let phase = shared.args.index as f64 / shared.args.producers.max(1) as f64;
     loop {
         let k = shared.next.fetch_add(1, Ordering::Relaxed);
         let Some(pair) = shared.pairs.get(k) else { return };
-        let scheduled = if rate > 0.0 { start + Duration::from_secs_f64(k as f64 / rate) } else { Instant::now() };
+        let scheduled = if rate > 0.0 { start + Duration::from_secs_f64((k as f64 + phase) / rate) } else { Instant::now() };
         std::thread::sleep(scheduled.saturating_duration_since(Instant::now()));
         let sent = Instant::now();
         let answer = client.register(&pair.src, &pair.tgt, &RegisterOptions::default());
