@@ -31,6 +31,21 @@ enum Command {
     Eval(EvalArgs),
     /// Write weights (an official .pth or a .safetensors) as a project safetensors file, float32 or float16.
     Export(ExportArgs),
+    /// Draw the loss curve of a train.csv (e.g. of a run stopped before its end) as a PNG.
+    Plot(PlotArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct PlotArgs {
+    /// A train.csv written by `cofinet train`.
+    #[arg(long)]
+    csv: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Moving-average window in steps (the dark line).
+    #[arg(long, default_value_t = 50)]
+    window: usize,
 }
 
 #[derive(clap::Args, Debug)]
@@ -300,12 +315,22 @@ fn export(a: ExportArgs) -> Result<(), TrainError> {
     Ok(())
 }
 
+fn plot(a: PlotArgs) -> Result<(), TrainError> {
+    let losses = cofinet_train::log::read_losses(&a.csv)?;
+    cofinet_train::log::plot_losses(&losses, &a.out, a.window)?;
+    let max = losses.iter().map(|p| p.1).filter(|v| v.is_finite()).fold(0.0f32, f32::max);
+    let last = losses.last().map_or(0, |p| p.0);
+    println!("wrote {} ({} steps; x: 0 to step {last}, y: 0 to {:.2}, grid every tenth; light: per step, dark: mean of {})", a.out.display(), losses.len(), 1.05 * max, a.window);
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Train(a) => train(a),
         Command::Eval(a) => eval(a),
         Command::Export(a) => export(a),
+        Command::Plot(a) => plot(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
