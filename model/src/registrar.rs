@@ -296,14 +296,16 @@ fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
 /// Input points, borrowed as given or owned when scaled.
 type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
 
+/// The bounding-box diagonal of a cloud, metres.
+fn diagonal(points: &[[f32; 3]]) -> f32 {
+    let (min, max) = cofinet::geometry::voxel::bounds(points);
+    (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
+}
+
 /// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
 /// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
 fn scene_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &RegistrarSettings) -> f32 {
-    let diag = |p: &[[f32; 3]]| {
-        let (min, max) = cofinet::geometry::voxel::bounds(p);
-        (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
-    };
-    let (a, b) = (diag(src), diag(tgt));
+    let (a, b) = (diagonal(src), diagonal(tgt));
     let (small, large) = (a.min(b), a.max(b));
     // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
     if !(small > 0.0 && large.is_finite()) {
@@ -415,8 +417,7 @@ fn prepare(name: &str, points: &[[f32; 3]], s: &RegistrarSettings, seed: u64) ->
         return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
     }
     // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
-    let (min, max) = cofinet::geometry::voxel::bounds(points);
-    let diag = (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt();
+    let diag = diagonal(points);
     let v = s.voxel_size;
     if diag < 10.0 * v {
         return bad(format!(
