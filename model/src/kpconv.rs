@@ -38,8 +38,8 @@ impl KPConv {
     /// max(0, 1 - |(s_h - q_m) - k| / sigma), zero for shadow slots. Points and kernel points carry no
     /// gradient, so this needs no autodiff. Returns (M * H * K) values, row-major.
     fn influence(&self, q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors) -> Vec<f32> {
-        let kp: Vec<f32> = self.kernel_points.val().into_data().try_into_vec_as::<f32>().unwrap_or_default();
-        let k = kp.len() / 3;
+        let kp = self.kernel_points_host();
+        let k = kp.len();
         let (h, shadow, sigma) = (neighbors.cols, neighbors.shadow, self.sigma);
         let mut out = vec![0.0f32; neighbors.rows * h * k];
         out.par_chunks_mut(h * k).enumerate().for_each(|(m, row)| {
@@ -50,8 +50,8 @@ impl KPConv {
                 }
                 let s = s_points[j as usize];
                 let y = [s[0] - q[0], s[1] - q[1], s[2] - q[2]];
-                for (kk, w) in row[slot * k..(slot + 1) * k].iter_mut().enumerate() {
-                    let d = [y[0] - kp[3 * kk], y[1] - kp[3 * kk + 1], y[2] - kp[3 * kk + 2]];
+                for (w, p) in row[slot * k..(slot + 1) * k].iter_mut().zip(&kp) {
+                    let d = [y[0] - p[0], y[1] - p[1], y[2] - p[2]];
                     let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                     *w = (1.0 - dist / sigma).max(0.0);
                 }

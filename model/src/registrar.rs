@@ -7,6 +7,7 @@ use crate::cofinet::CoFiNet;
 use crate::config::ModelConfig;
 use crate::pipeline::{MatchOutput, MatchSettings, StageTimings, match_pyramid};
 use burn::prelude::*;
+use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
 use cofinet::registration::{RansacSettings, RegistrationError, kabsch, ransac, weighted_sample_without_replacement};
 use nalgebra::Matrix4;
@@ -284,15 +285,6 @@ impl PreparedPair {
     }
 }
 
-/// T with its translation multiplied by `f` (the same rotation between clouds scaled by `f`).
-fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
-    let mut out = *t;
-    for r in 0..3 {
-        out[(r, 3)] *= f;
-    }
-    out
-}
-
 /// Input points, borrowed as given or owned when scaled.
 type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
 
@@ -304,8 +296,8 @@ fn diagonal(points: &[[f32; 3]]) -> f32 {
 
 /// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
 /// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
-fn scene_scale(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &RegistrarSettings) -> f32 {
-    let (a, b) = (diagonal(src), diagonal(tgt));
+/// `a`, `b`: the bounding-box diagonals of the two clouds.
+fn scene_scale(a: f32, b: f32, s: &RegistrarSettings) -> f32 {
     let (small, large) = (a.min(b), a.max(b));
     // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
     if !(small > 0.0 && large.is_finite()) {
@@ -324,12 +316,13 @@ impl RegistrarSettings {
     pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
         let t = Instant::now();
         // Step 1: object scans scaled up, LiDAR scans down, to the scale the network knows (one factor for both).
-        let scale = scene_scale(src, tgt, self);
-        let scaled = |p: &[[f32; 3]]| -> Vec<[f32; 3]> { p.iter().map(|q| q.map(|v| v * scale)).collect() };
-        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scaled(src).into(), scaled(tgt).into()) };
+        // The extents are measured once here (a pass over every point) and scaled for the checks of `prepare`.
+        let (src_diag, tgt_diag) = (diagonal(src), diagonal(tgt));
+        let scale = scene_scale(src_diag, tgt_diag, self);
+        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scale_points(src, scale).into(), scale_points(tgt, scale).into()) };
         // Step 2: checks, voxel grid, cap; then the pyramid.
-        let (src_idx, src_pts) = prepare("src", &src, self, self.seed)?;
-        let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, self, self.seed.wrapping_add(1))?;
+        let (src_idx, src_pts) = prepare("src", &src, src_diag * scale, self, self.seed)?;
+        let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
         let prepare_us = t.elapsed().as_micros() as u64;
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
@@ -407,7 +400,7 @@ fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, Str
 
 /// Checks a cloud, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
 /// for each, its index in the input (for voxelised clouds: the first input point of its cell).
-fn prepare(name: &str, points: &[[f32; 3]], s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
+fn prepare(name: &str, points: &[[f32; 3]], diag: f32, s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
     let bad = |m: String| Err(RegistrarError::InvalidInput(format!("{name}: {m}")));
     // Step 1: basic checks.
     if points.len() < 3 {
@@ -417,7 +410,6 @@ fn prepare(name: &str, points: &[[f32; 3]], s: &RegistrarSettings, seed: u64) ->
         return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
     }
     // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
-    let diag = diagonal(points);
     let v = s.voxel_size;
     if diag < 10.0 * v {
         return bad(format!(

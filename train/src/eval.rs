@@ -1,6 +1,7 @@
 //! `cofinet eval`: a pairs folder, a weights file, per-pair and summary IR / FMR / RR / RRE / RTE.
 
 use crate::checkpoint::config_for_weights;
+use cofinet::geometry::se3::{scale_points, scale_translation};
 use crate::data::{FolderSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
@@ -48,14 +49,7 @@ pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &Regi
     let scaled = source
         .pairs()
         .iter()
-        .map(|p| {
-            let mut gt = p.gt;
-            for r in 0..3 {
-                gt[(r, 3)] *= scale as f64;
-            }
-            let up = |pts: &[[f32; 3]]| pts.iter().map(|q| q.map(|v| v * scale)).collect();
-            TrainPair { name: p.name.clone(), src: up(&p.src), tgt: up(&p.tgt), gt }
-        })
+        .map(|p| TrainPair { name: p.name.clone(), src: scale_points(&p.src, scale), tgt: scale_points(&p.tgt, scale), gt: scale_translation(&p.gt, scale as f64) })
         .collect();
     Ok((model, scaled))
 }

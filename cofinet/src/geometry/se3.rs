@@ -64,6 +64,20 @@ pub fn apply_in_place(t: &Matrix4<f64>, points: &mut [[f32; 3]]) {
     points.iter_mut().for_each(|p| *p = apply(t, *p));
 }
 
+/// The transform between the same two clouds both scaled by `f`: the rotation kept, the translation times `f`.
+pub fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
+    let mut out = *t;
+    for r in 0..3 {
+        out[(r, 3)] *= f;
+    }
+    out
+}
+
+/// Every point times `f` (a change of units).
+pub fn scale_points(points: &[[f32; 3]], f: f32) -> Vec<[f32; 3]> {
+    points.iter().map(|p| p.map(|v| v * f)).collect()
+}
+
 /// Rotation from a unit axis and an angle in radians (the axis is normalised here).
 pub fn from_axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let n = axis.norm();
