@@ -1,14 +1,14 @@
 //! The Unix-domain-socket baseline: one stream per client, each request framed as the request header
 //! bytes then the `f32` payload, each answer as the response header bytes. The server (hidden `uds-echo`
 //! subcommand, a child process like the iceoryx2 service) copies the floats out into point vectors, as
-//! the service does (its own `check_header` and `copy_cloud`), runs the same [`EchoEngine`] and answers.
+//! the service does (its own `check_header` and `check_cloud`, on the floats it decoded), runs the same [`EchoEngine`] and answers.
 
 use crate::error::{BenchError, io};
 use crate::wire::{REQUEST_BYTES, RESPONSE_BYTES, ResponseSummary, decode_request, decode_response, encode_request, encode_response};
 use cofinet_protocol::{FLOATS_PER_POINT, RequestHeader, ResponseHeader, StatusCode};
 use cofinet_service::Limits;
 use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
-use cofinet_service::validate::{check_header, copy_cloud};
+use cofinet_service::validate::{check_cloud, check_header};
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
@@ -53,16 +53,14 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
         let received = Instant::now();
         // Bytes to floats (what a safe socket server must do), then the service's own checks and copy.
         let floats: Vec<f32> = payload.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        let checked = check_header(&h, floats.len(), &limits).and_then(|_| {
-            let split = h.n_src as usize * FLOATS_PER_POINT;
-            Ok((copy_cloud("src", &floats[..split])?, copy_cloud("tgt", &floats[split..])?))
-        });
-        let (src, tgt) = match checked {
-            Ok(c) => c,
-            Err(r) => return Err(BenchError::Child(format!("uds-echo rejected a request: {}", r.message))),
-        };
+        let (src, tgt) = floats.split_at((h.n_src as usize * FLOATS_PER_POINT).min(floats.len()));
+        let checked = check_header(&h, floats.len(), &limits).and_then(|_| check_cloud("src", src)).and_then(|()| check_cloud("tgt", tgt));
+        if let Err(r) = checked {
+            return Err(BenchError::Child(format!("uds-echo rejected a request: {}", r.message)));
+        }
+        let (src, tgt) = (src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0);
         let engine_start = Instant::now();
-        let input = RegisterInput { request_id: h.request_id, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
+        let input = RegisterInput { request_id: h.request_id, src, tgt, options: Default::default(), prepared: None };
         let mut r = match echo.register(&input) {
             Ok(out) => {
                 let mut r = ResponseHeader { request_id: h.request_id, inliers: out.inliers, ..ResponseHeader::default() };

@@ -1,12 +1,13 @@
 //! The cofinet registration daemon.
 //!
 //! [`run`] serves registrations over iceoryx2 (see `cofinet-protocol` for the wire format) until SIGINT /
-//! SIGTERM or an idle timeout. Requests are validated ([`validate`]) on the event-loop thread, copied out
-//! of shared memory into a bounded queue, and registered by an [`engine::Engine`] on its own thread
-//! ([`pipeline`]). The engine is chosen by [`engine::build`].
+//! SIGTERM or an idle timeout. Requests are validated ([`validate`]) on the event-loop thread where they lie
+//! in shared memory, queued without a copy ([`clouds`]) and registered by an [`engine::Engine`] on its own
+//! thread ([`pipeline`]). The engine is chosen by [`engine::build`].
 
 mod cleanup;
 pub mod cli;
+pub mod clouds;
 mod config;
 pub mod engine;
 mod error;

@@ -1,15 +1,18 @@
 //! The worker threads: prepare (CPU) -> engine (device) -> finish (CPU), connected by channels.
 //!
-//! Requests are copied out of shared memory by the server thread (one memcpy) so that the threads own
-//! their data; the server thread keeps the `ActiveRequest` to answer on. Each stage is its own thread, so
+//! The points stay where the client wrote them: the server thread checks them in shared memory and hands
+//! the pipeline a [`Clouds::Shared`] view, keeping the `ActiveRequest` (which owns that memory) until the
+//! job comes back, and answering on it. Each stage is its own thread, so
 //! with [`CpuStages`] the pyramid of request k+1 and the RANSAC of request k-1 run while request k is on
 //! the device.
 
+use crate::clouds::Clouds;
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
 use crate::validate::Rejection;
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError, channel, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -21,10 +24,8 @@ pub struct Job {
     pub id: u64,
     /// The client's request id.
     pub request_id: u64,
-    /// Source points.
-    pub src: Vec<[f32; 3]>,
-    /// Target points.
-    pub tgt: Vec<[f32; 3]>,
+    /// Source and target points.
+    pub clouds: Clouds,
     /// Decoded options.
     pub options: RegisterOptions,
     /// When the server received it.
@@ -51,6 +52,7 @@ pub struct Pipeline {
     jobs: Option<SyncSender<Job>>,
     results: Receiver<JobResult>,
     threads: Vec<JoinHandle<()>>,
+    cancelled: Arc<AtomicBool>,
     info: EngineInfo,
 }
 
@@ -94,7 +96,11 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, EngineError>) -> Result<
 }
 
 fn input<'a>(job: &'a Job, prepared: Option<&'a Prepared>) -> RegisterInput<'a> {
-    RegisterInput { request_id: job.request_id, src: &job.src, tgt: &job.tgt, options: job.options, prepared }
+    RegisterInput { request_id: job.request_id, src: job.clouds.src(), tgt: job.clouds.tgt(), options: job.options, prepared }
+}
+
+fn cancelled() -> Rejection {
+    Rejection::new(StatusCode::Internal, "the service stopped before finishing")
 }
 
 impl Pipeline {
@@ -108,18 +114,20 @@ impl Pipeline {
         let (done_tx, done_rx) = sync_channel::<Done>(capacity);
         let (result_tx, result_rx) = channel::<JobResult>();
         let prep_stages = stages.clone();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (c1, c2, c3) = (cancel.clone(), cancel.clone(), cancel.clone());
         let threads = vec![
             std::thread::Builder::new()
                 .name("cofinet-prepare".into())
-                .spawn(move || prepare_loop(job_rx, staged_tx, prep_stages))?,
+                .spawn(move || prepare_loop(job_rx, staged_tx, prep_stages, &c1))?,
             std::thread::Builder::new()
                 .name("cofinet-engine".into())
-                .spawn(move || engine_loop(engine, staged_rx, done_tx))?,
+                .spawn(move || engine_loop(engine, staged_rx, done_tx, &c2))?,
             std::thread::Builder::new()
                 .name("cofinet-finish".into())
-                .spawn(move || finish_loop(done_rx, result_tx, stages, make_waker))?,
+                .spawn(move || finish_loop(done_rx, result_tx, stages, make_waker, &c3))?,
         ];
-        Ok(Self { jobs: Some(job_tx), results: result_rx, threads, info })
+        Ok(Self { jobs: Some(job_tx), results: result_rx, threads, cancelled: cancel, info })
     }
 
     /// The engine's description.
@@ -156,12 +164,34 @@ impl Pipeline {
             }
         }
     }
+
+    /// Stops accepting jobs, skips the queued ones (their results say the service stopped) and waits up
+    /// to `timeout` for the work in progress; true when every thread has stopped, so no job is read any
+    /// more. The threads are left running (detached) otherwise.
+    pub fn cancel(&mut self, timeout: Duration) -> bool {
+        self.cancelled.store(true, Ordering::SeqCst);
+        self.jobs = None;
+        let deadline = Instant::now() + timeout;
+        while self.threads.iter().any(|t| !t.is_finished()) {
+            if Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        for t in self.threads.drain(..) {
+            if t.join().is_err() {
+                tracing::error!("a pipeline thread panicked");
+            }
+        }
+        true
+    }
 }
 
-fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>) {
+fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>, cancel: &AtomicBool) {
     for job in jobs {
         let start = Instant::now();
         let prepared = match &stages {
+            _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
             Some(s) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
             None => Ok(None),
         };
@@ -172,12 +202,13 @@ fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc
     }
 }
 
-fn engine_loop(mut engine: Box<dyn Engine>, staged: Receiver<Staged>, out: SyncSender<Done>) {
+fn engine_loop(mut engine: Box<dyn Engine>, staged: Receiver<Staged>, out: SyncSender<Done>, cancel: &AtomicBool) {
     for s in staged {
         let queue_us = micros(s.job.received);
         let start = Instant::now();
         let expired = s.job.options.deadline.is_some_and(|d| s.job.received.elapsed() > d);
         let output = match (&s.prepared, expired) {
+            _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
             (_, true) => Err(Rejection::new(
                 StatusCode::DeadlineExceeded,
                 format!("waited {} ms in the queue, the deadline was {:?}", queue_us / 1000, s.job.options.deadline),
@@ -197,12 +228,16 @@ fn finish_loop(
     out: Sender<JobResult>,
     stages: Option<Arc<dyn CpuStages>>,
     make_waker: WakerFactory,
+    cancel: &AtomicBool,
 ) {
     let mut wake = make_waker();
     for d in done {
         let start = Instant::now();
         let Done { staged, output, queue_us, device_us } = d;
         let outcome = output.and_then(|mut o| {
+            if cancel.load(Ordering::SeqCst) {
+                return Err(cancelled());
+            }
             if let Some(s) = &stages {
                 let prepared = staged.prepared.as_ref().ok().and_then(|p| p.as_ref());
                 guarded("finish", || s.finish(&input(&staged.job, prepared), &mut o))?;
@@ -210,7 +245,10 @@ fn finish_loop(
             o.timings.total = staged.prepare_us + device_us + micros(start);
             Ok(o)
         });
-        if out.send(JobResult { id: staged.job.id, outcome, queue_us }).is_err() {
+        // The job (and its view of shared memory) ends here, before the server learns it may let go.
+        let id = staged.job.id;
+        drop(staged);
+        if out.send(JobResult { id, outcome, queue_us }).is_err() {
             return;
         }
         wake();
@@ -252,7 +290,25 @@ mod tests {
 
     fn job(id: u64) -> Job {
         let src: Vec<[f32; 3]> = (0..5).map(|i| [i as f32, 0.0, 1.0]).collect();
-        Job { id, request_id: id, tgt: src.clone(), src, options: Default::default(), received: Instant::now() }
+        let clouds = Clouds::Owned { tgt: src.clone(), src };
+        Job { id, request_id: id, clouds, options: Default::default(), received: Instant::now() }
+    }
+
+    #[test]
+    fn cancel_skips_the_queued_jobs_and_waits_only_for_the_running_one() {
+        let slow = crate::engine::SlowEngine::new(Duration::from_millis(300));
+        let mut p = Pipeline::start(Box::new(slow), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        for id in 0..4 {
+            assert!(p.submit(job(id)).is_ok());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        let t = Instant::now();
+        assert!(p.cancel(Duration::from_secs(10)), "the threads stop");
+        assert!(t.elapsed() < Duration::from_millis(1000), "waited {:?} (4 jobs would take 1.2 s)", t.elapsed());
+        let outcomes: Vec<_> = std::iter::from_fn(|| p.try_result()).map(|r| r.outcome.map_err(|e| e.message)).collect();
+        assert_eq!(outcomes.len(), 4, "every job is handed back");
+        assert!(outcomes[1..].iter().all(|o| o.as_ref().is_err_and(|m| m.contains("stopped"))), "{outcomes:?}");
+        assert!(p.submit(job(9)).is_err(), "no new jobs after cancel");
     }
 
     #[test]

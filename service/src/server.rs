@@ -2,10 +2,11 @@
 //! pipeline wakes it, or the housekeeping interval passes.
 
 use crate::cleanup::remove_dead_nodes;
+use crate::clouds::{Clouds, SharedClouds};
 use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
 use crate::pipeline::{Job, JobResult, Pipeline, WakerFactory};
-use crate::validate::{Rejection, check_header, copy_cloud};
+use crate::validate::{Rejection, check_cloud, check_header};
 use crate::{Config, Stats};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, Preset, RequestHeader, ResponseFlags,
@@ -130,7 +131,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         .map_err(ipc_err("opening the reply event service"))?;
     let reply = reply_service.notifier_builder().create().map_err(ipc_err("creating the reply notifier"))?;
 
-    let pipeline = Pipeline::start(engine, limits.queue_depth, waker_factory(iox.clone(), names.wake.clone()))?;
+    let mut pipeline = Pipeline::start(engine, limits.queue_depth, waker_factory(iox.clone(), names.wake.clone()))?;
     let info = pipeline.info().clone();
     info!(
         prefix = %names.prefix, engine = %info.name, device = %info.device, weights = %info.weights,
@@ -162,8 +163,12 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         let run = waitset
             .wait_and_process_once(|_| CallbackProgression::Continue)
             .map_err(ipc_err("waiting on the waitset"))?;
-        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
-            break StopReason::Signal;
+        match run {
+            WaitSetRunResult::TerminationRequest => break StopReason::Signal,
+            // Any signal that interrupts the wait (SIGSTOP/SIGCONT, a debugger or profiler attaching)
+            // ends up here; SIGINT and SIGTERM are reported as TerminationRequest by the next call.
+            WaitSetRunResult::Interrupt => continue,
+            _ => {}
         }
         // Drain the listener, or the WaitSet wakes at once again.
         if let Err(e) = wake_listener.try_wait(|_| {}) {
@@ -182,11 +187,19 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         }
     };
     info!(?reason, in_flight = state.in_flight.len(), "stopping: draining in-flight requests");
-    let abandoned = state.drain(Duration::from_secs(config.drain_timeout_s));
+    let left = state.drain(Duration::from_secs(config.drain_timeout_s));
+    let abandoned = left.len();
     let summary = RunSummary { reason, ok: state.stats.ok, failed: state.stats.failed, abandoned };
     drop(state);
     if abandoned == 0 {
         pipeline.shutdown();
+    } else if pipeline.cancel(Duration::from_secs(config.drain_timeout_s.max(1))) {
+        // No thread reads the abandoned requests' shared memory any more.
+        drop(left);
+    } else {
+        // An engine call is still reading them: keep their memory mapped until the process exits.
+        warn!(abandoned, "the engine is still busy; its requests' shared memory stays mapped until exit");
+        std::mem::forget(left);
     }
     info!(ok = summary.ok, failed = summary.failed, abandoned, "cofinet-service stopped");
     Ok(summary)
@@ -266,18 +279,22 @@ impl Loop<'_> {
             let msg = format!("{} requests in flight, the queue holds {}", self.in_flight.len(), self.config.limits.queue_depth);
             return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, msg));
         }
-        let split = header.n_src as usize * FLOATS_PER_POINT;
-        let clouds = copy_cloud("src", &payload[..split]).and_then(|s| Ok((s, copy_cloud("tgt", &payload[split..])?)));
-        let (src, tgt) = match clouds {
-            Ok(c) => c,
-            Err(r) => return self.reject(&active, &header, received, r),
-        };
+        // Zero-copy: the points are checked where the client wrote them and read there by the pipeline.
+        let (src, tgt) = payload.split_at(header.n_src as usize * FLOATS_PER_POINT);
+        if let Err(r) = check_cloud("src", src).and_then(|()| check_cloud("tgt", tgt)) {
+            return self.reject(&active, &header, received, r);
+        }
+        // SAFETY: `active` owns this payload and goes into `in_flight` below; it leaves it only after the
+        // pipeline has handed this job back (`finish`), or after `Pipeline::cancel` has stopped every
+        // thread (`run`), or never (forgotten when the engine cannot be stopped). Nobody writes a sent
+        // request's payload. If `submit` fails the job comes back here and is dropped before `active`.
+        let shared = unsafe { SharedClouds::new(src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0) };
         if options.preset == Preset::Default {
             options.preset = self.default_preset;
         }
         let id = self.next_id;
         self.next_id += 1;
-        let job = Job { id, request_id: rid, src, tgt, options, received };
+        let job = Job { id, request_id: rid, clouds: Clouds::Shared(shared), options, received };
         if self.pipeline.submit(job).is_err() {
             let r = Rejection::new(StatusCode::Internal, "the engine pipeline has stopped");
             return self.reject(&active, &header, received, r);
@@ -384,8 +401,9 @@ impl Loop<'_> {
     }
 
     /// Answers the in-flight requests as they finish (new ones get Busy) until none is left or `timeout`
-    /// passes; returns how many were left.
-    fn drain(&mut self, timeout: Duration) -> usize {
+    /// passes; answers those left with Internal and returns them (the pipeline may still read their
+    /// shared memory, so the caller decides when they may go).
+    fn drain(&mut self, timeout: Duration) -> Vec<InFlight> {
         self.draining = true;
         let deadline = Instant::now() + timeout;
         while !self.in_flight.is_empty() {
@@ -399,8 +417,8 @@ impl Loop<'_> {
             self.receive_requests();
             self.answer_status();
         }
-        let abandoned = self.in_flight.len();
-        for (_, f) in self.in_flight.drain() {
+        let left: Vec<InFlight> = self.in_flight.drain().map(|(_, f)| f).collect();
+        for f in &left {
             let h = ResponseHeader::failure(f.request_id, StatusCode::Internal, "the service stopped before finishing");
             if f.active.is_connected()
                 && let Ok(mut r) = f.active.loan_slice_uninit(0)
@@ -410,7 +428,7 @@ impl Loop<'_> {
                 notify(self.reply, f.reply_to);
             }
         }
-        abandoned
+        left
     }
 }
 

@@ -67,7 +67,63 @@ pub fn check_header(header: &RequestHeader, payload_len: usize, limits: &Limits)
     Ok(options)
 }
 
-/// Copies one cloud out of the payload and checks it: every coordinate finite, not all points identical.
+/// Checks one cloud where it lies (in shared memory, say): every coordinate finite, not all points
+/// identical.
+///
+/// ```
+/// use cofinet_service::validate::check_cloud;
+/// let err = check_cloud("tgt", &[1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 1.0, 2.0, 3.0]).unwrap_err();
+/// assert!(err.message.contains("identical"));
+/// ```
+pub fn check_cloud(name: &str, floats: &[f32]) -> Result<(), Rejection> {
+    if !floats.len().is_multiple_of(FLOATS_PER_POINT) {
+        return Err(Rejection::invalid(format!("{name} payload is not a multiple of 3 floats")));
+    }
+    // Step 1: one branch-free pass over blocks of 4 points (12 lanes, so the compiler vectorises it):
+    // per-lane bounds, and a poison sum that stays 0 unless a lane saw NaN or an infinity (x * 0 = NaN).
+    const LANES: usize = 4 * FLOATS_PER_POINT;
+    let (blocks, _) = floats.as_chunks::<LANES>();
+    let mut lo = [f32::INFINITY; LANES];
+    let mut hi = [f32::NEG_INFINITY; LANES];
+    let mut poison = [0.0f32; LANES];
+    for block in blocks {
+        for j in 0..LANES {
+            let v = block[j];
+            poison[j] += v * 0.0;
+            lo[j] = lo[j].min(v);
+            hi[j] = hi[j].max(v);
+        }
+    }
+    // Step 2: the points after the last whole block, one at a time.
+    let mut finite = poison.iter().all(|p| *p == 0.0);
+    for (j, v) in floats.iter().enumerate().skip(blocks.len() * LANES) {
+        finite &= v.is_finite();
+        lo[j % FLOATS_PER_POINT] = lo[j % FLOATS_PER_POINT].min(*v);
+        hi[j % FLOATS_PER_POINT] = hi[j % FLOATS_PER_POINT].max(*v);
+    }
+    // Step 3: on poison, find the first bad point for the message (the slow path runs only on bad input).
+    if !finite && let Some(j) = floats.iter().position(|v| !v.is_finite()) {
+        return Err(Rejection::invalid(format!(
+            "{name} point {} has a non-finite coordinate ({})",
+            j / FLOATS_PER_POINT,
+            floats[j]
+        )));
+    }
+    // Step 4: the extent per axis (lanes j, j + 3, j + 6, j + 9 hold axis j).
+    let spread = (0..FLOATS_PER_POINT).any(|k| {
+        let axis = |a: &[f32; LANES], f: fn(f32, f32) -> f32| (k..LANES).step_by(FLOATS_PER_POINT).map(|j| a[j]).reduce(f);
+        matches!((axis(&hi, f32::max), axis(&lo, f32::min)), (Some(h), Some(l)) if h > l)
+    });
+    if !spread {
+        return Err(Rejection::invalid(format!(
+            "all {} {name} points are identical (zero extent)",
+            floats.len() / FLOATS_PER_POINT
+        )));
+    }
+    Ok(())
+}
+
+/// [`check_cloud`], then a copy of the points.
 ///
 /// ```
 /// use cofinet_service::validate::copy_cloud;
@@ -75,26 +131,8 @@ pub fn check_header(header: &RequestHeader, payload_len: usize, limits: &Limits)
 /// assert!(err.message.contains("identical"));
 /// ```
 pub fn copy_cloud(name: &str, floats: &[f32]) -> Result<Vec<[f32; 3]>, Rejection> {
-    let (points, rest) = floats.as_chunks::<FLOATS_PER_POINT>();
-    if !rest.is_empty() {
-        return Err(Rejection::invalid(format!("{name} payload is not a multiple of 3 floats")));
-    }
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for (i, p) in points.iter().enumerate() {
-        for k in 0..3 {
-            let v = p[k];
-            if !v.is_finite() {
-                return Err(Rejection::invalid(format!("{name} point {i} has a non-finite coordinate ({v})")));
-            }
-            lo[k] = lo[k].min(v);
-            hi[k] = hi[k].max(v);
-        }
-    }
-    if (0..3).all(|k| hi[k] <= lo[k]) {
-        return Err(Rejection::invalid(format!("all {} {name} points are identical (zero extent)", points.len())));
-    }
-    Ok(points.to_vec())
+    check_cloud(name, floats)?;
+    Ok(floats.as_chunks::<FLOATS_PER_POINT>().0.to_vec())
 }
 
 #[cfg(test)]
@@ -139,5 +177,29 @@ mod tests {
         bad[7] = f32::NAN;
         assert!(copy_cloud("src", &bad).is_err());
         assert!(copy_cloud("src", &[0.5; 12]).is_err());
+    }
+
+    #[test]
+    fn the_block_pass_and_the_tail_agree_with_a_plain_scan() {
+        // Every length around the 4-point blocks, a bad value at every position of a 7-point cloud.
+        for n in 3..14 {
+            let good = cloud(n);
+            assert_eq!(check_cloud("src", &good), Ok(()), "{n} points");
+            let flat: Vec<f32> = (0..n * 3).map(|i| [1.0, 2.0, 3.0][i % 3]).collect();
+            assert!(check_cloud("src", &flat).is_err_and(|r| r.message.contains("identical")), "{n} points");
+            // Spread on one axis only, in the last point (the tail or the last block).
+            let mut one = flat.clone();
+            one[n * 3 - 2] = 2.5;
+            assert_eq!(check_cloud("src", &one), Ok(()), "{n} points");
+        }
+        for j in 0..21 {
+            for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                let mut c = cloud(7);
+                c[j] = bad;
+                let r = check_cloud("tgt", &c).expect_err("non-finite");
+                assert!(r.message.contains(&format!("point {} ", j / 3)), "{j}: {}", r.message);
+            }
+        }
+        assert!(check_cloud("src", &cloud(4)[..11]).is_err_and(|r| r.message.contains("multiple of 3")));
     }
 }

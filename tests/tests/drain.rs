@@ -32,3 +32,67 @@ fn sigterm_answers_in_flight_requests_then_exits_zero() {
     assert!(status.success(), "exit {status:?}\n{}", service.log());
     assert!(env.iox_resources().is_empty(), "left behind: {:?}", env.iox_resources());
 }
+
+/// Past the drain timeout the service answers what is left, stops its pipeline without reading those
+/// requests' shared memory after they are released, and exits non-zero; the waiting clients are told.
+#[test]
+fn requests_left_at_the_drain_timeout_are_answered_and_the_service_exits_nonzero() {
+    let env = Env::new("drain-timeout");
+    let mut service = env.start_service(&[
+        "--engine",
+        "slow",
+        "--slow-ms",
+        "2500",
+        "--drain-timeout",
+        "1",
+    ]);
+    let waiting: Vec<_> = (0..2)
+        .map(|i| {
+            let env = env.clone();
+            std::thread::spawn(move || {
+                let mut c = env.client(Duration::from_secs(20)).expect("connect");
+                c.register(
+                    &cloud(10_000, i as f32),
+                    &cloud(10_000, 0.5),
+                    &RegisterOptions::default(),
+                )
+            })
+        })
+        .collect();
+    let mut probe = env.client(Duration::from_secs(5)).expect("connect");
+    let start = Instant::now();
+    while probe.status().expect("status").queue_depth < 2 {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "requests never arrived"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(probe);
+    let t = Instant::now();
+    service.signal("TERM");
+    for w in waiting {
+        let r = w.join().expect("thread");
+        let e = r.expect_err("the slow engine cannot finish within the drain timeout");
+        assert_eq!(e.status(), Some(StatusCode::Internal), "{e}");
+        assert!(e.to_string().contains("stopped before finishing"), "{e}");
+    }
+    assert!(
+        t.elapsed() < Duration::from_secs(4),
+        "answered after {:?}",
+        t.elapsed()
+    );
+    let status = service
+        .wait_exit(Duration::from_secs(10))
+        .expect("service exits");
+    assert!(
+        !status.success(),
+        "abandoned requests must make the exit status non-zero\n{}",
+        service.log()
+    );
+    assert!(
+        service.log().contains("were still running"),
+        "{}",
+        service.log()
+    );
+}

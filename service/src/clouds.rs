@@ -1,0 +1,118 @@
+//! The two point clouds of a job: owned, or read in place from the shared memory the client wrote them
+//! into (zero-copy: the server thread checks them there and the pipeline reads them there).
+
+use std::fmt;
+
+/// A job's source and target points.
+pub enum Clouds {
+    /// Points the job owns (tests, tools, any caller without shared memory).
+    Owned {
+        /// Source points.
+        src: Vec<[f32; 3]>,
+        /// Target points.
+        tgt: Vec<[f32; 3]>,
+    },
+    /// Points in a request's shared-memory payload, not copied.
+    Shared(SharedClouds),
+}
+
+impl Clouds {
+    /// Source points.
+    pub fn src(&self) -> &[[f32; 3]] {
+        match self {
+            Clouds::Owned { src, .. } => src,
+            Clouds::Shared(s) => s.src(),
+        }
+    }
+
+    /// Target points.
+    pub fn tgt(&self) -> &[[f32; 3]] {
+        match self {
+            Clouds::Owned { tgt, .. } => tgt,
+            Clouds::Shared(s) => s.tgt(),
+        }
+    }
+}
+
+impl fmt::Debug for Clouds {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = if matches!(self, Clouds::Owned { .. }) {
+            "owned"
+        } else {
+            "shared"
+        };
+        write!(
+            f,
+            "Clouds({kind}, {} + {} points)",
+            self.src().len(),
+            self.tgt().len()
+        )
+    }
+}
+
+/// Two point slices borrowed from memory that outlives this value by a promise of its creator, not by the
+/// borrow checker: the iceoryx2 `ActiveRequest` that owns the payload stays with the server thread (its
+/// ports are not `Send`), while the pipeline threads read the points.
+pub struct SharedClouds {
+    src: *const [f32; 3],
+    n_src: usize,
+    tgt: *const [f32; 3],
+    n_tgt: usize,
+}
+
+// SAFETY: the value only reads `f32`s (which are `Sync`) through `&self`; `SharedClouds::new`'s caller
+// guarantees the memory stays valid and unchanged while any thread holds the value.
+unsafe impl Send for SharedClouds {}
+// SAFETY: as for `Send`: shared access is read-only.
+unsafe impl Sync for SharedClouds {}
+
+impl SharedClouds {
+    /// Borrows `src` and `tgt` beyond their lifetime.
+    ///
+    /// # Safety
+    /// The memory behind both slices must stay valid and must not be written until this value and every
+    /// value moved out of it are dropped. The server keeps the request's `ActiveRequest` alive until the
+    /// pipeline has handed the job back (or its threads have stopped), which is what makes this hold.
+    pub unsafe fn new(src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Self {
+        Self {
+            src: src.as_ptr(),
+            n_src: src.len(),
+            tgt: tgt.as_ptr(),
+            n_tgt: tgt.len(),
+        }
+    }
+
+    fn src(&self) -> &[[f32; 3]] {
+        // SAFETY: pointer and length come from a valid slice that `new`'s contract keeps alive.
+        unsafe { std::slice::from_raw_parts(self.src, self.n_src) }
+    }
+
+    fn tgt(&self) -> &[[f32; 3]] {
+        // SAFETY: as in `src`.
+        unsafe { std::slice::from_raw_parts(self.tgt, self.n_tgt) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shared_reads_the_same_points_as_owned_across_threads() {
+        let payload: Vec<[f32; 3]> = (0..10).map(|i| [i as f32, 1.0, 2.0]).collect();
+        let (a, b) = payload.split_at(4);
+        // SAFETY: `payload` outlives the thread, which is joined before it is dropped.
+        let shared = Clouds::Shared(unsafe { SharedClouds::new(a, b) });
+        let owned = Clouds::Owned {
+            src: a.to_vec(),
+            tgt: b.to_vec(),
+        };
+        let seen = std::thread::scope(|s| {
+            s.spawn(move || (shared.src().to_vec(), shared.tgt().to_vec()))
+                .join()
+        });
+        let (src, tgt) = seen.expect("thread");
+        assert_eq!((src.as_slice(), tgt.as_slice()), (owned.src(), owned.tgt()));
+        assert_eq!(format!("{owned:?}"), "Clouds(owned, 4 + 6 points)");
+    }
+}
