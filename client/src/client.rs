@@ -55,15 +55,25 @@ impl Client {
         &self.names
     }
 
-    /// Registers `src` onto `tgt` (copies both into shared memory).
+    /// Registers `src` onto `tgt` (copies both into shared memory: one memcpy each).
     pub fn register(
         &mut self,
         src: &[[f32; 3]],
         tgt: &[[f32; 3]],
         options: &RegisterOptions,
     ) -> Result<Registration, ClientError> {
+        let header = self.header(src.len(), tgt.len(), options)?;
         let (s, t) = (src.as_flattened(), tgt.as_flattened());
-        self.register_from_fn(src.len(), tgt.len(), options, |i| if i < s.len() { s[i] } else { t[i - s.len()] })
+        let conn = self.connection()?;
+        let mut request = conn.register.loan_slice_uninit(s.len() + t.len()).map_err(ipc("loaning the request"))?;
+        *request.user_header_mut() = header;
+        let (a, b) = request.payload_mut().split_at_mut(s.len());
+        a.write_copy_of_slice(s);
+        b.write_copy_of_slice(t);
+        // SAFETY: the two halves, written just above, cover the whole payload.
+        let request = unsafe { request.assume_init() };
+        let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
+        self.wait_registration(header.request_id, pending)
     }
 
     /// Zero-copy registration: `coordinate(i)` is called once for every float `i` in order (source points

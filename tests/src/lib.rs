@@ -7,6 +7,7 @@
 use cofinet_client::{Client, ClientError, ClientOptions};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
@@ -21,6 +22,28 @@ pub struct Env {
     pub iox_prefix: String,
     /// Directory for logs.
     pub dir: PathBuf,
+    /// Shared by the clones; the last one to go cleans what killed processes left behind.
+    _sweep: Arc<Sweep>,
+}
+
+/// Removes the iceoryx2 files of this namespace's dead nodes (processes the tests SIGKILLed), so repeated
+/// test runs do not pile up files that every service's housekeeping then scans.
+#[derive(Debug)]
+struct Sweep {
+    iox_prefix: String,
+}
+
+impl Drop for Sweep {
+    fn drop(&mut self) {
+        use iceoryx2::prelude::*;
+        let Ok(config) = cofinet_protocol::iox_config(Some(&self.iox_prefix)) else {
+            return;
+        };
+        let node = NodeBuilder::new().config(&config).signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>();
+        if let Ok(node) = node {
+            node.try_cleanup_dead_nodes();
+        }
+    }
 }
 
 /// A binary of this package, next to the test executable's `deps/` directory.
@@ -39,7 +62,8 @@ impl Env {
         let id = format!("{}x{n}", std::process::id());
         let dir = std::env::temp_dir().join(format!("cofinet-test-{test}-{id}"));
         std::fs::create_dir_all(&dir).expect("temp dir");
-        Self { prefix: format!("t{id}/{test}"), iox_prefix: format!("cft{id}_"), dir }
+        let sweep = Arc::new(Sweep { iox_prefix: format!("cft{id}_") });
+        Self { prefix: format!("t{id}/{test}"), iox_prefix: format!("cft{id}_"), dir, _sweep: sweep }
     }
 
     /// Client options for this namespace.

@@ -24,16 +24,25 @@ impl EchoEngine {
     }
 }
 
-/// Mean of the points, summed in order in f64 (so equal inputs give bit-equal results).
+/// Mean of the points in f64: four interleaved partial sums (one chain of adds is latency-bound), combined
+/// in a fixed order, so equal inputs give bit-equal results.
 fn centroid(points: &[[f32; 3]]) -> [f64; 3] {
-    let mut sum = [0.0f64; 3];
-    for p in points {
-        for (s, v) in sum.iter_mut().zip(p) {
-            *s += f64::from(*v);
+    let mut part = [[0.0f64; 3]; 4];
+    let (quads, rest) = points.as_chunks::<4>();
+    for quad in quads {
+        for (acc, p) in part.iter_mut().zip(quad) {
+            for k in 0..3 {
+                acc[k] += f64::from(p[k]);
+            }
+        }
+    }
+    for (acc, p) in part.iter_mut().zip(rest) {
+        for k in 0..3 {
+            acc[k] += f64::from(p[k]);
         }
     }
     let n = points.len().max(1) as f64;
-    sum.map(|s| s / n)
+    [0, 1, 2].map(|k| ((part[0][k] + part[1][k]) + (part[2][k] + part[3][k])) / n)
 }
 
 /// The echo result for a pair; shared with [`SlowEngine`](super::SlowEngine).
