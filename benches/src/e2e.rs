@@ -64,8 +64,9 @@ pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     let tick = tick_ms(x_max);
     let png = results_dir().join("e2e_cdf.png");
     std::fs::create_dir_all(results_dir()).map_err(crate::error::io("creating benches/results"))?;
-    plot::cdf(&png, &curves, tick)?;
-    let legend: Vec<String> = runs.iter().zip(COLOURS.iter().cycle()).map(|((m, r), (c, _))| format!("{c}: {m}, {} producer(s)", r.plan.producers)).collect();
+    let labels: Vec<String> = runs.iter().map(|(m, r)| format!("{m}, {} producer(s)", r.plan.producers)).collect();
+    plot::cdf(&png, &curves, &labels, tick)?;
+    let legend: Vec<String> = labels.iter().zip(COLOURS.iter().cycle()).map(|(l, (c, _))| format!("{c}: {l}")).collect();
     table.caption = Some(format!(
         "![latency CDF](e2e_cdf.png)\n\nCDF of the Ok latencies (x: 0 to {:.0} ms, grid every {tick:.0} ms; y: 0 to 1, grid at 0.5, 0.9, 0.99). Lines: {}. Closed loop: each producer sends its next request when the answer to the previous one came. Open loop: {OPEN_PRODUCERS} producers with {OPEN_THREADS} clients each send at fixed times; latency is counted from the scheduled time. Lost: no answer (timeout, disconnect, producer failure).",
         x_max * 1.05,

@@ -4,6 +4,7 @@
 use crate::error::TrainError;
 use crate::trainer::StepReport;
 use crate::validate::EvalSummary;
+use cofinet_glyphs::{self as glyphs, Anchor};
 use plotters::prelude::*;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -58,8 +59,8 @@ pub fn read_losses(path: &Path) -> Result<Vec<(u64, f32)>, TrainError> {
     }).collect())
 }
 
-/// Draws the loss curve (raw and a moving average over `window` steps) into a PNG; returns nothing to print
-/// beyond the axis ranges, which are [0, last step] x [0, 1.05 max loss].
+/// Draws the loss curve (raw and a moving average over `window` steps) into a PNG with labelled axes:
+/// x from 0 to the last step, y from 0 to 1.05 x the largest loss.
 pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<(), TrainError> {
     let err = |e: &dyn std::fmt::Display| TrainError::io(path, e);
     if points.is_empty() {
@@ -70,14 +71,30 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     let y_max = finite.iter().copied().fold(0.0f32, f32::max).max(1e-3) as f64 * 1.05;
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    // plotters is built without a font backend here, so the chart has no text: a 10 x 10 grid over
-    // x in [0, last step] and y in [0, 1.05 max loss] (the caller prints the ranges).
-    let mut chart = ChartBuilder::on(&root).margin(16).build_cartesian_2d(0.0..x_max, 0.0..y_max).map_err(|e| err(&e))?;
-    for i in 0..=10 {
-        let (x, y) = (x_max * i as f64 / 10.0, y_max * i as f64 / 10.0);
-        chart.draw_series(LineSeries::new([(x, 0.0), (x, y_max)], RGBColor(225, 225, 225))).map_err(|e| err(&e))?;
-        chart.draw_series(LineSeries::new([(0.0, y), (x_max, y)], RGBColor(225, 225, 225))).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .margin_top(44)
+        .margin_bottom(48)
+        .margin_left(72)
+        .margin_right(28)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(|e| err(&e))?;
+    // Grid and axis numbers at round steps; the names and the title in the margins.
+    let (grey, ink) = (RGBColor(225, 225, 225), RGBColor(40, 40, 40));
+    let (xs, ys) = (glyphs::nice_step(x_max, 8), glyphs::nice_step(y_max, 6));
+    for x in glyphs::ticks(x_max, xs) {
+        chart.draw_series(LineSeries::new([(x, 0.0), (x, y_max)], grey)).map_err(|e| err(&e))?;
+        let (px, py) = chart.backend_coord(&(x, 0.0));
+        glyphs::draw(&root, &glyphs::tick_label(x, xs), (px, py + 8), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
     }
+    for y in glyphs::ticks(y_max, ys) {
+        chart.draw_series(LineSeries::new([(0.0, y), (x_max, y)], grey)).map_err(|e| err(&e))?;
+        let (px, py) = chart.backend_coord(&(0.0, y));
+        glyphs::draw(&root, &glyphs::tick_label(y, ys), (px - 8, py - 7), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
+    }
+    glyphs::draw(&root, "STEP", (486, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
+    glyphs::draw(&root, "LOSS", (8, 14), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;
+    let title = format!("TRAINING LOSS - LIGHT: EACH STEP, DARK: MEAN OF {} STEPS", window.max(1));
+    glyphs::draw(&root, &title, (486, 14), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
     let raw = points.iter().map(|&(s, l)| (s as f64, l as f64));
     chart.draw_series(LineSeries::new(raw, RGBColor(160, 190, 230))).map_err(|e| err(&e))?;
     let w = window.max(1);

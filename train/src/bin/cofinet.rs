@@ -320,7 +320,7 @@ fn plot(a: PlotArgs) -> Result<(), TrainError> {
     cofinet_train::log::plot_losses(&losses, &a.out, a.window)?;
     let max = losses.iter().map(|p| p.1).filter(|v| v.is_finite()).fold(0.0f32, f32::max);
     let last = losses.last().map_or(0, |p| p.0);
-    println!("wrote {} ({} steps; x: 0 to step {last}, y: 0 to {:.2}, grid every tenth; light: per step, dark: mean of {})", a.out.display(), losses.len(), 1.05 * max, a.window);
+    println!("wrote {} ({} steps, axes labelled: x steps 0 to {last}, y loss 0 to {:.2}; light: per step, dark: mean of {})", a.out.display(), losses.len(), 1.05 * max, a.window);
     Ok(())
 }
 
