@@ -37,12 +37,10 @@ pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> R
         let (px, py) = chart.backend_coord(&(x, 0.0));
         glyphs::draw(&root, &glyphs::tick_label(x, tick_ms), (px, py + 8), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
     }
-    for q in [0.0, 0.5, 0.9, 0.99, 1.0] {
+    for q in [0.0, 0.5, 0.9, 0.99] {
         chart.draw_series(LineSeries::new([(0.0, q), (x_max, q)], grey)).map_err(|e| err(&e))?;
         let (px, py) = chart.backend_coord(&(0.0, q));
-        // 0.9 and 0.99 are 4 pixels apart: the 0.99 label goes above its line.
-        let dy = if q == 0.99 { -16 } else { -7 };
-        glyphs::draw(&root, &format!("{q}"), (px - 8, py + dy), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
+        glyphs::draw(&root, &format!("{q}"), (px - 8, py - 7), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
     }
     chart.draw_series(LineSeries::new([(0.0, 0.0), (x_max, 0.0), (x_max, 1.0), (0.0, 1.0), (0.0, 0.0)], BLACK)).map_err(|e| err(&e))?;
     glyphs::draw(&root, "LATENCY (MS)", (472, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
