@@ -49,7 +49,7 @@ fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
     (0..n).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect()
 }
 
-/// The three paths, each alive for the whole run.
+/// The transports, each alive for the whole run.
 struct Paths {
     iox: Client,
     uds: UdsClient,
@@ -76,8 +76,8 @@ fn start(ns: &Namespace) -> Result<Paths, BenchError> {
     Ok(Paths { iox, uds, socket, _service: service, _uds_server: uds_server })
 }
 
-/// One round of the three paths on one pair; checks that both transports computed the same answer.
-fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 3]) -> Result<(), BenchError> {
+/// One round of the four paths on one pair; checks that both transports computed the same answer.
+fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]) -> Result<(), BenchError> {
     let opts = RegisterOptions::default();
     let t = Instant::now();
     let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
@@ -92,10 +92,20 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 3]
     };
     let in_place = p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
     s[1].add(t.elapsed(), in_place.service_us, in_place.timings.total, filled);
+    let mut filled = Duration::ZERO;
+    let t = Instant::now();
+    let fill = |w: &mut cofinet_client::PointWriter<'_>| {
+        let f = Instant::now();
+        w.extend_from_slice(src);
+        w.extend_from_slice(tgt);
+        filled = f.elapsed();
+    };
+    let written = p.iox.register_with(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 register_with round trip"))?;
+    s[2].add(t.elapsed(), written.service_us, written.timings.total, filled);
     let t = Instant::now();
     let uds = p.uds.register(src, tgt)?;
-    s[2].add(t.elapsed(), uds.service_us, uds.total_us, Duration::ZERO);
-    let same = (0..3).all(|k| (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9 && in_place.transform[k][3] == copy.transform[k][3]);
+    s[3].add(t.elapsed(), uds.service_us, uds.total_us, Duration::ZERO);
+    let same = (0..3).all(|k| (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9 && in_place.transform[k][3] == copy.transform[k][3] && written.transform[k][3] == copy.transform[k][3]);
     if !same {
         return Err(BenchError::Child(format!("the transports disagree: iceoryx2 {:?}, uds {:?}", copy.transform, uds.translation)));
     }
@@ -106,14 +116,14 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 3]
 pub fn run(quick: bool) -> Result<Report, BenchError> {
     let ns = Namespace::new("transport");
     let mut paths = start(&ns)?;
-    let names = ["iceoryx2, register (copy into shm)", "iceoryx2, register_in_place", "Unix socket, same framing"];
+    let names = ["iceoryx2, register (copy into shm)", "iceoryx2, register_in_place (zeroed loan)", "iceoryx2, register_with (PointWriter, no zeroing)", "Unix socket, same framing"];
     let mut lat = Table::new("round trip (client send to answer decoded), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "echo engine p50 us"]);
-    let mut over = Table::new("transport overhead: round trip - server time - the client's writing of the points (in place only), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"]);
-    let mut ratio = Table::new("Unix socket / iceoryx2 (above 1: iceoryx2 is faster)", &["payload", "p50 vs copy", "p99 vs copy", "p50 vs in-place", "p99 vs in-place"]);
+    let mut over = Table::new("transport overhead: round trip - server time - the client's writing of the points (in place and register_with), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"]);
+    let mut ratio = Table::new("Unix socket / iceoryx2 (above 1: iceoryx2 is faster)", &["payload", "p50 vs copy", "p99 vs copy", "p50 vs in-place", "p99 vs in-place", "p50 vs register_with", "p99 vs register_with"]);
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
         let src = cloud(n / 2, 2 * i as u64);
         let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
-        let mut s: [Samples; 3] = Default::default();
+        let mut s: [Samples; 4] = Default::default();
         for _ in 0..10 {
             round(&mut paths, &src, &tgt, &mut s)?;
         }
@@ -134,7 +144,7 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             row.push(json!(if t.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }
-        ratio.push(vec![json!(label), json!(p[2].p50 / p[0].p50), json!(p[2].p99 / p[0].p99), json!(p[2].p50 / p[1].p50), json!(p[2].p99 / p[1].p99)]);
+        ratio.push(vec![json!(label), json!(p[3].p50 / p[0].p50), json!(p[3].p99 / p[0].p99), json!(p[3].p50 / p[1].p50), json!(p[3].p99 / p[1].p99), json!(p[3].p50 / p[2].p50), json!(p[3].p99 / p[2].p99)]);
     }
     lat.caption = Some(CAPTION.into());
     over.caption = Some(OVERHEAD.into());
@@ -142,7 +152,7 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
         title: "transport: iceoryx2 service vs Unix socket, echo engine".into(),
         facts: vec![
             ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
-            ("rounds".into(), format!("the three paths alternate request by request; 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
+            ("rounds".into(), format!("the four paths alternate request by request; 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
             ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, check_cloud on the points in shared memory (no copy), the 3-thread pipeline (prepare, engine, finish) reading them there, its waker, the response loan, the reply event".into()),
             ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
             ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),
@@ -152,6 +162,6 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
     })
 }
 
-const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place: a memcpy into the loaned buffer). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Echo engine: the centroid computation of both clouds (response timings.total), included in both the round trip and the server time.";
+const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place and register_with: a memcpy into the loaned buffer, zeroed first for register_in_place, not for register_with). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Echo engine: the centroid computation of both clouds (response timings.total), included in both the round trip and the server time.";
 
-const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's serialisation and the kernel's copies.";
+const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place and register_with, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's serialisation and the kernel's copies.";

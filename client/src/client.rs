@@ -2,7 +2,7 @@
 
 use crate::connection::Connection;
 use crate::error::ipc;
-use crate::{ClientError, ClientOptions, Registration, ServiceStatus};
+use crate::{ClientError, ClientOptions, PointWriter, Registration, ServiceStatus};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, PROTOCOL_VERSION, RegisterOptions, RequestHeader, ResponseHeader,
     ServiceNames, StatusCode, StatusRequest,
@@ -62,15 +62,34 @@ impl Client {
         tgt: &[[f32; 3]],
         options: &RegisterOptions,
     ) -> Result<Registration, ClientError> {
-        let header = self.header(src.len(), tgt.len(), options)?;
-        let (s, t) = (src.as_flattened(), tgt.as_flattened());
+        self.register_with(src.len(), tgt.len(), options, |w| {
+            w.extend_from_slice(src);
+            w.extend_from_slice(tgt);
+        })
+    }
+
+    /// Zero-copy registration without zeroing: `fill` writes exactly `n_src` source points, then `n_tgt`
+    /// target points through a [`PointWriter`] straight into the loaned request buffer. Nothing is sent
+    /// (and [`ClientError::Input`] returned) if it wrote a different number.
+    pub fn register_with(
+        &mut self,
+        n_src: usize,
+        n_tgt: usize,
+        options: &RegisterOptions,
+        fill: impl FnOnce(&mut PointWriter<'_>),
+    ) -> Result<Registration, ClientError> {
+        let header = self.header(n_src, n_tgt, options)?;
         let conn = self.connection()?;
-        let mut request = conn.register.loan_slice_uninit(s.len() + t.len()).map_err(ipc("loaning the request"))?;
+        let floats = n_src.saturating_add(n_tgt).saturating_mul(FLOATS_PER_POINT);
+        let mut request = conn.register.loan_slice_uninit(floats).map_err(ipc("loaning the request"))?;
         *request.user_header_mut() = header;
-        let (a, b) = request.payload_mut().split_at_mut(s.len());
-        a.write_copy_of_slice(s);
-        b.write_copy_of_slice(t);
-        // SAFETY: the two halves, written just above, cover the whole payload.
+        let mut writer = PointWriter::new(request.payload_mut());
+        fill(&mut writer);
+        if !writer.is_full() {
+            let wrote = writer.written();
+            return Err(ClientError::Input(format!("the fill wrote {wrote} points, the request has room for {} + {}", n_src, n_tgt)));
+        }
+        // SAFETY: the writer wrote every float of the payload (checked just above).
         let request = unsafe { request.assume_init() };
         let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
         self.wait_registration(header.request_id, pending)

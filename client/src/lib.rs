@@ -18,6 +18,7 @@ mod options;
 mod registration;
 pub mod spawn;
 mod status;
+mod writer;
 
 pub use client::Client;
 pub use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings, StatusCode};
@@ -25,3 +26,4 @@ pub use error::ClientError;
 pub use options::ClientOptions;
 pub use registration::Registration;
 pub use status::ServiceStatus;
+pub use writer::PointWriter;
