@@ -60,3 +60,29 @@ fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
     assert_eq!(status.requests_failed, 8);
     assert!(service.log().contains("rejected"), "logs name the rejection");
 }
+
+/// A `register_with` fill that writes too few points sends nothing; the next complete one is answered.
+#[test]
+fn register_with_sends_only_complete_requests() {
+    let env = Env::new("writer");
+    let _service = env.start_service(&[]);
+    let mut client = env.client(Duration::from_secs(5)).expect("connect");
+    let (src, tgt) = (cloud(30, 0.0), cloud(30, 0.25));
+    let opts = RegisterOptions::default();
+    let short = client.register_with(30, 30, &opts, |w| {
+        w.extend_from_slice(&src);
+    });
+    assert!(matches!(&short, Err(ClientError::Input(m)) if m.contains("wrote 30 points")), "{short:?}");
+    let r = client
+        .register_with(30, 30, &opts, |w| {
+            w.extend_from_slice(&src);
+            for p in &tgt {
+                assert!(w.push(*p));
+            }
+            assert!(!w.push([0.0; 3]), "no room past n_src + n_tgt");
+        })
+        .expect("complete request");
+    assert!((r.transform[0][3] - 0.25).abs() < 1e-6, "{:?}", r.transform);
+    let s = client.status().expect("status");
+    assert_eq!((s.requests_ok, s.requests_failed), (1, 0), "the short fill never reached the service");
+}
