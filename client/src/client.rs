@@ -111,8 +111,13 @@ impl Client {
         options: &RegisterOptions,
         coordinate: impl FnMut(usize) -> f32,
     ) -> Result<Registration, ClientError> {
-        let header = self.header(n_src, n_tgt, options)?;
-        self.send_and_wait(header, n_src.saturating_add(n_tgt).saturating_mul(FLOATS_PER_POINT), coordinate)
+        let mut coordinate = coordinate;
+        self.register_with(n_src, n_tgt, options, |w| {
+            for i in 0..n_src.saturating_add(n_tgt) {
+                let f = 3 * i;
+                w.push([coordinate(f), coordinate(f + 1), coordinate(f + 2)]);
+            }
+        })
     }
 
     /// Zero-copy registration with slices: `fill(src, tgt)` writes the points into the loaned request

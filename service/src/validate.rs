@@ -123,18 +123,6 @@ pub fn check_cloud(name: &str, floats: &[f32]) -> Result<(), Rejection> {
     Ok(())
 }
 
-/// [`check_cloud`], then a copy of the points.
-///
-/// ```
-/// use cofinet_service::validate::copy_cloud;
-/// let err = copy_cloud("tgt", &[1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 1.0, 2.0, 3.0]).unwrap_err();
-/// assert!(err.message.contains("identical"));
-/// ```
-pub fn copy_cloud(name: &str, floats: &[f32]) -> Result<Vec<[f32; 3]>, Rejection> {
-    check_cloud(name, floats)?;
-    Ok(floats.as_chunks::<FLOATS_PER_POINT>().0.to_vec())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,13 +158,13 @@ mod tests {
 
     #[test]
     fn points_must_be_finite_and_spread() {
-        assert_eq!(copy_cloud("src", &cloud(4)).map(|c| c.len()), Ok(4));
+        assert_eq!(check_cloud("src", &cloud(4)), Ok(()));
         let mut bad = cloud(4);
         bad[7] = f32::INFINITY;
-        assert!(copy_cloud("src", &bad).is_err_and(|r| r.message.contains("point 2")));
+        assert!(check_cloud("src", &bad).is_err_and(|r| r.message.contains("point 2")));
         bad[7] = f32::NAN;
-        assert!(copy_cloud("src", &bad).is_err());
-        assert!(copy_cloud("src", &[0.5; 12]).is_err());
+        assert!(check_cloud("src", &bad).is_err());
+        assert!(check_cloud("src", &[0.5; 12]).is_err());
     }
 
     #[test]
