@@ -76,30 +76,27 @@ fn start(ns: &Namespace) -> Result<Paths, BenchError> {
     Ok(Paths { iox, uds, socket, _service: service, _uds_server: uds_server })
 }
 
+/// How long `f` takes.
+fn elapsed<T>(f: impl FnOnce() -> T) -> Duration {
+    let t = Instant::now();
+    let _ = f();
+    t.elapsed()
+}
+
 /// One round of the four paths on one pair; checks that both transports computed the same answer.
 fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]) -> Result<(), BenchError> {
     let opts = RegisterOptions::default();
     let t = Instant::now();
     let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
     s[0].add(t.elapsed(), copy.service_us, copy.timings.total, Duration::ZERO);
+    // The in-place paths: the client's own writing of the points is timed apart (`filled`).
     let mut filled = Duration::ZERO;
     let t = Instant::now();
-    let fill = |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| {
-        let f = Instant::now();
-        a.copy_from_slice(src);
-        b.copy_from_slice(tgt);
-        filled = f.elapsed();
-    };
+    let fill = |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| filled = elapsed(|| (a.copy_from_slice(src), b.copy_from_slice(tgt)));
     let in_place = p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
     s[1].add(t.elapsed(), in_place.service_us, in_place.timings.total, filled);
-    let mut filled = Duration::ZERO;
     let t = Instant::now();
-    let fill = |w: &mut cofinet_client::PointWriter<'_>| {
-        let f = Instant::now();
-        w.extend_from_slice(src);
-        w.extend_from_slice(tgt);
-        filled = f.elapsed();
-    };
+    let fill = |w: &mut cofinet_client::PointWriter<'_>| filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)));
     let written = p.iox.register_with(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 register_with round trip"))?;
     s[2].add(t.elapsed(), written.service_us, written.timings.total, filled);
     let t = Instant::now();
