@@ -53,9 +53,13 @@ enum Cmd {
         /// Correspondences sampled for RANSAC.
         #[arg(long)]
         samples: Option<u32>,
-        /// Refine with ICP.
-        #[arg(long)]
+        /// Refine the RANSAC pose by point-to-plane ICP (the shipped weights' preset does by default; the
+        /// reference presets do not).
+        #[arg(long, conflicts_with = "no_icp")]
         icp: bool,
+        /// Return the RANSAC pose unrefined (the paper's protocol).
+        #[arg(long)]
+        no_icp: bool,
         /// Write the aligned source as binary PLY.
         #[arg(long, value_name = "OUT.ply")]
         save_aligned: Option<PathBuf>,
@@ -112,7 +116,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
         }
         Cmd::Register {
-            src, tgt, demo, seed, json, preset, voxel, samples, icp, save_aligned, correspondences,
+            src, tgt, demo, seed, json, preset, voxel, samples, icp, no_icp, save_aligned, correspondences,
         } => {
             let preset = match preset {
                 None => Preset::Default,
@@ -122,7 +126,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 preset,
                 voxel_size: *voxel,
                 samples: *samples,
-                icp: *icp,
+                icp: if *no_icp { Some(false) } else if *icp { Some(true) } else { None },
                 return_correspondences: correspondences.is_some(),
                 deadline: None,
             };

@@ -5,7 +5,7 @@
 //! let mut client = Client::connect(ClientOptions::default())?;
 //! let src = cofinet::io::read_points("src.ply").expect("readable");
 //! let tgt = cofinet::io::read_points("tgt.ply").expect("readable");
-//! let r = client.register(&src, &tgt, &RegisterOptions { icp: true, ..Default::default() })?;
+//! let r = client.register(&src, &tgt, &RegisterOptions { icp: Some(true), ..Default::default() })?;
 //! println!("T = {:?}, inliers = {}", r.transform, r.inliers);
 //! # Ok::<(), cofinet_client::ClientError>(())
 //! ```

@@ -9,7 +9,7 @@ use crate::pipeline::{MatchOutput, MatchSettings, StageTimings, match_pyramid};
 use burn::prelude::*;
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
-use cofinet::registration::{RansacSettings, RegistrationError, kabsch, ransac, weighted_sample_without_replacement};
+use cofinet::registration::{IcpSettings, RansacSettings, RegistrationError, icp, kabsch, ransac, weighted_sample_without_replacement};
 use nalgebra::Matrix4;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -34,6 +34,9 @@ pub struct RegistrarSettings {
     pub samples: usize,
     /// Robust pose estimation; `None` fits Kabsch/SVD on all correspondences weighted by c_global.
     pub ransac: Option<RansacSettings>,
+    /// ICP refinement of the pose on the prepared clouds (voxelised, capped; prepared units, so object and
+    /// LiDAR scans use the same distances); `None` returns the RANSAC pose as it is.
+    pub icp: Option<IcpSettings>,
     /// Whether to return the correspondences.
     pub return_correspondences: bool,
     /// Seed of every random choice (cap, patch overflow, sampling, RANSAC).
@@ -71,6 +74,7 @@ impl RegistrarSettings {
             max_points: 30_000,
             samples: 5000,
             ransac: Some(RansacSettings::default()),
+            icp: None,
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
@@ -80,7 +84,9 @@ impl RegistrarSettings {
     }
 
     /// Indoor fragments at 5 cm voxels: the resolution the project's own weights are trained at (a network
-    /// trained on 2 CPU cores); RANSAC threshold two voxels.
+    /// trained on 2 CPU cores); RANSAC threshold two voxels, then point-to-plane ICP within two voxels (on the
+    /// 21 pairs of `../shared/data` it halved the mean rotation error and brought the ETH LiDAR pair from 6 to
+    /// 0.4 degrees; the reference presets leave it off, as the paper's protocol does).
     pub fn indoor_light() -> Self {
         let dl = 0.05;
         let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
@@ -93,6 +99,7 @@ impl RegistrarSettings {
             max_points: 10_000,
             samples: 5000,
             ransac: Some(ransac),
+            icp: Some(IcpSettings { max_correspondence_distance: 2.0 * dl, ..IcpSettings::default() }),
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
@@ -113,6 +120,7 @@ impl RegistrarSettings {
             max_points: 30_000,
             samples: 5000,
             ransac: Some(RansacSettings::kitti()),
+            icp: None,
             return_correspondences: false,
             seed: 0,
             object_span: None,
@@ -174,6 +182,8 @@ pub struct Registration {
     pub fitness: f64,
     /// RMS residual of the inliers in metres.
     pub inlier_rmse: f64,
+    /// What ICP did, when it ran.
+    pub refinement: Option<Refinement>,
     /// All correspondences the network found (before sampling).
     pub num_correspondences: usize,
     /// The correspondences, when asked for.
@@ -182,6 +192,26 @@ pub struct Registration {
     pub points_used: [usize; 2],
     /// Per-stage times.
     pub timings: Timings,
+}
+
+/// The ICP refinement's outcome (distances in the input's units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refinement {
+    /// Prepared source points with a target point within the ICP distance under the refined pose.
+    pub inliers: usize,
+    /// `inliers` / prepared source points.
+    pub fitness: f64,
+    /// RMS distance of those points in metres.
+    pub inlier_rmse: f64,
+    /// Iterations run.
+    pub iterations: usize,
+}
+
+impl RegistrarSettings {
+    /// The refinement used when a request asks for ICP and the preset has none: point-to-plane within two voxels.
+    pub fn default_icp(&self) -> IcpSettings {
+        IcpSettings { max_correspondence_distance: 2.0 * self.voxel_size, ..IcpSettings::default() }
+    }
 }
 
 /// Why a registration could not be done.
@@ -349,6 +379,15 @@ impl RegistrarSettings {
                 (t, cs.len(), 0.0)
             }
         };
+        // Optional ICP on the prepared clouds, from the RANSAC pose.
+        let (transform, refinement) = match &self.icp {
+            Some(s) => {
+                let r = icp(src_pts, tgt_pts, &transform, s)?;
+                let scale = prepared.scale as f64;
+                (r.transform, Some(Refinement { inliers: r.inliers, fitness: r.fitness, inlier_rmse: r.inlier_rmse / scale, iterations: r.iterations }))
+            }
+            None => (transform, None),
+        };
         let pose_us = t.elapsed().as_micros() as u64;
         // Back to the input's units (object scans were scaled up).
         let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);
@@ -365,6 +404,7 @@ impl RegistrarSettings {
             inliers,
             fitness: if cs.is_empty() { 0.0 } else { inliers as f64 / cs.len() as f64 },
             inlier_rmse,
+            refinement,
             num_correspondences: fine.len(),
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],

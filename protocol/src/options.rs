@@ -7,7 +7,7 @@ use std::time::Duration;
 ///
 /// ```
 /// use cofinet_protocol::{RegisterOptions, RequestHeader, Preset};
-/// let opts = RegisterOptions { icp: true, samples: Some(2000), preset: Preset::OutdoorKitti, ..Default::default() };
+/// let opts = RegisterOptions { icp: Some(true), samples: Some(2000), preset: Preset::OutdoorKitti, ..Default::default() };
 /// let mut h = RequestHeader::new(1, 10, 10);
 /// opts.encode(&mut h);
 /// assert_eq!(RegisterOptions::decode(&h), Ok(opts));
@@ -20,8 +20,9 @@ pub struct RegisterOptions {
     pub voxel_size: Option<f32>,
     /// Correspondences sampled for RANSAC.
     pub samples: Option<u32>,
-    /// ICP refinement after RANSAC.
-    pub icp: bool,
+    /// ICP refinement after RANSAC: `Some(true)` always, `Some(false)` never, `None` as the service's preset
+    /// does (the shipped `indoor_light` refines; the reference presets `indoor_3dmatch`/`outdoor_kitti` do not).
+    pub icp: Option<bool>,
     /// Return the correspondences.
     pub return_correspondences: bool,
     /// Budget from receipt by the service (millisecond resolution).
@@ -32,8 +33,10 @@ impl RegisterOptions {
     /// Writes the options into `header` (flags, preset, voxel, samples, deadline).
     pub fn encode(&self, header: &mut RequestHeader) {
         header.flags = 0;
-        if self.icp {
-            header.flags |= RequestFlags::ICP;
+        match self.icp {
+            Some(true) => header.flags |= RequestFlags::ICP,
+            Some(false) => header.flags |= RequestFlags::NO_ICP,
+            None => {}
         }
         if self.return_correspondences {
             header.flags |= RequestFlags::CORRESPONDENCES;
@@ -49,10 +52,16 @@ impl RegisterOptions {
 
     /// Reads the options of `header`; `Err` names the field that is out of range.
     pub fn decode(header: &RequestHeader) -> Result<Self, String> {
-        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES;
+        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES | RequestFlags::NO_ICP;
         if header.flags & !known != 0 {
             return Err(format!("unknown flag bits {:#x}", header.flags & !known));
         }
+        let icp = match (header.has(RequestFlags::ICP), header.has(RequestFlags::NO_ICP)) {
+            (true, true) => return Err("flags ICP and NO_ICP both set".into()),
+            (true, false) => Some(true),
+            (false, true) => Some(false),
+            (false, false) => None,
+        };
         let preset = Preset::from_wire(header.preset).ok_or_else(|| format!("unknown preset {}", header.preset))?;
         let voxel_size = match header.voxel_size {
             0.0 => None,
@@ -63,9 +72,29 @@ impl RegisterOptions {
             preset,
             voxel_size,
             samples: (header.samples != 0).then_some(header.samples),
-            icp: header.has(RequestFlags::ICP),
+            icp,
             return_correspondences: header.has(RequestFlags::CORRESPONDENCES),
             deadline: (header.deadline_ms != 0).then(|| Duration::from_millis(header.deadline_ms.into())),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The three ICP choices survive the wire; the contradictory pair of bits and unknown bits are refused.
+    #[test]
+    fn icp_choice_round_trips_and_contradictions_are_refused() {
+        for icp in [None, Some(true), Some(false)] {
+            let mut h = RequestHeader::new(1, 3, 3);
+            RegisterOptions { icp, ..Default::default() }.encode(&mut h);
+            assert_eq!(RegisterOptions::decode(&h).map(|o| o.icp), Ok(icp));
+        }
+        let mut h = RequestHeader::new(1, 3, 3);
+        h.flags = RequestFlags::ICP | RequestFlags::NO_ICP;
+        assert!(RegisterOptions::decode(&h).is_err_and(|e| e.contains("ICP and NO_ICP")));
+        h.flags = 1 << 9;
+        assert!(RegisterOptions::decode(&h).is_err_and(|e| e.contains("unknown flag bits")));
     }
 }

@@ -8,10 +8,12 @@ use iceoryx2::prelude::ZeroCopySend;
 pub struct RequestFlags;
 
 impl RequestFlags {
-    /// Refine the pose with point-to-point ICP after RANSAC.
+    /// Refine the pose with ICP after RANSAC (point-to-plane, on the prepared clouds), whatever the preset says.
     pub const ICP: u32 = 1;
     /// Return the correspondences in the response payload.
     pub const CORRESPONDENCES: u32 = 1 << 1;
+    /// Return the RANSAC pose unrefined, even where the preset refines by default. Excludes [`Self::ICP`].
+    pub const NO_ICP: u32 = 1 << 2;
 }
 
 /// Header of one registration request. The `[f32]` payload holds `3 * (n_src + n_tgt)` floats: the source

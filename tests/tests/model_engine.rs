@@ -32,7 +32,9 @@ fn four_client_processes_match_the_in_process_registrar() {
         let worst = (0..4).flat_map(|i| (0..4).map(move |j| (i, j))).map(|(i, j)| (got[i][j] - want.transform[(i, j)]).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-9, "seed {seed}: service and library disagree by {worst}: {got:?} vs {}", want.transform);
         assert_eq!(v["service"]["engine"], "model");
-        assert_eq!(v["inliers"].as_u64(), Some(want.inliers as u64), "seed {seed}: inliers");
+        // The preset refines by ICP: the answer's inliers are the refined pose's point inliers.
+        let inliers = want.refinement.map_or(want.inliers, |r| r.inliers);
+        assert_eq!(v["inliers"].as_u64(), Some(inliers as u64), "seed {seed}: inliers");
         assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
     }
 }

@@ -1,10 +1,22 @@
-//! Point-to-point ICP refinement of an initial pose (nearest neighbours with kiddo, Kabsch per iteration).
+//! ICP refinement of an initial pose: nearest neighbours with kiddo, then either a Kabsch fit of the pairs
+//! (point-to-point) or one Gauss-Newton step on the distances along the target normals (point-to-plane).
 
 use super::{RegistrationError, kabsch};
-use crate::geometry::se3::apply;
+use crate::geometry::se3::{apply, exp_so3, from_rotation_translation};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::Matrix4;
+use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
+
+/// What ICP minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IcpMetric {
+    /// Squared distances between matched points (needs the two samplings to coincide to be unbiased).
+    PointToPoint,
+    /// Squared distances of source points to the tangent planes of their targets (normals from the
+    /// target's 10 nearest neighbours): unbiased when the clouds are sampled differently, e.g. voxelised and capped.
+    #[default]
+    PointToPlane,
+}
 
 /// ICP settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,11 +27,13 @@ pub struct IcpSettings {
     pub max_iterations: usize,
     /// Stop when the pose changes by less than this (translation metres / rotation radians, summed).
     pub tolerance: f64,
+    /// The distance minimised.
+    pub metric: IcpMetric,
 }
 
 impl Default for IcpSettings {
     fn default() -> Self {
-        Self { max_correspondence_distance: 0.05, max_iterations: 30, tolerance: 1e-6 }
+        Self { max_correspondence_distance: 0.05, max_iterations: 30, tolerance: 1e-6, metric: IcpMetric::default() }
     }
 }
 
@@ -38,13 +52,17 @@ pub struct IcpResult {
     pub iterations: usize,
 }
 
-/// Refines `initial` by point-to-point ICP of `src` onto `tgt`.
+/// Refines `initial` by ICP of `src` onto `tgt`.
 pub fn icp(src: &[[f32; 3]], tgt: &[[f32; 3]], initial: &Matrix4<f64>, settings: &IcpSettings) -> Result<IcpResult, RegistrationError> {
     if src.len() < 3 || tgt.len() < 3 {
         return Err(RegistrationError::TooFewCorrespondences { found: src.len().min(tgt.len()), required: 3 });
     }
     let tree: ImmutableKdTree<f32, 3> = ImmutableKdTree::new_from_slice(tgt).map_err(|_| RegistrationError::Degenerate)?;
     let r2 = settings.max_correspondence_distance * settings.max_correspondence_distance;
+    let normals = match settings.metric {
+        IcpMetric::PointToPlane => Some(normals(tgt, &tree)),
+        IcpMetric::PointToPoint => None,
+    };
     let mut t = *initial;
     let mut iterations = 0;
     // Nearest target of every moved source point within the distance: (src index, tgt index, d^2).
@@ -63,10 +81,18 @@ pub fn icp(src: &[[f32; 3]], tgt: &[[f32; 3]], initial: &Matrix4<f64>, settings:
         if m.len() < 3 {
             break;
         }
-        // Step 2: best rigid fit of the original source points onto their matches.
-        let a: Vec<[f32; 3]> = m.iter().map(|&(i, _, _)| src[i]).collect();
-        let b: Vec<[f32; 3]> = m.iter().map(|&(_, j, _)| tgt[j]).collect();
-        let next = kabsch(&a, &b, None)?;
+        // Step 2: the best rigid motion for these pairs.
+        let next = match &normals {
+            Some(n) => match plane_step(src, tgt, n, &m, &t) {
+                Some(next) => next,
+                None => break,
+            },
+            None => {
+                let a: Vec<[f32; 3]> = m.iter().map(|&(i, _, _)| src[i]).collect();
+                let b: Vec<[f32; 3]> = m.iter().map(|&(_, j, _)| tgt[j]).collect();
+                kabsch(&a, &b, None)?
+            }
+        };
         iterations += 1;
         let change = (next - t).abs().sum();
         t = next;
@@ -77,6 +103,46 @@ pub fn icp(src: &[[f32; 3]], tgt: &[[f32; 3]], initial: &Matrix4<f64>, settings:
     let m = matches(&t);
     let rmse = if m.is_empty() { 0.0 } else { (m.iter().map(|x| x.2 as f64).sum::<f64>() / m.len() as f64).sqrt() };
     Ok(IcpResult { transform: t, inliers: m.len(), fitness: m.len() as f64 / src.len() as f64, inlier_rmse: rmse, iterations })
+}
+
+/// Unit normal of every target point: the least-variance direction of it and its 9 nearest neighbours.
+fn normals(tgt: &[[f32; 3]], tree: &ImmutableKdTree<f32, 3>) -> Vec<Vector3<f64>> {
+    let k = std::num::NonZero::new(10).expect("10 > 0");
+    tgt.par_iter()
+        .map(|p| {
+            let nn = tree.query(p).nearest_n::<SquaredEuclidean<f32>>(k).execute();
+            let q: Vec<Vector3<f64>> = nn.iter().map(|h| v64(tgt[h.item as usize])).collect();
+            let mean = q.iter().sum::<Vector3<f64>>() / q.len() as f64;
+            let cov = q.iter().fold(Matrix3::zeros(), |c, x| c + (x - mean) * (x - mean).transpose());
+            let eig = cov.symmetric_eigen();
+            eig.eigenvectors.column(eig.eigenvalues.imin()).into_owned()
+        })
+        .collect()
+}
+
+/// One Gauss-Newton step of the point-to-plane distances `n . (T p - q)`, linearised in a small rotation `w`
+/// and translation `v` applied after `t`: residual `r + (Tp x n) . w + n . v`. `None` when the 6 x 6 system
+/// is singular (all normals parallel: the pose is not determined).
+fn plane_step(src: &[[f32; 3]], tgt: &[[f32; 3]], normals: &[Vector3<f64>], m: &[(usize, usize, f32)], t: &Matrix4<f64>) -> Option<Matrix4<f64>> {
+    // Normal equations: (sum J^T J) x = -sum J^T r, J = [Tp x n, n]  // (6, 6), (6,)
+    let (a, b) = m
+        .par_iter()
+        .map(|&(i, j, _)| {
+            let p = v64(apply(t, src[i]));
+            let n = normals[j];
+            let r = n.dot(&(p - v64(tgt[j])));
+            let c = p.cross(&n);
+            let jac = Vector6::new(c.x, c.y, c.z, n.x, n.y, n.z);
+            (jac * jac.transpose(), jac * r)
+        })
+        .reduce(|| (Matrix6::zeros(), Vector6::zeros()), |x, y| (x.0 + y.0, x.1 + y.1));
+    let x = a.cholesky()?.solve(&(-b));
+    let step = from_rotation_translation(&exp_so3(&Vector3::new(x[0], x[1], x[2])), &Vector3::new(x[3], x[4], x[5]));
+    Some(step * t)
+}
+
+fn v64(p: [f32; 3]) -> Vector3<f64> {
+    Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
 #[cfg(test)]
@@ -97,9 +163,44 @@ mod tests {
         }
         let truth = from_rotation_translation(&from_axis_angle(&Vector3::new(0.2, 1.0, 0.3).normalize(), 0.04), &Vector3::new(0.02, -0.015, 0.0));
         let tgt = apply_all(&truth, &src);
-        let r = icp(&src, &tgt, &Matrix4::identity(), &IcpSettings { max_correspondence_distance: 0.1, max_iterations: 200, tolerance: 1e-9 }).expect("icp");
-        assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.1, "{}", r.transform);
-        assert!((r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm() < 1e-3);
-        assert!(r.fitness > 0.99);
+        for metric in [IcpMetric::PointToPoint, IcpMetric::PointToPlane] {
+            let s = IcpSettings { max_correspondence_distance: 0.1, max_iterations: 200, tolerance: 1e-9, metric };
+            let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
+            assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.1, "{metric:?}: {}", r.transform);
+            assert!((r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm() < 1e-3, "{metric:?}");
+            assert!(r.fitness > 0.99, "{metric:?}");
+        }
+    }
+
+    /// Two different random samplings of the same corner: point-to-point is pulled by the sampling, point-to-plane
+    /// lands on the surface (the reason the registrar refines with it on voxelised, capped clouds).
+    #[test]
+    fn point_to_plane_is_unbiased_between_different_samplings() {
+        use rand::{RngExt, SeedableRng};
+        let corner = |seed: u64, n: usize| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut pts = Vec::new();
+            for _ in 0..n {
+                let (u, v): (f32, f32) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
+                pts.extend([[u, v, 0.0], [u, 0.0, v], [0.0, u, v]]);
+            }
+            pts
+        };
+        let truth = from_rotation_translation(&from_axis_angle(&Vector3::new(1.0, 0.3, 0.2).normalize(), 0.03), &Vector3::new(-0.01, 0.02, 0.015));
+        let (src, tgt) = (corner(1, 800), apply_all(&truth, &corner(2, 800)));
+        let s = IcpSettings { max_correspondence_distance: 0.1, max_iterations: 100, tolerance: 1e-9, metric: IcpMetric::PointToPlane };
+        let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
+        let t_err = (r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm();
+        assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.2 && t_err < 3e-3, "{t_err} {}", r.transform);
+    }
+
+    /// A single plane leaves three degrees of freedom free: point-to-plane stops (singular system) instead of
+    /// returning a made-up pose, and the result stays at the start.
+    #[test]
+    fn point_to_plane_on_one_plane_keeps_the_start() {
+        let src: Vec<[f32; 3]> = (0..400).map(|i| [(i % 20) as f32 * 0.05, (i / 20) as f32 * 0.05, 0.0]).collect();
+        let r = icp(&src, &src, &Matrix4::identity(), &IcpSettings { max_correspondence_distance: 0.1, ..IcpSettings::default() }).expect("icp");
+        assert!(r.transform.iter().all(|v| v.is_finite()));
+        assert!((r.transform - Matrix4::identity()).norm() < 1e-6, "{}", r.transform);
     }
 }

@@ -9,7 +9,7 @@ pub mod ransac;
 pub mod sampling;
 mod scoring;
 
-pub use icp::{IcpResult, IcpSettings, icp};
+pub use icp::{IcpMetric, IcpResult, IcpSettings, icp};
 pub use kabsch::kabsch;
 pub use ransac::{RansacResult, RansacSettings, ransac};
 pub use sampling::weighted_sample_without_replacement;

@@ -3,7 +3,6 @@
 
 use super::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
 use crate::Config;
-use cofinet::registration::{IcpSettings, icp};
 use cofinet_model::backend::{DeviceChoice, select};
 use cofinet_model::pipeline::MatchOutput;
 use cofinet_model::registrar::{PreparedPair, Registrar, RegistrarError, RegistrarSettings};
@@ -100,6 +99,11 @@ impl ModelStages {
         if let Some(n) = options.samples.filter(|n| *n > 0) {
             s.samples = n as usize;
         }
+        match options.icp {
+            Some(true) if s.icp.is_none() => s.icp = Some(s.default_icp()),
+            Some(false) => s.icp = None,
+            _ => {}
+        }
         s.return_correspondences = options.return_correspondences;
         Ok(s)
     }
@@ -117,18 +121,13 @@ impl CpuStages for ModelStages {
         let matches = self.pending.lock().map_err(|_| EngineError::Failed("poisoned".into()))?.remove(&input.request_id);
         let matches = matches.ok_or_else(|| EngineError::Failed("network result missing".into()))?;
         let t = std::time::Instant::now();
+        // RANSAC, then ICP when the preset or the request asks for it.
         let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
-        let mut transform = reg.transform;
-        let (mut inliers, mut fitness, mut rmse) = (reg.inliers as u32, reg.fitness as f32, reg.inlier_rmse as f32);
-        // Optional ICP on the prepared (voxelised) clouds.
-        if input.options.icp {
-            // The prepared clouds are in the prepared units (object scans scaled up), the pose in the input's.
-            let start = prepared.to_prepared_units(&transform);
-            let r = icp(&prepared.src, &prepared.tgt, &start, &IcpSettings { max_correspondence_distance: 2.0 * s.voxel_size, ..IcpSettings::default() })
-                .map_err(|e| EngineError::Failed(format!("ICP: {e}")))?;
-            transform = prepared.to_input_units(&r.transform);
-            (inliers, fitness, rmse) = (r.inliers as u32, r.fitness as f32, (r.inlier_rmse / prepared.scale as f64) as f32);
-        }
+        let transform = reg.transform;
+        let (inliers, fitness, rmse) = match reg.refinement {
+            Some(r) => (r.inliers as u32, r.fitness as f32, r.inlier_rmse as f32),
+            None => (reg.inliers as u32, reg.fitness as f32, reg.inlier_rmse as f32),
+        };
         output.transform = std::array::from_fn(|i| std::array::from_fn(|j| transform[(i, j)]));
         output.inliers = inliers;
         output.fitness = fitness;

@@ -169,6 +169,13 @@ struct EvalArgs {
     /// Cap of points per cloud after voxelisation (default: the preset's).
     #[arg(long)]
     max_points: Option<usize>,
+    /// Refine every RANSAC pose by point-to-plane ICP within two voxels (what `cofinet-client register --icp`
+    /// asks the service for; the indoor_light preset does it by default).
+    #[arg(long, conflicts_with = "no_icp")]
+    icp: bool,
+    /// Score the RANSAC poses unrefined (the paper's protocol), even with a preset that refines.
+    #[arg(long)]
+    no_icp: bool,
     /// Scale both clouds (and the ground-truth translation) by this factor first, e.g. 15 for the 15 cm
     /// Stanford bunny at room scale.
     #[arg(long, default_value_t = 1.0)]
@@ -277,6 +284,12 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     }
     if let Some(n) = a.max_points {
         settings.max_points = n;
+    }
+    if a.icp && settings.icp.is_none() {
+        settings.icp = Some(settings.default_icp());
+    }
+    if a.no_icp {
+        settings.icp = None;
     }
     let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings, a.scale)?;
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
