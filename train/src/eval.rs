@@ -2,7 +2,7 @@
 
 use crate::checkpoint::config_for_weights;
 use cofinet::geometry::se3::{scale_points, scale_translation};
-use crate::data::{FolderSource, TrainPair};
+use crate::data::{FolderSource, ListSource, PairSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
 use burn::prelude::*;
@@ -41,13 +41,20 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
 
 /// Loads the pairs of `dir` and the weights. Clouds are scaled by `scale` (e.g. 15 cm objects to room
 /// size; the ground truth's translation scales with them) and voxelised at the settings' voxel.
-pub fn load_inputs(weights: &Path, dir: &Path, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
+/// With `info` (a reference pair list), `dir` is its data root and every listed pair is loaded.
+pub fn load_inputs(weights: &Path, dir: &Path, info: Option<&Path>, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
     let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
     // A light pre-voxelisation only (a sixteenth of the voxel, in the clouds' own units): the registrar
     // voxelises itself, as the service does with raw clouds, after scaling object scans up.
-    let source = FolderSource::open(dir, kinds, settings.voxel_size / scale / 16.0)?;
-    let scaled = source
-        .pairs()
+    let voxel = settings.voxel_size / scale / 16.0;
+    let pairs: Vec<TrainPair> = match info {
+        Some(list) => {
+            let source = ListSource::open(dir, list, voxel, 0.0)?;
+            (0..source.listed().len() as u64).map(|i| source.pair(i)).collect::<Result<_, _>>()?
+        }
+        None => FolderSource::open(dir, kinds, voxel)?.pairs().to_vec(),
+    };
+    let scaled = pairs
         .iter()
         .map(|p| TrainPair { name: p.name.clone(), src: scale_points(&p.src, scale), tgt: scale_points(&p.tgt, scale), gt: scale_translation(&p.gt, scale as f64) })
         .collect();

@@ -75,7 +75,7 @@ pub enum IoError {
     },
     /// [`crate::io::read_points`] does not know the file extension.
     #[error(
-        "{}: unknown point-cloud extension {extension:?}; supported extensions are .ply, .pcd, .bin, .npy",
+        "{}: unknown point-cloud extension {extension:?}; supported extensions are .ply, .pcd, .bin, .npy, .pth",
         .path.display()
     )]
     UnknownExtension {

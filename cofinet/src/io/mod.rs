@@ -19,7 +19,9 @@ mod kitti;
 pub mod lzf;
 mod npy;
 mod npz;
+mod pair_list;
 mod pcd;
+mod pickle;
 mod ply;
 mod pyliteral;
 mod threedmatch;
@@ -40,6 +42,8 @@ pub use pcd::{
     PcdEncoding, PcdField, PcdHeader, decode_pcd, encode_pcd, read_pcd, read_pcd_with_header,
     write_pcd,
 };
+pub use pair_list::{ListedPair, read_pair_list};
+pub use pickle::{PyObject, decode_pickle, read_pickle, read_torch_pickle};
 pub use ply::{PlyFormat, decode_ply, encode_ply, read_ply, write_ply};
 pub use threedmatch::{
     GtInfoEntry, GtLogEntry, decode_gt_info, decode_gt_log, encode_gt_info, encode_gt_log,
@@ -47,12 +51,13 @@ pub use threedmatch::{
 };
 
 /// File extensions understood by [`read_points`], lower case, without the dot.
-pub const POINT_EXTENSIONS: [&str; 4] = ["ply", "pcd", "bin", "npy"];
+pub const POINT_EXTENSIONS: [&str; 5] = ["ply", "pcd", "bin", "npy", "pth"];
 
 /// Reads the points of a cloud, choosing the reader from the file extension.
 ///
 /// `.ply` → [`read_ply`], `.pcd` → [`read_pcd`], `.bin` → [`read_kitti_bin`],
-/// `.npy` → [`read_npy_points`]; the extension is matched case-insensitively.
+/// `.npy` → [`read_npy_points`], `.pth` → a NumPy `(N, 3)` array saved by `torch.save` (the reference's
+/// 3DMatch fragments, [`read_torch_pickle`]); the extension is matched case-insensitively.
 /// Any other extension gives [`IoError::UnknownExtension`].
 pub fn read_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
     let path = path.as_ref();
@@ -65,6 +70,13 @@ pub fn read_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
         "pcd" => read_pcd(path),
         "bin" => read_kitti_bin(path),
         "npy" => read_npy_points(path),
+        "pth" => match read_torch_pickle(path)? {
+            PyObject::Array(a) => a.to_points().ok_or_else(|| IoError::Data {
+                path: path.to_path_buf(),
+                reason: format!("a NumPy array of shape {:?}, not (N, 3) or (N, 4) points", a.shape),
+            }),
+            other => Err(IoError::Data { path: path.to_path_buf(), reason: format!("holds a {}, not a NumPy array of points", other.kind()) }),
+        },
         _ => Err(IoError::UnknownExtension {
             path: path.to_path_buf(),
             extension,

@@ -379,28 +379,34 @@ pub fn decode_npy(bytes: &[u8], source: &Path) -> Result<NpyArray, IoError> {
     let decode = || {
         let (text, data) = split_header(bytes)?;
         let (descr, fortran, shape) = parse_dict(&text)?;
-        let (kind, endian) = parse_descr(&descr)?;
-        let needed = shape
-            .iter()
-            .try_fold(kind.size(), |acc, &n| acc.checked_mul(n))
-            .ok_or_else(|| Fault::Header(format!("shape {} overflows", shape_text(&shape))))?;
-        let data = data.get(..needed).ok_or_else(|| {
-            Fault::Truncated(format!(
-                "shape {} of {descr} needs {needed} bytes of data but only {} follow the header",
-                shape_text(&shape),
-                data.len()
-            ))
-        })?;
-        let mut elements = decode_data(kind, endian, data);
-        if fortran {
-            elements = fortran_to_c(elements, &shape);
-        }
-        Ok(NpyArray {
-            shape,
-            data: elements,
-        })
+        decode_raw(&descr, &shape, fortran, data)
     };
     decode().map_err(|fault: Fault| fault.at(source))
+}
+
+/// The array of `shape` whose elements of type `descr` (e.g. `<f8`) are the start of `data` (extra bytes
+/// are ignored), in Fortran order when `fortran`; shared by `.npy` files and pickled arrays.
+pub(super) fn decode_raw(descr: &str, shape: &[usize], fortran: bool, data: &[u8]) -> Result<NpyArray, Fault> {
+    let (kind, endian) = parse_descr(descr)?;
+    let needed = shape
+        .iter()
+        .try_fold(kind.size(), |acc, &n| acc.checked_mul(n))
+        .ok_or_else(|| Fault::Header(format!("shape {} overflows", shape_text(shape))))?;
+    let data = data.get(..needed).ok_or_else(|| {
+        Fault::Truncated(format!(
+            "shape {} of {descr} needs {needed} bytes of data but only {} follow",
+            shape_text(shape),
+            data.len()
+        ))
+    })?;
+    let mut elements = decode_data(kind, endian, data);
+    if fortran {
+        elements = fortran_to_c(elements, shape);
+    }
+    Ok(NpyArray {
+        shape: shape.to_vec(),
+        data: elements,
+    })
 }
 
 /// Reads a `.npy` file.

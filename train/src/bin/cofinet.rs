@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use cofinet_train::config::TrainConfig;
-use cofinet_train::data::{CropSettings, CropSource, FolderSource, KittiSource, MixedSource, PairSource, SyntheticSource, TrainPair};
+use cofinet_train::data::{CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_model::CoFiNet;
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
@@ -74,6 +74,9 @@ enum SourceKind {
     Crops,
     /// KITTI odometry (--data ROOT with sequences/ and poses/, --sequences): scans >= 10 m apart.
     Kitti,
+    /// The reference's pair list (--info, e.g. configs/indoor/train_info.pkl) over its fragments under --data
+    /// (e.g. data/indoor, holding train/<scene>/cloud_bin_K.pth), pairs with overlap >= 0.3, loaded one at a time.
+    List,
 }
 
 #[derive(clap::Args, Debug)]
@@ -96,6 +99,9 @@ struct TrainArgs {
     /// KITTI sequences for --source kitti (the seed trains on 00-05, validates on 06-07).
     #[arg(long, default_value = "00,01,02,03,04,05", value_delimiter = ',')]
     sequences: Vec<String>,
+    /// Pair list (.pkl of src, tgt, rot, trans, overlap) for --source list; paths in it are relative to --data.
+    #[arg(long)]
+    info: Option<PathBuf>,
     /// Total steps (one pair per step).
     #[arg(long)]
     steps: Option<u64>,
@@ -153,9 +159,14 @@ struct EvalArgs {
     #[arg(long)]
     weights: PathBuf,
     /// Pairs folder: a pairs.json, or the 3DMatch / 3DLoMatch benchmark layout (scene folders of
-    /// cloud_bin_K.ply with a gt.log in the scene folder or in <scene>-evaluation/).
+    /// cloud_bin_K.ply with a gt.log in the scene folder or in <scene>-evaluation/), or with --info the data
+    /// root of a pair list.
     #[arg(long)]
     pairs: PathBuf,
+    /// The reference's pair list (.pkl, e.g. configs/indoor/3DMatch.pkl or 3DLoMatch.pkl) over the fragments
+    /// under --pairs (e.g. data/indoor with test/<scene>/cloud_bin_K.pth); every listed pair is evaluated.
+    #[arg(long)]
+    info: Option<PathBuf>,
     /// Pair kinds (comma-separated; empty = all).
     #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
     kinds: Vec<String>,
@@ -198,6 +209,10 @@ fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, T
         SourceKind::Synthetic => Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
         SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
         SourceKind::Kitti => Box::new(KittiSource::open(&need_dir()?, &a.sequences, cfg.voxel)?),
+        SourceKind::List => {
+            let info = a.info.as_ref().ok_or_else(|| TrainError::Config("--source list needs --info PAIRS.pkl (e.g. configs/indoor/train_info.pkl)".into()))?;
+            Box::new(ListSource::open(&need_dir()?, info, cfg.voxel, 0.3)?)
+        }
         SourceKind::Crops => {
             let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
@@ -291,7 +306,7 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     if a.no_icp {
         settings.icp = None;
     }
-    let (model, pairs) = load_inputs(&a.weights, &a.pairs, &a.kinds, &settings, a.scale)?;
+    let (model, pairs) = load_inputs(&a.weights, &a.pairs, a.info.as_deref(), &a.kinds, &settings, a.scale)?;
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
     let report = run_eval(&a.weights, model, settings, &pairs, |r| {
         bar.set_message(r.name.clone());

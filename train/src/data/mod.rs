@@ -1,14 +1,17 @@
 //! Where training pairs come from: endless synthetic rooms, a folder of PLY pairs with `pairs.json` (or the
-//! 3DMatch benchmark layout), KITTI odometry sequences, or pairs cut from single real scans. Every source is deterministic in the index.
+//! 3DMatch benchmark layout), the reference's pair lists (`.pkl`) over its fragments, KITTI odometry
+//! sequences, or pairs cut from single real scans. Every source is deterministic in the index.
 
 mod crops;
 mod folder;
 mod kitti;
+mod list;
 mod synthetic;
 
 pub use crops::{CropSettings, CropSource};
 pub use folder::{FolderPair, FolderSource, read_benchmark_layout, read_pairs_json};
 pub use kitti::{KittiSource, MIN_PAIR_DISTANCE_M};
+pub use list::ListSource;
 pub use synthetic::SyntheticSource;
 
 use crate::error::DataError;
