@@ -29,7 +29,7 @@ impl Namespace {
 
     /// Client options in this namespace.
     pub fn client_options(&self, timeout: Duration, initial_points: usize) -> ClientOptions {
-        ClientOptions { prefix: Some(self.prefix.clone()), iox_prefix: Some(self.iox_prefix.clone()), timeout, initial_points }
+        ClientOptions { prefix: Some(self.prefix.clone()), iox_prefix: Some(self.iox_prefix.clone()), timeout, initial_points, ..ClientOptions::default() }
     }
 
     /// This binary with `args`, in this namespace.

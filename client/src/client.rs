@@ -29,6 +29,8 @@ pub struct Client {
     options: ClientOptions,
     conn: Option<Connection>,
     next_request_id: u64,
+    /// The last round trip (send to answer), for the adaptive spin of [`ClientOptions::spin`].
+    last_round_trip: Option<Duration>,
 }
 
 impl std::fmt::Debug for Client {
@@ -47,7 +49,7 @@ impl Client {
         let conn = Connection::open(&names, &options)?;
         // Request ids: unique per process and client, readable in the service's logs.
         let next_request_id = (u64::from(std::process::id()) << 32) | u64::from(rand_start());
-        Ok(Self { names, options, conn: Some(conn), next_request_id })
+        Ok(Self { names, options, conn: Some(conn), next_request_id, last_round_trip: None })
     }
 
     /// The service names this client talks to.
@@ -170,6 +172,11 @@ impl Client {
                 Err(e) => return Err(self.broken(ipc("receiving the status")(e))),
             }
             if !pending.is_connected() {
+                // The server may have answered and let the request go between the receive above and this
+                // check: look once more before calling it gone.
+                if let Ok(Some(r)) = pending.receive() {
+                    return Ok(ServiceStatus::from(r.payload()));
+                }
                 return Err(self.broken(ClientError::Disconnected { service }));
             }
             if !self.nap(deadline) {
@@ -217,14 +224,35 @@ impl Client {
         if let Some(c) = &self.conn {
             let _ = c.wake.notify();
         }
-        let deadline = Instant::now() + timeout;
+        let sent = Instant::now();
+        let deadline = sent + timeout;
+        // Poll without sleeping while the answer may come soon: when the last one came within a few spin
+        // windows (a margin, so that one slower answer does not end spinning for good).
+        let spin = self.options.spin.min(timeout);
+        let mut spinning = self.last_round_trip.is_none_or(|r| r < 4 * spin);
         loop {
             match pending.receive() {
-                Ok(Some(r)) => return decode(request_id, r.user_header(), r.payload()),
+                Ok(Some(r)) => {
+                    self.last_round_trip = Some(sent.elapsed());
+                    return decode(request_id, r.user_header(), r.payload());
+                }
                 Ok(None) => {}
                 Err(e) => return Err(self.broken(ipc("receiving the response")(e))),
             }
+            if spinning {
+                if sent.elapsed() < spin {
+                    std::thread::yield_now();
+                    continue;
+                }
+                spinning = false;
+            }
             if !pending.is_connected() {
+                // The server may have answered and let the request go between the receive above and this
+                // check: look once more before calling it gone.
+                if let Ok(Some(r)) = pending.receive() {
+                    self.last_round_trip = Some(sent.elapsed());
+                    return decode(request_id, r.user_header(), r.payload());
+                }
                 return Err(self.broken(ClientError::Disconnected { service }));
             }
             if !self.nap(deadline) {

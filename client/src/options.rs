@@ -19,11 +19,16 @@ pub struct ClientOptions {
     pub iox_prefix: Option<String>,
     /// Points per request the shared-memory pool is first sized for (it grows by powers of two).
     pub initial_points: usize,
+    /// Poll for the answer (yielding the core between polls) for up to this long before sleeping on the
+    /// reply event, but only while this client's last round trip was shorter than four times this: fast
+    /// answers (small clouds, a GPU) then skip one cross-process wake-up (tens of microseconds); a client of a
+    /// CPU model (hundreds of milliseconds) spins once, on its first request. Zero: always sleep.
+    pub spin: Duration,
 }
 
 impl Default for ClientOptions {
     fn default() -> Self {
-        Self { prefix: None, timeout: Duration::from_secs(60), iox_prefix: None, initial_points: 65_536 }
+        Self { prefix: None, timeout: Duration::from_secs(60), iox_prefix: None, initial_points: 65_536, spin: Duration::from_millis(1) }
     }
 }
 

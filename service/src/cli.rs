@@ -48,6 +48,10 @@ struct Args {
     /// Seconds to finish in-flight requests after SIGINT/SIGTERM.
     #[arg(long)]
     drain_timeout: Option<u64>,
+    /// Microseconds to keep polling after handling a request or result before sleeping (a request that
+    /// follows within it skips a wake-up; costs at most that much CPU per event). 0: sleep at once.
+    #[arg(long)]
+    spin_us: Option<u64>,
     /// Validate the configuration, print it and exit.
     #[arg(long)]
     check: bool,
@@ -91,6 +95,9 @@ impl Args {
         }
         if let Some(v) = self.drain_timeout {
             c.drain_timeout_s = v;
+        }
+        if let Some(v) = self.spin_us {
+            c.spin_us = v;
         }
         if let Some(v) = self.slow_ms {
             c.slow_ms = v;

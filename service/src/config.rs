@@ -72,6 +72,9 @@ pub struct Config {
     pub drain_timeout_s: u64,
     /// Interval of housekeeping (dead-peer cleanup, idle check), milliseconds.
     pub housekeeping_ms: u64,
+    /// After handling anything, keep polling (yielding the core) this many microseconds before sleeping, so
+    /// a request that follows soon skips a cross-process wake-up; 0 sleeps at once.
+    pub spin_us: u64,
     /// Delay per request of the `slow` engine, milliseconds.
     pub slow_ms: u64,
     /// Limits.
@@ -89,6 +92,7 @@ impl Default for Config {
             idle_timeout_s: 0,
             drain_timeout_s: 30,
             housekeeping_ms: 1000,
+            spin_us: 1000,
             slow_ms: 200,
             limits: Limits::default(),
         }

@@ -159,6 +159,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         draining: false,
     };
     let mut last_housekeeping = Instant::now();
+    let spin = Duration::from_micros(config.spin_us);
     let reason = loop {
         let run = waitset
             .wait_and_process_once(|_| CallbackProgression::Continue)
@@ -170,11 +171,22 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             WaitSetRunResult::Interrupt => continue,
             _ => {}
         }
-        // Drain the listener, or the WaitSet wakes at once again.
-        if let Err(e) = wake_listener.try_wait(|_| {}) {
-            warn!("draining the wake listener failed: {e:?}");
+        // Drain the listener (or the WaitSet wakes at once again), then handle what is pending; keep polling
+        // for `spin` after the last piece of work, so a request that follows soon skips a wake-up. Draining
+        // before each pump means no notification is lost: one after the drain wakes the next wait.
+        let mut last_work = Instant::now();
+        loop {
+            if let Err(e) = wake_listener.try_wait(|_| {}) {
+                warn!("draining the wake listener failed: {e:?}");
+            }
+            if state.pump() {
+                last_work = Instant::now();
+            } else if last_work.elapsed() >= spin {
+                break;
+            } else {
+                std::thread::yield_now();
+            }
         }
-        state.pump();
         if last_housekeeping.elapsed() >= housekeeping {
             last_housekeeping = Instant::now();
             remove_dead_nodes(&node);
@@ -239,23 +251,30 @@ fn micros(d: Duration) -> u64 {
 }
 
 impl Loop<'_> {
-    /// Handles everything pending: finished jobs, new requests, status queries.
-    fn pump(&mut self) {
+    /// Handles everything pending: finished jobs, new requests, status queries. True when there was any.
+    fn pump(&mut self) -> bool {
+        let mut worked = false;
         while let Some(result) = self.pipeline.try_result() {
             self.finish(result);
+            worked = true;
         }
-        self.receive_requests();
-        self.answer_status();
+        worked |= self.receive_requests();
+        worked | self.answer_status()
     }
 
-    fn receive_requests(&mut self) {
+    /// Accepts every waiting request; true when there was one.
+    fn receive_requests(&mut self) -> bool {
+        let mut any = false;
         loop {
             match self.server.receive() {
-                Ok(Some(active)) => self.accept(active),
-                Ok(None) => return,
+                Ok(Some(active)) => {
+                    self.accept(active);
+                    any = true;
+                }
+                Ok(None) => return any,
                 Err(e) => {
                     warn!("receiving a request failed: {e:?}");
-                    return;
+                    return any;
                 }
             }
         }
@@ -358,10 +377,13 @@ impl Loop<'_> {
         }
     }
 
-    fn answer_status(&mut self) {
+    /// Answers every waiting status query; true when there was one.
+    fn answer_status(&mut self) -> bool {
+        let mut any = false;
         loop {
             match self.status.receive() {
                 Ok(Some(active)) => {
+                    any = true;
                     let query = *active.payload();
                     let report = self.report();
                     match active.send_copy(report) {
@@ -369,10 +391,10 @@ impl Loop<'_> {
                         Err(e) => warn!("cannot answer a status query: {e:?}"),
                     }
                 }
-                Ok(None) => return,
+                Ok(None) => return any,
                 Err(e) => {
                     warn!("receiving a status query failed: {e:?}");
-                    return;
+                    return any;
                 }
             }
         }

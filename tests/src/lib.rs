@@ -73,6 +73,7 @@ impl Env {
             iox_prefix: Some(self.iox_prefix.clone()),
             timeout,
             initial_points: 4096,
+            ..ClientOptions::default()
         }
     }
 
