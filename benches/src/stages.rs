@@ -20,7 +20,7 @@ const STAGES: [(&str, fn(&StageTimings) -> u64); 11] = [
     ("point-to-node + patches", |t| t.patches),
     ("fine Sinkhorn", |t| t.fine),
     ("extraction", |t| t.extraction),
-    ("RANSAC (CPU, finish thread)", |t| t.ransac),
+    ("RANSAC + ICP (CPU, finish thread)", |t| t.ransac),
     ("engine total", |t| t.total),
 ];
 
