@@ -380,9 +380,10 @@ impl RegistrarSettings {
             }
         };
         // Optional ICP on the prepared clouds, from the RANSAC pose.
-        let (transform, refinement) = match &self.icp {
-            Some(s) => {
-                let r = icp(src_pts, tgt_pts, &transform, s)?;
+        // A refinement that cannot run (e.g. a degenerate tree) leaves the RANSAC pose, reported unrefined.
+        let refined = self.icp.as_ref().and_then(|s| icp(src_pts, tgt_pts, &transform, s).ok());
+        let (transform, refinement) = match refined {
+            Some(r) => {
                 let scale = prepared.scale as f64;
                 (r.transform, Some(Refinement { inliers: r.inliers, fitness: r.fitness, inlier_rmse: r.inlier_rmse / scale, iterations: r.iterations }))
             }

@@ -115,3 +115,30 @@ fn lidar_scans_are_scaled_to_the_outdoor_voxel() {
     let mm = grow(1000.0, &pair.src);
     assert!(message(r.register(&mm, &grow(1000.0, &pair.tgt)).expect_err("mm")).contains("millimetres"));
 }
+
+/// The shipped preset refines RANSAC's pose by point-to-plane ICP: on a synthetic room pair the shipped
+/// weights register, the refined pose is at least as close to the truth as RANSAC's, and only the refined
+/// registration reports a refinement.
+#[test]
+fn icp_refines_the_ransac_pose_with_the_shipped_preset() {
+    let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
+    let device = Device::flex();
+    let refined = RegistrarSettings::indoor_light();
+    assert!(refined.icp.is_some(), "indoor_light refines by default");
+    let plain = RegistrarSettings { icp: None, ..refined.clone() };
+    let pair = make_pair(2, &PairSettings::default()).expect("synthetic pair");
+    let error = |t: &nalgebra::Matrix4<f64>| {
+        let d = t * pair.gt.try_inverse().expect("rigid");
+        let angle = ((d.fixed_view::<3, 3>(0, 0).trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+        (angle, d.fixed_view::<3, 1>(0, 3).norm())
+    };
+    let a = Registrar::new(plain, &weights, &device).expect("weights").register(&pair.src, &pair.tgt).expect("ransac");
+    let b = Registrar::new(refined, &weights, &device).expect("weights").register(&pair.src, &pair.tgt).expect("ransac + icp");
+    let ((ra, ta), (rb, tb)) = (error(&a.transform), error(&b.transform));
+    eprintln!("RANSAC {ra:.2} deg {ta:.3} m; + ICP {rb:.2} deg {tb:.3} m; {:?}", b.refinement);
+    assert!(a.refinement.is_none());
+    let r = b.refinement.expect("refined");
+    assert!(r.iterations >= 1 && r.fitness > 0.3 && r.inlier_rmse < 0.1, "{r:?}");
+    assert!(ra < 10.0 && ta < 0.3, "the shipped weights register this pair ({ra} deg, {ta} m)");
+    assert!(rb <= ra + 0.2 && tb <= ta + 0.01 && rb < 2.0 && tb < 0.05, "ICP: {rb} deg {tb} m from {ra} deg {ta} m");
+}
