@@ -561,7 +561,7 @@ impl Machine<'_> {
 }
 
 fn pairs_of(items: &[usize]) -> Result<Vec<(usize, usize)>, Fault> {
-    if items.len() % 2 != 0 {
+    if !items.len().is_multiple_of(2) {
         return Err(Fault::Data("odd number of items for a dict".into()));
     }
     Ok(items.chunks_exact(2).map(|c| (c[0], c[1])).collect())
