@@ -84,9 +84,10 @@ impl RegistrarSettings {
     }
 
     /// Indoor fragments at 5 cm voxels: the resolution the project's own weights are trained at (a network
-    /// trained on 2 CPU cores); RANSAC threshold two voxels, then point-to-plane ICP within two voxels (on the
-    /// 21 pairs of `../shared/data` it halved the mean rotation error and brought the ETH LiDAR pair from 6 to
-    /// 0.4 degrees; the reference presets leave it off, as the paper's protocol does).
+    /// trained on 2 CPU cores); RANSAC threshold two voxels, then point-to-plane ICP within one voxel, the
+    /// spacing of the voxelised clouds (on the 21 pairs of `../shared/data` it cut the mean rotation error of
+    /// the registered indoor pairs from 2.4 to about 1 degree and brought the ETH LiDAR pair from 6 to 0.1
+    /// degrees; two voxels did less on every kind; the reference presets leave it off, as the paper's protocol does).
     pub fn indoor_light() -> Self {
         let dl = 0.05;
         let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
@@ -99,7 +100,7 @@ impl RegistrarSettings {
             max_points: 10_000,
             samples: 5000,
             ransac: Some(ransac),
-            icp: Some(IcpSettings { max_correspondence_distance: 2.0 * dl, ..IcpSettings::default() }),
+            icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
@@ -208,9 +209,9 @@ pub struct Refinement {
 }
 
 impl RegistrarSettings {
-    /// The refinement used when a request asks for ICP and the preset has none: point-to-plane within two voxels.
+    /// The refinement used when a request asks for ICP and the preset has none: point-to-plane within one voxel.
     pub fn default_icp(&self) -> IcpSettings {
-        IcpSettings { max_correspondence_distance: 2.0 * self.voxel_size, ..IcpSettings::default() }
+        IcpSettings { max_correspondence_distance: self.voxel_size, ..IcpSettings::default() }
     }
 }
 

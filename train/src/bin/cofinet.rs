@@ -180,7 +180,7 @@ struct EvalArgs {
     /// Cap of points per cloud after voxelisation (default: the preset's).
     #[arg(long)]
     max_points: Option<usize>,
-    /// Refine every RANSAC pose by point-to-plane ICP within two voxels (what `cofinet-client register --icp`
+    /// Refine every RANSAC pose by point-to-plane ICP within one voxel (what `cofinet-client register --icp`
     /// asks the service for; the indoor_light preset does it by default).
     #[arg(long, conflicts_with = "no_icp")]
     icp: bool,
