@@ -111,6 +111,9 @@ struct Machine<'a> {
     arena: Vec<Node>,
     stack: Vec<Slot>,
     memo: std::collections::HashMap<u64, usize>,
+    /// What resolving may still build: memo references copy shared subtrees, so a small hostile pickle
+    /// could otherwise expand exponentially ("billion laughs"). One unit per value, one per 16 array elements.
+    budget: std::cell::Cell<usize>,
 }
 
 /// Decodes one pickle from the start of `bytes`.
@@ -154,7 +157,8 @@ fn truncated(what: &str) -> Fault {
 }
 
 fn decode(data: &[u8]) -> Result<PyObject, Fault> {
-    let mut m = Machine { data, pos: 0, arena: Vec::new(), stack: Vec::new(), memo: Default::default() };
+    let budget = std::cell::Cell::new(1_000_000 + 8 * data.len());
+    let mut m = Machine { data, pos: 0, arena: Vec::new(), stack: Vec::new(), memo: Default::default(), budget };
     let top = m.run()?;
     m.resolve(top, 0)
 }
@@ -538,6 +542,12 @@ impl Machine<'_> {
         if depth > 64 {
             return Err(Fault::Unsupported("pickle nested deeper than 64 levels (or self-referencing)".into()));
         }
+        let cost = 1 + match &self.arena[i] {
+            Node::Value(PyObject::Array(a)) => a.len() / 16,
+            _ => 0,
+        };
+        let left = self.budget.get().checked_sub(cost).ok_or_else(|| Fault::Unsupported("pickle expands to far more values than its size (shared references)".into()))?;
+        self.budget.set(left);
         let all = |v: &[usize]| v.iter().map(|&j| self.resolve(j, depth + 1)).collect::<Result<Vec<_>, _>>();
         Ok(match &self.arena[i] {
             Node::Value(v) => v.clone(),
@@ -632,5 +642,18 @@ mod tests {
         for cut in 0..b.len() {
             let _ = decode_pickle(&b[..cut], Path::new("t.pkl"));
         }
+    }
+
+    /// A list holding the previous list twice, 40 times over: 2^40 values from 200 bytes. Refused quickly.
+    #[test]
+    fn exponential_sharing_is_refused() {
+        let mut b = vec![0x80, 4, b']', 0x94];
+        for i in 0..40u8 {
+            // [memo[i], memo[i]] memoised as i + 1.
+            b.extend([b']', b'(', b'h', i, b'h', i, b'e', 0x94]);
+        }
+        b.push(b'.');
+        let e = decode_pickle(&b, Path::new("bomb.pkl")).expect_err("refused").to_string();
+        assert!(e.contains("far more values") || e.contains("deeper than 64"), "{e}");
     }
 }
