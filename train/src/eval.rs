@@ -27,10 +27,23 @@ pub struct EvalReport {
     pub summary: EvalSummary,
 }
 
-/// Settings for `weights`: its training config when a checkpoint JSON sits next to it, else the 3DMatch preset.
+/// Settings for `weights`, as the service would register with them: with a checkpoint JSON next to the
+/// weights, the inference preset of its training voxel (0.05 m: `indoor_light`, 0.025 m: `indoor_3dmatch`,
+/// 0.3 m: `outdoor_kitti`) with the JSON's architecture, else its training-validation settings; without a
+/// JSON the 3DMatch preset.
 pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSettings {
     let mut s = match config_for_weights(weights) {
-        Some(cfg) => registrar_settings(&cfg),
+        Some(cfg) => {
+            let trained = registrar_settings(&cfg);
+            let preset = ["indoor_light", "indoor_3dmatch", "outdoor_kitti"]
+                .into_iter()
+                .filter_map(RegistrarSettings::preset)
+                .find(|p| (p.voxel_size - cfg.voxel).abs() < 1e-6);
+            match preset {
+                Some(p) => RegistrarSettings { model: trained.model, matcher: trained.matcher, return_correspondences: true, ..p },
+                None => trained,
+            }
+        }
         None => RegistrarSettings::indoor_3dmatch(),
     };
     if let (Some(n), Some(r)) = (ransac_iters, s.ransac.as_mut()) {

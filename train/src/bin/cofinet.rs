@@ -170,8 +170,9 @@ struct EvalArgs {
     /// Pair kinds (comma-separated; empty = all).
     #[arg(long, default_value = "indoor-rgbd", value_delimiter = ',')]
     kinds: Vec<String>,
-    /// Register with a named preset (indoor_3dmatch, indoor_light, outdoor_kitti) instead of the weights'
-    /// training settings, e.g. `--preset indoor_light` for exactly what the service does with them.
+    /// Register with a named preset (indoor_3dmatch, indoor_light, outdoor_kitti). Default: the preset of the
+    /// weights' training voxel (what the service does with them: indoor_light for the shipped weights), else
+    /// their training-validation settings; official .pth weights: indoor_3dmatch.
     #[arg(long)]
     preset: Option<String>,
     /// RANSAC iterations (default: the preset's).
