@@ -113,3 +113,21 @@ pub fn format_table(r: &EvalReport) -> String {
     );
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Plain `cofinet eval` on the shipped weights registers as the service does: their preset, with ICP.
+    #[test]
+    fn shipped_weights_evaluate_with_the_service_preset() {
+        let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
+        let s = settings_for(&weights, None);
+        let service = RegistrarSettings::indoor_light();
+        assert_eq!((s.preset, s.voxel_size, s.max_points), (service.preset, service.voxel_size, service.max_points));
+        assert_eq!((&s.icp, &s.ransac, &s.matcher), (&service.icp, &service.ransac, &service.matcher));
+        assert!(s.return_correspondences, "the metrics need the correspondences");
+        // Weights without a JSON (e.g. an official .pth) get the 3DMatch preset.
+        assert_eq!(settings_for(Path::new("best_3dmatch.pth"), None).preset, "indoor_3dmatch");
+    }
+}
