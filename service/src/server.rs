@@ -174,16 +174,21 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         // Drain the listener (or the WaitSet wakes at once again), then handle what is pending; keep polling
         // for `spin` after the last piece of work, so a request that follows soon skips a wake-up. Draining
         // before each pump means no notification is lost: one after the drain wakes the next wait.
+        // Under sustained traffic the polling ends at every housekeeping tick, so the housekeeping and the
+        // WaitSet's check for SIGINT/SIGTERM still run.
         let mut last_work = Instant::now();
         loop {
             if let Err(e) = wake_listener.try_wait(|_| {}) {
                 warn!("draining the wake listener failed: {e:?}");
             }
-            if state.pump() {
+            let worked = state.pump();
+            if worked {
                 last_work = Instant::now();
-            } else if last_work.elapsed() >= spin {
+            }
+            if last_housekeeping.elapsed() >= housekeeping || (!worked && last_work.elapsed() >= spin) {
                 break;
-            } else {
+            }
+            if !worked {
                 std::thread::yield_now();
             }
         }
