@@ -166,17 +166,15 @@ impl Client {
         let pending = sent.map_err(|e| self.broken(ipc("sending the status query")(e)))?;
         let deadline = Instant::now() + timeout;
         loop {
+            // The connection state is read before the receive: an answer sent before the server let the
+            // query go is then already in the queue that receive reads.
+            let connected = pending.is_connected();
             match pending.receive() {
                 Ok(Some(r)) => return Ok(ServiceStatus::from(r.payload())),
                 Ok(None) => {}
                 Err(e) => return Err(self.broken(ipc("receiving the status")(e))),
             }
-            if !pending.is_connected() {
-                // The server may have answered and let the request go between the receive above and this
-                // check: look once more before calling it gone.
-                if let Ok(Some(r)) = pending.receive() {
-                    return Ok(ServiceStatus::from(r.payload()));
-                }
+            if !connected {
                 return Err(self.broken(ClientError::Disconnected { service }));
             }
             if !self.nap(deadline) {
@@ -231,6 +229,8 @@ impl Client {
         let spin = self.options.spin.min(timeout);
         let mut spinning = self.last_round_trip.is_none_or(|r| r < 4 * spin);
         loop {
+            // Read before the receive, as in `status`: no answer can slip in between the two.
+            let connected = pending.is_connected();
             match pending.receive() {
                 Ok(Some(r)) => {
                     self.last_round_trip = Some(sent.elapsed());
@@ -246,13 +246,7 @@ impl Client {
                 }
                 spinning = false;
             }
-            if !pending.is_connected() {
-                // The server may have answered and let the request go between the receive above and this
-                // check: look once more before calling it gone.
-                if let Ok(Some(r)) = pending.receive() {
-                    self.last_round_trip = Some(sent.elapsed());
-                    return decode(request_id, r.user_header(), r.payload());
-                }
+            if !connected {
                 return Err(self.broken(ClientError::Disconnected { service }));
             }
             if !self.nap(deadline) {
