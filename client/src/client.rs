@@ -225,9 +225,12 @@ impl Client {
         let sent = Instant::now();
         let deadline = sent + timeout;
         // Poll without sleeping while the answer may come soon: when the last one came within a few spin
-        // windows (a margin, so that one slower answer does not end spinning for good).
+        // windows (a margin, so that one slower answer does not end spinning for good), for `spin` plus
+        // twice that last round trip (at most four windows), so that an answer a little slower than the
+        // last still finds the client awake.
         let spin = self.options.spin.min(timeout);
         let mut spinning = self.last_round_trip.is_none_or(|r| r < 4 * spin);
+        let window = (spin + 2 * self.last_round_trip.unwrap_or_default()).min(4 * spin);
         loop {
             // Read before the receive, as in `status`: no answer can slip in between the two.
             let connected = pending.is_connected();
@@ -240,7 +243,7 @@ impl Client {
                 Err(e) => return Err(self.broken(ipc("receiving the response")(e))),
             }
             if spinning {
-                if sent.elapsed() < spin {
+                if sent.elapsed() < window {
                     std::thread::yield_now();
                     continue;
                 }

@@ -19,8 +19,9 @@ pub struct ClientOptions {
     pub iox_prefix: Option<String>,
     /// Points per request the shared-memory pool is first sized for (it grows by powers of two).
     pub initial_points: usize,
-    /// Poll for the answer (yielding the core between polls) for up to this long before sleeping on the
-    /// reply event, but only while this client's last round trip was shorter than four times this: fast
+    /// Poll for the answer (yielding the core between polls) for up to this long plus twice the last round
+    /// trip (at most four times this) before sleeping on the reply event, but only while this client's
+    /// last round trip was shorter than four times this: fast
     /// answers (small clouds, a GPU) then skip one cross-process wake-up (tens of microseconds); a client of a
     /// CPU model (hundreds of milliseconds) spins once, on its first request. Zero: always sleep.
     pub spin: Duration,

@@ -160,9 +160,13 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     };
     let mut last_housekeeping = Instant::now();
     let spin = Duration::from_micros(config.spin_us);
+    // Work came within `spin` before the loop left polling for the housekeeping: the WaitSet is then only
+    // asked for signals (zero timeout), so sustained traffic never meets a sleeping loop.
+    let mut hot = false;
     let reason = loop {
+        let timeout = if hot { Duration::ZERO } else { Duration::MAX };
         let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
             .map_err(ipc_err("waiting on the waitset"))?;
         match run {
             WaitSetRunResult::TerminationRequest => break StopReason::Signal,
@@ -192,6 +196,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
                 std::thread::yield_now();
             }
         }
+        hot = last_work.elapsed() < spin;
         if last_housekeeping.elapsed() >= housekeeping {
             last_housekeeping = Instant::now();
             remove_dead_nodes(&node);
