@@ -107,7 +107,7 @@ fn conv_host(q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors
     let k = kp.len();
     let positive: Vec<bool> = x.chunks_exact(c.max(1)).map(|row| row.iter().sum::<f32>() > 0.0).collect();
     let rows = block_rows(k, c);
-    let sigma2 = sigma * sigma;
+    let wide = wide_lanes();
     let mut out: Vec<f32> = Vec::with_capacity(neighbors.rows * c_out);
     for start in (0..neighbors.rows).step_by(rows) {
         let end = (start + rows).min(neighbors.rows);
@@ -118,30 +118,13 @@ fn conv_host(q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors
             .enumerate()
             .map(|(i, acc)| {
                 let m = start + i;
-                let q = q_points[m];
-                let mut n = 0usize;
-                for &j in neighbors.row(m) {
-                    if j == neighbors.shadow {
-                        continue;
-                    }
-                    let j = j as usize;
-                    n += positive[j] as usize;
-                    let s = s_points[j];
-                    let y = [s[0] - q[0], s[1] - q[1], s[2] - q[2]];
-                    let row = &x[j * c..(j + 1) * c];
-                    for (kk, p) in kp.iter().enumerate() {
-                        let d = [y[0] - p[0], y[1] - p[1], y[2] - p[2]];
-                        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if d2 >= sigma2 {
-                            continue;
-                        }
-                        let w = 1.0 - d2.sqrt() / sigma;
-                        for (a, &v) in acc[kk * c..(kk + 1) * c].iter_mut().zip(row) {
-                            *a += w * v;
-                        }
-                    }
+                let query = Query { q: q_points[m], row: neighbors.row(m), shadow: neighbors.shadow };
+                if wide {
+                    // SAFETY: `wide` is true only where the CPU has AVX2 and FMA.
+                    #[cfg(target_arch = "x86_64")]
+                    return unsafe { aggregate_avx2(&query, s_points, x, c, kp, sigma, &positive, acc) };
                 }
-                n.max(1) as f32
+                aggregate(&query, s_points, x, c, kp, sigma, &positive, acc)
             })
             .collect();
         // Step 2: kernel weights, (r, K * C) x (K * C, C_out), then the normaliser.
@@ -150,6 +133,70 @@ fn conv_host(q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors
         out.extend(y.chunks_exact(c_out).zip(&counts).flat_map(|(row, &n)| row.iter().map(move |v| v / n)));
     }
     Tensor::from_data(TensorData::new(out, [neighbors.rows, c_out]), &device)
+}
+
+/// One query of the host KPConv: its position, its neighbour row and the shadow index.
+struct Query<'a> {
+    q: [f32; 3],
+    row: &'a [u32],
+    shadow: u32,
+}
+
+/// Whether the aggregation may use 256-bit lanes (AVX2 + FMA, detected at run time; the crate is built for
+/// baseline x86-64, whose 128-bit lanes halve the throughput of the per-channel sums).
+fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`aggregate`] compiled for AVX2 + FMA (the same operations in the same order, so the same result).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn aggregate_avx2(query: &Query<'_>, s_points: &[[f32; 3]], x: &[f32], c: usize, kp: &[[f32; 3]], sigma: f32, positive: &[bool], acc: &mut [f32]) -> f32 {
+    aggregate(query, s_points, x, c, kp, sigma, positive, acc)
+}
+
+/// The influence-weighted neighbour sums of one query into `acc` (K * C): for each neighbour and each kernel
+/// point within sigma, acc[k] += (1 - |y - k| / sigma) * x[neighbour]. Returns max(1, #neighbours whose
+/// feature sum is > 0), the normaliser.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn aggregate(query: &Query<'_>, s_points: &[[f32; 3]], x: &[f32], c: usize, kp: &[[f32; 3]], sigma: f32, positive: &[bool], acc: &mut [f32]) -> f32 {
+    let q = query.q;
+    let sigma2 = sigma * sigma;
+    let mut n = 0usize;
+    for &j in query.row {
+        if j == query.shadow {
+            continue;
+        }
+        let j = j as usize;
+        n += positive[j] as usize;
+        let s = s_points[j];
+        let y = [s[0] - q[0], s[1] - q[1], s[2] - q[2]];
+        let row = &x[j * c..(j + 1) * c];
+        for (kk, p) in kp.iter().enumerate() {
+            let d = [y[0] - p[0], y[1] - p[1], y[2] - p[2]];
+            let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if d2 >= sigma2 {
+                continue;
+            }
+            let w = 1.0 - d2.sqrt() / sigma;
+            for (a, &v) in acc[kk * c..(kk + 1) * c].iter_mut().zip(row) {
+                *a += w * v;
+            }
+        }
+    }
+    n.max(1) as f32
 }
 
 /// Device version of step 2 in chunks of `rows` queries: influence (M, H, K), x (N, C), index (M, H) ->
@@ -198,5 +245,36 @@ mod tests {
         for (a, b) in host.iter().zip(&dev) {
             assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
+    }
+
+    /// The AVX2 build of the aggregation gives bit-identical sums and normalisers (same operations, same
+    /// order; Rust never fuses a multiply and an add on its own). Skips, saying so, without AVX2 + FMA.
+    #[test]
+    fn wide_aggregation_is_bit_identical() {
+        if !wide_lanes() {
+            eprintln!("skipped: this CPU has no AVX2 + FMA");
+            return;
+        }
+        let (n, c) = (60usize, 37usize); // an odd width exercises the loop tails
+        let pts: Vec<[f32; 3]> = (0..n).map(|i| [(i % 5) as f32 * 0.017, (i / 5) as f32 * 0.013, (i * 7 % 11) as f32 * 0.009]).collect();
+        let nb = cofinet::geometry::batch_radius_neighbors(&pts, &pts, &[n], &[n], 0.06, 20);
+        let kp: Vec<[f32; 3]> = (0..15).map(|i| [((i * 7 % 11) as f32 - 5.0) * 0.008, ((i * 3 % 7) as f32 - 3.0) * 0.01, ((i % 4) as f32 - 1.5) * 0.01]).collect();
+        let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
+        let positive: Vec<bool> = x.chunks_exact(c).map(|r| r.iter().sum::<f32>() > 0.0).collect();
+        let mut nonzero = 0;
+        for m in 0..n {
+            let query = Query { q: pts[m], row: nb.row(m), shadow: nb.shadow };
+            let (mut a, mut b) = (vec![0.0f32; 15 * c], vec![0.0f32; 15 * c]);
+            let na = aggregate(&query, &pts, &x, c, &kp, 0.05, &positive, &mut a);
+            // SAFETY: checked above that the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            let nb_ = unsafe { aggregate_avx2(&query, &pts, &x, c, &kp, 0.05, &positive, &mut b) };
+            #[cfg(not(target_arch = "x86_64"))]
+            let nb_ = aggregate(&query, &pts, &x, c, &kp, 0.05, &positive, &mut b);
+            assert_eq!(na, nb_);
+            assert!(a.iter().zip(&b).all(|(u, v)| u.to_bits() == v.to_bits()), "query {m} differs");
+            nonzero += a.iter().filter(|v| **v != 0.0).count();
+        }
+        assert!(nonzero > 100, "the case has non-zero sums ({nonzero})");
     }
 }
