@@ -229,8 +229,11 @@ impl Client {
         // twice that last round trip (at most four windows), so that an answer a little slower than the
         // last still finds the client awake.
         let spin = self.options.spin.min(timeout);
-        let mut spinning = self.last_round_trip.is_none_or(|r| r < 4 * spin);
-        let window = (spin + 2 * self.last_round_trip.unwrap_or_default()).min(4 * spin);
+        let window = match self.last_round_trip {
+            None => spin,
+            Some(r) if r < 4 * spin => (spin + 2 * r).min(4 * spin),
+            Some(_) => Duration::ZERO,
+        };
         loop {
             // Read before the receive, as in `status`: no answer can slip in between the two.
             let connected = pending.is_connected();
@@ -242,12 +245,9 @@ impl Client {
                 Ok(None) => {}
                 Err(e) => return Err(self.broken(ipc("receiving the response")(e))),
             }
-            if spinning {
-                if sent.elapsed() < window {
-                    std::thread::yield_now();
-                    continue;
-                }
-                spinning = false;
+            if sent.elapsed() < window {
+                std::thread::yield_now();
+                continue;
             }
             if !connected {
                 return Err(self.broken(ClientError::Disconnected { service }));

@@ -249,6 +249,7 @@ mod tests {
 
     /// The AVX2 build of the aggregation gives bit-identical sums and normalisers (same operations, same
     /// order; Rust never fuses a multiply and an add on its own). Skips, saying so, without AVX2 + FMA.
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn wide_aggregation_is_bit_identical() {
         if !wide_lanes() {
@@ -267,10 +268,7 @@ mod tests {
             let (mut a, mut b) = (vec![0.0f32; 15 * c], vec![0.0f32; 15 * c]);
             let na = aggregate(&query, &pts, &x, c, &kp, 0.05, &positive, &mut a);
             // SAFETY: checked above that the CPU has AVX2 and FMA.
-            #[cfg(target_arch = "x86_64")]
             let nb_ = unsafe { aggregate_avx2(&query, &pts, &x, c, &kp, 0.05, &positive, &mut b) };
-            #[cfg(not(target_arch = "x86_64"))]
-            let nb_ = aggregate(&query, &pts, &x, c, &kp, 0.05, &positive, &mut b);
             assert_eq!(na, nb_);
             assert!(a.iter().zip(&b).all(|(u, v)| u.to_bits() == v.to_bits()), "query {m} differs");
             nonzero += a.iter().filter(|v| **v != 0.0).count();

@@ -160,11 +160,11 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     };
     let mut last_housekeeping = Instant::now();
     let spin = Duration::from_micros(config.spin_us);
-    // Work came within `spin` before the loop left polling for the housekeeping: the WaitSet is then only
-    // asked for signals (zero timeout), so sustained traffic never meets a sleeping loop.
-    let mut hot = false;
+    // The last piece of work. While it is within `spin` (the polling left only for a housekeeping tick) the
+    // WaitSet is asked for signals alone (zero timeout), so sustained traffic never meets a sleeping loop.
+    let mut last_work = Instant::now().checked_sub(spin).unwrap_or_else(Instant::now);
     let reason = loop {
-        let timeout = if hot { Duration::ZERO } else { Duration::MAX };
+        let timeout = if last_work.elapsed() < spin { Duration::ZERO } else { Duration::MAX };
         let run = waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
             .map_err(ipc_err("waiting on the waitset"))?;
@@ -176,11 +176,11 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             _ => {}
         }
         // Drain the listener (or the WaitSet wakes at once again), then handle what is pending; keep polling
-        // for `spin` after the last piece of work, so a request that follows soon skips a wake-up. Draining
+        // for `spin` after the last piece of work (not after a wake that brought none, such as an idle
+        // housekeeping tick), so a request that follows soon skips a wake-up. Draining
         // before each pump means no notification is lost: one after the drain wakes the next wait.
         // Under sustained traffic the polling ends at every housekeeping tick, so the housekeeping and the
         // WaitSet's check for SIGINT/SIGTERM still run.
-        let mut last_work = Instant::now();
         loop {
             if let Err(e) = wake_listener.try_wait(|_| {}) {
                 warn!("draining the wake listener failed: {e:?}");
@@ -196,7 +196,6 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
                 std::thread::yield_now();
             }
         }
-        hot = last_work.elapsed() < spin;
         if last_housekeeping.elapsed() >= housekeeping {
             last_housekeeping = Instant::now();
             remove_dead_nodes(&node);
