@@ -105,6 +105,11 @@ pub struct TrainConfig {
     pub noise_kind: NoiseKind,
     /// Seed of the model init, the data order and every random choice of a step.
     pub seed: u64,
+    /// Crop pairs: distance of the two ball centres as a fraction of the crop radius, (min, max). The
+    /// default (0.3, 0.8) gives overlaps of about 0.4-0.8; up to 1.3 reaches 3DLoMatch's 0.1-0.3.
+    pub crop_offset: [f32; 2],
+    /// Synthetic pairs: accepted overlap range (min, max) (3DMatch trains on > 0.3).
+    pub synth_overlap: [f64; 2],
 }
 
 impl Default for TrainConfig {
@@ -135,6 +140,8 @@ impl Default for TrainConfig {
             noise: 0.005,
             noise_kind: NoiseKind::Gaussian,
             seed: 0,
+            crop_offset: [0.3, 0.8],
+            synth_overlap: [0.3, 0.8],
         }
     }
 }
@@ -208,6 +215,14 @@ impl TrainConfig {
         if !self.model.first_feats_dim.is_multiple_of(2) || !self.model.gnn_feats_dim.is_multiple_of(4) || !self.model.final_feats_dim.is_multiple_of(4) {
             return bad("first_feats_dim must be even, gnn_feats_dim and final_feats_dim multiples of 4 (4 heads)");
         }
+        let [c0, c1] = self.crop_offset;
+        if !(c0 >= 0.0 && c0 <= c1 && c1 < 2.0) {
+            return bad("crop_offset must satisfy 0 <= min <= max < 2 (at 2 the balls no longer meet)");
+        }
+        let [o0, o1] = self.synth_overlap;
+        if !(o0 > 0.0 && o0 <= o1 && o1 <= 1.0) {
+            return bad("synth_overlap must satisfy 0 < min <= max <= 1");
+        }
         Ok(())
     }
 }
@@ -226,6 +241,11 @@ mod tests {
         assert_eq!(partial.model.patch_size, 16);
         assert!((partial.overlap_radius() - 0.12).abs() < 1e-6);
         assert!(toml::from_str::<TrainConfig>("nope = 1").is_err());
+        // Configs stored before the overlap ranges existed read back with the old ranges.
+        let old: TrainConfig = toml::from_str("seed = 7\n").expect("parse");
+        assert_eq!((old.crop_offset, old.synth_overlap), ([0.3, 0.8], [0.3, 0.8]));
+        let low = TrainConfig { crop_offset: [0.3, 2.5], ..TrainConfig::default() };
+        assert!(low.validate().is_err());
         assert!((c.lr_at(1000) - 3e-4 * 0.95f64.powi(2)).abs() < 1e-12);
     }
 }

@@ -132,6 +132,13 @@ struct TrainArgs {
     /// Seed of model init, data and sampling.
     #[arg(long)]
     seed: Option<u64>,
+    /// Crop pairs' centre distance as a fraction of the crop radius, MIN,MAX (default 0.3,0.8: overlap
+    /// about 0.4-0.8; 0.3,1.3 adds low-overlap pairs down to about 0.15, as in 3DLoMatch).
+    #[arg(long, value_parser = range_arg::<f32>)]
+    crop_offset: Option<[f32; 2]>,
+    /// Synthetic pairs' accepted overlap range MIN,MAX (default 0.3,0.8).
+    #[arg(long, value_parser = range_arg::<f64>)]
+    synth_overlap: Option<[f64; 2]>,
     /// Use the small test network (widths 32/64/16, k = 32, 20 Sinkhorn iterations).
     #[arg(long)]
     tiny: bool,
@@ -202,12 +209,27 @@ fn apply_flags(cfg: &mut TrainConfig, a: &TrainArgs) {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { cfg.$f = v; } )* };
     }
     set!(steps, voxel, max_points, corr_sel, lr, steps_per_epoch, checkpoint_every, validate_every, validate_pairs, seed);
+    if let Some(r) = a.crop_offset {
+        cfg.crop_offset = r;
+    }
+    if let Some(r) = a.synth_overlap {
+        cfg.synth_overlap = r;
+    }
+}
+
+/// Parses `MIN,MAX`.
+fn range_arg<T: std::str::FromStr>(s: &str) -> Result<[T; 2], String> {
+    let parse = |v: &str| v.trim().parse::<T>().map_err(|_| format!("'{v}' is not a number"));
+    match s.split_once(',') {
+        Some((lo, hi)) => Ok([parse(lo)?, parse(hi)?]),
+        None => Err(format!("expected MIN,MAX, got '{s}'")),
+    }
 }
 
 fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, TrainError> {
     let need_dir = || a.data.clone().ok_or_else(|| TrainError::Config("--data DIR is required for this --source".into()));
     Ok(match a.source {
-        SourceKind::Synthetic => Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
+        SourceKind::Synthetic => Box::new(synthetic(cfg)),
         SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
         SourceKind::Kitti => Box::new(KittiSource::open(&need_dir()?, &a.sequences, cfg.voxel)?),
         SourceKind::List => {
@@ -217,19 +239,31 @@ fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, T
         SourceKind::Crops => {
             let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
-            Box::new(CropSource::new(clouds, CropSettings::default(), cfg.seed)?)
+            Box::new(CropSource::new(clouds, crop_settings(cfg), cfg.seed)?)
         }
         SourceKind::Mixed => {
             let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
             Box::new(MixedSource {
                 sources: vec![
-                    Box::new(SyntheticSource::new(cfg.seed.wrapping_add(1_000))),
-                    Box::new(CropSource::new(clouds, CropSettings::default(), cfg.seed)?),
+                    Box::new(synthetic(cfg)),
+                    Box::new(CropSource::new(clouds, crop_settings(cfg), cfg.seed)?),
                 ],
             })
         }
     })
+}
+
+/// Synthetic rooms with the configured overlap range.
+fn synthetic(cfg: &TrainConfig) -> SyntheticSource {
+    let mut source = SyntheticSource::new(cfg.seed.wrapping_add(1_000));
+    source.settings.overlap_range = (cfg.synth_overlap[0], cfg.synth_overlap[1]);
+    source
+}
+
+/// Crops with the configured centre distances.
+fn crop_settings(cfg: &TrainConfig) -> CropSettings {
+    CropSettings { offset: (cfg.crop_offset[0], cfg.crop_offset[1]), ..CropSettings::default() }
 }
 
 /// Held-in validation pairs: the first synthetic training pairs (or the folder's first pairs).

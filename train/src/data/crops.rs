@@ -81,7 +81,7 @@ impl PairSource for CropSource {
     }
 
     fn describe(&self) -> String {
-        format!("crops of {} scans (endless, radius {} m)", self.clouds.len(), self.settings.radius)
+        format!("crops of {} scans (endless, radius {} m, centres {}-{} radii apart)", self.clouds.len(), self.settings.radius, self.settings.offset.0, self.settings.offset.1)
     }
 }
 
@@ -98,5 +98,23 @@ mod tests {
         assert_eq!(a, src.pair(5).expect("pair"));
         let corr = ground_truth_correspondences(&a.src, &a.tgt, &a.gt, 0.005).expect("tree");
         assert!(corr.len() > a.src.len() / 10, "{} of {}", corr.len(), a.src.len());
+    }
+
+    #[test]
+    fn farther_centres_give_lower_overlap() {
+        // On a plane, discs of radius 1 with centres d apart overlap by about 1 - 0.64 d (area) for small d.
+        let cloud: Vec<[f32; 3]> = (0..40_000).map(|i| [(i % 200) as f32 * 0.02, (i / 200) as f32 * 0.02, 0.0]).collect();
+        let overlap = |offset: (f32, f32)| {
+            let src = CropSource::new(vec![("plane".into(), cloud.clone())], CropSettings { radius: 1.0, offset, min_points: 100, ..CropSettings::default() }, 3).expect("source");
+            let (mut hit, mut all) = (0, 0);
+            for i in 0..10 {
+                let p = src.pair(i).expect("pair");
+                hit += ground_truth_correspondences(&p.src, &p.tgt, &p.gt, 0.005).expect("tree").len();
+                all += p.src.len();
+            }
+            hit as f64 / all as f64
+        };
+        let (near, far) = (overlap((0.3, 0.4)), overlap((1.2, 1.3)));
+        assert!(near > 0.6 && far < 0.35 && far > 0.05, "near {near}, far {far}");
     }
 }
