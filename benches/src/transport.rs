@@ -83,23 +83,29 @@ fn elapsed<T>(f: impl FnOnce() -> T) -> Duration {
     t.elapsed()
 }
 
-/// The machine's own stalls: the longest gap between consecutive clock reads of this thread while it spins
-/// for `window`, microseconds. No IPC and no other work: what the VM and the kernel took from a running thread.
-/// The caller pauses first so that the service's polling has ended (the other core idle).
-fn longest_stall(window: Duration) -> f64 {
+/// The machine's own stalls, with no IPC and no other work, while this thread spins (the caller pauses
+/// first, so that the service's polling has ended and the other core is idle), microseconds:
+/// the longest gap between two consecutive clock reads within `window`, and how late the spinning thread
+/// noticed the moment `at` (< `window`): the delay a poller such as the client meets when its answer
+/// comes at a random moment.
+fn stalls(window: Duration, at: Duration) -> [f64; 2] {
     let start = Instant::now();
-    let (mut last, mut longest) = (start, Duration::ZERO);
+    let (mut last, mut longest, mut late) = (start, Duration::ZERO, None);
     while last - start < window {
         let now = Instant::now();
         longest = longest.max(now - last);
+        if late.is_none() && now - start >= at {
+            late = Some(now - start - at);
+        }
         last = now;
     }
-    longest.as_secs_f64() * 1e6
+    [longest, late.unwrap_or_default()].map(|d| d.as_secs_f64() * 1e6)
 }
 
 /// One round of the four paths on one pair; checks that both transports computed the same answer. `stall`
-/// gets the machine's longest stall over a window as long as this round's register_with round trip.
-fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4], stall: &mut Vec<f64>) -> Result<(), BenchError> {
+/// gets the machine's [`stalls`] over a window as long as this round's register_with round trip, `at` a
+/// moment drawn from `rng` within it.
+fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4], stall: &mut Vec<[f64; 2]>, rng: &mut ChaCha8Rng) -> Result<(), BenchError> {
     let opts = RegisterOptions::default();
     let t = Instant::now();
     let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
@@ -118,8 +124,8 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]
     // Past the service's polling (spin_us 1000 by default), then 0.2 ms of spinning before the probe: a
     // thread just woken from a sleep meets the kernel's deferred work first, a spinning client does not.
     std::thread::sleep(Duration::from_millis(2));
-    longest_stall(Duration::from_micros(200));
-    stall.push(longest_stall(window));
+    stalls(Duration::from_micros(200), Duration::ZERO);
+    stall.push(stalls(window, window.mul_f64(rng.random_range(0.0..1.0))));
     let t = Instant::now();
     let uds = p.uds.register(src, tgt)?;
     s[3].add(t.elapsed(), uds.service_us, uds.total_us, Duration::ZERO);
@@ -141,13 +147,14 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
         let src = cloud(n / 2, 2 * i as u64);
         let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
-        let (mut s, mut stall): ([Samples; 4], Vec<f64>) = Default::default();
+        let (mut s, mut stall): ([Samples; 4], Vec<[f64; 2]>) = Default::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(i as u64);
         for _ in 0..10 {
-            round(&mut paths, &src, &tgt, &mut s, &mut stall)?;
+            round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
         }
         (s, stall) = Default::default();
         for _ in 0..reps(n, quick) {
-            round(&mut paths, &src, &tgt, &mut s, &mut stall)?;
+            round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
         }
         let p: Vec<Percentiles> = s.iter().map(|x| Percentiles::of(&x.rtt)).collect();
         for (k, name) in names.iter().enumerate() {
@@ -162,12 +169,15 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             row.push(json!(if t.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }
-        // The floor under every row: no transport's p99 can be measured below the machine's own stalls.
-        let f = Percentiles::of(&stall);
-        let mut row = vec![json!(label), json!("machine floor, no IPC: longest stall of one spinning thread over a window as long as the register_with round trip"), json!(f.n)];
-        row.extend(f.cells(1.0));
-        row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
-        over.push(row);
+        // The machine under every row: its stalls in the same rounds (no IPC).
+        let probes = ["machine, no IPC: longest stall of one spinning thread within a window as long as the register_with round trip", "machine floor, no IPC: how late one spinning thread notices a random moment of that window"];
+        for (k, probe) in probes.into_iter().enumerate() {
+            let f = Percentiles::of(&stall.iter().map(|v| v[k]).collect::<Vec<_>>());
+            let mut row = vec![json!(label), json!(probe), json!(f.n)];
+            row.extend(f.cells(1.0));
+            row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
+            over.push(row);
+        }
         ratio.push(vec![json!(label), json!(p[3].p50 / p[0].p50), json!(p[3].p99 / p[0].p99), json!(p[3].p50 / p[1].p50), json!(p[3].p99 / p[1].p99), json!(p[3].p50 / p[2].p50), json!(p[3].p99 / p[2].p99)]);
     }
     lat.caption = Some(CAPTION.into());
@@ -188,4 +198,4 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
 
 const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place and register_with: a memcpy into the loaned buffer, zeroed first for register_in_place, not for register_with). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Echo engine: the centroid computation of both clouds (response timings.total), included in both the round trip and the server time.";
 
-const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place and register_with, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's serialisation and the kernel's copies. Machine floor (measured in the same rounds, 2 ms after each register_with round trip, when the service's polling has ended and the other core is idle, after 0.2 ms of spinning to warm up): one thread of the bench reads the clock in a loop for as long as that round trip took and keeps the longest gap between two reads, i.e. the time the VM and the kernel took from a running thread within such a window; where its p99 is above 50 us, no transport's p99 can be measured below 50 us on this machine.";
+const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place and register_with, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's serialisation and the kernel's copies. The two machine rows are measured in the same rounds, 2 ms after each register_with round trip (the service's polling has ended, the other core is idle) and after 0.2 ms of spinning to warm up: one thread of the bench reads the clock in a loop for as long as that round trip took. Longest stall: the longest gap between two reads, what the VM and the kernel took from a running thread within such a window. Floor: how late the first read after a moment drawn at random within the window came, the delay a polling client meets when its answer arrives at a random moment (a round trip has at least two such moments: the service noticing the request, the client noticing the answer). Where the floor's p99 is near or above 50 us, this machine cannot show a transport under 50 us p99.";
