@@ -8,7 +8,7 @@ use crate::config::ModelConfig;
 use crate::pipeline::{MatchOutput, MatchSettings, StageTimings, match_pyramid};
 use burn::prelude::*;
 use cofinet::geometry::se3::{scale_points, scale_translation};
-use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
+use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample, voxel};
 use cofinet::registration::{IcpSettings, RansacSettings, RegistrationError, icp, kabsch, ransac, weighted_sample_without_replacement};
 use nalgebra::Matrix4;
 use rand::SeedableRng;
@@ -319,11 +319,6 @@ impl PreparedPair {
 /// Input points, borrowed as given or owned when scaled.
 type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
 
-/// The bounding-box diagonal of a cloud, metres.
-fn diagonal(points: &[[f32; 3]]) -> f32 {
-    let (min, max) = cofinet::geometry::voxel::bounds(points);
-    (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
-}
 
 /// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
 /// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
@@ -348,7 +343,7 @@ impl RegistrarSettings {
         let t = Instant::now();
         // Step 1: object scans scaled up, LiDAR scans down, to the scale the network knows (one factor for both).
         // The extents are measured once here (a pass over every point) and scaled for the checks of `prepare`.
-        let (src_diag, tgt_diag) = (diagonal(src), diagonal(tgt));
+        let (src_diag, tgt_diag) = (voxel::diagonal(src), voxel::diagonal(tgt));
         let scale = scene_scale(src_diag, tgt_diag, self);
         let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scale_points(src, scale).into(), scale_points(tgt, scale).into()) };
         // Step 2: checks, voxel grid, cap; then the pyramid.

@@ -8,7 +8,7 @@ use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
 use burn::prelude::*;
 use cofinet_model::CoFiNet;
 use cofinet_model::checkpoint::load;
-use cofinet_model::registrar::RegistrarSettings;
+use cofinet_model::registrar::{OBJECT_BELOW_M, RegistrarSettings};
 use serde::Serialize;
 use std::path::Path;
 
@@ -58,14 +58,23 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
 pub fn load_inputs(weights: &Path, dir: &Path, info: Option<&Path>, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
     let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
     // A light pre-voxelisation only (a sixteenth of the voxel, in the clouds' own units): the registrar
-    // voxelises itself, as the service does with raw clouds, after scaling object scans up.
-    let voxel = settings.voxel_size / scale / 16.0;
+    // voxelises itself, as the service does with raw clouds. An object scan (under 1 m once scaled by
+    // `scale`) is pre-voxelised a sixteenth of the voxel the registrar will use on it after scaling it up, so
+    // that it is not thinner here than the service would see it.
+    let voxel = |points: &[[f32; 3]]| {
+        let diag = cofinet::geometry::voxel::diagonal(points) * scale;
+        let up = match settings.object_span {
+            Some(span) if diag > 0.0 && diag < OBJECT_BELOW_M => (span / diag).max(1.0),
+            _ => 1.0,
+        };
+        settings.voxel_size / scale / up / 16.0
+    };
     let pairs: Vec<TrainPair> = match info {
         Some(list) => {
-            let source = ListSource::open(dir, list, voxel, 0.0)?;
+            let source = ListSource::open(dir, list, settings.voxel_size / scale / 16.0, 0.0)?;
             (0..source.listed().len() as u64).map(|i| source.pair(i)).collect::<Result<_, _>>()?
         }
-        None => FolderSource::open(dir, kinds, voxel)?.pairs().to_vec(),
+        None => FolderSource::open_with(dir, kinds, voxel)?.pairs().to_vec(),
     };
     let scaled = pairs
         .iter()
@@ -129,5 +138,29 @@ mod tests {
         assert!(s.return_correspondences, "the metrics need the correspondences");
         // Weights without a JSON (e.g. an official .pth) get the 3DMatch preset.
         assert_eq!(settings_for(Path::new("best_3dmatch.pth"), None).preset, "indoor_3dmatch");
+    }
+
+    /// A 15 cm object scan keeps the density the registrar needs after scaling it up (a 3 mm pre-voxel
+    /// would leave it a few hundred points), a room-sized cloud gets the plain sixteenth of the voxel.
+    #[test]
+    fn object_scans_are_pre_voxelised_at_their_own_scale() {
+        use cofinet::io::{PlyFormat, write_ply};
+        let dir = std::env::temp_dir().join(format!("cofinet-eval-object-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        // A 15 cm square sheet at 0.5 mm spacing (300 x 300 points) and a 1.2 m one at 1.5 mm (800 x 800).
+        let sheet = |size: f32, n: usize| -> Vec<[f32; 3]> { (0..n * n).map(|i| [(i % n) as f32 * size / n as f32, (i / n) as f32 * size / n as f32, 0.0]).collect() };
+        write_ply(dir.join("small.ply"), &sheet(0.15, 300), PlyFormat::BinaryLittleEndian).expect("ply");
+        write_ply(dir.join("large.ply"), &sheet(1.2, 800), PlyFormat::BinaryLittleEndian).expect("ply");
+        let id = "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]";
+        let json = format!(r#"[{{"name":"s","src":"small.ply","tgt":"small.ply","T_src_to_tgt":{id},"kind":"object-scan"}},{{"name":"l","src":"large.ply","tgt":"large.ply","T_src_to_tgt":{id},"kind":"object-scan"}}]"#);
+        std::fs::write(dir.join("pairs.json"), json).expect("pairs.json");
+        let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
+        let settings = settings_for(&weights, None);
+        let (_, pairs) = load_inputs(&weights, &dir, None, &[], &settings, 1.0).expect("load");
+        let _ = std::fs::remove_dir_all(&dir);
+        // Small: scaled up 3.5 / 0.21 = 16.5x, pre-voxel 0.05 / 16.5 / 16 = 0.19 mm < spacing: every point.
+        assert_eq!(pairs[0].src.len(), 90_000);
+        // Large (diagonal 1.7 m, not an object): 0.05 / 16 = 3.1 mm cells, about (1.2 / 0.0031)^2 = 147k of 640k.
+        assert!(pairs[1].src.len() < 200_000, "{}", pairs[1].src.len());
     }
 }

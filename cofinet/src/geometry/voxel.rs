@@ -16,6 +16,12 @@ pub fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
     (min, max)
 }
 
+/// Length of the bounding-box diagonal of a cloud (infinite for an empty one).
+pub fn diagonal(points: &[[f32; 3]]) -> f32 {
+    let (min, max) = bounds(points);
+    (0..3).map(|a| (max[a] - min[a]).powi(2)).sum::<f32>().sqrt()
+}
+
 /// Integer cell coordinates of every point for a grid of cell size `dl` anchored at `floor(min / dl) * dl`,
 /// computed in float32 exactly as the reference's C++ does.
 fn cell_keys(points: &[[f32; 3]], dl: f32) -> Vec<u64> {

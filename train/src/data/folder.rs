@@ -48,8 +48,14 @@ pub fn read_pairs_json(dir: &Path, kinds: &[String]) -> Result<Vec<FolderPair>, 
 
 /// Reads and voxelises one cloud.
 pub fn read_cloud(path: &Path, voxel: f32) -> Result<Vec<[f32; 3]>, DataError> {
+    read_cloud_with(path, &|_: &[[f32; 3]]| voxel)
+}
+
+/// As [`read_cloud`], the voxel chosen from the raw points.
+fn read_cloud_with(path: &Path, voxel: &impl Fn(&[[f32; 3]]) -> f32) -> Result<Vec<[f32; 3]>, DataError> {
     let pts = cofinet::io::read_points(path).map_err(|e| DataError::File { path: path.to_path_buf(), message: e.to_string() })?;
-    Ok(if voxel > 0.0 { grid_subsample(&pts, voxel) } else { pts })
+    let v = voxel(&pts);
+    Ok(if v > 0.0 { grid_subsample(&pts, v) } else { pts })
 }
 
 /// All pairs of a folder, loaded and voxelised up front.
@@ -99,6 +105,11 @@ impl FolderSource {
     /// Loads `dir/pairs.json`, or else the 3DMatch benchmark layout of `dir` (kinds filter, empty = all), and
     /// voxelises every cloud at `voxel`.
     pub fn open(dir: &Path, kinds: &[String], voxel: f32) -> Result<Self, DataError> {
+        Self::open_with(dir, kinds, |_| voxel)
+    }
+
+    /// As [`Self::open`], with the voxel chosen per cloud from its raw points (0 = keep every point).
+    pub fn open_with(dir: &Path, kinds: &[String], voxel: impl Fn(&[[f32; 3]]) -> f32) -> Result<Self, DataError> {
         let entries = if dir.join("pairs.json").is_file() {
             read_pairs_json(dir, kinds)?
         } else {
@@ -113,7 +124,7 @@ impl FolderSource {
         }
         let pairs = entries
             .iter()
-            .map(|e| Ok(TrainPair { name: e.name.clone(), src: read_cloud(&dir.join(&e.src), voxel)?, tgt: read_cloud(&dir.join(&e.tgt), voxel)?, gt: e.gt() }))
+            .map(|e| Ok(TrainPair { name: e.name.clone(), src: read_cloud_with(&dir.join(&e.src), &voxel)?, tgt: read_cloud_with(&dir.join(&e.tgt), &voxel)?, gt: e.gt() }))
             .collect::<Result<Vec<_>, DataError>>()?;
         Ok(Self { dir: dir.to_path_buf(), pairs })
     }
