@@ -2,7 +2,9 @@
 //! training voxel. Radii given in metres; `None` means "the reference value scaled by voxel / 0.025".
 
 use crate::error::TrainError;
+use crate::data::CropSettings;
 use cofinet::geometry::PyramidSettings;
+use cofinet::synth::PairSettings;
 use cofinet_model::ModelConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -140,8 +142,8 @@ impl Default for TrainConfig {
             noise: 0.005,
             noise_kind: NoiseKind::Gaussian,
             seed: 0,
-            crop_offset: [0.3, 0.8],
-            synth_overlap: [0.3, 0.8],
+            crop_offset: { let o = CropSettings::default().offset; [o.0, o.1] },
+            synth_overlap: { let o = PairSettings::default().overlap_range; [o.0, o.1] },
         }
     }
 }
