@@ -323,7 +323,7 @@ type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
 /// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
 /// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
 /// `a`, `b`: the bounding-box diagonals of the two clouds.
-fn scene_scale(a: f32, b: f32, s: &RegistrarSettings) -> f32 {
+pub fn scene_scale(a: f32, b: f32, s: &RegistrarSettings) -> f32 {
     let (small, large) = (a.min(b), a.max(b));
     // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
     if !(small > 0.0 && large.is_finite()) {

@@ -8,7 +8,7 @@ use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
 use burn::prelude::*;
 use cofinet_model::CoFiNet;
 use cofinet_model::checkpoint::load;
-use cofinet_model::registrar::{OBJECT_BELOW_M, RegistrarSettings};
+use cofinet_model::registrar::{RegistrarSettings, scene_scale};
 use serde::Serialize;
 use std::path::Path;
 
@@ -62,11 +62,9 @@ pub fn load_inputs(weights: &Path, dir: &Path, info: Option<&Path>, kinds: &[Str
     // `scale`) is pre-voxelised a sixteenth of the voxel the registrar will use on it after scaling it up, so
     // that it is not thinner here than the service would see it.
     let voxel = |points: &[[f32; 3]]| {
+        // The registrar's own factor for a pair of two such clouds; LiDAR scans (scaled down) keep the plain one.
         let diag = cofinet::geometry::voxel::diagonal(points) * scale;
-        let up = match settings.object_span {
-            Some(span) if diag > 0.0 && diag < OBJECT_BELOW_M => (span / diag).max(1.0),
-            _ => 1.0,
-        };
+        let up = scene_scale(diag, diag, settings).max(1.0);
         settings.voxel_size / scale / up / 16.0
     };
     let pairs: Vec<TrainPair> = match info {
