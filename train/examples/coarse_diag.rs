@@ -3,13 +3,15 @@
 //! `cargo run -p cofinet-train --example coarse_diag -- WEIGHTS PAIRS_DIR [TAU_M]`
 
 use burn::prelude::*;
-use cofinet::geometry::se3::apply;
+use cofinet::eval::inlier_ratio;
 use cofinet_model::registrar::Registrar;
 use cofinet_train::eval::{load_inputs, settings_for};
 use std::path::PathBuf;
 
-fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
-    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f32>().sqrt()
+/// Inlier ratio of the pairs (`src[a[i]]`, `tgt[b[i]]`) under `gt` within `threshold` metres.
+fn ratio(src: &[[f32; 3]], tgt: &[[f32; 3]], a: &[usize], b: &[usize], gt: &nalgebra::Matrix4<f64>, threshold: f32) -> f64 {
+    let (s, t): (Vec<[f32; 3]>, Vec<[f32; 3]>) = a.iter().zip(b).map(|(&i, &j)| (src[i], tgt[j])).unzip();
+    inlier_ratio(&s, &t, gt, threshold as f64)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -31,21 +33,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let prep = settings.prepare(&p.src, &p.tgt)?;
         let out = reg.run_network(&prep)?;
         let gt = prep.to_prepared_units(&p.gt);
+        // Precision of a list of pairs = their inlier ratio under the ground truth.
         let nodes = prep.pyramid.nodes();
-        let (ns, nt) = (nodes.src_points(), nodes.tgt_points());
-        let ok: Vec<(f32, bool)> = (0..out.coarse.len())
-            .map(|i| (out.coarse.conf[i], dist(apply(&gt, ns[out.coarse.src[i]]), nt[out.coarse.tgt[i]]) < cell))
-            .collect();
-        let prec = ok.iter().filter(|o| o.1).count() as f32 / ok.len().max(1) as f32;
-        let mut sorted = ok.clone();
-        sorted.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let top = sorted.iter().take(50).filter(|o| o.1).count() as f32 / sorted.len().clamp(1, 50) as f32;
+        let (ns, nt, c) = (nodes.src_points(), nodes.tgt_points(), &out.coarse);
+        let prec = ratio(ns, nt, &c.src, &c.tgt, &gt, cell);
+        let mut by_conf: Vec<usize> = (0..c.len()).collect();
+        by_conf.sort_by(|&a, &b| c.conf[b].total_cmp(&c.conf[a]));
+        by_conf.truncate(50);
+        let (top_src, top_tgt): (Vec<usize>, Vec<usize>) = by_conf.iter().map(|&i| (c.src[i], c.tgt[i])).unzip();
+        let top = ratio(ns, nt, &top_src, &top_tgt, &gt, cell);
         let l0 = &prep.pyramid.levels[0];
-        let (ps, pt) = (l0.src_points(), l0.tgt_points());
-        let fine_ok = (0..out.fine.len()).filter(|&i| dist(apply(&gt, ps[out.fine.src[i]]), pt[out.fine.tgt[i]]) < 0.1).count();
+        let fine_ir = ratio(l0.src_points(), l0.tgt_points(), &out.fine.src, &out.fine.tgt, &gt, 0.1);
         println!(
             "{:40} {:>5} {:>5} {:>6} {:>6.3} {:>6.3} {:>6.2} {:>7} {:>6.3}",
-            p.name, out.nodes[0], out.nodes[1], out.coarse.len(), out.coarse.tau, prec, top, out.fine.len(), fine_ok as f32 / out.fine.len().max(1) as f32
+            p.name, out.nodes[0], out.nodes[1], out.coarse.len(), out.coarse.tau, prec, top, out.fine.len(), fine_ir
         );
     }
     Ok(())
