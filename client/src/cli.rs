@@ -219,6 +219,7 @@ fn registration_json(r: &Registration) -> Value {
         "inlier_rmse": r.inlier_rmse,
         "confidence": r.confidence,
         "confident": r.confident,
+        "doubt": r.doubt,
         "correspondences": r.correspondences.len(),
         "timings_us": timings,
     })
@@ -237,6 +238,9 @@ fn print_registration(r: &Registration, status: Option<&ServiceStatus>) {
         r.confidence,
         if r.confident { "" } else { "  (NOT confident: treat as failed)" }
     );
+    if let Some(d) = &r.doubt {
+        println!("{d}");
+    }
     println!("engine total {:.1} ms, service {:.1} ms", r.timings.total as f64 / 1e3, r.service_us as f64 / 1e3);
     if let Some(s) = status {
         println!("engine {} on {} ({})", s.engine, s.device, s.weights);

@@ -19,6 +19,8 @@ pub struct Registration {
     pub confidence: f32,
     /// Whether the engine trusts the transform; if not, treat the registration as failed.
     pub confident: bool,
+    /// Why not, when not confident (e.g. "not registered: no RANSAC hypothesis passed its checks").
+    pub doubt: Option<String>,
     /// Engine stages (microseconds).
     pub timings: StageTimings,
     /// Queue wait in the service (microseconds).
@@ -39,6 +41,7 @@ impl Registration {
             inlier_rmse: h.inlier_rmse,
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
+            doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty()).then(|| h.message.as_str().to_owned()),
             timings: h.timings,
             queue_us: h.queue_us,
             service_us: h.service_us,

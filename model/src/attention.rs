@@ -52,11 +52,12 @@ fn merge_heads(x: Tensor<4>) -> Tensor<3> {
 }
 
 impl AttentionalPropagation {
-    /// Random init for width `b`; like the reference, q/k/v/merge start as copies of one conv.
+    /// Random init for width `b`; like the reference, q/k/v/merge start with the values of one conv, as
+    /// four independent parameters.
     pub fn new(rng: &mut ChaCha8Rng, width: usize, device: &Device) -> Self {
         let base = Conv1x1::new(rng, width, width, false, device);
         Self {
-            attn: MultiHeadedAttention { proj: vec![base.clone(), base.clone(), base.clone()], merge: base },
+            attn: MultiHeadedAttention { proj: vec![base.deep_copy(), base.deep_copy(), base.deep_copy()], merge: base },
             mlp: MessageMlp {
                 conv1: Conv1x1::new(rng, 2 * width, 2 * width, false, device),
                 conv2: Conv1x1::new(rng, 2 * width, width, true, device),

@@ -59,6 +59,18 @@ impl Conv1x1 {
         Self { weight: uniform_param(rng, [c_out, c_in, 1], bound, device), bias }
     }
 
+    /// An independent copy with the same values (torch's `copy.deepcopy`): new tensors in new parameters
+    /// with their own ids. `clone()` keeps the ids, and the optimiser, which keys gradients and state by
+    /// id, would then train one tensor for all copies; a new parameter around the same tensor would still
+    /// share that tensor's gradient.
+    pub fn deep_copy(&self) -> Self {
+        fn copy<const D: usize>(p: &Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let t = p.val();
+            Param::from_tensor(Tensor::from_data(t.to_data(), &t.device()))
+        }
+        Self { weight: copy(&self.weight), bias: copy(&self.bias) }
+    }
+
     /// (..., C_in) -> (..., C_out)
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         let [c_out, c_in, _] = self.weight.dims();

@@ -36,28 +36,41 @@ pub fn coarse_log_ot(scores: Tensor<2>, bin_score: Tensor<1>, iters: usize) -> T
     z + u + v - norm
 }
 
-/// Fine OT (ARCHITECTURE.md section 9). scores (K, k, k), muted entries already set -> log matrix
+/// Scores above this are clamped in [`fine_log_ot`]: exp(80) times a patch's 64 entries stays inside
+/// float32, and a score that large has saturated its row and column already.
+const MAX_SCORE: f32 = 80.0;
+
+/// Fine OT (paper, figure 3 b.1-b.3). scores (K, k, k), muted entries already set -> log matrix
 /// (K, k+1, k+1). Slack row, column and corner are 0; rows 0..k are normalised over all k+1 columns, then
 /// columns 0..k over all k+1 rows, `iters` times; the slack row and column are never normalised themselves.
+///
+/// With the slack potentials fixed at 0, the log-domain updates u = -log(1 + sum_b exp(S + v)) and
+/// v = -log(1 + sum_a exp(S + u)) are scalings of E = exp(S): U = 1 / (1 + E V), V = 1 / (1 + E^T U).
+/// Each iteration is then two batched matrix-vector products and two reciprocals of (K, k, 1) vectors,
+/// instead of exponentials and logarithms of the whole (K, k, k+1) matrix, which makes the forward and,
+/// above all, the backward pass of training several times cheaper. The slack terms keep every sum >= 1,
+/// so U and V stay in (0, 1]; scores are clamped at [`MAX_SCORE`] so E cannot overflow, and muted
+/// entries (-1e6) give E = 0.
 pub fn fine_log_ot(scores: Tensor<3>, iters: usize) -> Tensor<3> {
     let [b, k, _] = scores.dims();
     let device = scores.device();
-    // Step 1: zero slack column and row.
-    let z = Tensor::cat(vec![scores, Tensor::zeros([b, k, 1], &device)], 2); // (K, k, k+1)
-    let z = Tensor::cat(vec![z, Tensor::zeros([b, 1, k + 1], &device)], 1); // (K, k+1, k+1)
-    let rows = z.clone().slice([0..b, 0..k, 0..k + 1]); // (K, k, k+1)
-    let cols = z.clone().slice([0..b, 0..k + 1, 0..k]); // (K, k+1, k)
-    // Step 2: potentials; the slack row's u and the slack column's v stay 0.
-    let zero_u = Tensor::<3>::zeros([b, 1, 1], &device);
-    let mut u = Tensor::<3>::zeros([b, k + 1, 1], &device);
-    let mut v = Tensor::<3>::zeros([b, 1, k + 1], &device);
+    // Step 1: the exponentials, once.
+    let scores = scores.clamp_max(MAX_SCORE);
+    let e = scores.clone().exp(); // (K, k, k)
+    let et = e.clone().swap_dims(1, 2); // (K, k, k)
+    // Step 2: alternate the scalings, from v = 0.
+    let mut v = Tensor::<3>::ones([b, k, 1], &device); // (K, k, 1)
+    let mut u = Tensor::<3>::ones([b, k, 1], &device);
     for _ in 0..iters {
-        let ur = -logsumexp(rows.clone() + v.clone(), 2); // (K, k, 1)
-        u = Tensor::cat(vec![ur, zero_u.clone()], 1);
-        let vc = -logsumexp(cols.clone() + u.clone(), 1); // (K, 1, k)
-        v = Tensor::cat(vec![vc, zero_u.clone()], 2);
+        u = (e.clone().matmul(v) + 1.0).recip(); // (K, k, 1)
+        v = (et.clone().matmul(u.clone()) + 1.0).recip(); // (K, k, 1)
     }
-    z + u + v
+    // Step 3: log P = S + u + v on the real block, u on the slack column, v on the slack row, 0 in the corner.
+    let log_u = u.log(); // (K, k, 1)
+    let log_v = v.log().swap_dims(1, 2); // (K, 1, k)
+    let top = Tensor::cat(vec![scores + log_u.clone() + log_v.clone(), log_u], 2); // (K, k, k+1)
+    let bottom = Tensor::cat(vec![log_v, Tensor::zeros([b, 1, 1], &device)], 2); // (K, 1, k+1)
+    Tensor::cat(vec![top, bottom], 1)
 }
 
 /// Host (CPU inference) version of [`fine_log_ot`] with the same result: scores (K * k * k, row-major,
@@ -124,6 +137,27 @@ mod tests {
         let b = fine_log_ot_host(&scores, k, 100);
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 1e-4 * (1.0 + x.abs()) || (*x < -1e5 && *y < -1e5), "{x} vs {y}");
+        }
+    }
+
+    /// Scores near the range of exp in float32 (up to 75) and a fully muted row agree with the float64 host
+    /// version; scores far beyond it (150) still give finite values.
+    #[test]
+    fn tensor_fine_sinkhorn_is_stable_for_large_scores() {
+        let device = Device::flex();
+        let (kk, k) = (2, 6);
+        for (amplitude, check) in [(9.0f32, true), (18.0, false)] {
+            let mut scores: Vec<f32> = (0..kk * k * k).map(|i| ((i * 29 % 17) as f32 - 8.0) * amplitude).collect();
+            for s in &mut scores[k..2 * k] {
+                *s = -1e6; // row 1 of patch 0 muted
+            }
+            let t = Tensor::<3>::from_data(TensorData::new(scores.clone(), [kk, k, k]), &device);
+            let a: Vec<f32> = fine_log_ot(t, 100).into_data().try_into_vec_as::<f32>().expect("f32");
+            let b = fine_log_ot_host(&scores, k, 100);
+            for (x, y) in a.iter().zip(&b) {
+                assert!(x.is_finite(), "amplitude {amplitude}: {x}");
+                assert!(!check || (x - y).abs() <= 1e-3 * (1.0 + y.abs()) || (*x < -1e5 && *y < -1e5), "{x} vs {y}");
+            }
         }
     }
 

@@ -135,6 +135,38 @@ fn official_checkpoint_loads_and_truncated_checkpoint_fails() {
     assert!(matches!(&e, CheckpointError::Shape { .. }), "{e}");
 }
 
+/// No two parameters share an id (the optimiser keys gradients and state by id), for a fresh model and
+/// for models loaded from the project's and the official formats.
+#[test]
+fn every_parameter_has_its_own_id_fresh_and_loaded() {
+    let distinct = |m: &CoFiNet, what: &str| {
+        let snaps = m.collect(None, None, false);
+        let mut seen = std::collections::HashMap::new();
+        for t in &snaps {
+            let id = t.param_id.expect("parameter id");
+            if let Some(other) = seen.insert(id, t.name.clone()) {
+                panic!("{what}: {} and {other} share parameter id {id}", t.name);
+            }
+        }
+        assert!(snaps.len() > 100, "{what}: only {} parameters", snaps.len());
+    };
+    let device = Device::flex();
+    let fresh = CoFiNet::new(&small(), 3, &device);
+    distinct(&fresh, "fresh model");
+    let p = tmp("ids.safetensors");
+    save_safetensors(&fresh, &p).expect("save");
+    distinct(&load_safetensors(CoFiNet::new(&small(), 4, &device), &p).expect("load"), "loaded safetensors");
+    let _ = std::fs::remove_file(&p);
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet");
+    for pth in [dir.join("weights_random_seed0.pth"), dir.join("distinct_attention/weights_distinct_attention.pth")] {
+        if !pth.exists() {
+            eprintln!("SKIP: {} not found", pth.display());
+            continue;
+        }
+        distinct(&load_pth(CoFiNet::new(&ModelConfig::default(), 7, &device), &pth).expect("official layout loads"), &pth.display().to_string());
+    }
+}
+
 /// Float16 files are half the size and load back within float16 precision (relative 2^-11, plus the
 /// subnormal floor for tiny values).
 #[test]

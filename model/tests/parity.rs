@@ -144,6 +144,35 @@ fn coarse_attention_scores_and_sinkhorn() {
     assert_close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(a, "coarse_conf_matrix").1, 1e-5, 1e-4);
 }
 
+/// The coarse stage with `weights_distinct_attention.pth` (q, k, v and merge of every attention module
+/// differ) against what the reference computes from it (`distinct_attention/parity_coarse.npz`): a
+/// projection loaded into the wrong place, or copies sharing one tensor, cannot pass.
+#[test]
+fn coarse_attention_with_distinct_projections() {
+    let dir = reference_dir().join("distinct_attention");
+    if !dir.join("parity_coarse.npz").exists() {
+        eprintln!("SKIP: ../shared/reference/cofinet/distinct_attention not found");
+        return;
+    }
+    let a = read_npz(dir.join("parity_coarse.npz")).expect("parity npz");
+    let device = Device::flex();
+    let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_distinct_attention.pth")).expect("checkpoint");
+    let s: Tensor<2> = tensor(&a, "coarse_src_feats_in", &device);
+    let t: Tensor<2> = tensor(&a, "coarse_tgt_feats_in", &device);
+    let n_src = s.dims()[0];
+    let out = model.coarse(Tensor::cat(vec![s, t], 0), n_src, 100);
+    let steps = ["after_sattn1", "after_cattn", "after_sattn2", "feats_out"];
+    for (i, step) in steps.iter().enumerate() {
+        for (side, x) in [("src", &out.attention.src[i]), ("tgt", &out.attention.tgt[i])] {
+            let name = format!("coarse_{side}_{step}");
+            assert_close(&name, &to_vec(x.clone()), &f32s(&a, &name).1, 2e-4, 1e-4);
+        }
+    }
+    assert_close("coarse_scores_pre_ot", &to_vec(out.scores), &f32s(&a, "coarse_scores_pre_ot").1, 2e-4, 1e-4);
+    assert_close("coarse_log_ot", &to_vec(out.log_ot.clone()), &f32s(&a, "coarse_log_ot").1, 2e-4, 1e-5);
+    assert_close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(&a, "coarse_conf_matrix").1, 1e-5, 1e-4);
+}
+
 #[test]
 fn coarse_selection_reproduces_tau_schedule() {
     let Some((a, _, _)) = fixture() else { return };

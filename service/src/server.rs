@@ -506,6 +506,7 @@ fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u
         timings: out.timings,
         queue_us,
         service_us,
+        message: FixedText::new(out.doubt.as_deref().unwrap_or("")),
         ..ResponseHeader::default()
     }
 }

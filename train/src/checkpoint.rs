@@ -53,18 +53,28 @@ fn param_ids(model: &CoFiNet) -> BTreeMap<String, u64> {
     model.collect(None, None, false).into_iter().filter_map(|t| t.param_id.map(|id| (t.name, id))).collect()
 }
 
-/// Gives the model's parameters the saved ids (values unchanged).
-fn restore_param_ids(model: &mut CoFiNet, ids: &BTreeMap<String, u64>) -> Result<(), TrainError> {
+/// Gives the model's parameters the saved ids (values unchanged). Checkpoints written before every
+/// attention projection had its own parameter recorded one id for q, k, v and merge; only the first
+/// parameter (in name order) of such a group takes the saved id and the Adam state keyed by it, the others
+/// keep their fresh ids and start with fresh moments. Returns how many saved ids were not reused.
+fn restore_param_ids(model: &mut CoFiNet, ids: &BTreeMap<String, u64>) -> Result<usize, TrainError> {
     let mut tensors = model.collect(None, None, false);
+    tensors.sort_by(|a, b| a.name.cmp(&b.name));
+    let mut taken = std::collections::HashSet::new();
+    let mut shared = 0;
     for t in &mut tensors {
         if let Some(&id) = ids.get(&t.name) {
-            t.param_id = Some(id);
+            if taken.insert(id) {
+                t.param_id = Some(id);
+            } else {
+                shared += 1;
+            }
         }
     }
     let result = model.apply(tensors, None, None, false);
     match result.errors.first() {
         Some(e) => Err(TrainError::Config(format!("restoring parameter ids: {e}"))),
-        None => Ok(()),
+        None => Ok(shared),
     }
 }
 
@@ -97,19 +107,27 @@ pub fn resume(path: &Path, source: Box<dyn PairSource>, steps: Option<u64>) -> R
     // Step 1: weights into a model on the autodiff device, with the saved parameter ids.
     let device = Device::flex().autodiff();
     let mut model = load_safetensors(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), &dir.join(&meta.weights))?;
-    restore_param_ids(&mut model, &meta.param_ids)?;
-    // Step 2: optimizer state.
+    let shared = restore_param_ids(&mut model, &meta.param_ids)?;
+    if shared > 0 {
+        eprintln!("resume: {shared} parameters shared an id with another in the checkpoint; they continue with fresh Adam moments");
+    }
+    // Step 2: optimizer state, read into memory (a record loaded from the file reads its tensors lazily, so a
+    // checkpoint folder removed or pruned later would fail the first update).
     let opath = dir.join(&meta.optimizer);
-    let optim = make_optimizer(&cfg).load(&opath).map_err(|e| TrainError::Optimizer { path: opath.clone(), message: format!("{e:?}") })?;
+    let bytes = std::fs::read(&opath).map_err(|e| TrainError::Optimizer { path: opath.clone(), message: e.to_string() })?;
+    let optim = make_optimizer(&cfg)
+        .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+        .map_err(|e| TrainError::Optimizer { path: opath.clone(), message: format!("{e:?}") })?;
     Ok(Trainer::from_parts(cfg, model, optim, meta.step, source))
 }
 
-/// A trainer that starts from trained weights with a fresh optimizer (no Adam state shipped with them), at
-/// step `step` so the learning-rate schedule and the per-step seeds continue where those weights stopped.
+/// A trainer that starts from trained weights (a project `.safetensors` or an official `.pth`) with a fresh
+/// optimizer (no Adam state ships with them), at step `step` so the learning-rate schedule and the per-step
+/// seeds continue where those weights stopped.
 pub fn warm_start(weights: &Path, cfg: TrainConfig, step: u64, source: Box<dyn PairSource>) -> Result<Trainer, TrainError> {
     cfg.validate()?;
     let device = Device::flex().autodiff();
-    let model = load_safetensors(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;
+    let model = cofinet_model::checkpoint::load(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;
     Ok(Trainer::from_parts(cfg.clone(), model, make_optimizer(&cfg), step, source))
 }
 

@@ -52,6 +52,41 @@ pub enum NoiseKind {
     Uniform,
 }
 
+/// Kinds of pair sources (see `cofinet train --help`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceKind {
+    /// Endless synthetic indoor rooms (cofinet::synth).
+    Synthetic,
+    /// The pairs of a folder with pairs.json (--data).
+    Folder,
+    /// Synthetic pairs interleaved with crops of the folder's scans (--data).
+    Mixed,
+    /// Two overlapping crops of each single scan of a pairs folder (--data), randomly moved.
+    Crops,
+    /// KITTI odometry (--data ROOT with sequences/ and poses/, --sequences): scans >= 10 m apart.
+    Kitti,
+    /// The reference's pair list (--info, e.g. configs/indoor/train_info.pkl) over its fragments under --data
+    /// (e.g. data/indoor, holding train/<scene>/cloud_bin_K.pth), pairs with overlap >= 0.3, loaded one at a time.
+    List,
+}
+
+/// Where a run's pairs come from; stored in its checkpoints, so that a resume reads the same data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// The kind of source.
+    pub kind: SourceKind,
+    /// Its folder, as given on the command line.
+    pub data: Option<std::path::PathBuf>,
+    /// Pair kinds taken from a pairs.json (empty = all).
+    pub kinds: Vec<String>,
+    /// KITTI sequences.
+    pub sequences: Vec<String>,
+    /// Pair list of `list`.
+    pub info: Option<std::path::PathBuf>,
+}
+
 /// Everything a training run needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -112,6 +147,12 @@ pub struct TrainConfig {
     pub crop_offset: [f32; 2],
     /// Synthetic pairs: accepted overlap range (min, max) (3DMatch trains on > 0.3).
     pub synth_overlap: [f64; 2],
+    /// Crop sources (`--source crops | mixed`): `None` crops the target cloud of every pair of the folder (what
+    /// runs did before this field existed); `Some(names)` crops every distinct cloud of the folder except the
+    /// named ones (file names without extension), which stay unseen for evaluation.
+    pub crop_hold_out: Option<Vec<String>>,
+    /// Where the pairs come from (`None` in configs written before it was stored).
+    pub source: Option<SourceSpec>,
 }
 
 impl Default for TrainConfig {
@@ -144,6 +185,8 @@ impl Default for TrainConfig {
             seed: 0,
             crop_offset: { let o = CropSettings::default().offset; [o.0, o.1] },
             synth_overlap: { let o = PairSettings::default().overlap_range; [o.0, o.1] },
+            crop_hold_out: None,
+            source: None,
         }
     }
 }
@@ -246,6 +289,9 @@ mod tests {
         // Configs stored before the overlap ranges existed read back with the old ranges.
         let old: TrainConfig = toml::from_str("seed = 7\n").expect("parse");
         assert_eq!((old.crop_offset, old.synth_overlap), ([0.3, 0.8], [0.3, 0.8]));
+        assert_eq!(old.crop_hold_out, None, "old configs crop the target of every pair, as before");
+        let held = TrainConfig { crop_hold_out: Some(vec!["x".into()]), ..TrainConfig::default() };
+        assert_eq!(toml::from_str::<TrainConfig>(&toml::to_string(&held).expect("serialise")).expect("parse"), held);
         let low = TrainConfig { crop_offset: [0.3, 2.5], ..TrainConfig::default() };
         assert!(low.validate().is_err());
         assert!((c.lr_at(1000) - 3e-4 * 0.95f64.powi(2)).abs() < 1e-12);

@@ -90,16 +90,18 @@ pub fn run_eval(weights: &Path, model: CoFiNet, settings: RegistrarSettings, pai
 
 /// A plain-text table of the report.
 pub fn format_table(r: &EvalReport) -> String {
-    let mut out = format!("{:<40} {:>7} {:>9} {:>9} {:>8} {:>6} {:>7} {:>6}\n", "pair", "IR", "RRE(deg)", "RTE(m)", "RMSE(m)", "reg", "corr", "s");
+    let mut out = format!("{:<40} {:>7} {:>9} {:>9} {:>8} {:>6} {:>5} {:>7} {:>6}\n", "pair", "IR", "RRE(deg)", "RTE(m)", "RMSE(m)", "reg", "conf", "corr", "s");
+    let yes = |b: bool| if b { "yes" } else { "no" };
     for p in &r.pairs {
         out += &format!(
-            "{:<40} {:>7.3} {:>9.2} {:>9.3} {:>8.3} {:>6} {:>7} {:>6.1}{}\n",
+            "{:<40} {:>7.3} {:>9.2} {:>9.3} {:>8.3} {:>6} {:>5} {:>7} {:>6.1}{}\n",
             p.name,
             p.inlier_ratio,
             p.rre_deg,
             p.rte_m,
             p.rmse,
-            if p.registered { "yes" } else { "no" },
+            yes(p.registered),
+            yes(p.confident),
             p.correspondences,
             p.secs,
             p.error.as_ref().map(|e| format!("  ({e})")).unwrap_or_default()
@@ -118,7 +120,19 @@ pub fn format_table(r: &EvalReport) -> String {
         r.preset,
         r.voxel
     );
+    let flagged = r.pairs.iter().filter(|p| p.confident).count();
+    let right = r.pairs.iter().filter(|p| p.confident && p.registered).count();
+    let registered = r.pairs.iter().filter(|p| p.registered).count();
+    out += &format!(
+        "confident: {flagged} pairs, {right} of them registered (precision {}), {right} of the {registered} registered pairs flagged (recall {})\n",
+        ratio(right, flagged),
+        ratio(right, registered)
+    );
     out
+}
+
+fn ratio(a: usize, b: usize) -> String {
+    if b == 0 { "-".into() } else { format!("{:.2}", a as f64 / b as f64) }
 }
 
 #[cfg(test)]

@@ -8,6 +8,7 @@
 //! pairs -> patches -> B~ (fine targets) -> forward -> L = L_c + lambda L_f -> Adam.
 
 pub mod augment;
+pub mod calibrate;
 pub mod checkpoint;
 pub mod config;
 pub mod correspondences;

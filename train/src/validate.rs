@@ -30,6 +30,14 @@ pub struct PairResult {
     pub registered: bool,
     /// Correspondences found.
     pub correspondences: usize,
+    /// The registrar's verdict: whether it trusts its pose.
+    pub confident: bool,
+    /// RANSAC inliers among the sampled correspondences.
+    pub inliers: usize,
+    /// `inliers` / sampled correspondences.
+    pub inlier_fraction: f64,
+    /// ICP fitness, when ICP ran.
+    pub icp_fitness: Option<f64>,
     /// Wall time, seconds.
     pub secs: f64,
     /// Why registration failed, if it did.
@@ -69,12 +77,26 @@ pub fn registrar_settings(cfg: &TrainConfig) -> RegistrarSettings {
 /// Registers one pair and measures it.
 pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThresholds) -> PairResult {
     let t = Instant::now();
-    let fail = |e: String| PairResult { name: pair.name.clone(), inlier_ratio: 0.0, rmse: f64::INFINITY, rre_deg: f64::NAN, rte_m: f64::NAN, registered: false, correspondences: 0, secs: t.elapsed().as_secs_f64(), error: Some(e) };
+    let fail = |e: String| PairResult {
+        name: pair.name.clone(),
+        inlier_ratio: 0.0,
+        rmse: f64::INFINITY,
+        rre_deg: f64::NAN,
+        rte_m: f64::NAN,
+        registered: false,
+        correspondences: 0,
+        confident: false,
+        inliers: 0,
+        inlier_fraction: 0.0,
+        icp_fitness: None,
+        secs: t.elapsed().as_secs_f64(),
+        error: Some(e),
+    };
     let reg = match registrar.register(&pair.src, &pair.tgt) {
         Ok(r) => r,
         Err(e) => return fail(e.to_string()),
     };
-    let corr = reg.correspondences.unwrap_or_default();
+    let corr = reg.correspondences.clone().unwrap_or_default();
     let cs: Vec<[f32; 3]> = corr.iter().map(|c| pair.src[c.src]).collect();
     let ct: Vec<[f32; 3]> = corr.iter().map(|c| pair.tgt[c.tgt]).collect();
     let rmse = rmse_on_points(&reg.transform, &pair.gt, &pair.src);
@@ -86,8 +108,12 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         rte_m: rte(&reg.transform, &pair.gt),
         registered: rmse <= th.rmse,
         correspondences: corr.len(),
+        confident: reg.confident(),
+        inliers: reg.inliers,
+        inlier_fraction: reg.fitness,
+        icp_fitness: reg.refinement.map(|r| r.fitness),
         secs: t.elapsed().as_secs_f64(),
-        error: None,
+        error: reg.verdict.doubt().filter(|d| !d.has_pose()).map(ToString::to_string),
     }
 }
 

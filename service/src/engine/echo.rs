@@ -68,6 +68,7 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
         inlier_rmse: 0.0,
         confidence: 1.0,
         confident: true,
+        doubt: None,
         timings: Default::default(),
         correspondences,
     }

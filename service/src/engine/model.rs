@@ -133,7 +133,8 @@ impl CpuStages for ModelStages {
         output.fitness = fitness;
         output.inlier_rmse = rmse;
         output.confidence = reg.fitness as f32;
-        output.confident = reg.inliers >= 20 && reg.fitness >= 0.05;
+        output.confident = reg.confident();
+        output.doubt = reg.verdict.doubt().map(ToString::to_string);
         output.timings.ransac = t.elapsed().as_micros() as u64;
         output.correspondences = reg
             .correspondences

@@ -48,6 +48,8 @@ pub struct RegisterOutput {
     pub confidence: f32,
     /// Whether the engine trusts the transform.
     pub confident: bool,
+    /// Why not, when not confident (sent as the response's message).
+    pub doubt: Option<String>,
     /// Per-stage wall times (the pipeline sets `total`).
     pub timings: StageTimings,
     /// Correspondences, returned when the request asked for them.

@@ -1,12 +1,13 @@
 //! `cofinet train` and `cofinet eval`.
 
-use clap::{Parser, Subcommand, ValueEnum};
-use cofinet_train::config::TrainConfig;
-use cofinet_train::data::{CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource, TrainPair};
+use clap::{Parser, Subcommand};
+use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
+use cofinet_train::data::{CropSettings, CropSource, FolderSource, cloud_name, distinct_clouds, read_entries, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_model::CoFiNet;
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_model::registrar::RegistrarSettings;
+use cofinet_train::augment::prepare_pair;
 use cofinet_train::{Trainer, checkpoint, run};
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
@@ -33,6 +34,12 @@ enum Command {
     Export(ExportArgs),
     /// Draw the loss curve of a train.csv (e.g. of a run stopped before its end) as a PNG.
     Plot(PlotArgs),
+    /// Write pairs of a training source (augmented as in training) as a pairs folder with ground truth:
+    /// held-in pairs for `cofinet eval` and `cofinet calibrate`.
+    Pairs(PairsArgs),
+    /// Register a pairs folder and score a grid of confidence rules: precision and recall of "confident",
+    /// and the rule with the best recall at the precision asked.
+    Calibrate(CalibrateArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -62,34 +69,14 @@ struct ExportArgs {
     f16: bool,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum SourceKind {
-    /// Endless synthetic indoor rooms (cofinet::synth).
-    Synthetic,
-    /// The pairs of a folder with pairs.json (--data).
-    Folder,
-    /// Synthetic pairs interleaved with crops of the folder's scans (--data).
-    Mixed,
-    /// Two overlapping crops of each single scan of a pairs folder (--data), randomly moved.
-    Crops,
-    /// KITTI odometry (--data ROOT with sequences/ and poses/, --sequences): scans >= 10 m apart.
-    Kitti,
-    /// The reference's pair list (--info, e.g. configs/indoor/train_info.pkl) over its fragments under --data
-    /// (e.g. data/indoor, holding train/<scene>/cloud_bin_K.pth), pairs with overlap >= 0.3, loaded one at a time.
-    List,
-}
 
+/// Where pairs come from (training, and `cofinet pairs`).
 #[derive(clap::Args, Debug)]
-struct TrainArgs {
-    /// TOML configuration file.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Output folder (logs, plot, checkpoints).
-    #[arg(long, default_value = "runs/cofinet")]
-    out: PathBuf,
-    /// Where training pairs come from.
-    #[arg(long, value_enum, default_value = "synthetic")]
-    source: SourceKind,
+struct SourceArgs {
+    /// Where training pairs come from (default: synthetic; a resumed run: the source stored in its
+    /// checkpoint, with its --data, --kinds, --sequences and --info).
+    #[arg(long, value_enum)]
+    source: Option<SourceKind>,
     /// Pairs folder (pairs.json, or the 3DMatch benchmark layout) for --source folder / crops / mixed.
     #[arg(long)]
     data: Option<PathBuf>,
@@ -102,6 +89,92 @@ struct TrainArgs {
     /// Pair list (.pkl of src, tgt, rot, trans, overlap) for --source list; paths in it are relative to --data.
     #[arg(long)]
     info: Option<PathBuf>,
+    /// Crop pairs' centre distance as a fraction of the crop radius, MIN,MAX (default 0.3,0.8: overlap
+    /// about 0.4-0.8; 0.3,1.3 adds low-overlap pairs down to about 0.15, as in 3DLoMatch).
+    #[arg(long, value_parser = range_arg::<f32>)]
+    crop_offset: Option<[f32; 2]>,
+    /// Synthetic pairs' accepted overlap range MIN,MAX (default 0.3,0.8).
+    #[arg(long, value_parser = range_arg::<f64>)]
+    synth_overlap: Option<[f64; 2]>,
+    /// Crop every distinct cloud of --data except these (comma-separated file names without extension,
+    /// e.g. 3dmatch_hotel3_cloud_bin_15), keeping them unseen for `cofinet eval --clouds`. An empty value
+    /// crops every cloud. Without the flag, crops come from the target cloud of each pair.
+    #[arg(long, value_delimiter = ',', num_args = 0..)]
+    hold_out: Option<Vec<String>>,
+}
+
+impl SourceArgs {
+    /// The source these flags name, or `stored` (a resumed run's) when no --source is given.
+    fn spec(&self, stored: Option<&SourceSpec>) -> SourceSpec {
+        match (self.source, stored) {
+            (None, Some(s)) => s.clone(),
+            (kind, _) => SourceSpec { kind: kind.unwrap_or(SourceKind::Synthetic), data: self.data.clone(), kinds: self.kinds.clone(), sequences: self.sequences.clone(), info: self.info.clone() },
+        }
+    }
+
+    /// The data flags into `cfg` (they are stored in its checkpoints).
+    fn apply(&self, cfg: &mut TrainConfig) {
+        if let Some(r) = self.crop_offset {
+            cfg.crop_offset = r;
+        }
+        if let Some(r) = self.synth_overlap {
+            cfg.synth_overlap = r;
+        }
+        if let Some(h) = &self.hold_out {
+            cfg.crop_hold_out = Some(h.iter().filter(|n| !n.is_empty()).cloned().collect());
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct PairsArgs {
+    /// Where the pairs come from, as for training.
+    #[command(flatten)]
+    pairs: SourceArgs,
+    /// Output folder: <name>_src.ply, <name>_tgt.ply and pairs.json (kind indoor-rgbd, overlap at 1.5 voxels).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of pairs.
+    #[arg(long, default_value_t = 64)]
+    count: usize,
+    /// Seed of the pairs (use one the training run did not: its pairs are then held in, not seen).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Voxel and cap, noise and random rotation as in training (a training config's values).
+    #[arg(long, default_value_t = 0.05)]
+    voxel: f32,
+}
+
+#[derive(clap::Args, Debug)]
+struct CalibrateArgs {
+    /// Weights, as for eval.
+    #[arg(long)]
+    weights: PathBuf,
+    /// A pairs folder (e.g. written by `cofinet pairs`).
+    #[arg(long)]
+    pairs: PathBuf,
+    /// Pair kinds (comma-separated; empty = all).
+    #[arg(long, default_value = "", value_delimiter = ',')]
+    kinds: Vec<String>,
+    /// Precision the chosen rule must reach on these pairs.
+    #[arg(long, default_value_t = 0.95)]
+    precision: f64,
+    /// Print the chosen rule and the best rules as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// TOML configuration file.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder (logs, plot, checkpoints).
+    #[arg(long, default_value = "runs/cofinet")]
+    out: PathBuf,
+    /// Where the pairs come from.
+    #[command(flatten)]
+    pairs: SourceArgs,
     /// Total steps (one pair per step).
     #[arg(long)]
     steps: Option<u64>,
@@ -132,13 +205,6 @@ struct TrainArgs {
     /// Seed of model init, data and sampling.
     #[arg(long)]
     seed: Option<u64>,
-    /// Crop pairs' centre distance as a fraction of the crop radius, MIN,MAX (default 0.3,0.8: overlap
-    /// about 0.4-0.8; 0.3,1.3 adds low-overlap pairs down to about 0.15, as in 3DLoMatch).
-    #[arg(long, value_parser = range_arg::<f32>)]
-    crop_offset: Option<[f32; 2]>,
-    /// Synthetic pairs' accepted overlap range MIN,MAX (default 0.3,0.8).
-    #[arg(long, value_parser = range_arg::<f64>)]
-    synth_overlap: Option<[f64; 2]>,
     /// Use the small test network (widths 32/64/16, k = 32, 20 Sinkhorn iterations).
     #[arg(long)]
     tiny: bool,
@@ -146,10 +212,11 @@ struct TrainArgs {
     /// the stored config is used, only --steps may change it).
     #[arg(long)]
     resume: Option<PathBuf>,
-    /// Start from trained weights (a .safetensors with its .json next to it, e.g. the shipped
-    /// weights/cofinet-indoor-light.safetensors) with a fresh Adam: their config and step are used, then
-    /// the flags. For a run that still has its checkpoints folder, --resume is exact; this is not.
-    #[arg(long, conflicts_with_all = ["resume", "config", "tiny"])]
+    /// Start from trained weights with a fresh Adam: a project .safetensors (its .json next to it gives the
+    /// config and step, e.g. the shipped weights/cofinet-indoor-light.safetensors; --config or --tiny
+    /// replace that config) or an official .pth (config from --config / --tiny / the defaults, step 0);
+    /// then the flags apply. For a run that still has its checkpoints folder, --resume is exact; this is not.
+    #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
@@ -199,6 +266,10 @@ struct EvalArgs {
     /// Stanford bunny at room scale.
     #[arg(long, default_value_t = 1.0)]
     scale: f32,
+    /// Only the pairs made of these clouds alone (comma-separated file names without extension, e.g. the
+    /// ones a training run held out with --hold-out).
+    #[arg(long, value_delimiter = ',')]
+    clouds: Option<Vec<String>>,
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -209,12 +280,7 @@ fn apply_flags(cfg: &mut TrainConfig, a: &TrainArgs) {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { cfg.$f = v; } )* };
     }
     set!(steps, voxel, max_points, corr_sel, lr, steps_per_epoch, checkpoint_every, validate_every, validate_pairs, seed);
-    if let Some(r) = a.crop_offset {
-        cfg.crop_offset = r;
-    }
-    if let Some(r) = a.synth_overlap {
-        cfg.synth_overlap = r;
-    }
+    a.pairs.apply(cfg);
 }
 
 /// Parses `MIN,MAX`.
@@ -226,9 +292,9 @@ fn range_arg<T: std::str::FromStr>(s: &str) -> Result<[T; 2], String> {
     }
 }
 
-fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, TrainError> {
+fn source_for(a: &SourceSpec, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, TrainError> {
     let need_dir = || a.data.clone().ok_or_else(|| TrainError::Config("--data DIR is required for this --source".into()));
-    Ok(match a.source {
+    Ok(match a.kind {
         SourceKind::Synthetic => Box::new(synthetic(cfg)),
         SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
         SourceKind::Kitti => Box::new(KittiSource::open(&need_dir()?, &a.sequences, cfg.voxel)?),
@@ -236,20 +302,22 @@ fn source_for(a: &TrainArgs, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, T
             let info = a.info.as_ref().ok_or_else(|| TrainError::Config("--source list needs --info PAIRS.pkl (e.g. configs/indoor/train_info.pkl)".into()))?;
             Box::new(ListSource::open(&need_dir()?, info, cfg.voxel, 0.3)?)
         }
-        SourceKind::Crops => {
-            let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
-            let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
-            Box::new(CropSource::new(clouds, crop_settings(cfg), cfg.seed)?)
-        }
-        SourceKind::Mixed => {
-            let folder = FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?;
-            let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
-            Box::new(MixedSource {
-                sources: vec![
-                    Box::new(synthetic(cfg)),
-                    Box::new(CropSource::new(clouds, crop_settings(cfg), cfg.seed)?),
-                ],
-            })
+        SourceKind::Crops => Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?),
+        SourceKind::Mixed => Box::new(MixedSource {
+            sources: vec![Box::new(synthetic(cfg)), Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?)],
+        }),
+    })
+}
+
+/// The clouds crops are cut from (see `TrainConfig::crop_hold_out`).
+fn crop_clouds(dir: &Path, kinds: &[String], cfg: &TrainConfig) -> Result<Vec<(String, Vec<[f32; 3]>)>, TrainError> {
+    Ok(match &cfg.crop_hold_out {
+        None => FolderSource::open(dir, kinds, cfg.voxel)?.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect(),
+        Some(held) => {
+            let clouds = distinct_clouds(dir, kinds, cfg.voxel, held)?;
+            let names: Vec<&str> = clouds.iter().map(|c| c.0.as_str()).collect();
+            eprintln!("crops from {} clouds ({}); held out: {}", clouds.len(), names.join(", "), if held.is_empty() { "none".into() } else { held.join(", ") });
+            clouds
         }
     })
 }
@@ -274,16 +342,15 @@ fn validation_pairs(source: &dyn PairSource, n: usize) -> Result<Vec<TrainPair>,
 
 fn train(a: TrainArgs) -> Result<(), TrainError> {
     // Step 1: configuration.
-    let init_cfg = || {
-        let w = a.init.as_deref().unwrap_or(Path::new(""));
-        checkpoint::config_for_weights(w).ok_or_else(|| TrainError::Config(format!("--init {}: no training config in {}", w.display(), w.with_extension("json").display())))
-    };
-    let mut cfg = match (&a.resume, &a.config) {
-        (Some(r), _) => checkpoint::read_meta(r)?.0.config,
-        (None, _) if a.init.is_some() => init_cfg()?,
-        (None, Some(p)) => TrainConfig::from_toml_file(p)?,
-        (None, None) if a.tiny => TrainConfig::tiny(),
-        (None, None) => TrainConfig::default(),
+    // --init with project weights continues their training config (from the JSON beside them); official
+    // checkpoints carry none, so the config then comes from --config / --tiny / the defaults and the flags.
+    let init_cfg = a.init.as_deref().and_then(checkpoint::config_for_weights);
+    let mut cfg = match (&a.resume, &a.config, init_cfg) {
+        (Some(r), _, _) => checkpoint::read_meta(r)?.0.config,
+        (None, Some(p), _) => TrainConfig::from_toml_file(p)?,
+        (None, None, _) if a.tiny => TrainConfig::tiny(),
+        (None, None, Some(c)) => c,
+        (None, None, None) => TrainConfig::default(),
     };
     // A resumed run keeps its stored configuration; only the total step count may change.
     match (&a.resume, a.steps) {
@@ -297,11 +364,22 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
         return Ok(());
     }
     // Step 2: data, trainer (fresh or resumed).
-    let source = source_for(&a, &cfg)?;
+    // A resumed run reads the data it was started with, unless --source says otherwise; runs from before
+    // the source was stored must name it.
+    if a.resume.is_some() && a.pairs.source.is_none() && cfg.source.is_none() {
+        return Err(TrainError::Config("this checkpoint does not record its data source: give --source (and --data, --kinds) as the run was started".into()));
+    }
+    let spec = a.pairs.spec(cfg.source.as_ref());
+    cfg.source = Some(spec.clone());
+    let source = source_for(&spec, &cfg)?;
     eprintln!("data: {}", source.describe());
     let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
     let mut trainer = match (&a.resume, &a.init) {
-        (Some(p), _) => checkpoint::resume(p, source, a.steps)?,
+        (Some(p), _) => {
+            let mut t = checkpoint::resume(p, source, a.steps)?;
+            t.cfg.source = Some(spec);
+            t
+        }
         (None, Some(w)) => checkpoint::warm_start(w, cfg, checkpoint::step_for_weights(w).unwrap_or(0), source)?,
         (None, None) => Trainer::new(cfg, source)?,
     };
@@ -341,7 +419,19 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     if a.no_icp {
         settings.icp = None;
     }
-    let (model, pairs) = load_inputs(&a.weights, &a.pairs, a.info.as_deref(), &a.kinds, &settings, a.scale)?;
+    let (model, mut pairs) = load_inputs(&a.weights, &a.pairs, a.info.as_deref(), &a.kinds, &settings, a.scale)?;
+    if let Some(clouds) = &a.clouds {
+        // Only the pairs both of whose clouds are listed (e.g. the clouds a training run held out).
+        let names: Vec<String> = read_entries(&a.pairs, &a.kinds)?
+            .into_iter()
+            .filter(|e| clouds.contains(&cloud_name(&e.src)) && clouds.contains(&cloud_name(&e.tgt)))
+            .map(|e| e.name)
+            .collect();
+        pairs.retain(|p| names.contains(&p.name));
+        if pairs.is_empty() {
+            return Err(TrainError::Config(format!("no pair of {} is made only of the clouds {}", a.pairs.display(), clouds.join(", "))));
+        }
+    }
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
     let report = run_eval(&a.weights, model, settings, &pairs, |r| {
         bar.set_message(r.name.clone());
@@ -387,6 +477,55 @@ fn plot(a: PlotArgs) -> Result<(), TrainError> {
     Ok(())
 }
 
+fn pairs(a: PairsArgs) -> Result<(), TrainError> {
+    let mut cfg = TrainConfig { voxel: a.voxel, seed: a.seed, ..TrainConfig::default() };
+    a.pairs.apply(&mut cfg);
+    cfg.validate()?;
+    let source = source_for(&a.pairs.spec(None), &cfg)?;
+    eprintln!("data: {}", source.describe());
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(a.seed);
+    let names = cofinet_train::calibrate::write_pairs(source.as_ref(), 0, a.count, "indoor-rgbd", 1.5 * cfg.voxel as f64, &a.out, |p| prepare_pair(&p, &cfg, &mut rng))?;
+    println!("{} pairs written to {}", names.len(), a.out.join("pairs.json").display());
+    Ok(())
+}
+
+fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
+    use cofinet_train::calibrate::{choose, score, sweep};
+    let settings = settings_for(&a.weights, None);
+    let (model, pairs) = load_inputs(&a.weights, &a.pairs, None, &a.kinds, &settings, 1.0)?;
+    let current = settings.confidence;
+    let bar = ProgressBar::new(pairs.len() as u64);
+    let report = run_eval(&a.weights, model, settings, &pairs, |r| {
+        bar.set_message(r.name.clone());
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let scored = sweep(&report.pairs);
+    let chosen = choose(&scored, a.precision);
+    let now = score(&current, &report.pairs);
+    if a.json {
+        let mut best: Vec<_> = scored.iter().filter(|s| s.precision() >= a.precision).copied().collect();
+        best.sort_by(|x, y| y.recall().total_cmp(&x.recall()));
+        best.truncate(20);
+        let v = serde_json::json!({ "pairs": report.pairs.len(), "registered": now.registered, "precision_asked": a.precision, "current": now, "chosen": chosen, "best": best });
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| TrainError::Config(e.to_string()))?);
+        return Ok(());
+    }
+    print!("{}", format_table(&report));
+    let line = |name: &str, s: &cofinet_train::calibrate::Scored| {
+        println!(
+            "{name:<9} inliers >= {:<4} fraction >= {:<5} ICP fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
+            s.min_inliers, s.min_inlier_fraction, s.min_icp_fitness, s.flagged, s.right, s.registered, s.precision(), s.recall()
+        )
+    };
+    line("current", &now);
+    match &chosen {
+        Some(c) => line("chosen", c),
+        None => println!("no rule of the grid reaches precision {} on these pairs", a.precision),
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -394,6 +533,8 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Export(a) => export(a),
         Command::Plot(a) => plot(a),
+        Command::Pairs(a) => pairs(a),
+        Command::Calibrate(a) => calibrate(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -101,6 +101,53 @@ pub fn read_benchmark_layout(dir: &Path) -> Result<Vec<FolderPair>, DataError> {
     Ok(pairs)
 }
 
+/// The entries of `dir/pairs.json`, or else of the 3DMatch benchmark layout of `dir`, of the given kinds
+/// (empty = all); an error when none is left.
+pub fn read_entries(dir: &Path, kinds: &[String]) -> Result<Vec<FolderPair>, DataError> {
+    let entries: Vec<FolderPair> = if dir.join("pairs.json").is_file() {
+        read_pairs_json(dir, kinds)?
+    } else {
+        let all = read_benchmark_layout(dir)?;
+        if all.is_empty() {
+            return Err(DataError::Empty(format!("{}: neither a pairs.json nor a 3DMatch benchmark layout (scene folders with gt.log)", dir.display())));
+        }
+        all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect()
+    };
+    if entries.is_empty() {
+        return Err(DataError::Empty(format!("{}: no pair of kinds {kinds:?}", dir.display())));
+    }
+    Ok(entries)
+}
+
+/// A cloud's name for hold-out lists: its file name without the extension (`3dmatch_hotel3_cloud_bin_15`).
+pub fn cloud_name(path: &str) -> String {
+    Path::new(path).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.to_string())
+}
+
+/// The distinct clouds (sources and targets) of a folder's pairs, voxelised, in first-seen order, except the
+/// ones named in `hold_out` (see [`cloud_name`]); every held-out name must name a cloud of the folder, so a
+/// typo cannot leak a cloud into training.
+pub fn distinct_clouds(dir: &Path, kinds: &[String], voxel: f32, hold_out: &[String]) -> Result<Vec<(String, Vec<[f32; 3]>)>, DataError> {
+    let entries = read_entries(dir, kinds)?;
+    let mut paths: Vec<&str> = Vec::new();
+    for e in &entries {
+        for p in [e.src.as_str(), e.tgt.as_str()] {
+            if !paths.contains(&p) {
+                paths.push(p);
+            }
+        }
+    }
+    if let Some(unknown) = hold_out.iter().find(|h| !paths.iter().any(|p| cloud_name(p) == **h)) {
+        let names: Vec<String> = paths.iter().map(|p| cloud_name(p)).collect();
+        return Err(DataError::Empty(format!("held-out cloud '{unknown}' is not a cloud of {} (clouds: {})", dir.display(), names.join(", "))));
+    }
+    let kept: Vec<&str> = paths.into_iter().filter(|p| !hold_out.contains(&cloud_name(p))).collect();
+    if kept.is_empty() {
+        return Err(DataError::Empty(format!("{}: every cloud is held out", dir.display())));
+    }
+    kept.into_iter().map(|p| Ok((cloud_name(p), read_cloud(&dir.join(p), voxel)?))).collect()
+}
+
 impl FolderSource {
     /// Loads `dir/pairs.json`, or else the 3DMatch benchmark layout of `dir` (kinds filter, empty = all), and
     /// voxelises every cloud at `voxel`.
@@ -110,18 +157,7 @@ impl FolderSource {
 
     /// As [`Self::open`], with the voxel chosen per cloud from its raw points (0 = keep every point).
     pub fn open_with(dir: &Path, kinds: &[String], voxel: impl Fn(&[[f32; 3]]) -> f32) -> Result<Self, DataError> {
-        let entries = if dir.join("pairs.json").is_file() {
-            read_pairs_json(dir, kinds)?
-        } else {
-            let all = read_benchmark_layout(dir)?;
-            if all.is_empty() {
-                return Err(DataError::Empty(format!("{}: neither a pairs.json nor a 3DMatch benchmark layout (scene folders with gt.log)", dir.display())));
-            }
-            all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect()
-        };
-        if entries.is_empty() {
-            return Err(DataError::Empty(format!("{}: no pair of kinds {kinds:?}", dir.display())));
-        }
+        let entries = read_entries(dir, kinds)?;
         let pairs = entries
             .iter()
             .map(|e| Ok(TrainPair { name: e.name.clone(), src: read_cloud_with(&dir.join(&e.src), &voxel)?, tgt: read_cloud_with(&dir.join(&e.tgt), &voxel)?, gt: e.gt() }))
@@ -180,5 +216,30 @@ mod tests {
         std::fs::create_dir_all(&empty).expect("empty dir");
         assert!(FolderSource::open(&empty, &[], 0.0).expect_err("no layout").to_string().contains("neither"));
         std::fs::remove_dir_all(&root).ok();
+    }
+
+    /// Crop clouds: every distinct cloud once, held-out ones never, and a held-out name that names no cloud
+    /// is an error (a typo must not leak the cloud into training).
+    #[test]
+    fn distinct_clouds_skip_the_held_out_ones() {
+        let dir = std::env::temp_dir().join(format!("cofinet-holdout-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        for (i, name) in ["a", "b", "c"].iter().enumerate() {
+            let pts: Vec<[f32; 3]> = (0..20).map(|k| [k as f32 * 0.1, i as f32, 0.0]).collect();
+            write_ply(dir.join(format!("{name}.ply")), &pts, PlyFormat::BinaryLittleEndian).expect("ply");
+        }
+        let id = "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]";
+        let entry = |n: &str, s: &str, t: &str| format!(r#"{{"name":"{n}","src":"{s}.ply","tgt":"{t}.ply","T_src_to_tgt":{id},"kind":"indoor-rgbd"}}"#);
+        std::fs::write(dir.join("pairs.json"), format!("[{},{},{}]", entry("ab", "a", "b"), entry("cb", "c", "b"), entry("ca", "c", "a"))).expect("pairs.json");
+        let names = |held: &[&str]| -> Vec<String> {
+            let held: Vec<String> = held.iter().map(|s| s.to_string()).collect();
+            distinct_clouds(&dir, &[], 0.0, &held).expect("clouds").into_iter().map(|c| c.0).collect()
+        };
+        assert_eq!(names(&[]), ["a", "b", "c"]);
+        assert_eq!(names(&["b"]), ["a", "c"]);
+        let e = distinct_clouds(&dir, &[], 0.0, &["d".to_string()]).expect_err("unknown held-out cloud");
+        assert!(e.to_string().contains("'d'"), "{e}");
+        assert!(distinct_clouds(&dir, &[], 0.0, &["a".into(), "b".into(), "c".into()]).is_err(), "all held out");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

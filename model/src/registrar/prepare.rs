@@ -1,0 +1,137 @@
+//! Stage 1, on the CPU before the device: the clouds brought to the scale the network knows, checked,
+//! voxelised, capped, and the KPConv pyramid built. The [`PreparedPair`] is a value to keep: the network
+//! and the pose stages take it.
+
+use super::error::RegistrarError;
+use super::settings::{RegistrarSettings, scene_scale};
+use cofinet::geometry::se3::{scale_points, scale_translation};
+use cofinet::geometry::{Pyramid, grid_subsample, voxel};
+use nalgebra::Matrix4;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// A pair after the CPU preparation: checked, voxelised, capped, with its pyramid.
+#[derive(Debug, Clone)]
+pub struct PreparedPair {
+    /// For each kept src point, its index in the input.
+    pub src_idx: Vec<usize>,
+    /// Kept src points.
+    pub src: Vec<[f32; 3]>,
+    /// For each kept tgt point, its index in the input.
+    pub tgt_idx: Vec<usize>,
+    /// Kept tgt points.
+    pub tgt: Vec<[f32; 3]>,
+    /// The KPConv pyramid of the kept points.
+    pub pyramid: Pyramid,
+    /// Time of checks, voxelisation and cap.
+    pub prepare_us: u64,
+    /// Time of the pyramid.
+    pub pyramid_us: u64,
+    /// Factor the input was multiplied by before voxelisation (1 unless an object scan was scaled up); the
+    /// kept points and the pyramid are in scaled units, `Registration`s in the input's.
+    pub scale: f32,
+}
+
+impl PreparedPair {
+    /// A transform of the input's units in the prepared (scaled) units: the translation times `scale`.
+    pub fn to_prepared_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+        scale_translation(t, self.scale as f64)
+    }
+
+    /// A transform of the prepared units in the input's: the translation divided by `scale`.
+    pub fn to_input_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+        scale_translation(t, 1.0 / self.scale as f64)
+    }
+}
+
+/// Input points, borrowed as given or owned when scaled.
+type Points<'a> = std::borrow::Cow<'a, [[f32; 3]]>;
+
+impl RegistrarSettings {
+    /// The CPU part before the device: checks, voxelisation, cap and pyramid. Needs no network, so it can run
+    /// on another thread while the device works on the previous pair.
+    pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
+        let t = Instant::now();
+        // Step 1: object scans scaled up, LiDAR scans down, to the scale the network knows (one factor for both).
+        // The extents are measured once here (a pass over every point) and scaled for the checks of `prepare`.
+        let (src_diag, tgt_diag) = (voxel::diagonal(src), voxel::diagonal(tgt));
+        let scale = scene_scale(src_diag, tgt_diag, self);
+        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scale_points(src, scale).into(), scale_points(tgt, scale).into()) };
+        // Step 2: checks, voxel grid, cap; then the pyramid.
+        let (src_idx, src_pts) = prepare("src", &src, src_diag * scale, self, self.seed)?;
+        let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
+        let prepare_us = t.elapsed().as_micros() as u64;
+        let t = Instant::now();
+        let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
+        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64, scale })
+    }
+}
+
+/// Median distance to the nearest other point over a deterministic subset of up to 2000 points.
+fn median_spacing(points: &[[f32; 3]]) -> f32 {
+    let Ok(tree) = kiddo_tree(points) else { return 0.0 };
+    let step = (points.len() / 2000).max(1);
+    let mut d: Vec<f32> = points
+        .iter()
+        .step_by(step)
+        .map(|p| {
+            let nn = tree.query(p).nearest_n::<kiddo::SquaredEuclidean<f32>>(std::num::NonZero::<usize>::MIN.saturating_add(1)).execute();
+            nn.get(1).map(|h| h.distance.sqrt()).unwrap_or(0.0)
+        })
+        .collect();
+    d.sort_by(f32::total_cmp);
+    d.get(d.len() / 2).copied().unwrap_or(0.0)
+}
+
+fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, String> {
+    kiddo::ImmutableKdTree::new_from_slice(points).map_err(|e| format!("{e:?}"))
+}
+
+/// Checks a cloud, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
+/// for each, its index in the input (for voxelised clouds: the first input point of its cell).
+fn prepare(name: &str, points: &[[f32; 3]], diag: f32, s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
+    let bad = |m: String| Err(RegistrarError::InvalidInput(format!("{name}: {m}")));
+    // Step 1: basic checks.
+    if points.len() < 3 {
+        return bad(format!("{} points; at least 3 are needed", points.len()));
+    }
+    if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+        return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
+    }
+    // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
+    let v = s.voxel_size;
+    if diag < 10.0 * v {
+        return bad(format!(
+            "the cloud spans only {diag:.4} m, {:.1} voxels of {v} m (preset {}): scale it to metres of a real scene or use a smaller voxel",
+            diag / v,
+            s.preset
+        ));
+    }
+    if diag > 20_000.0 * v {
+        return bad(format!(
+            "the cloud spans {diag:.1} m, {:.0} voxels of {v} m (preset {}): are the coordinates in millimetres? Scale by 0.001, or use the outdoor preset for LiDAR",
+            diag / v,
+            s.preset
+        ));
+    }
+    // Step 3: voxelise clouds denser than the voxel (pre-voxelised fragments pass through unchanged).
+    let (mut idx, mut pts): (Vec<usize>, Vec<[f32; 3]>) = if median_spacing(points) < 0.7 * v {
+        let kept = grid_subsample(points, v);
+        let first = cofinet::geometry::voxel_filter_indices(points, v);
+        (first, kept)
+    } else {
+        ((0..points.len()).collect(), points.to_vec())
+    };
+    // Step 4: deterministic cap.
+    if pts.len() > s.max_points {
+        let mut order: Vec<usize> = (0..pts.len()).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        order.truncate(s.max_points);
+        order.sort_unstable();
+        idx = order.iter().map(|&i| idx[i]).collect();
+        pts = order.iter().map(|&i| pts[i]).collect();
+    }
+    Ok((idx, pts))
+}

@@ -1,0 +1,168 @@
+//! What shapes a registration: the network's architecture and matcher settings, the input voxel and cap,
+//! RANSAC and ICP, the confidence rule, and the scene-scale rules; one preset per kind of data.
+
+use super::verdict::ConfidenceRule;
+use crate::config::ModelConfig;
+use crate::pipeline::MatchSettings;
+use cofinet::geometry::PyramidSettings;
+use cofinet::registration::{IcpSettings, RansacSettings};
+
+/// Everything that shapes a registration, with the paper's defaults per preset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegistrarSettings {
+    /// Preset name, for logs and errors.
+    pub preset: &'static str,
+    /// Network architecture (must match the weights).
+    pub model: ModelConfig,
+    /// Test-time matcher settings (pyramid, tau_c, tau_m, patch size, Sinkhorn iterations).
+    pub matcher: MatchSettings,
+    /// Input voxel size in metres: denser clouds are grid-subsampled to it first.
+    pub voxel_size: f32,
+    /// At most this many points per cloud after voxelisation (a seeded random subset beyond).
+    pub max_points: usize,
+    /// Correspondences sampled by confidence for RANSAC (the benchmark's N).
+    pub samples: usize,
+    /// Robust pose estimation; `None` fits Kabsch/SVD on all correspondences weighted by c_global.
+    pub ransac: Option<RansacSettings>,
+    /// ICP refinement of the pose on the prepared clouds (voxelised, capped; prepared units, so object and
+    /// LiDAR scans use the same distances); `None` returns the RANSAC pose as it is.
+    pub icp: Option<IcpSettings>,
+    /// When a pose counts as confident (see [`ConfidenceRule`]).
+    pub confidence: ConfidenceRule,
+    /// Whether to return the correspondences.
+    pub return_correspondences: bool,
+    /// Seed of every random choice (cap, patch overflow, sampling, RANSAC).
+    pub seed: u64,
+    /// Object scans: when both clouds span less than [`OBJECT_BELOW_M`] (a scanned object, e.g. the 15 cm
+    /// Stanford bunny, far below the scale the network was trained at), both are scaled by one factor so the
+    /// larger spans this many metres, registered, and the transform is scaled back. `None` registers them as
+    /// given (and clouds too small for the voxel are refused).
+    pub object_span: Option<f32>,
+    /// LiDAR scans: when both clouds span between [`LIDAR_ABOVE_M`] and [`LIDAR_BELOW_M`] (outdoor scans; above
+    /// that, coordinates in millimetres are the likelier cause and are refused), both are scaled by
+    /// `voxel_size / lidar_voxel`, so that a cell of `lidar_voxel` metres (the reference's 0.3 m for KITTI)
+    /// becomes one network voxel; the pose is scaled back. `None` registers them as given.
+    pub lidar_voxel: Option<f32>,
+    /// Apply the `lidar_voxel` scale whatever the extent (an outdoor request to a service with indoor
+    /// weights); without `lidar_voxel` it does nothing.
+    pub lidar_always: bool,
+}
+
+/// Clouds whose bounding-box diagonals are both below this many metres count as object scans.
+pub const OBJECT_BELOW_M: f32 = 1.0;
+/// Clouds whose bounding-box diagonals are both above this many metres count as LiDAR scans...
+pub const LIDAR_ABOVE_M: f32 = 30.0;
+/// ... up to this many.
+pub const LIDAR_BELOW_M: f32 = 1000.0;
+
+impl RegistrarSettings {
+    /// Indoor RGB-D fragments (3DMatch): 2.5 cm voxels, 30k points, N = 5000, RANSAC 5 cm.
+    pub fn indoor_3dmatch() -> Self {
+        Self {
+            preset: "indoor_3dmatch",
+            model: ModelConfig::default(),
+            matcher: MatchSettings::default(),
+            voxel_size: 0.025,
+            max_points: 30_000,
+            samples: 5000,
+            ransac: Some(RansacSettings::default()),
+            icp: None,
+            confidence: ConfidenceRule::default(),
+            return_correspondences: false,
+            seed: 0,
+            object_span: Some(3.5),
+            lidar_voxel: Some(0.3),
+            lidar_always: false,
+        }
+    }
+
+    /// Indoor fragments at 5 cm voxels: the resolution the project's own weights are trained at (a network
+    /// trained on 2 CPU cores); RANSAC threshold two voxels, then point-to-plane ICP within one voxel, the
+    /// spacing of the voxelised clouds (on the 21 pairs of `../shared/data` it cut the mean rotation error of
+    /// the registered indoor pairs from 2.4 to about 1 degree and brought the ETH LiDAR pair from 6 to 0.1
+    /// degrees; two voxels did less on every kind; the reference presets leave it off, as the paper's protocol does).
+    pub fn indoor_light() -> Self {
+        let dl = 0.05;
+        let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
+        let ransac = RansacSettings { max_correspondence_distance: 2.0 * dl as f64, distance_check: Some(2.0 * dl as f64), ..RansacSettings::default() };
+        Self {
+            preset: "indoor_light",
+            model: ModelConfig { first_subsampling_dl: dl, ..ModelConfig::default() },
+            matcher: MatchSettings { pyramid, ..MatchSettings::default() },
+            voxel_size: dl,
+            max_points: 10_000,
+            samples: 5000,
+            ransac: Some(ransac),
+            icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
+            confidence: ConfidenceRule::default(),
+            return_correspondences: false,
+            seed: 0,
+            object_span: Some(3.5),
+            lidar_voxel: Some(0.3),
+            lidar_always: false,
+        }
+    }
+
+    /// Outdoor LiDAR scans (KITTI scale): 30 cm voxels, RANSAC 0.3 m with 4-point samples.
+    pub fn outdoor_kitti() -> Self {
+        let pyramid = PyramidSettings::kitti();
+        let model = ModelConfig { first_subsampling_dl: pyramid.first_subsampling_dl, conv_radius: pyramid.conv_radius, ..ModelConfig::default() };
+        Self {
+            preset: "outdoor_kitti",
+            model,
+            matcher: MatchSettings { pyramid, ..MatchSettings::default() },
+            voxel_size: 0.3,
+            max_points: 30_000,
+            samples: 5000,
+            ransac: Some(RansacSettings::kitti()),
+            icp: None,
+            confidence: ConfidenceRule::default(),
+            return_correspondences: false,
+            seed: 0,
+            object_span: None,
+            lidar_voxel: None,
+            lidar_always: false,
+        }
+    }
+
+    /// A preset by name: `indoor_3dmatch` (alias `indoor`, `3dmatch`), `indoor_light` (`light`) or
+    /// `outdoor_kitti` (`outdoor`, `kitti`).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "indoor_3dmatch" | "indoor" | "3dmatch" => Some(Self::indoor_3dmatch()),
+            "outdoor_kitti" | "outdoor" | "kitti" => Some(Self::outdoor_kitti()),
+            "indoor_light" | "light" => Some(Self::indoor_light()),
+            _ => None,
+        }
+    }
+}
+
+impl Default for RegistrarSettings {
+    fn default() -> Self {
+        Self::indoor_3dmatch()
+    }
+}
+
+impl RegistrarSettings {
+    /// The refinement used when a request asks for ICP and the preset has none: point-to-plane within one voxel.
+    pub fn default_icp(&self) -> IcpSettings {
+        IcpSettings { max_correspondence_distance: self.voxel_size, ..IcpSettings::default() }
+    }
+}
+
+/// The factor applied to both clouds before voxelisation: object scans up to `object_span` metres, LiDAR
+/// scans down to `lidar_voxel` cells per network voxel (see [`RegistrarSettings`]), else 1.
+/// `a`, `b`: the bounding-box diagonals of the two clouds.
+pub fn scene_scale(a: f32, b: f32, s: &RegistrarSettings) -> f32 {
+    let (small, large) = (a.min(b), a.max(b));
+    // NaN or zero extents fall through to the checks of `prepare`, which name the problem.
+    if !(small > 0.0 && large.is_finite()) {
+        return 1.0;
+    }
+    match (s.object_span, s.lidar_voxel) {
+        (Some(span), _) if large < OBJECT_BELOW_M => span / large,
+        (_, Some(cell)) if cell > 0.0 && (s.lidar_always || (small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M)) => s.voxel_size / cell,
+        _ => 1.0,
+    }
+}
+
