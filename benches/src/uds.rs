@@ -60,8 +60,8 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
         }
         let (src, tgt) = (src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0);
         let engine_start = Instant::now();
-        let input = RegisterInput { request_id: h.request_id, src, tgt, options: Default::default(), prepared: None };
-        let mut r = match echo.register(&input) {
+        let input = RegisterInput { job_id: h.request_id, request_id: h.request_id, src, tgt, options: Default::default(), prepared: None };
+        let mut r = match echo.register(&input).map(|o| o.output) {
             Ok(out) => {
                 let mut r = ResponseHeader { request_id: h.request_id, inliers: out.inliers, ..ResponseHeader::default() };
                 for (row, t) in out.transform.iter().zip(r.transform.chunks_exact_mut(4)) {

@@ -7,7 +7,8 @@
 //! the device.
 
 use crate::clouds::Clouds;
-use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
+use cofinet_model::registrar::PreparedPair;
 use crate::validate::Rejection;
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -58,13 +59,13 @@ pub struct Pipeline {
 
 struct Staged {
     job: Job,
-    prepared: Result<Option<Prepared>, Rejection>,
+    prepared: Result<Option<PreparedPair>, Rejection>,
     prepare_us: u64,
 }
 
 struct Done {
     staged: Staged,
-    output: Result<RegisterOutput, Rejection>,
+    output: Result<EngineOutput, Rejection>,
     queue_us: u64,
     device_us: u64,
 }
@@ -95,8 +96,8 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, EngineError>) -> Result<
     }
 }
 
-fn input<'a>(job: &'a Job, prepared: Option<&'a Prepared>) -> RegisterInput<'a> {
-    RegisterInput { request_id: job.request_id, src: job.clouds.src(), tgt: job.clouds.tgt(), options: job.options, prepared }
+fn input<'a>(job: &'a Job, prepared: Option<&'a PreparedPair>) -> RegisterInput<'a> {
+    RegisterInput { job_id: job.id, request_id: job.request_id, src: job.clouds.src(), tgt: job.clouds.tgt(), options: job.options, prepared }
 }
 
 fn cancelled() -> Rejection {
@@ -234,13 +235,13 @@ fn finish_loop(
     for d in done {
         let start = Instant::now();
         let Done { staged, output, queue_us, device_us } = d;
-        let outcome = output.and_then(|mut o| {
+        let outcome = output.and_then(|EngineOutput { output: mut o, matches }| {
             if cancel.load(Ordering::SeqCst) {
                 return Err(cancelled());
             }
             if let Some(s) = &stages {
                 let prepared = staged.prepared.as_ref().ok().and_then(|p| p.as_ref());
-                guarded("finish", || s.finish(&input(&staged.job, prepared), &mut o))?;
+                guarded("finish", || s.finish(&input(&staged.job, prepared), matches, &mut o))?;
             }
             o.timings.total = staged.prepare_us + device_us + micros(start);
             Ok(o)
@@ -260,17 +261,19 @@ mod tests {
     use super::*;
     use crate::engine::EchoEngine;
 
-    /// An engine whose prepare stage counts points and whose finish stage records that count.
+    /// An engine whose prepare stage voxelises the clouds and whose finish stage records how many source
+    /// points that kept, from the value the job carried.
     struct Staged3;
     struct Count;
 
     impl CpuStages for Count {
-        fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError> {
-            Ok(Box::new(input.src.len()))
+        fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError> {
+            cofinet_model::registrar::RegistrarSettings::indoor_light().prepare(input.src, input.tgt).map_err(|e| EngineError::Failed(e.to_string()))
         }
-        fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError> {
-            let n = input.prepared.and_then(|p| p.downcast_ref::<usize>()).ok_or(EngineError::Failed("no prepared".into()))?;
-            output.inliers = *n as u32 * 10;
+        fn finish(&self, input: &RegisterInput<'_>, matches: Option<cofinet_model::registrar::MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+            assert!(matches.is_none(), "the echo engine computes no correspondences");
+            let n = input.prepared.ok_or(EngineError::Failed("no prepared".into()))?.src.len();
+            output.inliers = n as u32;
             Ok(())
         }
     }
@@ -279,7 +282,7 @@ mod tests {
         fn describe(&self) -> EngineInfo {
             EngineInfo::default()
         }
-        fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+        fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
             assert!(input.prepared.is_some(), "prepare ran first");
             EchoEngine::new().register(input)
         }
@@ -288,8 +291,9 @@ mod tests {
         }
     }
 
+    /// A 4 m x 4 m grid of 10 cm cells: 1,600 points, all kept by a 5 cm voxel.
     fn job(id: u64) -> Job {
-        let src: Vec<[f32; 3]> = (0..5).map(|i| [i as f32, 0.0, 1.0]).collect();
+        let src: Vec<[f32; 3]> = (0..1600).map(|i| [(i % 40) as f32 * 0.1, (i / 40) as f32 * 0.1, 0.1 * (i % 3) as f32]).collect();
         let clouds = Clouds::Owned { tgt: src.clone(), src };
         Job { id, request_id: id, clouds, options: Default::default(), received: Instant::now() }
     }
@@ -320,7 +324,7 @@ mod tests {
         let ids: Vec<u64> = (0..3)
             .map(|_| {
                 let r = p.result_timeout(Duration::from_secs(5)).expect("result");
-                assert_eq!(r.outcome.as_ref().map(|o| o.inliers), Ok(50));
+                assert_eq!(r.outcome.as_ref().map(|o| o.inliers), Ok(1600));
                 r.id
             })
             .collect();

@@ -1,6 +1,6 @@
 //! An engine without a network, for tests and wiring checks.
 
-use super::{Engine, EngineError, EngineInfo, RegisterInput, RegisterOutput};
+use super::{Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use cofinet_protocol::Correspondence;
 
 /// Answers with the translation that maps the source centroid onto the target centroid, deterministically
@@ -10,8 +10,8 @@ use cofinet_protocol::Correspondence;
 /// use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
 /// let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 /// let tgt = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
-/// let input = RegisterInput { request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
-/// let out = EchoEngine::new().register(&input).unwrap();
+/// let input = RegisterInput { job_id: 0, request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
+/// let out = EchoEngine::new().register(&input).unwrap().output;
 /// assert_eq!(out.transform[0][3], 1.0);
 /// ```
 #[derive(Debug, Default, Clone)]
@@ -79,7 +79,7 @@ impl Engine for EchoEngine {
         EngineInfo { name: "echo".into(), device: "none".into(), weights: "none (centroid translation)".into() }
     }
 
-    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
-        Ok(echo(input))
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
+        Ok(echo(input).into())
     }
 }

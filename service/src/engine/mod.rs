@@ -12,7 +12,9 @@ mod types;
 pub use echo::EchoEngine;
 pub use model::{ModelEngine, SHIPPED_PRESET, SHIPPED_WEIGHTS, shipped_weights};
 pub use slow::SlowEngine;
-pub use types::{EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+pub use types::{EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
+
+use cofinet_model::registrar::{MatchOutput, PreparedPair};
 
 use crate::Config;
 use std::sync::Arc;
@@ -23,7 +25,7 @@ pub trait Engine: Send {
     fn describe(&self) -> EngineInfo;
 
     /// Registers one validated pair (the device part when [`Engine::cpu_stages`] is `Some`).
-    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError>;
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError>;
 
     /// CPU stages to run on their own threads around [`Engine::register`]; `None` (the default) runs
     /// everything in `register`.
@@ -32,14 +34,15 @@ pub trait Engine: Send {
     }
 }
 
-/// CPU work before and after the device, shared by the pipeline's threads.
+/// CPU work before and after the device, shared by the pipeline's threads. The values travel with the
+/// job, so nothing is kept on the side.
 pub trait CpuStages: Send + Sync {
-    /// Before the device (e.g. the pyramid). The value reaches `register` and `finish` as
+    /// Before the device (checks, voxel grid, pyramid). The value reaches `register` and `finish` as
     /// [`RegisterInput::prepared`].
-    fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError>;
+    fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError>;
 
-    /// After the device (e.g. RANSAC on the correspondences `register` left in `output`).
-    fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError>;
+    /// After the device: the pose from the correspondences `register` returned in [`EngineOutput::matches`].
+    fn finish(&self, input: &RegisterInput<'_>, matches: Option<MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError>;
 }
 
 /// Builds the engine `config.engine` names: `model` (CoFiNet), `echo` or `slow` (wiring tests).

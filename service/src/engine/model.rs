@@ -1,15 +1,13 @@
 //! The CoFiNet engine: a [`Registrar`] resident on its device. The pyramid (before) and RANSAC (after) run
 //! as [`CpuStages`] on the pipeline's CPU threads, so they overlap the network of neighbouring requests.
 
-use super::{CpuStages, Engine, EngineError, EngineInfo, Prepared, RegisterInput, RegisterOutput};
+use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
 use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::pipeline::MatchOutput;
-use cofinet_model::registrar::{PreparedPair, Registrar, RegistrarError, RegistrarSettings};
+use cofinet_model::registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
 use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// The weights the project ships, and the preset they were trained for.
 pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
@@ -27,9 +25,6 @@ pub fn shipped_weights() -> Option<PathBuf> {
     [here, checkout].into_iter().find(|p| p.is_file())
 }
 
-/// Network results waiting for their RANSAC, by request id.
-type Pending = Arc<Mutex<HashMap<u64, MatchOutput>>>;
-
 /// CoFiNet behind the service.
 pub struct ModelEngine {
     registrar: Registrar,
@@ -40,7 +35,6 @@ pub struct ModelEngine {
 /// The CPU halves of a registration.
 struct ModelStages {
     settings: RegistrarSettings,
-    pending: Pending,
 }
 
 impl ModelEngine {
@@ -62,7 +56,7 @@ impl ModelEngine {
         let registrar = Registrar::new(settings.clone(), &weights, &device.device).map_err(|e| EngineError::Unavailable(e.to_string()))?;
         tracing::info!(weights = %weights.display(), preset = %preset, device = %device.description, "model engine ready");
         let info = EngineInfo { name: "model".into(), device: device.description, weights: format!("{} ({preset})", weights.display()) };
-        Ok(Self { registrar, stages: Arc::new(ModelStages { settings, pending: Arc::default() }), info })
+        Ok(Self { registrar, stages: Arc::new(ModelStages { settings }), info })
     }
 }
 
@@ -110,16 +104,15 @@ impl ModelStages {
 }
 
 impl CpuStages for ModelStages {
-    fn prepare(&self, input: &RegisterInput<'_>) -> Result<Prepared, EngineError> {
+    fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError> {
         let s = self.settings_for(&input.options)?;
-        Ok(Box::new(s.prepare(input.src, input.tgt).map_err(rejected)?))
+        s.prepare(input.src, input.tgt).map_err(rejected)
     }
 
-    fn finish(&self, input: &RegisterInput<'_>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+    fn finish(&self, input: &RegisterInput<'_>, matches: Option<MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError> {
         let s = self.settings_for(&input.options)?;
         let prepared = prepared(input)?;
-        let matches = self.pending.lock().map_err(|_| EngineError::Failed("poisoned".into()))?.remove(&input.request_id);
-        let matches = matches.ok_or_else(|| EngineError::Failed("network result missing".into()))?;
+        let matches = matches.ok_or_else(|| EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id)))?;
         let t = std::time::Instant::now();
         // RANSAC, then ICP when the preset or the request asks for it.
         let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
@@ -135,6 +128,7 @@ impl CpuStages for ModelStages {
         output.confidence = reg.fitness as f32;
         output.confident = reg.confident();
         output.doubt = reg.verdict.doubt().map(ToString::to_string);
+        tracing::debug!(job = input.job_id, request = input.request_id, confident = output.confident, inliers = reg.inliers, "pose estimated");
         output.timings.ransac = t.elapsed().as_micros() as u64;
         output.correspondences = reg
             .correspondences
@@ -147,7 +141,7 @@ impl CpuStages for ModelStages {
 }
 
 fn prepared<'a>(input: &RegisterInput<'a>) -> Result<&'a PreparedPair, EngineError> {
-    input.prepared.and_then(|p| p.downcast_ref::<PreparedPair>()).ok_or_else(|| EngineError::Failed("prepare stage did not run".into()))
+    input.prepared.ok_or_else(|| EngineError::Failed(format!("job {}: the prepare stage did not run", input.job_id)))
 }
 
 impl Engine for ModelEngine {
@@ -155,12 +149,13 @@ impl Engine for ModelEngine {
         self.info.clone()
     }
 
-    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
         // Direct callers (no pipeline) get the CPU stages run here, before and after.
-        let local: Option<Prepared> = if input.prepared.is_none() { Some(self.stages.prepare(input)?) } else { None };
-        let input = RegisterInput { request_id: input.request_id, src: input.src, tgt: input.tgt, options: input.options, prepared: input.prepared.or(local.as_ref()) };
+        let local: Option<PreparedPair> = if input.prepared.is_none() { Some(self.stages.prepare(input)?) } else { None };
+        let input = RegisterInput { prepared: input.prepared.or(local.as_ref()), ..*input };
         let prepared = prepared(&input)?;
         let m = self.registrar.run_network(prepared).map_err(rejected)?;
+        tracing::debug!(job = input.job_id, request = input.request_id, correspondences = m.fine.len(), "network done");
         let t = &m.timings;
         let timings = StageTimings {
             pyramid: prepared.prepare_us + prepared.pyramid_us,
@@ -174,12 +169,12 @@ impl Engine for ModelEngine {
             extraction: t.extraction_us,
             ..StageTimings::default()
         };
-        self.stages.pending.lock().map_err(|_| EngineError::Failed("poisoned".into()))?.insert(input.request_id, m);
-        let mut out = RegisterOutput { timings, ..RegisterOutput::default() };
+        let mut output = RegisterOutput { timings, ..RegisterOutput::default() };
         if local.is_some() {
-            self.stages.finish(&input, &mut out)?;
+            self.stages.finish(&input, Some(m), &mut output)?;
+            return Ok(output.into());
         }
-        Ok(out)
+        Ok(EngineOutput { output, matches: Some(m) })
     }
 
     fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
@@ -192,7 +187,7 @@ mod tests {
     use super::*;
 
     fn stages(preset: &str) -> ModelStages {
-        ModelStages { settings: RegistrarSettings::preset(preset).expect("preset"), pending: Arc::default() }
+        ModelStages { settings: RegistrarSettings::preset(preset).expect("preset") }
     }
 
     /// An outdoor request to the shipped indoor weights is registered as LiDAR (scaled to the 0.3 m voxel);

@@ -1,6 +1,6 @@
 //! The echo engine with a fixed delay, for queue, Busy and kill tests.
 
-use super::{Engine, EngineError, EngineInfo, RegisterInput, RegisterOutput, echo::echo};
+use super::{Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, echo::echo};
 use std::time::Duration;
 
 /// Sleeps `delay` per request, then answers like [`EchoEngine`](super::EchoEngine).
@@ -25,8 +25,8 @@ impl Engine for SlowEngine {
         }
     }
 
-    fn register(&mut self, input: &RegisterInput<'_>) -> Result<RegisterOutput, EngineError> {
+    fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
         std::thread::sleep(self.delay);
-        Ok(echo(input))
+        Ok(echo(input).into())
     }
 }

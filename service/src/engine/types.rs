@@ -1,15 +1,15 @@
 //! What goes into and out of an engine.
 
+use cofinet_model::registrar::{MatchOutput, PreparedPair};
 use cofinet_protocol::{Correspondence, RegisterOptions, StageTimings};
-use std::any::Any;
-
-/// A value of [`CpuStages::prepare`](super::CpuStages::prepare), opaque to the service.
-pub type Prepared = Box<dyn Any + Send>;
 
 /// One validated registration request: both clouds have >= 3 finite points, are not degenerate and
 /// are within the service's limits.
 pub struct RegisterInput<'a> {
-    /// The request's id (for logs).
+    /// The service's own id of the job: unique while the service runs, the key of everything the stages
+    /// keep, and in every log line.
+    pub job_id: u64,
+    /// The client's request id: echoed back, never used as a key (two clients may use the same one).
     pub request_id: u64,
     /// Source points (metres).
     pub src: &'a [[f32; 3]],
@@ -18,12 +18,13 @@ pub struct RegisterInput<'a> {
     /// Options of the request, `preset` already resolved against the service default.
     pub options: RegisterOptions,
     /// Output of the prepare stage, if the engine has one.
-    pub prepared: Option<&'a Prepared>,
+    pub prepared: Option<&'a PreparedPair>,
 }
 
 impl std::fmt::Debug for RegisterInput<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RegisterInput")
+            .field("job_id", &self.job_id)
             .field("request_id", &self.request_id)
             .field("n_src", &self.src.len())
             .field("n_tgt", &self.tgt.len())
@@ -54,6 +55,21 @@ pub struct RegisterOutput {
     pub timings: StageTimings,
     /// Correspondences, returned when the request asked for them.
     pub correspondences: Vec<Correspondence>,
+}
+
+/// What the device stage hands the finish stage.
+#[derive(Debug, Default)]
+pub struct EngineOutput {
+    /// The result so far (complete for engines without CPU stages).
+    pub output: RegisterOutput,
+    /// The network's correspondences, which the finish stage turns into a pose.
+    pub matches: Option<MatchOutput>,
+}
+
+impl From<RegisterOutput> for EngineOutput {
+    fn from(output: RegisterOutput) -> Self {
+        Self { output, matches: None }
+    }
 }
 
 /// Name, device and weights of an engine.
