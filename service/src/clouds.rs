@@ -1,5 +1,7 @@
-//! The two point clouds of a job: owned, or read in place from the shared memory the client wrote them
-//! into (zero-copy: the server thread checks them there and the pipeline reads them there).
+//! The two point clouds of a job: owned, or a view of the shared memory the client wrote them into. The
+//! server thread never reads the points; the pipeline's first stage copies them out of shared memory once
+//! ([`Clouds::into_owned`]) and every check and stage reads that copy, so a client writing its request
+//! after sending it cannot change what was checked.
 
 use std::fmt;
 
@@ -17,6 +19,15 @@ pub enum Clouds {
 }
 
 impl Clouds {
+    /// The points in memory of the service's own: shared clouds are copied (one copy per cloud), owned
+    /// ones returned as they are.
+    pub fn into_owned(self) -> Self {
+        match self {
+            Clouds::Shared(s) => Clouds::Owned { src: s.src().to_vec(), tgt: s.tgt().to_vec() },
+            owned => owned,
+        }
+    }
+
     /// Source points.
     pub fn src(&self) -> &[[f32; 3]] {
         match self {

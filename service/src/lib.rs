@@ -1,9 +1,10 @@
 //! The cofinet registration daemon.
 //!
 //! [`run`] serves registrations over iceoryx2 (see `cofinet-protocol` for the wire format) until SIGINT /
-//! SIGTERM or an idle timeout. Requests are validated ([`validate`]) on the event-loop thread where they lie
-//! in shared memory, queued without a copy ([`clouds`]) and registered by an [`engine::Engine`] on its own
-//! thread ([`pipeline`]). The engine is chosen by [`engine::build`].
+//! SIGTERM or an idle timeout. The event-loop thread checks each request's header and length ([`validate`])
+//! and queues a view of its shared memory ([`clouds`]); the pipeline ([`pipeline`]) copies the points out
+//! once, checks the copy and registers it with an [`engine::Engine`] on its own threads. The engine is
+//! chosen by [`engine::build`].
 
 mod cleanup;
 pub mod cli;

@@ -1,15 +1,16 @@
 //! The worker threads: prepare (CPU) -> engine (device) -> finish (CPU), connected by channels.
 //!
-//! The points stay where the client wrote them: the server thread checks them in shared memory and hands
-//! the pipeline a [`Clouds::Shared`] view, keeping the `ActiveRequest` (which owns that memory) until the
-//! job comes back, and answering on it. Each stage is its own thread, so
+//! The server thread hands the pipeline a [`Clouds::Shared`] view of the client's shared memory, keeping
+//! the `ActiveRequest` (which owns that memory) until the job comes back, and answering on it. The
+//! prepare thread copies the points out once and checks the copy (the trust boundary: nothing reads the
+//! client's memory after that). Each stage is its own thread, so
 //! with [`CpuStages`] the pyramid of request k+1 and the RANSAC of request k-1 run while request k is on
 //! the device.
 
 use crate::clouds::Clouds;
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use cofinet_model::registrar::PreparedPair;
-use crate::validate::Rejection;
+use crate::validate::{Rejection, check_cloud};
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
@@ -189,12 +190,16 @@ impl Pipeline {
 }
 
 fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>, cancel: &AtomicBool) {
-    for job in jobs {
+    for mut job in jobs {
         let start = Instant::now();
-        let prepared = match &stages {
+        // The trust boundary: one copy out of the client's memory, then the checks on that copy.
+        job.clouds = job.clouds.into_owned();
+        let checked = check_cloud("src", job.clouds.src().as_flattened()).and_then(|()| check_cloud("tgt", job.clouds.tgt().as_flattened()));
+        let prepared = match (&stages, checked) {
             _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
-            Some(s) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
-            None => Ok(None),
+            (_, Err(r)) => Err(r),
+            (Some(s), Ok(())) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
+            (None, Ok(())) => Ok(None),
         };
         let staged = Staged { job, prepared, prepare_us: micros(start) };
         if out.send(staged).is_err() {

@@ -6,7 +6,7 @@ use crate::clouds::{Clouds, SharedClouds};
 use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
 use crate::pipeline::{Job, JobResult, Pipeline, WakerFactory};
-use crate::validate::{Rejection, check_cloud, check_header};
+use crate::validate::{Rejection, check_header};
 use crate::{Config, Stats};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, Preset, RequestHeader, ResponseFlags,
@@ -298,7 +298,14 @@ impl Loop<'_> {
         if self.draining {
             return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, "the service is shutting down"));
         }
+        // The payload's length is the client's word (its chunk header): bounded by what this service
+        // accepts before anything else, and no point is read on this thread.
         let payload = active.payload();
+        let most = 2 * self.config.limits.max_points as usize * FLOATS_PER_POINT;
+        if payload.len() > most {
+            let msg = format!("the payload holds {} floats, this service accepts at most {most} (2 x {} points)", payload.len(), self.config.limits.max_points);
+            return self.reject(&active, &header, received, Rejection::new(StatusCode::TooLarge, msg));
+        }
         let mut options = match check_header(&header, payload.len(), &self.config.limits) {
             Ok(o) => o,
             Err(r) => return self.reject(&active, &header, received, r),
@@ -307,15 +314,13 @@ impl Loop<'_> {
             let msg = format!("{} requests in flight, the queue holds {}", self.in_flight.len(), self.config.limits.queue_depth);
             return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, msg));
         }
-        // Zero-copy: the points are checked where the client wrote them and read there by the pipeline.
+        // No copy here: the pipeline's prepare thread copies the points out of shared memory and checks them.
         let (src, tgt) = payload.split_at(header.n_src as usize * FLOATS_PER_POINT);
-        if let Err(r) = check_cloud("src", src).and_then(|()| check_cloud("tgt", tgt)) {
-            return self.reject(&active, &header, received, r);
-        }
         // SAFETY: `active` owns this payload and goes into `in_flight` below; it leaves it only after the
         // pipeline has handed this job back (`finish`), or after `Pipeline::cancel` has stopped every
-        // thread (`run`), or never (forgotten when the engine cannot be stopped). Nobody writes a sent
-        // request's payload. If `submit` fails the job comes back here and is dropped before `active`.
+        // thread (`run`), or never (forgotten when the engine cannot be stopped); the pipeline reads it once,
+        // to copy it (a client that writes it after sending changes only what that copy reads, never what
+        // was checked). If `submit` fails the job comes back here and is dropped before `active`.
         let shared = unsafe { SharedClouds::new(src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0) };
         if options.preset == Preset::Default {
             options.preset = self.default_preset;

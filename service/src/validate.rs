@@ -67,7 +67,7 @@ pub fn check_header(header: &RequestHeader, payload_len: usize, limits: &Limits)
     Ok(options)
 }
 
-/// Checks one cloud where it lies (in shared memory, say): every coordinate finite, not all points
+/// Checks one cloud (the service's own copy of it): every coordinate finite, not all points
 /// identical.
 ///
 /// ```

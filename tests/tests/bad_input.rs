@@ -50,6 +50,11 @@ fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
     let old = RequestHeader { version: 0, ..RequestHeader::new(2, 50, 50) };
     let err = client.register_raw(old, &payload).expect_err("version");
     assert_eq!(err.status(), Some(StatusCode::VersionMismatch), "{err}");
+    // A payload longer than the service accepts is refused on its length alone, whatever the counts say.
+    let long = vec![0.5f32; 2 * 1000 * 3 + 3];
+    let err = client.register_raw(RequestHeader::new(3, 50, 50), &long).expect_err("too long");
+    assert_eq!(err.status(), Some(StatusCode::TooLarge), "{err}");
+    assert!(err.to_string().contains("at most 6000"), "{err}");
 
     // Still serving, and counting.
     let ok = client.register(&good, &cloud(50, 1.0), &opts).unwrap_or_else(|e| panic!("{e}\n{}", service.log()));
@@ -57,7 +62,7 @@ fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
     let status = client.status().expect("status");
     assert!(status.ready);
     assert_eq!(status.requests_ok, 1);
-    assert_eq!(status.requests_failed, 8);
+    assert_eq!(status.requests_failed, 9);
     assert!(service.log().contains("rejected"), "logs name the rejection");
 }
 

@@ -1,5 +1,6 @@
 //! The real network behind the service: 4 client processes register concurrently through the model engine
-//! (the shipped weights), and each result equals the in-process `Registrar` result for the same input.
+//! (the shipped weights), and each result equals the in-process `Registrar` result for the same input;
+//! also when the processes use the same request ids at the same time.
 
 use burn::prelude::Device;
 use cofinet_model::registrar::{Registrar, RegistrarSettings};
@@ -36,5 +37,38 @@ fn four_client_processes_match_the_in_process_registrar() {
         let inliers = want.refinement.map_or(want.inliers, |r| r.inliers);
         assert_eq!(v["inliers"].as_u64(), Some(inliers as u64), "seed {seed}: inliers");
         assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
+    }
+}
+
+/// Four processes send their own clouds under the same request ids (1 and 2) at the same time: every answer
+/// carries the pose of the clouds of its own request, never another process's.
+#[test]
+fn the_same_request_ids_from_several_processes_get_their_own_poses() {
+    let weights = shipped_weights().expect("the shipped weights are part of the repository");
+    let env = Env::new("sameid");
+    let _service = env.start_service(&["--engine", "model", "--weights", &weights.to_string_lossy(), "--preset", SHIPPED_PRESET]);
+    let seeds = [21u64, 22, 23, 24];
+    let procs: Vec<_> = seeds
+        .iter()
+        .map(|s| {
+            let child = env.command("t-raw-client").args([s.to_string(), "2".into()]).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().expect("start t-raw-client");
+            cofinet_tests::Proc::new(child)
+        })
+        .collect();
+    let settings = RegistrarSettings::preset(SHIPPED_PRESET).expect("preset");
+    let registrar = Registrar::new(settings, &weights, &Device::flex()).expect("weights load");
+    for (mut proc, seed) in procs.into_iter().zip(seeds) {
+        let p = pair(seed);
+        let want = registrar.register(&p.src, &p.tgt).expect("in-process registration").transform;
+        assert!(proc.wait_exit(Duration::from_secs(300)).is_some(), "client {seed} hangs");
+        let (stdout, stderr) = proc.output();
+        let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+        assert_eq!(lines.len(), 2, "seed {seed}: {stdout} {stderr}");
+        for (v, id) in lines.iter().zip([1u64, 2]) {
+            assert_eq!(v["request_id"].as_u64(), Some(id));
+            let got: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone()).expect("4x4 transform");
+            let worst = (0..4).flat_map(|i| (0..4).map(move |j| (i, j))).map(|(i, j)| (got[i][j] - want[(i, j)]).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-9, "seed {seed}, request {id}: the answer is not the pose of its own clouds (off by {worst})");
+        }
     }
 }
