@@ -60,6 +60,10 @@ enum Cmd {
         /// Return the RANSAC pose unrefined (the paper's protocol).
         #[arg(long)]
         no_icp: bool,
+        /// Refuse clouds with NaN or infinite points instead of dropping those points (the default drops
+        /// them and reports how many, as for organised depth-camera clouds).
+        #[arg(long)]
+        keep_invalid: bool,
         /// Write the aligned source as binary PLY.
         #[arg(long, value_name = "OUT.ply")]
         save_aligned: Option<PathBuf>,
@@ -116,7 +120,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
         }
         Cmd::Register {
-            src, tgt, demo, seed, json, preset, voxel, samples, icp, no_icp, save_aligned, correspondences,
+            src, tgt, demo, seed, json, preset, voxel, samples, icp, no_icp, keep_invalid, save_aligned, correspondences,
         } => {
             let preset = match preset {
                 None => Preset::Default,
@@ -128,6 +132,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 samples: *samples,
                 icp: if *no_icp { Some(false) } else if *icp { Some(true) } else { None },
                 return_correspondences: correspondences.is_some(),
+                drop_invalid: !*keep_invalid,
                 deadline: None,
             };
             let (src_pts, tgt_pts, gt) = if *demo {
@@ -220,6 +225,8 @@ fn registration_json(r: &Registration) -> Value {
         "confidence": r.confidence,
         "confident": r.confident,
         "doubt": r.doubt,
+        "information": r.information,
+        "dropped": { "src": r.dropped[0], "tgt": r.dropped[1] },
         "correspondences": r.correspondences.len(),
         "timings_us": timings,
     })
@@ -240,6 +247,9 @@ fn print_registration(r: &Registration, status: Option<&ServiceStatus>) {
     );
     if let Some(d) = &r.doubt {
         println!("{d}");
+    }
+    if r.dropped != [0, 0] {
+        println!("dropped {} src / {} tgt points with a non-finite coordinate", r.dropped[0], r.dropped[1]);
     }
     println!("engine total {:.1} ms, service {:.1} ms", r.timings.total as f64 / 1e3, r.service_us as f64 / 1e3);
     if let Some(s) = status {

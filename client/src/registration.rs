@@ -21,6 +21,12 @@ pub struct Registration {
     pub confident: bool,
     /// Why not, when not confident (e.g. "not registered: no RANSAC hypothesis passed its checks").
     pub doubt: Option<String>,
+    /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres, in the
+    /// convention of Open3D's `get_information_matrix_from_point_clouds` and the 3DMatch `gt.info`: what a
+    /// pose-graph edge needs. Zero without a pose.
+    pub information: [[f64; 6]; 6],
+    /// Source and target points the service dropped for a non-finite coordinate.
+    pub dropped: [u32; 2],
     /// Engine stages (microseconds).
     pub timings: StageTimings,
     /// Queue wait in the service (microseconds).
@@ -42,6 +48,8 @@ impl Registration {
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
             doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty()).then(|| h.message.as_str().to_owned()),
+            information: std::array::from_fn(|i| std::array::from_fn(|j| h.information[i * 6 + j])),
+            dropped: h.dropped,
             timings: h.timings,
             queue_us: h.queue_us,
             service_us: h.service_us,

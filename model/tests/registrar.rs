@@ -43,10 +43,11 @@ fn bad_input_is_refused_with_a_reason() {
     let pair = make_pair(4, &PairSettings::default()).expect("synthetic pair");
     // Too few points.
     assert!(message(r.register(&pair.src[..2], &pair.tgt).expect_err("2 points")).contains("at least 3"));
-    // NaN.
+    // NaN, refused when the settings keep invalid points.
     let mut nan = pair.src.clone();
     nan[10][1] = f32::NAN;
-    assert!(message(r.register(&nan, &pair.tgt).expect_err("NaN")).contains("non-finite"));
+    let keep = Registrar::from_model(CoFiNet::new(&r.settings().model, 0, &Device::flex()), RegistrarSettings { drop_invalid: false, ..r.settings().clone() }, &Device::flex());
+    assert!(message(keep.register(&nan, &pair.tgt).expect_err("NaN")).contains("non-finite"));
     // Millimetres instead of metres.
     let mm: Vec<[f32; 3]> = pair.src.iter().map(|p| p.map(|v| v * 1000.0)).collect();
     assert!(message(r.register(&mm, &pair.tgt).expect_err("mm")).contains("millimetres"));
@@ -141,4 +142,39 @@ fn icp_refines_the_ransac_pose_with_the_shipped_preset() {
     assert!(r.iterations >= 1 && r.fitness > 0.3 && r.inlier_rmse < 0.1, "{r:?}");
     assert!(ra < 10.0 && ta < 0.3, "the shipped weights register this pair ({ra} deg, {ta} m)");
     assert!(rb <= ra + 0.2 && tb <= ta + 0.01 && rb < 2.0 && tb < 0.05, "ICP: {rb} deg {tb} m from {ra} deg {ta} m");
+}
+
+/// Non-finite points (an organised cloud's invalid pixels) are dropped by default and counted; the
+/// correspondences still index the clouds as given, and never a dropped point.
+#[test]
+fn non_finite_points_are_dropped_and_counted() {
+    let r = small_registrar();
+    let pair = make_pair(6, &PairSettings::default()).expect("synthetic pair");
+    let mut src = pair.src.clone();
+    let bad = [0usize, 17, 400];
+    for &i in &bad {
+        src[i] = [f32::NAN, 0.0, f32::INFINITY];
+    }
+    let reg = r.register(&src, &pair.tgt).expect("registration with dropped points");
+    assert_eq!(reg.dropped, [3, 0]);
+    for c in reg.correspondences.iter().flatten() {
+        assert!(c.src < src.len() && !bad.contains(&c.src), "correspondence to dropped point {}", c.src);
+    }
+    // Without the bad points the same registration comes out (the kept points are the same).
+    let clean: Vec<[f32; 3]> = src.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();
+    assert_eq!(r.register(&clean, &pair.tgt).expect("clean").transform, reg.transform);
+}
+
+/// The information matrix is symmetric, positive semi-definite, and its translation block counts the
+/// overlapping points (three unit rows per point).
+#[test]
+fn the_information_matrix_counts_the_overlap() {
+    let r = small_registrar();
+    let pair = make_pair(7, &PairSettings::default()).expect("synthetic pair");
+    let reg = r.register(&pair.src, &pair.tgt).expect("registration");
+    let info = reg.information;
+    assert!((info - info.transpose()).abs().max() < 1e-9 * info.abs().max().max(1.0));
+    let n = info[(3, 3)];
+    assert!(n > 0.0 && n == info[(4, 4)] && n == info[(5, 5)] && n.fract() == 0.0, "{info}");
+    assert!(info.symmetric_eigenvalues().iter().all(|&e| e > -1e-6 * n), "{info}");
 }

@@ -1,7 +1,7 @@
 //! Wire types shared by the cofinet service and its clients.
 //!
 //! One registration is one iceoryx2 request-response round trip on the service
-//! [`ServiceNames::register`] (`cofinet/register/v1` by default):
+//! [`ServiceNames::register`] (`cofinet/register/v2` by default):
 //!
 //! * request: a [`RequestHeader`] user header and an `[f32]` payload holding the `n_src` source points
 //!   followed by the `n_tgt` target points, `x y z` each (metres);
@@ -41,7 +41,7 @@ pub use timings::{STAGE_NAMES, StageTimings};
 /// Version of this wire format. A request with another version is answered with
 /// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, together with the
 /// `v1` in the service names.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Floats per point in the request payload.
 pub const FLOATS_PER_POINT: usize = 3;

@@ -12,7 +12,7 @@ use std::time::Duration;
 /// opts.encode(&mut h);
 /// assert_eq!(RegisterOptions::decode(&h), Ok(opts));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RegisterOptions {
     /// Parameter set.
     pub preset: Preset,
@@ -25,8 +25,17 @@ pub struct RegisterOptions {
     pub icp: Option<bool>,
     /// Return the correspondences.
     pub return_correspondences: bool,
+    /// Drop points with a non-finite coordinate (NaN, infinity) and report how many (the default); `false`
+    /// refuses such a cloud instead.
+    pub drop_invalid: bool,
     /// Budget from receipt by the service (millisecond resolution).
     pub deadline: Option<Duration>,
+}
+
+impl Default for RegisterOptions {
+    fn default() -> Self {
+        Self { preset: Preset::Default, voxel_size: None, samples: None, icp: None, return_correspondences: false, drop_invalid: true, deadline: None }
+    }
 }
 
 impl RegisterOptions {
@@ -41,6 +50,9 @@ impl RegisterOptions {
         if self.return_correspondences {
             header.flags |= RequestFlags::CORRESPONDENCES;
         }
+        if !self.drop_invalid {
+            header.flags |= RequestFlags::KEEP_INVALID;
+        }
         header.preset = self.preset as u32;
         header.voxel_size = self.voxel_size.unwrap_or(0.0);
         header.samples = self.samples.unwrap_or(0);
@@ -52,7 +64,7 @@ impl RegisterOptions {
 
     /// Reads the options of `header`; `Err` names the field that is out of range.
     pub fn decode(header: &RequestHeader) -> Result<Self, String> {
-        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES | RequestFlags::NO_ICP;
+        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES | RequestFlags::NO_ICP | RequestFlags::KEEP_INVALID;
         if header.flags & !known != 0 {
             return Err(format!("unknown flag bits {:#x}", header.flags & !known));
         }
@@ -74,6 +86,7 @@ impl RegisterOptions {
             samples: (header.samples != 0).then_some(header.samples),
             icp,
             return_correspondences: header.has(RequestFlags::CORRESPONDENCES),
+            drop_invalid: !header.has(RequestFlags::KEEP_INVALID),
             deadline: (header.deadline_ms != 0).then(|| Duration::from_millis(header.deadline_ms.into())),
         })
     }

@@ -14,6 +14,9 @@ impl RequestFlags {
     pub const CORRESPONDENCES: u32 = 1 << 1;
     /// Return the RANSAC pose unrefined, even where the preset refines by default. Excludes [`Self::ICP`].
     pub const NO_ICP: u32 = 1 << 2;
+    /// Refuse a cloud with a non-finite point (`InvalidInput`) instead of dropping such points (the default,
+    /// as for organised depth-camera clouds, whose invalid pixels are NaN).
+    pub const KEEP_INVALID: u32 = 1 << 3;
 }
 
 /// Header of one registration request. The `[f32]` payload holds `3 * (n_src + n_tgt)` floats: the source

@@ -44,8 +44,15 @@ pub struct ResponseHeader {
     pub queue_us: u64,
     /// From receipt to response, as the service saw it.
     pub service_us: u64,
-    /// Human-readable detail (which check failed, the engine's error).
+    /// Human-readable detail (which check failed, the engine's error, why a pose is not confident).
     pub message: FixedText<192>,
+    /// 6x6 information matrix of the pose, row-major, over (rotation about x, y, z; translation x, y, z) in
+    /// metres: the sum over the overlapping point pairs of G^T G with G = [-[q]x | I] at the target point q
+    /// (the convention of Open3D's `get_information_matrix_from_point_clouds` and the 3DMatch `gt.info`).
+    /// Zero without a pose.
+    pub information: [f64; 36],
+    /// Points dropped from the source and the target for a non-finite coordinate.
+    pub dropped: [u32; 2],
 }
 
 /// The 4x4 identity, row-major.
@@ -108,6 +115,8 @@ impl Default for ResponseHeader {
             queue_us: 0,
             service_us: 0,
             message: FixedText::default(),
+            information: [0.0; 36],
+            dropped: [0, 0],
         }
     }
 }

@@ -10,7 +10,7 @@
 use crate::clouds::Clouds;
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use cofinet_model::registrar::PreparedPair;
-use crate::validate::{Rejection, check_cloud};
+use crate::validate::{Rejection, check_cloud, check_cloud_dropping_invalid};
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
@@ -194,7 +194,10 @@ fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc
         let start = Instant::now();
         // The trust boundary: one copy out of the client's memory, then the checks on that copy.
         job.clouds = job.clouds.into_owned();
-        let checked = check_cloud("src", job.clouds.src().as_flattened()).and_then(|()| check_cloud("tgt", job.clouds.tgt().as_flattened()));
+        let check = |name: &str, points: &[[f32; 3]]| {
+            if job.options.drop_invalid { check_cloud_dropping_invalid(name, points.as_flattened()).map(|_| ()) } else { check_cloud(name, points.as_flattened()) }
+        };
+        let checked = check("src", job.clouds.src()).and_then(|()| check("tgt", job.clouds.tgt()));
         let prepared = match (&stages, checked) {
             _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
             (_, Err(r)) => Err(r),

@@ -512,6 +512,8 @@ fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u
         queue_us,
         service_us,
         message: FixedText::new(out.doubt.as_deref().unwrap_or("")),
+        information: std::array::from_fn(|k| out.information[k / 6][k % 6]),
+        dropped: out.dropped,
         ..ResponseHeader::default()
     }
 }

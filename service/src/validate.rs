@@ -123,6 +123,29 @@ pub fn check_cloud(name: &str, floats: &[f32]) -> Result<(), Rejection> {
     Ok(())
 }
 
+/// [`check_cloud`] for a request that lets the engine drop non-finite points (the default): such points do
+/// not count, and the finite ones must pass the checks. Returns how many points will be dropped.
+///
+/// ```
+/// use cofinet_service::validate::check_cloud_dropping_invalid;
+/// let floats = [0.0, 0.0, 0.0, f32::NAN, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+/// assert_eq!(check_cloud_dropping_invalid("src", &floats), Ok(1));
+/// ```
+pub fn check_cloud_dropping_invalid(name: &str, floats: &[f32]) -> Result<usize, Rejection> {
+    match check_cloud(name, floats) {
+        Ok(()) => Ok(0),
+        Err(r) if floats.iter().all(|v| v.is_finite()) => Err(r),
+        Err(_) => {
+            let finite: Vec<f32> = floats.chunks_exact(FLOATS_PER_POINT).filter(|p| p.iter().all(|v| v.is_finite())).flatten().copied().collect();
+            let (n, kept) = (floats.len() / FLOATS_PER_POINT, finite.len() / FLOATS_PER_POINT);
+            if kept < 3 {
+                return Err(Rejection::invalid(format!("{name} has {kept} finite points (of {n}), at least 3 are needed")));
+            }
+            check_cloud(name, &finite).map(|()| n - kept)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +188,20 @@ mod tests {
         bad[7] = f32::NAN;
         assert!(check_cloud("src", &bad).is_err());
         assert!(check_cloud("src", &[0.5; 12]).is_err());
+    }
+
+    #[test]
+    fn dropping_counts_the_invalid_points_and_checks_the_rest() {
+        let mut c = cloud(5);
+        c[4] = f32::NAN;
+        c[12] = f32::INFINITY;
+        assert_eq!(check_cloud_dropping_invalid("src", &c), Ok(2));
+        assert_eq!(check_cloud_dropping_invalid("src", &cloud(5)), Ok(0));
+        c[0] = f32::NAN;
+        assert!(check_cloud_dropping_invalid("src", &c).is_err_and(|r| r.message.contains("2 finite points (of 5)")));
+        let mut same = vec![0.5f32; 12];
+        same[3] = f32::NAN;
+        assert!(check_cloud_dropping_invalid("src", &same).is_err_and(|r| r.message.contains("identical")));
     }
 
     #[test]

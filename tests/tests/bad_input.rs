@@ -31,8 +31,11 @@ fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
         ("identical", identical, StatusCode::InvalidInput, "identical"),
         ("too many", big, StatusCode::TooLarge, "at most 1000"),
     ];
+    // Non-finite points are refused when the request keeps invalid points (by default they are dropped).
+    let keep = RegisterOptions { drop_invalid: false, ..RegisterOptions::default() };
     for (what, src, code, needle) in cases {
-        match client.register(&src, &good, &opts) {
+        let opts = if needle == "non-finite" { &keep } else { &opts };
+        match client.register(&src, &good, opts) {
             Err(ClientError::Rejected { code: got, message, .. }) => {
                 assert_eq!(got, code, "{what}: {message}");
                 assert!(message.contains(needle), "{what}: {message:?} lacks {needle:?}");
@@ -56,12 +59,18 @@ fn every_bad_request_gets_its_status_and_the_service_keeps_serving() {
     assert_eq!(err.status(), Some(StatusCode::TooLarge), "{err}");
     assert!(err.to_string().contains("at most 6000"), "{err}");
 
-    // Still serving, and counting.
+    // Still serving, and counting; by default a NaN point is dropped and counted, not refused.
     let ok = client.register(&good, &cloud(50, 1.0), &opts).unwrap_or_else(|e| panic!("{e}\n{}", service.log()));
     assert!((ok.transform[0][3] - 1.0).abs() < 1e-6, "{:?}", ok.transform);
+    let mut holes = good.clone();
+    holes[4] = [f32::NAN; 3];
+    holes[9][0] = f32::INFINITY;
+    let dropped = client.register(&holes, &cloud(50, 1.0), &opts).unwrap_or_else(|e| panic!("{e}\n{}", service.log()));
+    assert_eq!(dropped.dropped, [2, 0], "{dropped:?}");
+    assert!((dropped.transform[0][3] - 1.0).abs() < 0.1, "the centroid of the finite points: {:?}", dropped.transform);
     let status = client.status().expect("status");
     assert!(status.ready);
-    assert_eq!(status.requests_ok, 1);
+    assert_eq!(status.requests_ok, 2);
     assert_eq!(status.requests_failed, 9);
     assert!(service.log().contains("rejected"), "logs name the rejection");
 }

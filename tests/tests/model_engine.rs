@@ -37,6 +37,12 @@ fn four_client_processes_match_the_in_process_registrar() {
         let inliers = want.refinement.map_or(want.inliers, |r| r.inliers);
         assert_eq!(v["inliers"].as_u64(), Some(inliers as u64), "seed {seed}: inliers");
         assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
+        // The pose-graph edge: the 6x6 information matrix (translation block: the overlapping points).
+        let info: [[f64; 6]; 6] = serde_json::from_value(v["information"].clone()).expect("6x6 information matrix");
+        let want_info = want.information;
+        assert!((0..36).all(|k| (info[k / 6][k % 6] - want_info[(k / 6, k % 6)]).abs() <= 1e-6 * (1.0 + want_info[(k / 6, k % 6)].abs())), "seed {seed}: {info:?}");
+        assert!(info[3][3] > 0.0, "seed {seed}: no overlap counted");
+        assert_eq!((v["dropped"]["src"].as_u64(), v["dropped"]["tgt"].as_u64()), (Some(0), Some(0)));
     }
 }
 

@@ -9,7 +9,8 @@ use super::settings::RegistrarSettings;
 use super::verdict::{Doubt, Support, Verdict};
 use crate::pipeline::{MatchOutput, StageTimings};
 use cofinet::registration::{RansacSettings, icp, kabsch, ransac, weighted_sample_without_replacement};
-use nalgebra::Matrix4;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::{Matrix4, Matrix6, Point3, Vector6};
 use std::time::Instant;
 
 /// RANSAC's (or Kabsch's) pose on the sampled correspondences, prepared units.
@@ -55,8 +56,11 @@ impl RegistrarSettings {
             Err(Ok(doubt)) => (Matrix4::identity(), None, Verdict::NotConfident(doubt), 0, 0.0),
             Err(Err(e)) => return Err(RegistrarError::Pose(e)),
         };
+        // Step 3: the information matrix of the pose, within the refinement distance (ICP's, else RANSAC's).
+        let distance = self.icp.as_ref().map(|s| s.max_correspondence_distance as f64).or(self.ransac.as_ref().map(|r| r.max_correspondence_distance)).unwrap_or(self.voxel_size as f64);
+        let information = if verdict.doubt().is_some_and(|d| !d.has_pose()) { Matrix6::zeros() } else { information_matrix(src_pts, tgt_pts, &transform, distance, prepared.scale as f64) };
         let pose_us = t.elapsed().as_micros() as u64;
-        // Step 3: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
+        // Step 4: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
         let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);
         let correspondences = self.return_correspondences.then(|| {
             (0..fine.len()).map(|i| Correspondence { src: prepared.src_idx[fine.src[i]], tgt: prepared.tgt_idx[fine.tgt[i]], confidence: fine.conf[i] }).collect()
@@ -73,8 +77,59 @@ impl RegistrarSettings {
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],
             verdict,
+            information,
+            dropped: prepared.dropped,
             timings: Timings { prepare_us: prepared.prepare_us, network, pose_us, total_us },
         })
+    }
+}
+
+/// Sum over the source points with a target point within `distance` under `transform` (prepared units) of
+/// G^T G, G = [-[q]x | I] at that target point q, taken in the input's units (divided by `scale`).
+pub fn information_matrix(src: &[[f32; 3]], tgt: &[[f32; 3]], transform: &Matrix4<f64>, distance: f64, scale: f64) -> Matrix6<f64> {
+    let mut info = Matrix6::zeros();
+    let Ok(tree) = ImmutableKdTree::<f32, 3>::new_from_slice(tgt) else { return info };
+    let r2 = (distance * distance) as f32;
+    for p in src {
+        let moved = transform.transform_point(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+        let nn = tree.query(&[moved.x as f32, moved.y as f32, moved.z as f32]).nearest_one::<SquaredEuclidean<f32>>().execute();
+        if nn.distance > r2 {
+            continue;
+        }
+        let q = tgt[nn.item as usize].map(|v| v as f64 / scale);
+        // Rows of G for the x, y and z residuals.
+        for g in [Vector6::new(0.0, q[2], -q[1], 1.0, 0.0, 0.0), Vector6::new(-q[2], 0.0, q[0], 0.0, 1.0, 0.0), Vector6::new(q[1], -q[0], 0.0, 0.0, 0.0, 1.0)] {
+            info += g * g.transpose();
+        }
+    }
+    info
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two points on a unit square's diagonal, each its own target: rows of G at q = (1, 0, 0) and (0, 1, 0).
+    #[test]
+    fn information_matrix_of_two_points_by_hand() {
+        let pts = [[1.0f32, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let info = information_matrix(&pts, &pts, &Matrix4::identity(), 0.1, 1.0);
+        // Rotation block: sum of |q|^2 I - q q^T = diag(1, 1, 2); translation block: 2 I; coupling: [q]x terms.
+        let want = Matrix6::from_row_slice(&[
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, //
+            0.0, 1.0, 0.0, 0.0, 0.0, -1.0, //
+            0.0, 0.0, 2.0, -1.0, 1.0, 0.0, //
+            0.0, 0.0, -1.0, 2.0, 0.0, 0.0, //
+            0.0, 0.0, 1.0, 0.0, 2.0, 0.0, //
+            1.0, -1.0, 0.0, 0.0, 0.0, 2.0,
+        ]);
+        assert_eq!(info, want);
+        // A scale divides the target coordinates: the rotation block by scale^2, the coupling by scale.
+        let half = information_matrix(&pts, &pts, &Matrix4::identity(), 0.1, 2.0);
+        assert_eq!((half[(2, 2)], half[(2, 3)], half[(3, 3)]), (0.5, -0.5, 2.0));
+        // Nothing within the distance: zero.
+        let far = information_matrix(&pts, &[[5.0, 5.0, 5.0]], &Matrix4::identity(), 0.1, 1.0);
+        assert_eq!(far, Matrix6::zeros());
     }
 }
 

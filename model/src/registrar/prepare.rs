@@ -32,6 +32,8 @@ pub struct PreparedPair {
     /// Factor the input was multiplied by before voxelisation (1 unless an object scan was scaled up); the
     /// kept points and the pyramid are in scaled units, `Registration`s in the input's.
     pub scale: f32,
+    /// Points of the source and the target dropped for a non-finite coordinate.
+    pub dropped: [usize; 2],
 }
 
 impl PreparedPair {
@@ -54,6 +56,12 @@ impl RegistrarSettings {
     /// on another thread while the device works on the previous pair.
     pub fn prepare(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<PreparedPair, RegistrarError> {
         let t = Instant::now();
+        // Step 0: points with a non-finite coordinate dropped (or the cloud refused), with the map back.
+        let (n_src, n_tgt) = (src.len(), tgt.len());
+        let (src, src_map) = finite_points("src", src, self.drop_invalid)?;
+        let (tgt, tgt_map) = finite_points("tgt", tgt, self.drop_invalid)?;
+        let dropped = [n_src - src.len(), n_tgt - tgt.len()];
+        let (src, tgt) = (&src[..], &tgt[..]);
         // Step 1: object scans scaled up, LiDAR scans down, to the scale the network knows (one factor for both).
         // The extents are measured once here (a pass over every point) and scaled for the checks of `prepare`.
         let (src_diag, tgt_diag) = (voxel::diagonal(src), voxel::diagonal(tgt));
@@ -62,10 +70,32 @@ impl RegistrarSettings {
         // Step 2: checks, voxel grid, cap; then the pyramid.
         let (src_idx, src_pts) = prepare("src", &src, src_diag * scale, self, self.seed)?;
         let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
+        let (src_idx, tgt_idx) = (to_input_indices(src_idx, src_map), to_input_indices(tgt_idx, tgt_map));
         let prepare_us = t.elapsed().as_micros() as u64;
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
-        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64, scale })
+        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64, scale, dropped })
+    }
+}
+
+/// The finite points of a cloud and, when some were dropped, the input index of each kept one. With
+/// `drop` false a non-finite point refuses the cloud, naming the point.
+fn finite_points<'a>(name: &str, points: &'a [[f32; 3]], drop: bool) -> Result<(Points<'a>, Option<Vec<usize>>), RegistrarError> {
+    let Some(first) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) else {
+        return Ok((points.into(), None));
+    };
+    if !drop {
+        return Err(RegistrarError::InvalidInput(format!("{name}: point {first} has a non-finite coordinate {:?}", points[first])));
+    }
+    let map: Vec<usize> = (0..points.len()).filter(|&i| points[i].iter().all(|v| v.is_finite())).collect();
+    Ok((map.iter().map(|&i| points[i]).collect::<Vec<_>>().into(), Some(map)))
+}
+
+/// Indices into the finite points, as indices into the input.
+fn to_input_indices(idx: Vec<usize>, map: Option<Vec<usize>>) -> Vec<usize> {
+    match map {
+        Some(m) => idx.into_iter().map(|i| m[i]).collect(),
+        None => idx,
     }
 }
 
@@ -89,16 +119,13 @@ fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, Str
     kiddo::ImmutableKdTree::new_from_slice(points).map_err(|e| format!("{e:?}"))
 }
 
-/// Checks a cloud, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
+/// Checks a cloud of finite points, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
 /// for each, its index in the input (for voxelised clouds: the first input point of its cell).
 fn prepare(name: &str, points: &[[f32; 3]], diag: f32, s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
     let bad = |m: String| Err(RegistrarError::InvalidInput(format!("{name}: {m}")));
-    // Step 1: basic checks.
+    // Step 1: basic checks (every point is finite by now).
     if points.len() < 3 {
-        return bad(format!("{} points; at least 3 are needed", points.len()));
-    }
-    if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-        return bad(format!("point {i} has a non-finite coordinate {:?}", points[i]));
+        return bad(format!("{} finite points; at least 3 are needed", points.len()));
     }
     // Step 2: the extent must fit the voxel size (catches millimetres vs metres).
     let v = s.voxel_size;

@@ -2,7 +2,7 @@
 
 use super::verdict::Verdict;
 use crate::pipeline::StageTimings;
-use nalgebra::Matrix4;
+use nalgebra::{Matrix4, Matrix6};
 
 /// A point correspondence (indices into the clouds as given to `register`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,6 +49,13 @@ pub struct Registration {
     pub points_used: [usize; 2],
     /// Whether to trust the pose, and why not.
     pub verdict: Verdict,
+    /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres: the
+    /// sum of G^T G with G = [-[q]x | I] over the target points q that a prepared source point lies within
+    /// the refinement distance of under the pose (Open3D's `get_information_matrix_from_point_clouds`, the
+    /// 3DMatch `gt.info` convention). Zero without a pose.
+    pub information: Matrix6<f64>,
+    /// Points of the source and the target dropped for a non-finite coordinate.
+    pub dropped: [usize; 2],
     /// Per-stage times.
     pub timings: Timings,
 }

@@ -29,6 +29,9 @@ pub struct RegistrarSettings {
     pub icp: Option<IcpSettings>,
     /// When a pose counts as confident (see [`ConfidenceRule`]).
     pub confidence: ConfidenceRule,
+    /// Drop points with a non-finite coordinate (the invalid pixels of organised clouds are NaN) and report
+    /// how many; `false` refuses such a cloud.
+    pub drop_invalid: bool,
     /// Whether to return the correspondences.
     pub return_correspondences: bool,
     /// Seed of every random choice (cap, patch overflow, sampling, RANSAC).
@@ -68,6 +71,7 @@ impl RegistrarSettings {
             ransac: Some(RansacSettings::default()),
             icp: None,
             confidence: ConfidenceRule::default(),
+            drop_invalid: true,
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
@@ -95,6 +99,7 @@ impl RegistrarSettings {
             ransac: Some(ransac),
             icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
             confidence: ConfidenceRule::default(),
+            drop_invalid: true,
             return_correspondences: false,
             seed: 0,
             object_span: Some(3.5),
@@ -117,6 +122,7 @@ impl RegistrarSettings {
             ransac: Some(RansacSettings::kitti()),
             icp: None,
             confidence: ConfidenceRule::default(),
+            drop_invalid: true,
             return_correspondences: false,
             seed: 0,
             object_span: None,

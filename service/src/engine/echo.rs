@@ -47,7 +47,16 @@ fn centroid(points: &[[f32; 3]]) -> [f64; 3] {
 
 /// The echo result for a pair; shared with [`SlowEngine`](super::SlowEngine).
 pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
-    let (cs, ct) = (centroid(input.src), centroid(input.tgt));
+    // Non-finite points are dropped, as the request allows (the service has refused them otherwise).
+    let finite = |pts: &[[f32; 3]]| -> ([f64; 3], u32) {
+        if pts.as_flattened().iter().all(|v| v.is_finite()) {
+            return (centroid(pts), 0);
+        }
+        let kept: Vec<[f32; 3]> = pts.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();
+        (centroid(&kept), u32::try_from(pts.len() - kept.len()).unwrap_or(u32::MAX))
+    };
+    let (src, tgt) = (finite(input.src), finite(input.tgt));
+    let (cs, ct) = (src.0, tgt.0);
     let mut transform = [[0.0; 4]; 4];
     for (i, row) in transform.iter_mut().enumerate() {
         row[i] = 1.0;
@@ -69,6 +78,8 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
         confidence: 1.0,
         confident: true,
         doubt: None,
+        information: Default::default(),
+        dropped: [src.1, tgt.1],
         timings: Default::default(),
         correspondences,
     }

@@ -99,6 +99,7 @@ impl ModelStages {
             _ => {}
         }
         s.return_correspondences = options.return_correspondences;
+        s.drop_invalid = options.drop_invalid;
         Ok(s)
     }
 }
@@ -128,6 +129,8 @@ impl CpuStages for ModelStages {
         output.confidence = reg.fitness as f32;
         output.confident = reg.confident();
         output.doubt = reg.verdict.doubt().map(ToString::to_string);
+        output.information = std::array::from_fn(|i| std::array::from_fn(|j| reg.information[(i, j)]));
+        output.dropped = reg.dropped.map(|n| u32::try_from(n).unwrap_or(u32::MAX));
         tracing::debug!(job = input.job_id, request = input.request_id, confident = output.confident, inliers = reg.inliers, "pose estimated");
         output.timings.ransac = t.elapsed().as_micros() as u64;
         output.correspondences = reg

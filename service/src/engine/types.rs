@@ -51,6 +51,10 @@ pub struct RegisterOutput {
     pub confident: bool,
     /// Why not, when not confident (sent as the response's message).
     pub doubt: Option<String>,
+    /// 6x6 information matrix of the pose, row-major (see `cofinet_protocol::ResponseHeader::information`).
+    pub information: [[f64; 6]; 6],
+    /// Source and target points dropped for a non-finite coordinate.
+    pub dropped: [u32; 2],
     /// Per-stage wall times (the pipeline sets `total`).
     pub timings: StageTimings,
     /// Correspondences, returned when the request asked for them.
