@@ -42,7 +42,9 @@ fn kernels(c: &mut Criterion) {
     let model = CoFiNet::new(&ModelConfig::default(), 0, &device);
 
     // Pyramid: voxel grids, neighbours, pools and upsamples of all levels for the stacked pair.
-    c.bench_function("pyramid (parity pair, 4 levels)", |b| b.iter(|| black_box(Pyramid::build(&pair.src, &pair.tgt, &settings))));
+    c.bench_function("pyramid (parity pair, 4 levels)", |b| {
+        b.iter(|| black_box(Pyramid::build(&pair.src, &pair.tgt, &settings)))
+    });
 
     // One KPConv layer: the first resnet block's convolution at level 0 (N_0 queries, c/4 channels).
     let pyramid = Pyramid::build(&pair.src, &pair.tgt, &settings);
@@ -53,7 +55,12 @@ fn kernels(c: &mut Criterion) {
     let n0 = level.points.len();
     let x = Tensor::<2>::from_data(TensorData::new(noise(n0 * c_in, 1), [n0, c_in]), &device); // (N_0, C)
     c.bench_function(&format!("KPConv layer (level 0, {n0} points, {c_in} -> {c_in} channels)"), |b| {
-        b.iter(|| black_box(conv.forward(&level.points, &level.points, &level.neighbors, tensors.neighbors[0].clone(), x.clone()).into_data()))
+        b.iter(|| {
+            black_box(
+                conv.forward(&level.points, &level.points, &level.neighbors, tensors.neighbors[0].clone(), x.clone())
+                    .into_data(),
+            )
+        })
     });
 
     // Coarse attention: self / cross / self on the node features of the pair, then the final projection.
@@ -64,7 +71,8 @@ fn kernels(c: &mut Criterion) {
     let t = Tensor::<3>::from_data(TensorData::new(noise(n_tgt * width, 3), [1, n_tgt, width]), &device); // (1, m', b)
     c.bench_function(&format!("coarse attention ({n_src} + {n_tgt} nodes, width {width})"), |b| {
         b.iter(|| {
-            let out = self_cross_self(&model.sattn1, &model.cattn, &model.sattn2, &model.final_proj, s.clone(), t.clone());
+            let out =
+                self_cross_self(&model.sattn1, &model.cattn, &model.sattn2, &model.final_proj, s.clone(), t.clone());
             black_box((out.src[3].clone().into_data(), out.tgt[3].clone().into_data()))
         })
     });
@@ -77,16 +85,22 @@ fn kernels(c: &mut Criterion) {
             *v = -1e6;
         }
     }
-    c.bench_function(&format!("fine Sinkhorn ({PATCHES}, {}, {}), 100 iterations", k + 1, k + 1), |b| b.iter(|| black_box(fine_log_ot_host(&scores, k, 100))));
+    c.bench_function(&format!("fine Sinkhorn ({PATCHES}, {}, {}), 100 iterations", k + 1, k + 1), |b| {
+        b.iter(|| black_box(fine_log_ot_host(&scores, k, 100)))
+    });
 
     // RANSAC on 5000 correspondences, half of them inliers.
     let (cs, ct) = ransac_correspondences();
     let fast = RansacSettings::default();
     let plain = RansacSettings::open3d_benchmark();
-    c.bench_function("RANSAC 5000 correspondences (default, early exit)", |b| b.iter(|| black_box(ransac(&cs, &ct, &fast))));
+    c.bench_function("RANSAC 5000 correspondences (default, early exit)", |b| {
+        b.iter(|| black_box(ransac(&cs, &ct, &fast)))
+    });
     let mut group = c.benchmark_group("plain");
     group.sample_size(10);
-    group.bench_function("RANSAC 5000 correspondences (Open3D preset, 50k hypotheses)", |b| b.iter(|| black_box(ransac(&cs, &ct, &plain))));
+    group.bench_function("RANSAC 5000 correspondences (Open3D preset, 50k hypotheses)", |b| {
+        b.iter(|| black_box(ransac(&cs, &ct, &plain)))
+    });
     group.finish();
 }
 

@@ -29,7 +29,13 @@ impl Namespace {
 
     /// Client options in this namespace.
     pub fn client_options(&self, timeout: Duration, initial_points: usize) -> ClientOptions {
-        ClientOptions { prefix: Some(self.prefix.clone()), iox_prefix: Some(self.iox_prefix.clone()), timeout, initial_points, ..ClientOptions::default() }
+        ClientOptions {
+            prefix: Some(self.prefix.clone()),
+            iox_prefix: Some(self.iox_prefix.clone()),
+            timeout,
+            initial_points,
+            ..ClientOptions::default()
+        }
     }
 
     /// This binary with `args`, in this namespace.
@@ -49,12 +55,8 @@ impl Namespace {
         let file = std::fs::File::create(&log).map_err(io(format!("creating {}", log.display())))?;
         let mut all = vec!["serve".to_string()];
         all.extend_from_slice(args);
-        let child = self
-            .command(&all)?
-            .stdout(Stdio::null())
-            .stderr(file)
-            .spawn()
-            .map_err(io("starting the service child"))?;
+        let child =
+            self.command(&all)?.stdout(Stdio::null()).stderr(file).spawn().map_err(io("starting the service child"))?;
         let mut proc = Proc { child: Some(child), log: Some(log), what: "service" };
         let start = Instant::now();
         loop {
@@ -63,12 +65,18 @@ impl Namespace {
                 Ok(s) if s.ready => return Ok(proc),
                 other if start.elapsed() >= ready_within => {
                     proc.kill();
-                    return Err(BenchError::Child(format!("service not ready within {ready_within:?} ({other:?}); log: {}", proc.log_tail())));
+                    return Err(BenchError::Child(format!(
+                        "service not ready within {ready_within:?} ({other:?}); log: {}",
+                        proc.log_tail()
+                    )));
                 }
                 _ => {}
             }
             if let Some(status) = proc.try_exit() {
-                return Err(BenchError::Child(format!("service exited ({status}) before it was ready; log: {}", proc.log_tail())));
+                return Err(BenchError::Child(format!(
+                    "service exited ({status}) before it was ready; log: {}",
+                    proc.log_tail()
+                )));
             }
             std::thread::sleep(Duration::from_millis(50));
         }

@@ -22,13 +22,42 @@ pub fn run(reps: usize) -> Result<Report, String> {
         facts: vec![
             ("input".into(), format!("{}: {} + {} points", pair.origin, pair.src.len(), pair.tgt.len())),
             ("threads".into(), rayon::current_num_threads().to_string()),
-            ("ransac".into(), format!("5000 correspondences, 50% inliers; early exit after {iters} hypotheses; Open3D preset runs all 50,000")),
+            (
+                "ransac".into(),
+                format!(
+                    "5000 correspondences, 50% inliers; early exit after {iters} hypotheses; Open3D preset runs all 50,000"
+                ),
+            ),
         ],
         rows: vec![
-            Row { name: "voxel grid (0.05 m, both clouds)".into(), median_ms: voxel, min_ms: voxel_min, reference_ms: None, target_ms: None },
-            Row { name: "pyramid (4 levels, neighbours/pools/upsamples)".into(), median_ms: pyr, min_ms: pyr_min, reference_ms: Some(270.0), target_ms: Some(100.0) },
-            Row { name: "RANSAC default (early exit, refit)".into(), median_ms: r_fast, min_ms: r_fast_min, reference_ms: Some(21_000.0), target_ms: Some(200.0) },
-            Row { name: "RANSAC Open3D benchmark preset (50k hypotheses)".into(), median_ms: r_o3d, min_ms: r_o3d_min, reference_ms: Some(21_000.0), target_ms: None },
+            Row {
+                name: "voxel grid (0.05 m, both clouds)".into(),
+                median_ms: voxel,
+                min_ms: voxel_min,
+                reference_ms: None,
+                target_ms: None,
+            },
+            Row {
+                name: "pyramid (4 levels, neighbours/pools/upsamples)".into(),
+                median_ms: pyr,
+                min_ms: pyr_min,
+                reference_ms: Some(270.0),
+                target_ms: Some(100.0),
+            },
+            Row {
+                name: "RANSAC default (early exit, refit)".into(),
+                median_ms: r_fast,
+                min_ms: r_fast_min,
+                reference_ms: Some(21_000.0),
+                target_ms: Some(200.0),
+            },
+            Row {
+                name: "RANSAC Open3D benchmark preset (50k hypotheses)".into(),
+                median_ms: r_o3d,
+                min_ms: r_o3d_min,
+                reference_ms: Some(21_000.0),
+                target_ms: None,
+            },
         ],
         tables: Vec::new(),
     })

@@ -30,7 +30,11 @@ pub fn parity_pair() -> Result<Pair, String> {
             let a = cofinet::io::read_npz_array(&npz, name).map_err(|e| e.to_string())?;
             a.to_points().ok_or_else(|| format!("{name} is not (N, 3)"))
         };
-        return Ok(Pair { src: get("input_src_points")?, tgt: get("input_tgt_points")?, origin: "parity pair (3DMatch, ../shared)".into() });
+        return Ok(Pair {
+            src: get("input_src_points")?,
+            tgt: get("input_tgt_points")?,
+            origin: "parity pair (3DMatch, ../shared)".into(),
+        });
     }
     let p = cofinet::synth::make_pair(1, &cofinet::synth::PairSettings::default()).map_err(|e| e.to_string())?;
     let src = cofinet::geometry::grid_subsample(&p.src, 0.025);
@@ -114,7 +118,8 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
             Ok(StreamPair { name: name.clone(), src: get(src)?, tgt: get(tgt)? })
         }
         PairSpec::Synthetic(seed) => {
-            let p = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default()).map_err(|e| e.to_string())?;
+            let p = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
+                .map_err(|e| e.to_string())?;
             Ok(StreamPair { name: format!("synthetic seed {seed}"), src: Arc::new(p.src), tgt: Arc::new(p.tgt) })
         }
     }
@@ -124,7 +129,9 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
 pub fn ransac_correspondences() -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let t = random_rigid(&mut rng, 1.0);
-    let src: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect();
+    let src: Vec<[f32; 3]> = (0..5000)
+        .map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)])
+        .collect();
     let mut tgt = apply_all(&t, &src);
     for (i, p) in tgt.iter_mut().enumerate() {
         if i % 2 == 1 {

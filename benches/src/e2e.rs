@@ -25,9 +25,11 @@ const OPEN_THREADS: usize = 1;
 pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("e2e");
-    let args: Vec<String> = ["--engine", "model", "--queue-depth", "16", "--idle-timeout", "900"].map(String::from).to_vec();
+    let args: Vec<String> =
+        ["--engine", "model", "--queue-depth", "16", "--idle-timeout", "900"].map(String::from).to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
-    let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000)).map_err(client("connecting to the model service"))?;
+    let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000))
+        .map_err(client("connecting to the model service"))?;
     let warm = load_pair(&specs[0], &mut HashMap::new())?;
     let first = c.register(&warm.src, &warm.tgt, &RegisterOptions::default()).map_err(client("the warm-up request"))?;
 
@@ -40,18 +42,42 @@ pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     }
     let saturation = runs.iter().map(|(_, r)| r.throughput()).fold(0.0, f64::max);
     let rate = rate.unwrap_or(0.5 * saturation).max(0.01);
-    let open = FleetPlan { producers: OPEN_PRODUCERS, requests: if quick { 3 } else { 15 }, rate, threads: OPEN_THREADS };
+    let open =
+        FleetPlan { producers: OPEN_PRODUCERS, requests: if quick { 3 } else { 15 }, rate, threads: OPEN_THREADS };
     runs.push((format!("open, {rate:.2} req/s"), fleet::run(&ns, open)?));
     let status = c.status().map_err(client("asking the service's status"))?;
 
-    let mut table = Table::new("latency per request (send to answer), milliseconds", &[
-        "loop", "producers", "requests", "ok", "busy", "rejected", "lost", "p50 ms", "p90 ms", "p99 ms", "max ms", "throughput req/s", "wall s",
-    ]);
+    let mut table = Table::new(
+        "latency per request (send to answer), milliseconds",
+        &[
+            "loop",
+            "producers",
+            "requests",
+            "ok",
+            "busy",
+            "rejected",
+            "lost",
+            "p50 ms",
+            "p90 ms",
+            "p99 ms",
+            "max ms",
+            "throughput req/s",
+            "wall s",
+        ],
+    );
     let mut curves = Vec::new();
     let mut failures = Vec::new();
     for (mode, r) in &runs {
         let lat = r.ok_latencies_ms();
-        let mut row = vec![json!(mode), json!(r.plan.producers), json!(r.expected()), json!(r.count("ok")), json!(r.count("busy")), json!(r.count("rejected")), json!(r.lost())];
+        let mut row = vec![
+            json!(mode),
+            json!(r.plan.producers),
+            json!(r.expected()),
+            json!(r.count("ok")),
+            json!(r.count("busy")),
+            json!(r.count("rejected")),
+            json!(r.lost()),
+        ];
         row.extend(Percentiles::of(&lat).cells(1.0));
         row.push(json!(r.throughput()));
         row.push(json!(r.wall_s()));
@@ -66,7 +92,8 @@ pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     std::fs::create_dir_all(results_dir()).map_err(crate::error::io("creating benches/results"))?;
     let labels: Vec<String> = runs.iter().map(|(m, r)| format!("{m}, {} producer(s)", r.plan.producers)).collect();
     plot::cdf(&png, &curves, &labels, tick)?;
-    let legend: Vec<String> = labels.iter().zip(COLOURS.iter().cycle()).map(|(l, (c, _))| format!("{c}: {l}")).collect();
+    let legend: Vec<String> =
+        labels.iter().zip(COLOURS.iter().cycle()).map(|(l, (c, _))| format!("{c}: {l}")).collect();
     table.caption = Some(format!(
         "![latency CDF](e2e_cdf.png)\n\nCDF of the Ok latencies (x: 0 to {:.0} ms, grid every {tick:.0} ms; y: 0 to 1, grid at 0.5, 0.9, 0.99). Lines: {}. Closed loop: each producer sends its next request when the answer to the previous one came. Open loop: {OPEN_PRODUCERS} producers with {OPEN_THREADS} clients each send at fixed times; latency is counted from the scheduled time. Lost: no answer (timeout, disconnect, producer failure).",
         x_max * 1.05,
@@ -83,7 +110,12 @@ pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
     if !failures.is_empty() {
         facts.push(("producer failures".into(), failures.join("; ")));
     }
-    Ok(Report { title: "e2e: model service under concurrent producers".into(), facts, rows: Vec::new(), tables: vec![table] })
+    Ok(Report {
+        title: "e2e: model service under concurrent producers".into(),
+        facts,
+        rows: Vec::new(),
+        tables: vec![table],
+    })
 }
 
 /// A round grid step: about a tenth of `x_max`, 1, 2 or 5 times a power of ten.

@@ -50,7 +50,12 @@ impl FleetResult {
 
     /// Latencies of the answered-Ok requests, milliseconds.
     pub fn ok_latencies_ms(&self) -> Vec<f64> {
-        self.records.iter().filter(|r| r["outcome"] == "ok").filter_map(|r| r["latency_us"].as_f64()).map(|us| us / 1e3).collect()
+        self.records
+            .iter()
+            .filter(|r| r["outcome"] == "ok")
+            .filter_map(|r| r["latency_us"].as_f64())
+            .map(|us| us / 1e3)
+            .collect()
     }
 
     /// From the common start to the last answer, seconds.
@@ -86,11 +91,24 @@ pub fn run(ns: &Namespace, plan: FleetPlan) -> Result<FleetResult, BenchError> {
     let mut members = Vec::new();
     for i in 0..plan.producers {
         let args: Vec<String> = vec![
-            "producer".into(), "--index".into(), i.to_string(), "--producers".into(), plan.producers.to_string(),
-            "--requests".into(), plan.requests.to_string(), "--rate".into(), (plan.rate / plan.producers as f64).to_string(),
-            "--threads".into(), plan.threads.to_string(),
+            "producer".into(),
+            "--index".into(),
+            i.to_string(),
+            "--producers".into(),
+            plan.producers.to_string(),
+            "--requests".into(),
+            plan.requests.to_string(),
+            "--rate".into(),
+            (plan.rate / plan.producers as f64).to_string(),
+            "--threads".into(),
+            plan.threads.to_string(),
         ];
-        let child = ns.command(&args)?.stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().map_err(io("starting a producer"))?;
+        let child = ns
+            .command(&args)?
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .map_err(io("starting a producer"))?;
         let mut proc = Proc::new(child, "producer");
         let out = proc.child_mut().and_then(|c| c.stdout.take()).map(BufReader::new);
         members.push(Member { proc, out });
@@ -112,7 +130,8 @@ pub fn run(ns: &Namespace, plan: FleetPlan) -> Result<FleetResult, BenchError> {
     }
     let mut records = Vec::new();
     for (i, m) in members.iter_mut().enumerate().filter(|(i, _)| ready[*i]) {
-        let report = read_line(m).and_then(|l| serde_json::from_str::<Value>(&l).map_err(|e| format!("bad report: {e}")));
+        let report =
+            read_line(m).and_then(|l| serde_json::from_str::<Value>(&l).map_err(|e| format!("bad report: {e}")));
         match report {
             Ok(v) => records.extend(v["results"].as_array().cloned().unwrap_or_default()),
             Err(e) => failures.push(format!("producer {i}: {e}")),

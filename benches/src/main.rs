@@ -90,7 +90,9 @@ fn main() {
         Command::Transport => ("transport", transport::run(cli.quick)),
         Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate)),
         Command::Stages { requests } => ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }))),
-        Command::Serve { engine, queue_depth, idle_timeout } => return exit(serve::run(&engine, queue_depth, idle_timeout)),
+        Command::Serve { engine, queue_depth, idle_timeout } => {
+            return exit(serve::run(&engine, queue_depth, idle_timeout));
+        }
         Command::UdsEcho { socket } => return exit(uds::serve(&socket)),
         Command::Producer(args) => return exit(producer::run(&args)),
     };
@@ -98,7 +100,10 @@ fn main() {
         Ok(report) => {
             report.print(cli.json);
             match report.save(name) {
-                Ok(paths) => eprintln!("cofinet-bench: wrote {}", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")),
+                Ok(paths) => eprintln!(
+                    "cofinet-bench: wrote {}",
+                    paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+                ),
                 Err(e) => eprintln!("cofinet-bench: cannot write benches/results/{name}.*: {e}"),
             }
         }

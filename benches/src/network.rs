@@ -13,7 +13,8 @@ pub fn run(reps: usize) -> Result<Report, String> {
     let mut model = CoFiNet::new(&ModelConfig::default(), 0, &device);
     let mut weights = "seeded random init".to_string();
     if let Some(dir) = reference_dir() {
-        model = cofinet_model::checkpoint::load_pth(model, &dir.join("weights_random_seed0.pth")).map_err(|e| e.to_string())?;
+        model = cofinet_model::checkpoint::load_pth(model, &dir.join("weights_random_seed0.pth"))
+            .map_err(|e| e.to_string())?;
         weights = "weights_random_seed0.pth".into();
     }
     let settings = MatchSettings::default();
@@ -25,7 +26,13 @@ pub fn run(reps: usize) -> Result<Report, String> {
         runs.push((out.timings, t.elapsed().as_secs_f64() * 1e3));
     }
     let stage = |f: fn(&StageTimings) -> u64| stats(runs.iter().map(|r| f(&r.0) as f64 / 1e3).collect());
-    let row = |name: &str, (median_ms, min_ms): (f64, f64), reference_ms: Option<f64>| Row { name: name.into(), median_ms, min_ms, reference_ms, target_ms: None };
+    let row = |name: &str, (median_ms, min_ms): (f64, f64), reference_ms: Option<f64>| Row {
+        name: name.into(),
+        median_ms,
+        min_ms,
+        reference_ms,
+        target_ms: None,
+    };
     let total = stats(runs.iter().map(|r| r.1).collect());
     let forward = stats(runs.iter().map(|r| r.1 - r.0.pyramid_us as f64 / 1e3).collect());
     Ok(Report {
@@ -35,7 +42,12 @@ pub fn run(reps: usize) -> Result<Report, String> {
             ("weights".into(), weights),
             ("threads".into(), rayon::current_num_threads().to_string()),
             ("repetitions".into(), reps.to_string()),
-            ("peak RSS".into(), peak_rss_mib().map(|m| format!("{m:.0} MiB (reference: ~1.45-1.49 GB)")).unwrap_or_else(|| "n/a".into())),
+            (
+                "peak RSS".into(),
+                peak_rss_mib()
+                    .map(|m| format!("{m:.0} MiB (reference: ~1.45-1.49 GB)"))
+                    .unwrap_or_else(|| "n/a".into()),
+            ),
         ],
         rows: vec![
             row("pyramid (preprocessing)", stage(|t| t.pyramid_us), Some(270.0)),

@@ -35,14 +35,17 @@ pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> R
     for x in glyphs::ticks(x_max, tick_ms) {
         chart.draw_series(LineSeries::new([(x, 0.0), (x, 1.0)], grey)).map_err(|e| err(&e))?;
         let (px, py) = chart.backend_coord(&(x, 0.0));
-        glyphs::draw(&root, &glyphs::tick_label(x, tick_ms), (px, py + 8), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
+        glyphs::draw(&root, &glyphs::tick_label(x, tick_ms), (px, py + 8), 2, Anchor::Centre, &ink)
+            .map_err(|e| err(&e))?;
     }
     for q in [0.0, 0.5, 0.9, 0.99] {
         chart.draw_series(LineSeries::new([(0.0, q), (x_max, q)], grey)).map_err(|e| err(&e))?;
         let (px, py) = chart.backend_coord(&(0.0, q));
         glyphs::draw(&root, &format!("{q}"), (px - 8, py - 7), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
     }
-    chart.draw_series(LineSeries::new([(0.0, 0.0), (x_max, 0.0), (x_max, 1.0), (0.0, 1.0), (0.0, 0.0)], BLACK)).map_err(|e| err(&e))?;
+    chart
+        .draw_series(LineSeries::new([(0.0, 0.0), (x_max, 0.0), (x_max, 1.0), (0.0, 1.0), (0.0, 0.0)], BLACK))
+        .map_err(|e| err(&e))?;
     glyphs::draw(&root, "LATENCY (MS)", (472, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
     glyphs::draw(&root, "FRACTION", (8, 14), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;
     glyphs::draw(&root, "LATENCY CDF OF THE OK ANSWERS", (472, 14), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;

@@ -104,7 +104,8 @@ fn wait_for_go() -> Result<Instant, BenchError> {
 }
 
 fn worker(shared: &Shared<'_>) {
-    let options = ClientOptions { timeout: Duration::from_secs(300), initial_points: 320_000, ..ClientOptions::default() };
+    let options =
+        ClientOptions { timeout: Duration::from_secs(300), initial_points: 320_000, ..ClientOptions::default() };
     let client = Client::connect(options);
     shared.connected.wait();
     shared.go.wait();
@@ -122,7 +123,8 @@ fn worker(shared: &Shared<'_>) {
     loop {
         let k = shared.next.fetch_add(1, Ordering::Relaxed);
         let Some(pair) = shared.pairs.get(k) else { return };
-        let scheduled = if rate > 0.0 { start + Duration::from_secs_f64((k as f64 + phase) / rate) } else { Instant::now() };
+        let scheduled =
+            if rate > 0.0 { start + Duration::from_secs_f64((k as f64 + phase) / rate) } else { Instant::now() };
         std::thread::sleep(scheduled.saturating_duration_since(Instant::now()));
         let sent = Instant::now();
         let answer = client.register(&pair.src, &pair.tgt, &RegisterOptions::default());

@@ -89,7 +89,16 @@ impl Report {
             for r in &self.rows {
                 let fmt = |x: Option<f64>| x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "-".into());
                 let ratio = r.reference_ms.map(|x| format!("{:.1}x", x / r.median_ms)).unwrap_or_else(|| "-".into());
-                let _ = writeln!(s, "| {} | {:.2} | {:.2} | {} | {} | {} |", r.name, r.median_ms, r.min_ms, fmt(r.reference_ms), ratio, fmt(r.target_ms));
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.2} | {:.2} | {} | {} | {} |",
+                    r.name,
+                    r.median_ms,
+                    r.min_ms,
+                    fmt(r.reference_ms),
+                    ratio,
+                    fmt(r.target_ms)
+                );
             }
         }
         for t in &self.tables {

@@ -29,16 +29,20 @@ pub fn run(n: usize) -> Result<Report, BenchError> {
     let n = n.max(1);
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("stages");
-    let args: Vec<String> = ["--engine", "model", "--queue-depth", "4", "--idle-timeout", "900"].map(String::from).to_vec();
+    let args: Vec<String> =
+        ["--engine", "model", "--queue-depth", "4", "--idle-timeout", "900"].map(String::from).to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
-    let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000)).map_err(client("connecting to the model service"))?;
+    let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000))
+        .map_err(client("connecting to the model service"))?;
     let mut cache = HashMap::new();
     let mut samples = Vec::new();
     let mut points = Vec::new();
     for k in 0..=n {
         let pair = load_pair(&specs[k % specs.len()], &mut cache)?;
         let t = Instant::now();
-        let r = c.register(&pair.src, &pair.tgt, &RegisterOptions::default()).map_err(client(format!("registering {}", pair.name)))?;
+        let r = c
+            .register(&pair.src, &pair.tgt, &RegisterOptions::default())
+            .map_err(client(format!("registering {}", pair.name)))?;
         let rtt_us = t.elapsed().as_secs_f64() * 1e6;
         if k > 0 {
             samples.push((r.timings, r.service_us as f64, rtt_us));
@@ -46,7 +50,13 @@ pub fn run(n: usize) -> Result<Report, BenchError> {
         }
     }
     let ms = |f: &dyn Fn(&(StageTimings, f64, f64)) -> f64| stats(samples.iter().map(|s| f(s) / 1e3).collect());
-    let row = |name: &str, (median_ms, min_ms): (f64, f64)| Row { name: name.into(), median_ms, min_ms, reference_ms: None, target_ms: None };
+    let row = |name: &str, (median_ms, min_ms): (f64, f64)| Row {
+        name: name.into(),
+        median_ms,
+        min_ms,
+        reference_ms: None,
+        target_ms: None,
+    };
     let mut rows: Vec<Row> = STAGES.iter().map(|(name, f)| row(name, ms(&|s| f(&s.0) as f64))).collect();
     rows.push(row("service bookkeeping (service time - engine total)", ms(&|s| s.1 - s.0.total as f64)));
     rows.push(row("transport (round trip - service time)", ms(&|s| s.2 - s.1)));
@@ -58,8 +68,14 @@ pub fn run(n: usize) -> Result<Report, BenchError> {
         facts: vec![
             ("input".into(), format!("{origin}; median {mean_points:.0} points per request (both clouds)")),
             ("requests".into(), format!("{n} after one warm-up, one at a time from one client (no queueing)")),
-            ("service".into(), "model engine, shipped weights (indoor_light), CPU; the server loop in a child of this binary".into()),
-            ("columns".into(), "median and min over the requests of each stage separately (the medians need not add up)".into()),
+            (
+                "service".into(),
+                "model engine, shipped weights (indoor_light), CPU; the server loop in a child of this binary".into(),
+            ),
+            (
+                "columns".into(),
+                "median and min over the requests of each stage separately (the medians need not add up)".into(),
+            ),
         ],
         rows,
         tables: Vec::new(),

@@ -18,7 +18,12 @@ pub struct Table {
 impl Table {
     /// An empty table with these columns.
     pub fn new(title: &str, columns: &[&str]) -> Self {
-        Self { title: title.into(), columns: columns.iter().map(|c| (*c).to_owned()).collect(), rows: Vec::new(), caption: None }
+        Self {
+            title: title.into(),
+            columns: columns.iter().map(|c| (*c).to_owned()).collect(),
+            rows: Vec::new(),
+            caption: None,
+        }
     }
 
     /// Appends a row.

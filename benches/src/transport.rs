@@ -16,11 +16,18 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// (label, points in both clouds together): 12 bytes per point.
-const PAYLOADS: [(&str, usize); 4] = [("1 KB", 85), ("64 KB", 5_461), ("600 KB", 51_200), ("2.4 MB (2 x 100k points)", 200_000)];
+const PAYLOADS: [(&str, usize); 4] =
+    [("1 KB", 85), ("64 KB", 5_461), ("600 KB", 51_200), ("2.4 MB (2 x 100k points)", 200_000)];
 
 /// Round trips per payload (full run, --quick).
 fn reps(points: usize, quick: bool) -> usize {
-    let full = if points >= 100_000 { 300 } else if points >= 50_000 { 1000 } else { 3000 };
+    let full = if points >= 100_000 {
+        300
+    } else if points >= 50_000 {
+        1000
+    } else {
+        3000
+    };
     if quick { full / 5 } else { full }
 }
 
@@ -65,14 +72,16 @@ impl Drop for Paths {
 }
 
 fn start(ns: &Namespace) -> Result<Paths, BenchError> {
-    let args: Vec<String> = ["--engine", "echo", "--queue-depth", "16", "--idle-timeout", "600"].map(String::from).to_vec();
+    let args: Vec<String> =
+        ["--engine", "echo", "--queue-depth", "16", "--idle-timeout", "600"].map(String::from).to_vec();
     let service = ns.start_service(&args, Duration::from_secs(30))?;
     let socket = std::env::temp_dir().join(format!("cofinet-bench-{}.sock", ns.iox_prefix));
     let uds_args = vec!["uds-echo".to_string(), "--socket".into(), socket.display().to_string()];
     let child = ns.command(&uds_args)?.stdout(Stdio::null()).spawn().map_err(io("starting the uds-echo child"))?;
     let uds_server = Proc::new(child, "uds-echo");
     let uds = UdsClient::connect(&socket, Duration::from_secs(10))?;
-    let iox = Client::connect(ns.client_options(Duration::from_secs(10), 200_000)).map_err(client("connecting to the echo service"))?;
+    let iox = Client::connect(ns.client_options(Duration::from_secs(10), 200_000))
+        .map_err(client("connecting to the echo service"))?;
     Ok(Paths { iox, uds, socket, _service: service, _uds_server: uds_server })
 }
 
@@ -105,7 +114,14 @@ fn stalls(window: Duration, at: Duration) -> [f64; 2] {
 /// One round of the four paths on one pair; checks that both transports computed the same answer. `stall`
 /// gets the machine's [`stalls`] over a window as long as this round's register_with round trip, `at` a
 /// moment drawn from `rng` within it.
-fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4], stall: &mut Vec<[f64; 2]>, rng: &mut ChaCha8Rng) -> Result<(), BenchError> {
+fn round(
+    p: &mut Paths,
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    s: &mut [Samples; 4],
+    stall: &mut Vec<[f64; 2]>,
+    rng: &mut ChaCha8Rng,
+) -> Result<(), BenchError> {
     let opts = RegisterOptions::default();
     let t = Instant::now();
     let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
@@ -113,12 +129,17 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]
     // The in-place paths: the client's own writing of the points is timed apart (`filled`).
     let mut filled = Duration::ZERO;
     let t = Instant::now();
-    let fill = |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| filled = elapsed(|| (a.copy_from_slice(src), b.copy_from_slice(tgt)));
-    let in_place = p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
+    let fill =
+        |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| filled = elapsed(|| (a.copy_from_slice(src), b.copy_from_slice(tgt)));
+    let in_place =
+        p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
     s[1].add(t.elapsed(), in_place.service_us, in_place.timings.total, filled);
     let t = Instant::now();
-    let fill = |w: &mut cofinet_client::PointWriter<'_>| filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)));
-    let written = p.iox.register_with(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 register_with round trip"))?;
+    let fill = |w: &mut cofinet_client::PointWriter<'_>| {
+        filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)))
+    };
+    let written =
+        p.iox.register_with(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 register_with round trip"))?;
     let window = t.elapsed();
     s[2].add(window, written.service_us, written.timings.total, filled);
     // Past the service's polling (spin_us 1000 by default), then 0.2 ms of spinning before the probe: a
@@ -129,9 +150,16 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]
     let t = Instant::now();
     let uds = p.uds.register(src, tgt)?;
     s[3].add(t.elapsed(), uds.service_us, uds.total_us, Duration::ZERO);
-    let same = (0..3).all(|k| (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9 && in_place.transform[k][3] == copy.transform[k][3] && written.transform[k][3] == copy.transform[k][3]);
+    let same = (0..3).all(|k| {
+        (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9
+            && in_place.transform[k][3] == copy.transform[k][3]
+            && written.transform[k][3] == copy.transform[k][3]
+    });
     if !same {
-        return Err(BenchError::Child(format!("the transports disagree: iceoryx2 {:?}, uds {:?}", copy.transform, uds.translation)));
+        return Err(BenchError::Child(format!(
+            "the transports disagree: iceoryx2 {:?}, uds {:?}",
+            copy.transform, uds.translation
+        )));
     }
     Ok(())
 }
@@ -140,10 +168,32 @@ fn round(p: &mut Paths, src: &[[f32; 3]], tgt: &[[f32; 3]], s: &mut [Samples; 4]
 pub fn run(quick: bool) -> Result<Report, BenchError> {
     let ns = Namespace::new("transport");
     let mut paths = start(&ns)?;
-    let names = ["iceoryx2, register (copy into shm)", "iceoryx2, register_in_place (zeroed loan)", "iceoryx2, register_with (PointWriter, no zeroing)", "Unix socket, same framing"];
-    let mut lat = Table::new("round trip (client send to answer decoded), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "echo engine p50 us"]);
-    let mut over = Table::new("transport overhead: round trip - server time - the client's writing of the points (in place and register_with), microseconds", &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"]);
-    let mut ratio = Table::new("Unix socket / iceoryx2 (above 1: iceoryx2 is faster)", &["payload", "p50 vs copy", "p99 vs copy", "p50 vs in-place", "p99 vs in-place", "p50 vs register_with", "p99 vs register_with"]);
+    let names = [
+        "iceoryx2, register (copy into shm)",
+        "iceoryx2, register_in_place (zeroed loan)",
+        "iceoryx2, register_with (PointWriter, no zeroing)",
+        "Unix socket, same framing",
+    ];
+    let mut lat = Table::new(
+        "round trip (client send to answer decoded), microseconds",
+        &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "echo engine p50 us"],
+    );
+    let mut over = Table::new(
+        "transport overhead: round trip - server time - the client's writing of the points (in place and register_with), microseconds",
+        &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"],
+    );
+    let mut ratio = Table::new(
+        "Unix socket / iceoryx2 (above 1: iceoryx2 is faster)",
+        &[
+            "payload",
+            "p50 vs copy",
+            "p99 vs copy",
+            "p50 vs in-place",
+            "p99 vs in-place",
+            "p50 vs register_with",
+            "p99 vs register_with",
+        ],
+    );
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
         let src = cloud(n / 2, 2 * i as u64);
         let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
@@ -170,7 +220,10 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             over.push(row);
         }
         // The machine under every row: its stalls in the same rounds (no IPC).
-        let probes = ["machine, no IPC: longest stall of one spinning thread within a window as long as the register_with round trip", "machine floor, no IPC: how late one spinning thread notices a random moment of that window"];
+        let probes = [
+            "machine, no IPC: longest stall of one spinning thread within a window as long as the register_with round trip",
+            "machine floor, no IPC: how late one spinning thread notices a random moment of that window",
+        ];
         for (k, probe) in probes.into_iter().enumerate() {
             let f = Percentiles::of(&stall.iter().map(|v| v[k]).collect::<Vec<_>>());
             let mut row = vec![json!(label), json!(probe), json!(f.n)];
@@ -178,7 +231,15 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }
-        ratio.push(vec![json!(label), json!(p[3].p50 / p[0].p50), json!(p[3].p99 / p[0].p99), json!(p[3].p50 / p[1].p50), json!(p[3].p99 / p[1].p99), json!(p[3].p50 / p[2].p50), json!(p[3].p99 / p[2].p99)]);
+        ratio.push(vec![
+            json!(label),
+            json!(p[3].p50 / p[0].p50),
+            json!(p[3].p99 / p[0].p99),
+            json!(p[3].p50 / p[1].p50),
+            json!(p[3].p99 / p[1].p99),
+            json!(p[3].p50 / p[2].p50),
+            json!(p[3].p99 / p[2].p99),
+        ]);
     }
     lat.caption = Some(CAPTION.into());
     over.caption = Some(OVERHEAD.into());

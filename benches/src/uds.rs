@@ -4,7 +4,9 @@
 //! the service does (its own `check_header` and `check_cloud`, on the floats it decoded), runs the same [`EchoEngine`] and answers.
 
 use crate::error::{BenchError, io};
-use crate::wire::{REQUEST_BYTES, RESPONSE_BYTES, ResponseSummary, decode_request, decode_response, encode_request, encode_response};
+use crate::wire::{
+    REQUEST_BYTES, RESPONSE_BYTES, ResponseSummary, decode_request, decode_response, encode_request, encode_response,
+};
 use cofinet_protocol::{FLOATS_PER_POINT, RequestHeader, ResponseHeader, StatusCode};
 use cofinet_service::Limits;
 use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
@@ -54,16 +56,26 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
         // Bytes to floats (what a safe socket server must do), then the service's own checks and copy.
         let floats: Vec<f32> = payload.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         let (src, tgt) = floats.split_at((h.n_src as usize * FLOATS_PER_POINT).min(floats.len()));
-        let checked = check_header(&h, floats.len(), &limits).and_then(|_| check_cloud("src", src)).and_then(|()| check_cloud("tgt", tgt));
+        let checked = check_header(&h, floats.len(), &limits)
+            .and_then(|_| check_cloud("src", src))
+            .and_then(|()| check_cloud("tgt", tgt));
         if let Err(r) = checked {
             return Err(BenchError::Child(format!("uds-echo rejected a request: {}", r.message)));
         }
         let (src, tgt) = (src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0);
         let engine_start = Instant::now();
-        let input = RegisterInput { job_id: h.request_id, request_id: h.request_id, src, tgt, options: Default::default(), prepared: None };
+        let input = RegisterInput {
+            job_id: h.request_id,
+            request_id: h.request_id,
+            src,
+            tgt,
+            options: Default::default(),
+            prepared: None,
+        };
         let mut r = match echo.register(&input).map(|o| o.output) {
             Ok(out) => {
-                let mut r = ResponseHeader { request_id: h.request_id, inliers: out.inliers, ..ResponseHeader::default() };
+                let mut r =
+                    ResponseHeader { request_id: h.request_id, inliers: out.inliers, ..ResponseHeader::default() };
                 for (row, t) in out.transform.iter().zip(r.transform.chunks_exact_mut(4)) {
                     t.copy_from_slice(row);
                 }
@@ -96,7 +108,9 @@ impl UdsClient {
         loop {
             match UnixStream::connect(socket) {
                 Ok(stream) => return Ok(Self { stream, buf: Vec::new(), next_id: 1 }),
-                Err(e) if start.elapsed() >= within => return Err(io(format!("connecting to {}", socket.display()))(e)),
+                Err(e) if start.elapsed() >= within => {
+                    return Err(io(format!("connecting to {}", socket.display()))(e));
+                }
                 Err(_) => std::thread::sleep(Duration::from_millis(20)),
             }
         }
@@ -104,7 +118,8 @@ impl UdsClient {
 
     /// One round trip: serialises header and points into the socket, reads the answer.
     pub fn register(&mut self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<ResponseSummary, BenchError> {
-        let count = |n: usize| u32::try_from(n).map_err(|_| BenchError::Data(format!("{n} points do not fit the header")));
+        let count =
+            |n: usize| u32::try_from(n).map_err(|_| BenchError::Data(format!("{n} points do not fit the header")));
         let h = RequestHeader::new(self.next_id, count(src.len())?, count(tgt.len())?);
         self.next_id += 1;
         let floats = src.as_flattened().iter().chain(tgt.as_flattened());
@@ -118,7 +133,10 @@ impl UdsClient {
         self.stream.read_exact(&mut answer).map_err(io("reading a response"))?;
         let s = decode_response(&answer);
         if s.request_id != h.request_id || s.status != StatusCode::Ok as u32 {
-            return Err(BenchError::Child(format!("uds-echo answered request {} with status {} (sent {})", s.request_id, s.status, h.request_id)));
+            return Err(BenchError::Child(format!(
+                "uds-echo answered request {} with status {} (sent {})",
+                s.request_id, s.status, h.request_id
+            )));
         }
         Ok(s)
     }

@@ -84,7 +84,9 @@ pub fn encode_response(h: &ResponseHeader, out: &mut [u8]) {
     for t in h.transform {
         w.put(&t.to_le_bytes());
     }
-    for v in [h.inliers, h.n_correspondences, h.fitness.to_bits(), h.inlier_rmse.to_bits(), h.confidence.to_bits(), h.flags] {
+    for v in
+        [h.inliers, h.n_correspondences, h.fitness.to_bits(), h.inlier_rmse.to_bits(), h.confidence.to_bits(), h.flags]
+    {
         w.put(&v.to_le_bytes());
     }
     for v in h.timings.as_array() {

@@ -1,8 +1,8 @@
 //! The `cofinet-client` command line (in the library so that test crates can build the same binary).
 
-use clap::{Parser, Subcommand};
 use crate::spawn::{AUTO_IDLE_TIMEOUT_S, spawn_service};
 use crate::{Client, ClientError, ClientOptions, Preset, RegisterOptions, Registration, ServiceStatus};
+use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -64,6 +64,12 @@ enum Cmd {
         /// them and reports how many, as for organised depth-camera clouds).
         #[arg(long)]
         keep_invalid: bool,
+        /// An initial estimate of the transform (e.g. a motion prediction): 16 numbers (a 4x4 matrix,
+        /// row-major) or 12 (its first three rows, as a KITTI pose line), comma- or space-separated, or the
+        /// path of a text file holding them. The service refines it by ICP beside the learned matcher's pose
+        /// and returns whichever overlaps more; the output says which.
+        #[arg(long, value_name = "T|FILE")]
+        init: Option<String>,
         /// Write the aligned source as binary PLY.
         #[arg(long, value_name = "OUT.ply")]
         save_aligned: Option<PathBuf>,
@@ -120,7 +126,20 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
         }
         Cmd::Register {
-            src, tgt, demo, seed, json, preset, voxel, samples, icp, no_icp, keep_invalid, save_aligned, correspondences,
+            src,
+            tgt,
+            demo,
+            seed,
+            json,
+            preset,
+            voxel,
+            samples,
+            icp,
+            no_icp,
+            keep_invalid,
+            init,
+            save_aligned,
+            correspondences,
         } => {
             let preset = match preset {
                 None => Preset::Default,
@@ -130,10 +149,17 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 preset,
                 voxel_size: *voxel,
                 samples: *samples,
-                icp: if *no_icp { Some(false) } else if *icp { Some(true) } else { None },
+                icp: if *no_icp {
+                    Some(false)
+                } else if *icp {
+                    Some(true)
+                } else {
+                    None
+                },
                 return_correspondences: correspondences.is_some(),
                 drop_invalid: !*keep_invalid,
                 deadline: None,
+                guess: init.as_deref().map(parse_transform).transpose()?,
             };
             let (src_pts, tgt_pts, gt) = if *demo {
                 let pair = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
@@ -196,7 +222,8 @@ fn connect_or_spawn(options: &ClientOptions, no_spawn: bool) -> Result<(Client, 
     match Client::connect(options.clone()) {
         Ok(c) => Ok((c, false)),
         Err(ClientError::NotRunning { service }) if !no_spawn => {
-            let s = spawn_service(options, Duration::from_secs(30)).map_err(|e| Failure::from(("starting the service", e)))?;
+            let s = spawn_service(options, Duration::from_secs(30))
+                .map_err(|e| Failure::from(("starting the service", e)))?;
             eprintln!(
                 "cofinet-client: no service on {service}; started {} in the background (pid {}, exits after {AUTO_IDLE_TIMEOUT_S} s idle, log {})",
                 s.program.display(),
@@ -213,8 +240,30 @@ fn connect_or_spawn(options: &ClientOptions, no_spawn: bool) -> Result<(Client, 
     }
 }
 
+/// `--init`: 16 or 12 numbers (row-major), inline or in a file; checked to be rigid.
+fn parse_transform(arg: &str) -> Result<[f64; 16], Failure> {
+    let numbers = |text: &str| -> Option<Vec<f64>> {
+        text.split(|c: char| c == ',' || c.is_whitespace()).filter(|s| !s.is_empty()).map(|s| s.parse().ok()).collect()
+    };
+    let values = match numbers(arg) {
+        Some(v) => v,
+        None => {
+            let text = std::fs::read_to_string(arg).map_err(|e| Failure(format!("--init {arg}: {e}")))?;
+            numbers(&text)
+                .ok_or_else(|| Failure(format!("--init {arg}: the file holds something other than numbers")))?
+        }
+    };
+    let mut t = cofinet_protocol::IDENTITY;
+    match values.len() {
+        16 | 12 => t[..values.len()].copy_from_slice(&values),
+        n => return Err(Failure(format!("--init takes 16 numbers (4x4) or 12 (3x4, row-major), got {n}"))),
+    }
+    cofinet_protocol::check_rigid(&t).map_err(|e| Failure(format!("--init is not a rigid transform: {e}")))
+}
+
 fn registration_json(r: &Registration) -> Value {
-    let mut timings: serde_json::Map<String, Value> = r.timings.named().map(|(n, v)| (n.to_owned(), json!(v))).collect();
+    let mut timings: serde_json::Map<String, Value> =
+        r.timings.named().map(|(n, v)| (n.to_owned(), json!(v))).collect();
     timings.insert("queue".into(), json!(r.queue_us));
     timings.insert("service".into(), json!(r.service_us));
     json!({
@@ -227,6 +276,7 @@ fn registration_json(r: &Registration) -> Value {
         "doubt": r.doubt,
         "information": r.information,
         "dropped": { "src": r.dropped[0], "tgt": r.dropped[1] },
+        "pose_source": if r.from_guess { "guess" } else { "matcher" },
         "correspondences": r.correspondences.len(),
         "timings_us": timings,
     })
@@ -247,6 +297,9 @@ fn print_registration(r: &Registration, status: Option<&ServiceStatus>) {
     );
     if let Some(d) = &r.doubt {
         println!("{d}");
+    }
+    if r.from_guess {
+        println!("pose from the initial guess refined by ICP (it overlapped more than the matcher's pose)");
     }
     if r.dropped != [0, 0] {
         println!("dropped {} src / {} tgt points with a non-finite coordinate", r.dropped[0], r.dropped[1]);
@@ -270,7 +323,12 @@ fn status_json(s: &ServiceStatus, service: &str) -> Value {
 }
 
 fn print_status(s: &ServiceStatus, service: &str) {
-    println!("{service}: {} (pid {}, up {:.0} s)", if s.ready { "ready" } else { "not ready" }, s.pid, s.uptime.as_secs_f64());
+    println!(
+        "{service}: {} (pid {}, up {:.0} s)",
+        if s.ready { "ready" } else { "not ready" },
+        s.pid,
+        s.uptime.as_secs_f64()
+    );
     println!("engine {} on {} ({})", s.engine, s.device, s.weights);
     println!(
         "requests ok {}  failed {} (busy {})  queue {}/{}  max points {}",

@@ -4,8 +4,8 @@ use crate::connection::Connection;
 use crate::error::ipc;
 use crate::{ClientError, ClientOptions, PointWriter, Registration, ServiceStatus};
 use cofinet_protocol::{
-    Correspondence, FLOATS_PER_POINT, PROTOCOL_VERSION, RegisterOptions, RequestHeader, ResponseHeader,
-    ServiceNames, StatusCode, StatusRequest,
+    Correspondence, FLOATS_PER_POINT, PROTOCOL_VERSION, RegisterOptions, RequestHeader, ResponseHeader, ServiceNames,
+    StatusCode, StatusRequest,
 };
 use std::time::{Duration, Instant};
 
@@ -89,7 +89,10 @@ impl Client {
         fill(&mut writer);
         if !writer.is_full() {
             let wrote = writer.written();
-            return Err(ClientError::Input(format!("the fill wrote {wrote} points, the request has room for {} + {}", n_src, n_tgt)));
+            return Err(ClientError::Input(format!(
+                "the fill wrote {wrote} points, the request has room for {} + {}",
+                n_src, n_tgt
+            )));
         }
         // SAFETY: the writer wrote every float of the payload (checked just above).
         let request = unsafe { request.assume_init() };
@@ -133,10 +136,8 @@ impl Client {
     ) -> Result<Registration, ClientError> {
         let header = self.header(n_src, n_tgt, options)?;
         let conn = self.connection()?;
-        let mut request = conn
-            .register
-            .loan_slice((n_src + n_tgt) * FLOATS_PER_POINT)
-            .map_err(ipc("loaning the request"))?;
+        let mut request =
+            conn.register.loan_slice((n_src + n_tgt) * FLOATS_PER_POINT).map_err(ipc("loaning the request"))?;
         *request.user_header_mut() = header;
         let (points, _) = request.payload_mut().as_chunks_mut::<FLOATS_PER_POINT>();
         let (src, tgt) = points.split_at_mut(n_src);
@@ -293,7 +294,10 @@ fn decode(request_id: u64, h: &ResponseHeader, payload: &[Correspondence]) -> Re
         )));
     }
     if h.request_id != request_id {
-        return Err(ClientError::Protocol(format!("answer to request {} while waiting for {request_id}", h.request_id)));
+        return Err(ClientError::Protocol(format!(
+            "answer to request {} while waiting for {request_id}",
+            h.request_id
+        )));
     }
     match h.status_code() {
         Some(StatusCode::Ok) => {

@@ -10,6 +10,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::client::ClientCreateError;
 
 pub(crate) type RegClient = IoxClient<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
 pub(crate) type StatusClient = IoxClient<ipc::Service, StatusRequest, (), StatusReport, ()>;
@@ -63,6 +64,13 @@ impl Connection {
         };
         let wake = open_event(&names.wake, "opening the wake event")?;
         let reply = open_event(&names.reply, "opening the reply event")?;
+        let max = register.static_config().max_clients();
+        let too_many = |e: ClientCreateError| match e {
+            ClientCreateError::ExceedsMaxSupportedClients => {
+                ClientError::TooManyClients { service: names.register.clone(), max }
+            }
+            e => ipc("creating the register client")(e),
+        };
         let initial = options.initial_points.max(1).saturating_mul(2 * cofinet_protocol::FLOATS_PER_POINT);
         Ok(Self {
             register: register
@@ -70,8 +78,13 @@ impl Connection {
                 .initial_max_slice_len(initial)
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
-                .map_err(ipc("creating the register client"))?,
-            status: status.client_builder().create().map_err(ipc("creating the status client"))?,
+                .map_err(too_many)?,
+            status: status.client_builder().create().map_err(|e| match e {
+                ClientCreateError::ExceedsMaxSupportedClients => {
+                    ClientError::TooManyClients { service: names.register.clone(), max }
+                }
+                e => ipc("creating the status client")(e),
+            })?,
             wake: wake.notifier_builder().create().map_err(ipc("creating the wake notifier"))?,
             reply: reply.listener_builder().create().map_err(ipc("creating the reply listener"))?,
             _node: node,

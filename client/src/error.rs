@@ -12,6 +12,16 @@ pub enum ClientError {
         /// The register service name.
         service: String,
     },
+    /// The service already serves as many clients as it was configured for (`limits.max_clients`).
+    #[error(
+        "the service {service} already serves its maximum of {max} clients (limits.max_clients in its configuration); close another client or raise the limit"
+    )]
+    TooManyClients {
+        /// The register service name.
+        service: String,
+        /// The service's limit.
+        max: usize,
+    },
     /// No answer within the timeout (the service is overloaded, hung, or was killed).
     #[error("no answer from {service} within {after:?} (is the service alive?)")]
     Timeout {

@@ -29,7 +29,13 @@ pub struct ClientOptions {
 
 impl Default for ClientOptions {
     fn default() -> Self {
-        Self { prefix: None, timeout: Duration::from_secs(60), iox_prefix: None, initial_points: 65_536, spin: Duration::from_millis(2) }
+        Self {
+            prefix: None,
+            timeout: Duration::from_secs(60),
+            iox_prefix: None,
+            initial_points: 65_536,
+            spin: Duration::from_millis(2),
+        }
     }
 }
 

@@ -27,6 +27,9 @@ pub struct Registration {
     pub information: [[f64; 6]; 6],
     /// Source and target points the service dropped for a non-finite coordinate.
     pub dropped: [u32; 2],
+    /// The transform is the request's guess refined by ICP: it fitted the clouds better than the learned
+    /// matcher's pose (only with `RegisterOptions::guess`).
+    pub from_guess: bool,
     /// Engine stages (microseconds).
     pub timings: StageTimings,
     /// Queue wait in the service (microseconds).
@@ -47,9 +50,11 @@ impl Registration {
             inlier_rmse: h.inlier_rmse,
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
-            doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty()).then(|| h.message.as_str().to_owned()),
+            doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty())
+                .then(|| h.message.as_str().to_owned()),
             information: std::array::from_fn(|i| std::array::from_fn(|j| h.information[i * 6 + j])),
             dropped: h.dropped,
+            from_guess: h.has(ResponseFlags::FROM_GUESS),
             timings: h.timings,
             queue_us: h.queue_us,
             service_us: h.service_us,

@@ -49,12 +49,15 @@ fn compare_neighbors(
 /// Largest distance from a point of `a` to its nearest point of `b`.
 fn max_nearest(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
     let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(b).expect("tree");
-    a.iter().map(|p| tree.query(p).nearest_one::<kiddo::SquaredEuclidean<f32>>().execute().distance.sqrt()).fold(0.0, f32::max)
+    a.iter()
+        .map(|p| tree.query(p).nearest_one::<kiddo::SquaredEuclidean<f32>>().execute().distance.sqrt())
+        .fold(0.0, f32::max)
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn level_counts_and_subsampled_points_match_as_sets() {
-    let Some(data) = parity() else { return };
+    let data = parity();
     let src = points(data, "input_src_points");
     let tgt = points(data, "input_tgt_points");
     let pyramid = Pyramid::build(&src, &tgt, &PyramidSettings::default());
@@ -68,15 +71,19 @@ fn level_counts_and_subsampled_points_match_as_sets() {
         let n = level.lengths[0];
         let worst = [(0..n), (n..level.points.len())]
             .into_iter()
-            .map(|rows| max_nearest(&level.points[rows.clone()], &reference[rows.clone()]).max(max_nearest(&reference[rows.clone()], &level.points[rows])))
+            .map(|rows| {
+                max_nearest(&level.points[rows.clone()], &reference[rows.clone()])
+                    .max(max_nearest(&reference[rows.clone()], &level.points[rows]))
+            })
             .fold(0.0f32, f32::max);
         assert!(worst <= 1e-5, "level {l}: subsampled points differ by {worst}");
     }
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn neighbors_pools_upsamples_match_when_fed_the_reference_points() {
-    let Some(data) = parity() else { return };
+    let data = parity();
     let settings = PyramidSettings::default();
     let (_, limits) = ints(data, "neighborhood_limits");
     assert_eq!(limits, settings.neighbor_limits.iter().map(|&n| n as i64).collect::<Vec<_>>());
@@ -96,10 +103,17 @@ fn neighbors_pools_upsamples_match_when_fed_the_reference_points() {
         report.push(format!("neighbors_l{l}: {ties} tie rows"));
         if l < 3 {
             let (shape, pools) = ints(data, &format!("pools_l{l}"));
-            let ties = compare_neighbors(&format!("pools_l{l}"), &level.pools, (&shape, &pools), &fed[l + 1].0, &fed[l].0);
+            let ties =
+                compare_neighbors(&format!("pools_l{l}"), &level.pools, (&shape, &pools), &fed[l + 1].0, &fed[l].0);
             report.push(format!("pools_l{l}: {ties} tie rows"));
             let (shape, ups) = ints(data, &format!("upsamples_l{l}"));
-            let ties = compare_neighbors(&format!("upsamples_l{l}"), &level.upsamples, (&shape, &ups), &fed[l].0, &fed[l + 1].0);
+            let ties = compare_neighbors(
+                &format!("upsamples_l{l}"),
+                &level.upsamples,
+                (&shape, &ups),
+                &fed[l].0,
+                &fed[l + 1].0,
+            );
             report.push(format!("upsamples_l{l}: {ties} tie rows"));
             // The nearest upsample node (the only column used) agrees except at exact ties.
             let n = level.upsamples.rows;

@@ -142,7 +142,8 @@ mod tests {
         }
         let dark = |x: u32, y: u32| buf[((y * w + x) * 3) as usize] == 0;
         // '1' at scale 2: row 0 has its pixel in column 2, so pixels x 6-7, y 3-4 are dark, x 2 is not.
-        let lit: Vec<(u32, u32)> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).filter(|&(x, y)| dark(x, y)).collect();
+        let lit: Vec<(u32, u32)> =
+            (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).filter(|&(x, y)| dark(x, y)).collect();
         assert!(dark(6, 3) && dark(7, 4) && !dark(2, 3), "{lit:?}");
         let count = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).filter(|&(x, y)| dark(x, y)).count();
         let on: u32 = font::rows('1').iter().map(|r| r.count_ones()).sum();

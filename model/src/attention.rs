@@ -57,7 +57,10 @@ impl AttentionalPropagation {
     pub fn new(rng: &mut ChaCha8Rng, width: usize, device: &Device) -> Self {
         let base = Conv1x1::new(rng, width, width, false, device);
         Self {
-            attn: MultiHeadedAttention { proj: vec![base.deep_copy(), base.deep_copy(), base.deep_copy()], merge: base },
+            attn: MultiHeadedAttention {
+                proj: vec![base.deep_copy(), base.deep_copy(), base.deep_copy()],
+                merge: base,
+            },
             mlp: MessageMlp {
                 conv1: Conv1x1::new(rng, 2 * width, 2 * width, false, device),
                 conv2: Conv1x1::new(rng, 2 * width, width, true, device),

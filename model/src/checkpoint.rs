@@ -19,7 +19,9 @@ pub enum CheckpointError {
     #[error("{path}: missing tensor '{key}' (expected shape {expected:?})")]
     Missing { path: PathBuf, key: String, expected: Vec<usize> },
     /// The file holds a tensor the network does not have.
-    #[error("{path}: unexpected tensor '{key}' (shape {found:?}); is this a CoFiNet checkpoint of the same architecture?")]
+    #[error(
+        "{path}: unexpected tensor '{key}' (shape {found:?}); is this a CoFiNet checkpoint of the same architecture?"
+    )]
     Unexpected { path: PathBuf, key: String, found: Vec<usize> },
     /// A tensor has the wrong shape.
     #[error("{path}: tensor '{key}' has shape {found:?}, the network expects {expected:?}")]
@@ -53,7 +55,11 @@ fn read_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
 
 /// Checks `tensors` (already in our key space) against the model's own parameters and applies them.
 /// Scalars stored with shape () load into our shape-(1) parameters; float64/float16 data is cast to float32.
-fn check_and_apply(model: &mut CoFiNet, path: &Path, tensors: &BTreeMap<String, burn::store::burn_pack::Tensor>) -> Result<(), CheckpointError> {
+fn check_and_apply(
+    model: &mut CoFiNet,
+    path: &Path,
+    tensors: &BTreeMap<String, burn::store::burn_pack::Tensor>,
+) -> Result<(), CheckpointError> {
     // Step 1: what the network expects.
     let expected: BTreeMap<String, Vec<usize>> =
         model.collect(None, None, false).into_iter().map(|t| (t.name.clone(), t.shape.to_vec())).collect();
@@ -66,10 +72,16 @@ fn check_and_apply(model: &mut CoFiNet, path: &Path, tensors: &BTreeMap<String, 
         };
         let scalar_ok = found.is_empty() && want == &vec![1];
         if &found != want && !scalar_ok {
-            return Err(CheckpointError::Shape { path: path.to_path_buf(), key: key.clone(), expected: want.clone(), found });
+            return Err(CheckpointError::Shape {
+                path: path.to_path_buf(),
+                key: key.clone(),
+                expected: want.clone(),
+                found,
+            });
         }
         let data = bridge::to_data(t).map_err(|e| read_err(path, format!("tensor '{key}': {e}")))?;
-        let values: Vec<f32> = data.try_into_vec_as::<f32>().map_err(|e| read_err(path, format!("tensor '{key}': {e:?}")))?;
+        let values: Vec<f32> =
+            data.try_into_vec_as::<f32>().map_err(|e| read_err(path, format!("tensor '{key}': {e:?}")))?;
         ready.push(bridge::from_data(TensorData::new(values, want.clone()), key.clone(), None));
     }
     // Step 3: every expected tensor must be present.
@@ -108,13 +120,29 @@ pub fn load_safetensors(model: CoFiNet, path: &Path) -> Result<CoFiNet, Checkpoi
     Ok(model)
 }
 
+/// Loads project safetensors held in memory (e.g. weights embedded in a binary); `name` stands for the
+/// path in errors.
+pub fn load_safetensors_bytes(model: CoFiNet, bytes: &[u8], name: &Path) -> Result<CoFiNet, CheckpointError> {
+    let mut model = model;
+    let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
+    for (from, to) in REMAPS {
+        store = store.with_key_remapping(from, to);
+    }
+    let tensors = store.get_all_tensors().map_err(|e| read_err(name, e))?.clone();
+    check_and_apply(&mut model, name, &tensors)?;
+    Ok(model)
+}
+
 /// Saves `model` as safetensors with the official key names and tensor layouts (float32).
 pub fn save_safetensors(model: &CoFiNet, path: &Path) -> Result<(), CheckpointError> {
     let mut store = SafetensorsStore::from_file(path).overwrite(true).metadata("format", "cofinet-rs/1");
     for (from, to) in REMAPS_BACK {
         store = store.with_key_remapping(from, to);
     }
-    model.valid().save_into(&mut store).map_err(|e| CheckpointError::Write { path: path.to_path_buf(), message: e.to_string() })
+    model
+        .valid()
+        .save_into(&mut store)
+        .map_err(|e| CheckpointError::Write { path: path.to_path_buf(), message: e.to_string() })
 }
 
 /// Saves `model` like [`save_safetensors`], with every float32 tensor stored as float16 (half the size; the
@@ -130,7 +158,8 @@ pub fn save_safetensors_f16(model: &CoFiNet, path: &Path) -> Result<(), Checkpoi
 fn safetensors_to_f16(bytes: &[u8]) -> Result<Vec<u8>, String> {
     // Step 1: the header, an 8-byte little-endian length and a JSON map name -> {dtype, shape, data_offsets}.
     let n = bytes.get(..8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize).ok_or("truncated")?;
-    let header: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(bytes.get(8..8 + n).ok_or("truncated header")?).map_err(|e| e.to_string())?;
+    let header: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(bytes.get(8..8 + n).ok_or("truncated header")?).map_err(|e| e.to_string())?;
     let data = &bytes[8 + n..];
     // Step 2: tensors in data order, converted, with new offsets.
     let mut entries: Vec<(String, serde_json::Value)> = header.into_iter().collect();

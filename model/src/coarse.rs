@@ -47,7 +47,13 @@ pub fn select_pairs(conf: &[f32], n: usize, m: usize, tau_c: f64, tau_m: usize, 
         count = count_above(tau as f32);
     }
     // Step 2: collect the pairs in row-major order.
-    let mut pairs = CoarsePairs { src: Vec::with_capacity(count), tgt: Vec::with_capacity(count), conf: Vec::with_capacity(count), tau, evaluations };
+    let mut pairs = CoarsePairs {
+        src: Vec::with_capacity(count),
+        tgt: Vec::with_capacity(count),
+        conf: Vec::with_capacity(count),
+        tau,
+        evaluations,
+    };
     for i in 0..n {
         for j in 0..m {
             let c = at(i, j);

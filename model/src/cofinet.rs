@@ -83,7 +83,8 @@ fn layer_kernel(rng: &mut ChaCha8Rng, k: usize, radius: f32, device: &Device) ->
     let (s, c) = theta.sin_cos();
     let mut flat = Vec::with_capacity(k * 3);
     for (i, p) in unit_kernel(k).into_iter().enumerate() {
-        let noise: [f32; 3] = if i == 0 { [0.0; 3] } else { std::array::from_fn(|_| rng.random_range(-0.017f32..0.017)) };
+        let noise: [f32; 3] =
+            if i == 0 { [0.0; 3] } else { std::array::from_fn(|_| rng.random_range(-0.017f32..0.017)) };
         let q = [p[0] + noise[0], p[1] + noise[1], p[2] + noise[2]];
         flat.extend([radius * (c * q[0] - s * q[1]), radius * (s * q[0] + c * q[1]), radius * q[2]]);
     }
@@ -154,8 +155,19 @@ impl CoFiNet {
             let device = scores.device();
             let [n, m] = scores.dims();
             let host: Vec<f32> = scores.clone().into_data().try_into_vec_as::<f32>().unwrap_or_default();
-            let bin: f32 = self.bin_score.val().into_data().try_into_vec_as::<f32>().unwrap_or_default().first().copied().unwrap_or(1.0);
-            Tensor::from_data(TensorData::new(coarse_log_ot_host(&host, n, m, bin, sinkhorn_iters), [n + 1, m + 1]), &device)
+            let bin: f32 = self
+                .bin_score
+                .val()
+                .into_data()
+                .try_into_vec_as::<f32>()
+                .unwrap_or_default()
+                .first()
+                .copied()
+                .unwrap_or(1.0);
+            Tensor::from_data(
+                TensorData::new(coarse_log_ot_host(&host, n, m, bin, sinkhorn_iters), [n + 1, m + 1]),
+                &device,
+            )
         } else {
             coarse_log_ot(scores.clone(), self.bin_score.val(), sinkhorn_iters)
         };

@@ -113,7 +113,10 @@ mod tests {
     fn layer_list_matches_the_3dmatch_model() {
         let c = ModelConfig::default();
         let widths: Vec<(usize, usize)> = c.encoder_blocks().iter().map(|b| (b.c_in, b.c_out)).collect();
-        assert_eq!(widths, vec![(1, 64), (64, 128), (128, 128), (128, 256), (256, 256), (256, 512), (512, 512), (512, 1024)]);
+        assert_eq!(
+            widths,
+            vec![(1, 64), (64, 128), (128, 128), (128, 256), (256, 256), (256, 512), (512, 512), (512, 1024)]
+        );
         assert_eq!(c.decoder_blocks(), vec![(768, 128), (384, 64), (192, 32)]);
         assert!((c.sigma(0) - 0.05).abs() < 1e-7);
         assert!((c.radius(3) - 0.5).abs() < 1e-7);

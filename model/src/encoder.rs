@@ -40,7 +40,15 @@ pub struct EncoderBlock {
 
 impl EncoderBlock {
     /// A block of `kind` at `level` mapping `c_in` to `c_out` channels, with the layer's kernel points (K, 3).
-    pub fn new(rng: &mut ChaCha8Rng, kind: BlockKind, level: usize, c_in: usize, c_out: usize, kernel_points: Tensor<2>, sigma: f32) -> Self {
+    pub fn new(
+        rng: &mut ChaCha8Rng,
+        kind: BlockKind,
+        level: usize,
+        c_in: usize,
+        c_out: usize,
+        kernel_points: Tensor<2>,
+        sigma: f32,
+    ) -> Self {
         let device = kernel_points.device();
         match kind {
             BlockKind::Simple => Self {
@@ -53,7 +61,8 @@ impl EncoderBlock {
             },
             BlockKind::Resnet | BlockKind::Strided => {
                 let mid = c_out / 4;
-                let shortcut = (kind == BlockKind::Resnet && c_in != c_out).then(|| Unary::new(rng, c_in, c_out, true, false, &device));
+                let shortcut = (kind == BlockKind::Resnet && c_in != c_out)
+                    .then(|| Unary::new(rng, c_in, c_out, true, false, &device));
                 Self {
                     unary1: Some(Unary::new(rng, c_in, mid, true, true, &device)),
                     KPConv: KPConv::new(rng, kernel_points, mid, mid, sigma),

@@ -1,11 +1,11 @@
 //! The rigid KPConv operator (linear influence, sum aggregation) with Predator's positive-feature normaliser.
 
 use crate::layers::{gather_rows, host_fast_path, uniform_param};
-use cofinet::geometry::Neighbors;
-use rayon::prelude::*;
 use burn::module::Param;
 use burn::prelude::*;
+use cofinet::geometry::Neighbors;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// Largest gathered neighbour-feature buffer of the device path, bytes.
 const CHUNK_BYTES: usize = 64 << 20;
@@ -70,7 +70,14 @@ impl KPConv {
     /// x (N, C_in) -> (M, C_out). On the CPU without autodiff, influences, aggregation and the kernel
     /// weights run fused in blocks of queries (no (M, H, K) or (M, K, C) buffer); otherwise as gathers and
     /// batched matmuls on the device.
-    pub fn forward(&self, q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors, neighbor_index: Tensor<2, Int>, x: Tensor<2>) -> Tensor<2> {
+    pub fn forward(
+        &self,
+        q_points: &[[f32; 3]],
+        s_points: &[[f32; 3]],
+        neighbors: &Neighbors,
+        neighbor_index: Tensor<2, Int>,
+        x: Tensor<2>,
+    ) -> Tensor<2> {
         let [m, h] = neighbor_index.dims();
         let [k, c_in, c_out] = self.weights.dims();
         let device = x.device();
@@ -85,7 +92,12 @@ impl KPConv {
         // Step 2: per kernel point, the influence-weighted sum of neighbour features, and the normaliser, in
         // row chunks so no gathered buffer exceeds ~64 MiB (wgpu refuses single buffers over 128 MiB).
         let rows = (CHUNK_BYTES / (h * c_in.max(k) * 4).max(1)).max(1);
-        let (weighted, count) = aggregate_device(Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device), x, neighbor_index, rows);
+        let (weighted, count) = aggregate_device(
+            Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device),
+            x,
+            neighbor_index,
+            rows,
+        );
         // Step 3: the kernel weights, divided by the number of neighbours with a positive feature sum.
         weighted.matmul(weights) / count // (M, C_out)
     }
@@ -101,7 +113,16 @@ fn block_rows(k: usize, c: usize) -> usize {
 /// point (influences computed on the fly, zero ones skipped), one matmul with the kernel weights, and the
 /// division by max(1, #neighbours whose feature sum is > 0). x is (N, C) row-major; returns (M, C_out).
 #[allow(clippy::too_many_arguments)]
-fn conv_host(q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors, kp: &[[f32; 3]], sigma: f32, x: &[f32], c: usize, weights: Tensor<2>) -> Tensor<2> {
+fn conv_host(
+    q_points: &[[f32; 3]],
+    s_points: &[[f32; 3]],
+    neighbors: &Neighbors,
+    kp: &[[f32; 3]],
+    sigma: f32,
+    x: &[f32],
+    c: usize,
+    weights: Tensor<2>,
+) -> Tensor<2> {
     let device = weights.device();
     let [kc, c_out] = weights.dims();
     let k = kp.len();
@@ -162,7 +183,16 @@ fn wide_lanes() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn aggregate_avx2(query: &Query<'_>, s_points: &[[f32; 3]], x: &[f32], c: usize, kp: &[[f32; 3]], sigma: f32, positive: &[bool], acc: &mut [f32]) -> f32 {
+unsafe fn aggregate_avx2(
+    query: &Query<'_>,
+    s_points: &[[f32; 3]],
+    x: &[f32],
+    c: usize,
+    kp: &[[f32; 3]],
+    sigma: f32,
+    positive: &[bool],
+    acc: &mut [f32],
+) -> f32 {
     aggregate(query, s_points, x, c, kp, sigma, positive, acc)
 }
 
@@ -171,7 +201,16 @@ unsafe fn aggregate_avx2(query: &Query<'_>, s_points: &[[f32; 3]], x: &[f32], c:
 /// feature sum is > 0), the normaliser.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn aggregate(query: &Query<'_>, s_points: &[[f32; 3]], x: &[f32], c: usize, kp: &[[f32; 3]], sigma: f32, positive: &[bool], acc: &mut [f32]) -> f32 {
+fn aggregate(
+    query: &Query<'_>,
+    s_points: &[[f32; 3]],
+    x: &[f32],
+    c: usize,
+    kp: &[[f32; 3]],
+    sigma: f32,
+    positive: &[bool],
+    acc: &mut [f32],
+) -> f32 {
     let q = query.q;
     let sigma2 = sigma * sigma;
     let mut n = 0usize;
@@ -209,7 +248,8 @@ fn aggregate_device(influence: Tensor<3>, x: Tensor<2>, index: Tensor<2, Int>, r
     for start in (0..m).step_by(rows.max(1)) {
         let end = (start + rows).min(m);
         let nx = gather_rows(x.clone(), index.clone().slice([start..end, 0..h]), 0.0); // (r, H, C)
-        counts.push(nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([end - start, 1]).clamp_min(1.0)); // (r, 1)
+        counts
+            .push(nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([end - start, 1]).clamp_min(1.0)); // (r, 1)
         let infl = influence.clone().slice([start..end, 0..h, 0..k]); // (r, H, K)
         weighted.push(infl.swap_dims(1, 2).matmul(nx).reshape([end - start, k * c])); // (r, K * C)
     }
@@ -227,15 +267,25 @@ mod tests {
         let device = Device::flex();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (n, c) = (40usize, 5usize);
-        let pts: Vec<[f32; 3]> = (0..n).map(|i| [(i % 7) as f32 * 0.02, (i / 7) as f32 * 0.02, (i % 3) as f32 * 0.01]).collect();
+        let pts: Vec<[f32; 3]> =
+            (0..n).map(|i| [(i % 7) as f32 * 0.02, (i / 7) as f32 * 0.02, (i % 3) as f32 * 0.01]).collect();
         let nb = cofinet::geometry::batch_radius_neighbors(&pts, &pts, &[n], &[n], 0.0625, 12);
-        let kp = Tensor::<2>::from_data(TensorData::new((0..45).map(|i| ((i * 7 % 11) as f32 - 5.0) * 0.008).collect::<Vec<f32>>(), [15, 3]), &device);
+        let kp = Tensor::<2>::from_data(
+            TensorData::new((0..45).map(|i| ((i * 7 % 11) as f32 - 5.0) * 0.008).collect::<Vec<f32>>(), [15, 3]),
+            &device,
+        );
         let conv = KPConv::new(&mut rng, kp, c, 3, 0.05);
         let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
         let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [n, c]), &device);
-        let idx = Tensor::<2, Int>::from_data(TensorData::new(nb.data.iter().map(|&v| v as i32).collect::<Vec<i32>>(), [nb.rows, nb.cols]), &device);
+        let idx = Tensor::<2, Int>::from_data(
+            TensorData::new(nb.data.iter().map(|&v| v as i32).collect::<Vec<i32>>(), [nb.rows, nb.cols]),
+            &device,
+        );
         let weights = conv.weights.val().reshape([15 * c, 3]);
-        let host: Vec<f32> = conv_host(&pts, &pts, &nb, &conv.kernel_points_host(), conv.sigma, &x, c, weights.clone()).into_data().try_into_vec_as::<f32>().expect("f32");
+        let host: Vec<f32> = conv_host(&pts, &pts, &nb, &conv.kernel_points_host(), conv.sigma, &x, c, weights.clone())
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .expect("f32");
         // Device path with 7-row chunks (several chunks, one partial).
         let it = Tensor::<3>::from_data(TensorData::new(conv.influence(&pts, &pts, &nb), [n, nb.cols, 15]), &device);
         let (dw, dn) = aggregate_device(it, xt, idx, 7);
@@ -257,9 +307,14 @@ mod tests {
             return;
         }
         let (n, c) = (60usize, 37usize); // an odd width exercises the loop tails
-        let pts: Vec<[f32; 3]> = (0..n).map(|i| [(i % 5) as f32 * 0.017, (i / 5) as f32 * 0.013, (i * 7 % 11) as f32 * 0.009]).collect();
+        let pts: Vec<[f32; 3]> =
+            (0..n).map(|i| [(i % 5) as f32 * 0.017, (i / 5) as f32 * 0.013, (i * 7 % 11) as f32 * 0.009]).collect();
         let nb = cofinet::geometry::batch_radius_neighbors(&pts, &pts, &[n], &[n], 0.06, 20);
-        let kp: Vec<[f32; 3]> = (0..15).map(|i| [((i * 7 % 11) as f32 - 5.0) * 0.008, ((i * 3 % 7) as f32 - 3.0) * 0.01, ((i % 4) as f32 - 1.5) * 0.01]).collect();
+        let kp: Vec<[f32; 3]> = (0..15)
+            .map(|i| {
+                [((i * 7 % 11) as f32 - 5.0) * 0.008, ((i * 3 % 7) as f32 - 3.0) * 0.01, ((i % 4) as f32 - 1.5) * 0.01]
+            })
+            .collect();
         let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
         let positive: Vec<bool> = x.chunks_exact(c).map(|r| r.iter().sum::<f32>() > 0.0).collect();
         let mut nonzero = 0;

@@ -12,7 +12,12 @@ pub const NORM_EPS: f64 = 1e-5;
 pub const LEAKY_SLOPE: f64 = 0.1;
 
 /// A parameter tensor drawn uniformly from (-bound, bound), as torch's default (Kaiming-uniform) init.
-pub fn uniform_param<const D: usize>(rng: &mut ChaCha8Rng, shape: [usize; D], bound: f32, device: &Device) -> Param<Tensor<D>> {
+pub fn uniform_param<const D: usize>(
+    rng: &mut ChaCha8Rng,
+    shape: [usize; D],
+    bound: f32,
+    device: &Device,
+) -> Param<Tensor<D>> {
     let n: usize = shape.iter().product();
     let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
     Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), device))
@@ -55,7 +60,8 @@ impl Conv1x1 {
     /// Random init (uniform, bound 1/sqrt(in)); `zero_bias` for layers the reference initialises to 0.
     pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, zero_bias: bool, device: &Device) -> Self {
         let bound = 1.0 / (c_in as f32).sqrt();
-        let bias = if zero_bias { constant_param([c_out], 0.0, device) } else { uniform_param(rng, [c_out], bound, device) };
+        let bias =
+            if zero_bias { constant_param([c_out], 0.0, device) } else { uniform_param(rng, [c_out], bound, device) };
         Self { weight: uniform_param(rng, [c_out, c_in, 1], bound, device), bias }
     }
 
@@ -97,7 +103,8 @@ fn blocked_row_sum(x: Tensor<2>) -> Tensor<2> {
         return x.sum_dim(0);
     }
     // Whole blocks as a (n / 256, 256, C) view, then the remaining rows.
-    let blocks = x.clone().slice([0..full, 0..c]).reshape([full / BLOCK, BLOCK, c]).sum_dim(1).sum_dim(0).reshape([1, c]);
+    let blocks =
+        x.clone().slice([0..full, 0..c]).reshape([full / BLOCK, BLOCK, c]).sum_dim(1).sum_dim(0).reshape([1, c]);
     if full == n { blocks } else { blocks + x.slice([full..n, 0..c]).sum_dim(0) }
 }
 

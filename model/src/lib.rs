@@ -8,8 +8,8 @@
 //! [`fine`] correspondences (c_global) -> pose.
 
 pub mod attention;
-pub mod checkpoint;
 pub mod backend;
+pub mod checkpoint;
 pub mod coarse;
 pub mod cofinet;
 pub mod config;

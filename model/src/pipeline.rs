@@ -33,7 +33,15 @@ pub struct MatchSettings {
 
 impl Default for MatchSettings {
     fn default() -> Self {
-        Self { pyramid: PyramidSettings::default(), tau_c: 0.2, tau_m: 200, tau_step: 0.001, patch_size: 64, sinkhorn_iters: 100, seed: 0 }
+        Self {
+            pyramid: PyramidSettings::default(),
+            tau_c: 0.2,
+            tau_m: 200,
+            tau_step: 0.001,
+            patch_size: 64,
+            sinkhorn_iters: 100,
+            seed: 0,
+        }
     }
 }
 
@@ -84,7 +92,13 @@ fn host(t: Tensor<2>) -> Vec<f32> {
 }
 
 /// Runs CoFiNet on a src/tgt pair of (pre-voxelised) points.
-pub fn match_points(model: &CoFiNet, src: &[[f32; 3]], tgt: &[[f32; 3]], settings: &MatchSettings, device: &Device) -> MatchOutput {
+pub fn match_points(
+    model: &CoFiNet,
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    settings: &MatchSettings,
+    device: &Device,
+) -> MatchOutput {
     let t = Instant::now();
     let pyramid = Pyramid::build(src, tgt, &settings.pyramid);
     let pyramid_us = us(t);
@@ -124,8 +138,10 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     let t = Instant::now();
     let level0 = &pyramid.levels[0];
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-    let src_patches = build_patches(&point_to_node(level0.src_points(), nodes.src_points()), n, settings.patch_size, &mut rng);
-    let tgt_patches = build_patches(&point_to_node(level0.tgt_points(), nodes.tgt_points()), m, settings.patch_size, &mut rng);
+    let src_patches =
+        build_patches(&point_to_node(level0.src_points(), nodes.src_points()), n, settings.patch_size, &mut rng);
+    let tgt_patches =
+        build_patches(&point_to_node(level0.tgt_points(), nodes.tgt_points()), m, settings.patch_size, &mut rng);
     let patches = PatchPairs::gather(&coarse, &src_patches, &tgt_patches, settings.patch_size);
     timings.patches_us = us(t);
     // Step 7: local attention and fine OT.

@@ -32,8 +32,10 @@ fn read_safetensors(bytes: &[u8]) -> Vec<(String, Vec<usize>, Vec<f32>)> {
         if k == "__metadata__" {
             continue;
         }
-        let shape: Vec<usize> = v["shape"].as_array().expect("shape").iter().map(|x| x.as_u64().expect("dim") as usize).collect();
-        let off: Vec<usize> = v["data_offsets"].as_array().expect("offsets").iter().map(|x| x.as_u64().expect("off") as usize).collect();
+        let shape: Vec<usize> =
+            v["shape"].as_array().expect("shape").iter().map(|x| x.as_u64().expect("dim") as usize).collect();
+        let off: Vec<usize> =
+            v["data_offsets"].as_array().expect("offsets").iter().map(|x| x.as_u64().expect("off") as usize).collect();
         let vals = data[off[0]..off[1]].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         out.push((k.clone(), shape, vals));
     }
@@ -49,7 +51,10 @@ fn write_safetensors(path: &std::path::Path, tensors: &[(String, Vec<usize>, Vec
         for v in vals {
             data.extend_from_slice(&v.to_le_bytes());
         }
-        header.insert(k.clone(), serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [start, data.len()]}));
+        header.insert(
+            k.clone(),
+            serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [start, data.len()]}),
+        );
     }
     let h = serde_json::to_vec(&header).expect("json");
     let mut bytes = (h.len() as u64).to_le_bytes().to_vec();
@@ -114,13 +119,10 @@ fn broken_files_give_errors_naming_the_key() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn official_checkpoint_loads_and_truncated_checkpoint_fails() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet");
+    let dir = PathBuf::from(env!("COFINET_SHARED_DIR")).join("reference/cofinet");
     let pth = dir.join("weights_random_seed0.pth");
-    if !pth.exists() {
-        eprintln!("SKIP: ../shared/reference/cofinet/weights_random_seed0.pth not found");
-        return;
-    }
     let device = Device::flex();
     let model = load_pth(CoFiNet::new(&ModelConfig::default(), 7, &device), &pth).expect("official layout loads");
     // 5,481,195 parameters, as the reference counts them (kernel points and unused scalars included).
@@ -136,20 +138,10 @@ fn official_checkpoint_loads_and_truncated_checkpoint_fails() {
 }
 
 /// No two parameters share an id (the optimiser keys gradients and state by id), for a fresh model and
-/// for models loaded from the project's and the official formats.
+/// for a model loaded from the project's format.
 #[test]
 fn every_parameter_has_its_own_id_fresh_and_loaded() {
-    let distinct = |m: &CoFiNet, what: &str| {
-        let snaps = m.collect(None, None, false);
-        let mut seen = std::collections::HashMap::new();
-        for t in &snaps {
-            let id = t.param_id.expect("parameter id");
-            if let Some(other) = seen.insert(id, t.name.clone()) {
-                panic!("{what}: {} and {other} share parameter id {id}", t.name);
-            }
-        }
-        assert!(snaps.len() > 100, "{what}: only {} parameters", snaps.len());
-    };
+    let distinct = assert_distinct_ids;
     let device = Device::flex();
     let fresh = CoFiNet::new(&small(), 3, &device);
     distinct(&fresh, "fresh model");
@@ -157,13 +149,31 @@ fn every_parameter_has_its_own_id_fresh_and_loaded() {
     save_safetensors(&fresh, &p).expect("save");
     distinct(&load_safetensors(CoFiNet::new(&small(), 4, &device), &p).expect("load"), "loaded safetensors");
     let _ = std::fs::remove_file(&p);
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet");
-    for pth in [dir.join("weights_random_seed0.pth"), dir.join("distinct_attention/weights_distinct_attention.pth")] {
-        if !pth.exists() {
-            eprintln!("SKIP: {} not found", pth.display());
-            continue;
+}
+
+fn assert_distinct_ids(m: &CoFiNet, what: &str) {
+    let snaps = m.collect(None, None, false);
+    let mut seen = std::collections::HashMap::new();
+    for t in &snaps {
+        let id = t.param_id.expect("parameter id");
+        if let Some(other) = seen.insert(id, t.name.clone()) {
+            panic!("{what}: {} and {other} share parameter id {id}", t.name);
         }
-        distinct(&load_pth(CoFiNet::new(&ModelConfig::default(), 7, &device), &pth).expect("official layout loads"), &pth.display().to_string());
+    }
+    assert!(snaps.len() > 100, "{what}: only {} parameters", snaps.len());
+}
+
+/// The same for the official checkpoints (the random-weight one and the one whose projections all differ).
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
+fn every_parameter_of_an_official_checkpoint_has_its_own_id() {
+    let dir = PathBuf::from(env!("COFINET_SHARED_DIR")).join("reference/cofinet");
+    let device = Device::flex();
+    for pth in [dir.join("weights_random_seed0.pth"), dir.join("distinct_attention/weights_distinct_attention.pth")] {
+        assert_distinct_ids(
+            &load_pth(CoFiNet::new(&ModelConfig::default(), 7, &device), &pth).expect("official layout loads"),
+            &pth.display().to_string(),
+        );
     }
 }
 

@@ -1,6 +1,6 @@
 //! Stage-by-stage parity with the reference implementation on the 3DMatch parity pair, under the tolerances
 //! of `parity_manifest.json`. Each stage is fed the reference's own inputs (pyramid, features, patch slots)
-//! so it is tested on its own; an end-to-end test from raw points follows. Skips without `../shared`.
+//! so it is tested on its own; an end-to-end test from raw points follows. Ignored where `../shared` is absent.
 
 use burn::prelude::*;
 use cofinet::geometry::{Level, Neighbors, Pyramid};
@@ -17,24 +17,20 @@ use std::sync::OnceLock;
 type Arrays = BTreeMap<String, NpyArray>;
 
 fn reference_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet")
+    PathBuf::from(env!("COFINET_SHARED_DIR")).join("reference/cofinet")
 }
 
-/// The parity arrays and the random-weight model, loaded once; `None` with a message when absent.
-fn fixture() -> Option<&'static (Arrays, CoFiNet, Device)> {
-    static F: OnceLock<Option<(Arrays, CoFiNet, Device)>> = OnceLock::new();
+/// The parity arrays and the random-weight model, loaded once.
+fn fixture() -> &'static (Arrays, CoFiNet, Device) {
+    static F: OnceLock<(Arrays, CoFiNet, Device)> = OnceLock::new();
     F.get_or_init(|| {
         let dir = reference_dir();
-        if !dir.join("parity_3dmatch.npz").exists() {
-            eprintln!("SKIP: ../shared/reference/cofinet not found; model parity tests skipped");
-            return None;
-        }
-        let arrays = read_npz(dir.join("parity_3dmatch.npz")).expect("parity npz");
+        let arrays = read_npz(dir.join("parity_3dmatch.npz")).expect("../shared/reference/cofinet/parity_3dmatch.npz");
         let device = Device::flex();
-        let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_random_seed0.pth")).expect("checkpoint");
-        Some((arrays, model, device))
+        let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_random_seed0.pth"))
+            .expect("checkpoint");
+        (arrays, model, device)
     })
-    .as_ref()
 }
 
 fn f32s(a: &Arrays, name: &str) -> (Vec<usize>, Vec<f32>) {
@@ -109,11 +105,18 @@ fn every_fourth_row(t: Tensor<2>) -> Vec<f32> {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn encoder_blocks_and_bottleneck() {
-    let Some((a, model, device)) = fixture() else { return };
+    let (a, model, device) = fixture();
     let p = PyramidTensors::upload(&reference_pyramid(a), device);
     let out = model.encode(&p);
-    assert_close("enc_block0_out_rows_step4", &every_fourth_row(out.blocks[0].clone()), &f32s(a, "enc_block0_out_rows_step4").1, 5e-5, 1e-4);
+    assert_close(
+        "enc_block0_out_rows_step4",
+        &every_fourth_row(out.blocks[0].clone()),
+        &f32s(a, "enc_block0_out_rows_step4").1,
+        5e-5,
+        1e-4,
+    );
     for b in 1..4 {
         let name = format!("enc_block{b}_out_rows_step4");
         assert_close(&name, &every_fourth_row(out.blocks[b].clone()), &f32s(a, &name).1, 2e-4, 1e-4);
@@ -126,8 +129,9 @@ fn encoder_blocks_and_bottleneck() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn coarse_attention_scores_and_sinkhorn() {
-    let Some((a, model, device)) = fixture() else { return };
+    let (a, model, device) = fixture();
     let s: Tensor<2> = tensor(a, "coarse_src_feats_in", device);
     let t: Tensor<2> = tensor(a, "coarse_tgt_feats_in", device);
     let n_src = s.dims()[0];
@@ -148,15 +152,14 @@ fn coarse_attention_scores_and_sinkhorn() {
 /// differ) against what the reference computes from it (`distinct_attention/parity_coarse.npz`): a
 /// projection loaded into the wrong place, or copies sharing one tensor, cannot pass.
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn coarse_attention_with_distinct_projections() {
     let dir = reference_dir().join("distinct_attention");
-    if !dir.join("parity_coarse.npz").exists() {
-        eprintln!("SKIP: ../shared/reference/cofinet/distinct_attention not found");
-        return;
-    }
     let a = read_npz(dir.join("parity_coarse.npz")).expect("parity npz");
     let device = Device::flex();
-    let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_distinct_attention.pth")).expect("checkpoint");
+    let model =
+        load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_distinct_attention.pth"))
+            .expect("checkpoint");
     let s: Tensor<2> = tensor(&a, "coarse_src_feats_in", &device);
     let t: Tensor<2> = tensor(&a, "coarse_tgt_feats_in", &device);
     let n_src = s.dims()[0];
@@ -174,8 +177,9 @@ fn coarse_attention_with_distinct_projections() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn coarse_selection_reproduces_tau_schedule() {
-    let Some((a, _, _)) = fixture() else { return };
+    let (a, _, _) = fixture();
     let (shape, conf) = f32s(a, "coarse_conf_matrix");
     let pairs = select_pairs(&conf, shape[0] - 1, shape[1] - 1, 0.2, 200, 0.001);
     let (_, corr) = i64s(a, "coarse_corr");
@@ -187,8 +191,9 @@ fn coarse_selection_reproduces_tau_schedule() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn decoder_dense_features() {
-    let Some((a, model, device)) = fixture() else { return };
+    let (a, model, device) = fixture();
     let p = PyramidTensors::upload(&reference_pyramid(a), device);
     let enc = model.encode(&p);
     // Feed the reference's attended node features; the skips come from our encoder (checked above).
@@ -206,12 +211,19 @@ fn reference_patches(a: &Arrays) -> PatchPairs {
     let (_, tgt) = i64s(a, "patch_tgt_point_ids");
     let (_, sm) = i64s(a, "patch_src_mask");
     let (_, tm) = i64s(a, "patch_tgt_mask");
-    PatchPairs { k: shape[1], src_ids: src, tgt_ids: tgt, src_mask: sm.iter().map(|&m| m != 0).collect(), tgt_mask: tm.iter().map(|&m| m != 0).collect() }
+    PatchPairs {
+        k: shape[1],
+        src_ids: src,
+        tgt_ids: tgt,
+        src_mask: sm.iter().map(|&m| m != 0).collect(),
+        tgt_mask: tm.iter().map(|&m| m != 0).collect(),
+    }
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn local_attention_and_fine_sinkhorn() {
-    let Some((a, model, device)) = fixture() else { return };
+    let (a, model, device) = fixture();
     let dense: Tensor<2> = tensor(a, "decoder_out", device);
     let n_src = i64s(a, "stack_lengths_l0").1[0] as usize;
     let patches = reference_patches(a);
@@ -233,8 +245,9 @@ fn local_attention_and_fine_sinkhorn() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn fine_extraction_matches_reference_set() {
-    let Some((a, _, _)) = fixture() else { return };
+    let (a, _, _) = fixture();
     let patches = reference_patches(a);
     let (_, log_ot) = f32s(a, "local_log_ot");
     let (_, coarse_conf) = f32s(a, "coarse_corr_conf");
@@ -249,8 +262,9 @@ fn fine_extraction_matches_reference_set() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn point_to_node_agrees_but_for_near_ties() {
-    let Some((a, _, _)) = fixture() else { return };
+    let (a, _, _) = fixture();
     let pyr = reference_pyramid(a);
     for (side, pts, nodes) in [
         ("src", pyr.levels[0].src_points(), pyr.levels[3].src_points()),
@@ -265,11 +279,18 @@ fn point_to_node_agrees_but_for_near_ties() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn end_to_end_from_raw_points_overlaps_reference() {
-    let Some((a, model, device)) = fixture() else { return };
+    let (a, model, device) = fixture();
     let pts = |name: &str| f32s(a, name).1.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<[f32; 3]>>();
     let (src, tgt) = (pts("input_src_points"), pts("input_tgt_points"));
-    let out = cofinet_model::pipeline::match_points(model, &src, &tgt, &cofinet_model::pipeline::MatchSettings::default(), device);
+    let out = cofinet_model::pipeline::match_points(
+        model,
+        &src,
+        &tgt,
+        &cofinet_model::pipeline::MatchSettings::default(),
+        device,
+    );
     let (_, ids) = i64s(a, "fine_corr_point_ids");
     let (_, ref_conf) = f32s(a, "fine_corr_conf");
     let reference: HashSet<(i64, i64)> = ids.chunks_exact(2).map(|c| (c[0], c[1])).collect();
@@ -277,8 +298,10 @@ fn end_to_end_from_raw_points_overlaps_reference() {
     let shared = ours.iter().filter(|p| reference.contains(p)).count();
     let fraction = shared as f64 / reference.len() as f64;
     // Confidence correlation over the shared correspondences.
-    let ref_map: BTreeMap<(i64, i64), f32> = ids.chunks_exact(2).map(|c| (c[0], c[1])).zip(ref_conf.iter().copied()).collect();
-    let pairs: Vec<(f64, f64)> = ours.iter().zip(&out.fine.conf).filter_map(|(p, &c)| ref_map.get(p).map(|&r| (c as f64, r as f64))).collect();
+    let ref_map: BTreeMap<(i64, i64), f32> =
+        ids.chunks_exact(2).map(|c| (c[0], c[1])).zip(ref_conf.iter().copied()).collect();
+    let pairs: Vec<(f64, f64)> =
+        ours.iter().zip(&out.fine.conf).filter_map(|(p, &c)| ref_map.get(p).map(|&r| (c as f64, r as f64))).collect();
     let corr = pearson(&pairs);
     eprintln!(
         "end-to-end: {} coarse pairs (reference 203), {} correspondences (reference {}), {:.1}% of the reference set recovered, confidence correlation {corr:.3}",

@@ -8,7 +8,8 @@ use cofinet_model::{CoFiNet, ModelConfig};
 fn small_registrar() -> Registrar {
     let device = Device::flex();
     let mut settings = RegistrarSettings::indoor_3dmatch();
-    settings.model = ModelConfig { first_feats_dim: 32, gnn_feats_dim: 64, final_feats_dim: 16, ..ModelConfig::default() };
+    settings.model =
+        ModelConfig { first_feats_dim: 32, gnn_feats_dim: 64, final_feats_dim: 16, ..ModelConfig::default() };
     settings.return_correspondences = true;
     let model = CoFiNet::new(&settings.model, 0, &device);
     Registrar::from_model(model, settings, &device)
@@ -27,7 +28,12 @@ fn same_input_gives_the_same_output() {
     for c in a.correspondences.iter().flatten() {
         assert!(c.src < pair.src.len() && c.tgt < pair.tgt.len());
     }
-    eprintln!("registrar: {} correspondences, {} points used, total {} ms", a.num_correspondences, a.points_used[0], a.timings.total_us / 1000);
+    eprintln!(
+        "registrar: {} correspondences, {} points used, total {} ms",
+        a.num_correspondences,
+        a.points_used[0],
+        a.timings.total_us / 1000
+    );
 }
 
 fn message(e: RegistrarError) -> String {
@@ -46,7 +52,11 @@ fn bad_input_is_refused_with_a_reason() {
     // NaN, refused when the settings keep invalid points.
     let mut nan = pair.src.clone();
     nan[10][1] = f32::NAN;
-    let keep = Registrar::from_model(CoFiNet::new(&r.settings().model, 0, &Device::flex()), RegistrarSettings { drop_invalid: false, ..r.settings().clone() }, &Device::flex());
+    let keep = Registrar::from_model(
+        CoFiNet::new(&r.settings().model, 0, &Device::flex()),
+        RegistrarSettings { drop_invalid: false, ..r.settings().clone() },
+        &Device::flex(),
+    );
     assert!(message(keep.register(&nan, &pair.tgt).expect_err("NaN")).contains("non-finite"));
     // Millimetres instead of metres.
     let mm: Vec<[f32; 3]> = pair.src.iter().map(|p| p.map(|v| v * 1000.0)).collect();
@@ -86,7 +96,10 @@ fn object_scans_are_scaled_up_and_the_pose_scaled_back() {
     let mut settings = r.settings().clone();
     settings.object_span = None;
     let strict = Registrar::from_model(CoFiNet::new(&settings.model, 0, &device), settings, &device);
-    assert!(message(strict.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect_err("tiny")).contains("smaller voxel"));
+    assert!(
+        message(strict.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect_err("tiny"))
+            .contains("smaller voxel")
+    );
 }
 
 /// LiDAR-sized scans (both over 30 m) are scaled so that a 0.3 m cell becomes one network voxel; clouds in
@@ -134,7 +147,10 @@ fn icp_refines_the_ransac_pose_with_the_shipped_preset() {
         (angle, d.fixed_view::<3, 1>(0, 3).norm())
     };
     let a = Registrar::new(plain, &weights, &device).expect("weights").register(&pair.src, &pair.tgt).expect("ransac");
-    let b = Registrar::new(refined, &weights, &device).expect("weights").register(&pair.src, &pair.tgt).expect("ransac + icp");
+    let b = Registrar::new(refined, &weights, &device)
+        .expect("weights")
+        .register(&pair.src, &pair.tgt)
+        .expect("ransac + icp");
     let ((ra, ta), (rb, tb)) = (error(&a.transform), error(&b.transform));
     eprintln!("RANSAC {ra:.2} deg {ta:.3} m; + ICP {rb:.2} deg {tb:.3} m; {:?}", b.refinement);
     assert!(a.refinement.is_none());
@@ -177,4 +193,40 @@ fn the_information_matrix_counts_the_overlap() {
     let n = info[(3, 3)];
     assert!(n > 0.0 && n == info[(4, 4)] && n == info[(5, 5)] && n.fract() == 0.0, "{info}");
     assert!(info.symmetric_eigenvalues().iter().all(|&e| e > -1e-6 * n), "{info}");
+}
+
+/// Rotation error (degrees) and translation error (metres) of `t` against `gt`.
+fn pose_error(t: &nalgebra::Matrix4<f64>, gt: &nalgebra::Matrix4<f64>) -> (f64, f64) {
+    let d = t * gt.try_inverse().expect("rigid");
+    let angle = ((d.fixed_view::<3, 3>(0, 0).trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    (angle, d.fixed_view::<3, 1>(0, 3).norm())
+}
+
+/// A guess close to the truth wins over the pose of an untrained matcher and is refined onto the truth;
+/// a guess far from it loses to the shipped weights' pose. Either way the result says which it was.
+#[test]
+fn an_initial_guess_competes_with_the_matcher_on_overlap() {
+    use cofinet_model::registrar::PoseSource;
+    use nalgebra::{Matrix4, Rotation3, Vector3};
+    let pair = make_pair(4, &PairSettings::default()).expect("synthetic pair");
+    let nudge = |deg: f64, metres: f64| {
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), deg.to_radians()).to_homogeneous();
+        Matrix4::new_translation(&Vector3::new(metres, -metres, 0.0)) * r * pair.gt
+    };
+    // Untrained weights: the matcher's pose is noise, the guess (2 deg, 2.8 cm off) is refined by ICP.
+    let untrained = small_registrar();
+    let reg = untrained.register_from(&pair.src, &pair.tgt, &nudge(2.0, 0.02)).expect("registration");
+    let (rre, rte) = pose_error(&reg.transform, &pair.gt);
+    assert_eq!(reg.pose_source, PoseSource::Guess, "RRE {rre} deg, RTE {rte} m");
+    assert!(reg.refinement.is_some_and(|r| r.iterations >= 1), "{:?}", reg.refinement);
+    assert!(rre < 1.0 && rte < 0.02, "refined guess off by {rre:.2} deg, {rte:.3} m");
+    // The same without a guess: the matcher's pose, marked as such.
+    assert_eq!(untrained.register(&pair.src, &pair.tgt).expect("registration").pose_source, PoseSource::Matcher);
+    // Shipped weights and a guess 60 degrees off: the matcher's pose wins and is right.
+    let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
+    let trained = Registrar::new(RegistrarSettings::indoor_light(), &weights, &Device::flex()).expect("weights");
+    let reg = trained.register_from(&pair.src, &pair.tgt, &nudge(60.0, 0.5)).expect("registration");
+    let (rre, rte) = pose_error(&reg.transform, &pair.gt);
+    assert_eq!(reg.pose_source, PoseSource::Matcher, "RRE {rre} deg, RTE {rte} m");
+    assert!(rre < 2.0 && rte < 0.05, "matcher pose off by {rre:.2} deg, {rte:.3} m");
 }

@@ -1,7 +1,7 @@
 //! Wire types shared by the cofinet service and its clients.
 //!
 //! One registration is one iceoryx2 request-response round trip on the service
-//! [`ServiceNames::register`] (`cofinet/register/v2` by default):
+//! [`ServiceNames::register`] (`cofinet/register/v3` by default):
 //!
 //! * request: a [`RequestHeader`] user header and an `[f32]` payload holding the `n_src` source points
 //!   followed by the `n_tgt` target points, `x y z` each (metres);
@@ -30,7 +30,7 @@ pub use correspondence::Correspondence;
 pub use fixed_text::FixedText;
 pub use iox::{IOX2_PREFIX_ENV, iox_config};
 pub use names::{NameError, SERVICE_PREFIX_ENV, ServiceNames};
-pub use options::RegisterOptions;
+pub use options::{RegisterOptions, check_rigid};
 pub use preset::Preset;
 pub use request::{RequestFlags, RequestHeader};
 pub use response::{IDENTITY, ResponseFlags, ResponseHeader};
@@ -39,9 +39,9 @@ pub use status_report::{StageStats, StatusReport, StatusRequest};
 pub use timings::{STAGE_NAMES, StageTimings};
 
 /// Version of this wire format. A request with another version is answered with
-/// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, together with the
-/// `v1` in the service names.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, which also renames
+/// the services (`/v{PROTOCOL_VERSION}`).
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Floats per point in the request payload.
 pub const FLOATS_PER_POINT: usize = 3;

@@ -21,8 +21,8 @@ pub struct NameError {
 /// ```
 /// use cofinet_protocol::ServiceNames;
 /// let n = ServiceNames::new("cofinet");
-/// assert_eq!(n.register, "cofinet/register/v2");
-/// assert_eq!(n.status, "cofinet/status/v2");
+/// assert_eq!(n.register, "cofinet/register/v3");
+/// assert_eq!(n.status, "cofinet/status/v3");
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {

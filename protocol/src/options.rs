@@ -30,11 +30,23 @@ pub struct RegisterOptions {
     pub drop_invalid: bool,
     /// Budget from receipt by the service (millisecond resolution).
     pub deadline: Option<Duration>,
+    /// An initial estimate of the transform, 4x4 row-major (source into target, metres): refined by ICP
+    /// beside the learned matcher's pose, and the better fit is returned. Must be rigid.
+    pub guess: Option<[f64; 16]>,
 }
 
 impl Default for RegisterOptions {
     fn default() -> Self {
-        Self { preset: Preset::Default, voxel_size: None, samples: None, icp: None, return_correspondences: false, drop_invalid: true, deadline: None }
+        Self {
+            preset: Preset::Default,
+            voxel_size: None,
+            samples: None,
+            icp: None,
+            return_correspondences: false,
+            drop_invalid: true,
+            deadline: None,
+            guess: None,
+        }
     }
 }
 
@@ -56,15 +68,21 @@ impl RegisterOptions {
         header.preset = self.preset as u32;
         header.voxel_size = self.voxel_size.unwrap_or(0.0);
         header.samples = self.samples.unwrap_or(0);
-        header.deadline_ms = self
-            .deadline
-            .map(|d| u32::try_from(d.as_millis().max(1)).unwrap_or(u32::MAX))
-            .unwrap_or(0);
+        header.deadline_ms =
+            self.deadline.map(|d| u32::try_from(d.as_millis().max(1)).unwrap_or(u32::MAX)).unwrap_or(0);
+        if let Some(g) = self.guess {
+            header.flags |= RequestFlags::GUESS;
+            header.guess = g;
+        }
     }
 
     /// Reads the options of `header`; `Err` names the field that is out of range.
     pub fn decode(header: &RequestHeader) -> Result<Self, String> {
-        let known = RequestFlags::ICP | RequestFlags::CORRESPONDENCES | RequestFlags::NO_ICP | RequestFlags::KEEP_INVALID;
+        let known = RequestFlags::ICP
+            | RequestFlags::CORRESPONDENCES
+            | RequestFlags::NO_ICP
+            | RequestFlags::KEEP_INVALID
+            | RequestFlags::GUESS;
         if header.flags & !known != 0 {
             return Err(format!("unknown flag bits {:#x}", header.flags & !known));
         }
@@ -88,8 +106,39 @@ impl RegisterOptions {
             return_correspondences: header.has(RequestFlags::CORRESPONDENCES),
             drop_invalid: !header.has(RequestFlags::KEEP_INVALID),
             deadline: (header.deadline_ms != 0).then(|| Duration::from_millis(header.deadline_ms.into())),
+            guess: match header.has(RequestFlags::GUESS) {
+                true => Some(check_rigid(&header.guess).map_err(|e| format!("guess: {e}"))?),
+                false => None,
+            },
         })
     }
+}
+
+/// `t` (4x4 row-major) if it is a rigid transform: finite, last row (0, 0, 0, 1), a rotation block whose
+/// columns are orthonormal within 1e-3 and whose determinant is +1.
+pub fn check_rigid(t: &[f64; 16]) -> Result<[f64; 16], String> {
+    if let Some(v) = t.iter().find(|v| !v.is_finite()) {
+        return Err(format!("non-finite entry {v}"));
+    }
+    if t[12..] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(format!("last row is {:?}, not [0, 0, 0, 1]", &t[12..]));
+    }
+    let r = |i: usize, j: usize| t[4 * i + j];
+    for a in 0..3 {
+        for b in 0..3 {
+            let dot: f64 = (0..3).map(|k| r(k, a) * r(k, b)).sum();
+            let want = if a == b { 1.0 } else { 0.0 };
+            if (dot - want).abs() > 1e-3 {
+                return Err(format!("the rotation block is not orthonormal (columns {a}, {b}: {dot:.4})"));
+            }
+        }
+    }
+    let det = r(0, 0) * (r(1, 1) * r(2, 2) - r(1, 2) * r(2, 1)) - r(0, 1) * (r(1, 0) * r(2, 2) - r(1, 2) * r(2, 0))
+        + r(0, 2) * (r(1, 0) * r(2, 1) - r(1, 1) * r(2, 0));
+    if det < 0.0 {
+        return Err("the rotation block is a reflection (determinant -1)".into());
+    }
+    Ok(*t)
 }
 
 #[cfg(test)]
@@ -109,5 +158,34 @@ mod tests {
         assert!(RegisterOptions::decode(&h).is_err_and(|e| e.contains("ICP and NO_ICP")));
         h.flags = 1 << 9;
         assert!(RegisterOptions::decode(&h).is_err_and(|e| e.contains("unknown flag bits")));
+    }
+
+    /// A rigid guess survives the wire; a scaled, reflected or non-finite one is refused with the reason.
+    #[test]
+    fn a_guess_round_trips_and_only_a_rigid_one_is_accepted() {
+        let (c, s) = (0.6f64, 0.8f64);
+        let rigid = [c, -s, 0.0, 1.5, s, c, 0.0, -2.0, 0.0, 0.0, 1.0, 0.25, 0.0, 0.0, 0.0, 1.0];
+        let mut h = RequestHeader::new(1, 3, 3);
+        RegisterOptions { guess: Some(rigid), ..Default::default() }.encode(&mut h);
+        assert!(h.has(RequestFlags::GUESS));
+        assert_eq!(RegisterOptions::decode(&h).map(|o| o.guess), Ok(Some(rigid)));
+        let mut scaled = rigid;
+        scaled[0] *= 1.1;
+        let mut mirrored = rigid;
+        mirrored[10] = -1.0;
+        let mut nan = rigid;
+        nan[3] = f64::NAN;
+        let mut projective = rigid;
+        projective[12] = 0.1;
+        for (bad, why) in
+            [(scaled, "orthonormal"), (mirrored, "reflection"), (nan, "non-finite"), (projective, "last row")]
+        {
+            h.guess = bad;
+            let e = RegisterOptions::decode(&h).expect_err(why);
+            assert!(e.starts_with("guess: ") && e.contains(why), "{e}");
+        }
+        // Without the flag the field is not read.
+        h.flags = 0;
+        assert_eq!(RegisterOptions::decode(&h).map(|o| o.guess), Ok(None));
     }
 }

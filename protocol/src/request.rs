@@ -17,6 +17,10 @@ impl RequestFlags {
     /// Refuse a cloud with a non-finite point (`InvalidInput`) instead of dropping such points (the default,
     /// as for organised depth-camera clouds, whose invalid pixels are NaN).
     pub const KEEP_INVALID: u32 = 1 << 3;
+    /// [`RequestHeader::guess`] holds an initial estimate of the transform (e.g. the odometry's motion
+    /// prediction). The service refines it by ICP beside the learned matcher's pose and returns whichever
+    /// fits the clouds better (`ResponseFlags::FROM_GUESS` says when it was the guess).
+    pub const GUESS: u32 = 1 << 4;
 }
 
 /// Header of one registration request. The `[f32]` payload holds `3 * (n_src + n_tgt)` floats: the source
@@ -54,6 +58,8 @@ pub struct RequestHeader {
     /// Time budget in milliseconds from the moment the service receives the request; 0: none. A request
     /// still queued when it runs out is answered with `DeadlineExceeded` without running the engine.
     pub deadline_ms: u32,
+    /// 4x4 row-major rigid transform, source into target (metres), read when [`RequestFlags::GUESS`] is set.
+    pub guess: [f64; 16],
 }
 
 impl RequestHeader {
@@ -70,14 +76,13 @@ impl RequestHeader {
             voxel_size: 0.0,
             samples: 0,
             deadline_ms: 0,
+            guess: crate::IDENTITY,
         }
     }
 
     /// Floats the payload must hold for the counts in this header (saturating).
     pub fn payload_len(&self) -> usize {
-        (self.n_src as usize)
-            .saturating_add(self.n_tgt as usize)
-            .saturating_mul(FLOATS_PER_POINT)
+        (self.n_src as usize).saturating_add(self.n_tgt as usize).saturating_mul(FLOATS_PER_POINT)
     }
 
     /// Whether a flag bit is set.

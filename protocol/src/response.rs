@@ -11,6 +11,9 @@ impl ResponseFlags {
     /// The engine trusts the transform (enough inliers, fitness above its threshold). Without it the
     /// transform is a best effort: treat it as a failed registration.
     pub const CONFIDENT: u32 = 1;
+    /// The transform is the request's guess refined by ICP: it fitted the clouds better than the learned
+    /// matcher's pose.
+    pub const FROM_GUESS: u32 = 1 << 1;
 }
 
 /// Header of one response. The `[Correspondence]` payload holds `n_correspondences` entries.
@@ -68,12 +71,7 @@ impl ResponseHeader {
     /// assert_eq!(h.message.as_str(), "queue full");
     /// ```
     pub fn failure(request_id: u64, status: StatusCode, message: &str) -> Self {
-        Self {
-            status: status as u32,
-            request_id,
-            message: FixedText::new(message),
-            ..Self::default()
-        }
+        Self { status: status as u32, request_id, message: FixedText::new(message), ..Self::default() }
     }
 
     /// The decoded status; `None` for a code this client does not know.
@@ -84,12 +82,7 @@ impl ResponseHeader {
     /// The transform as rows.
     pub fn transform_rows(&self) -> [[f64; 4]; 4] {
         let t = &self.transform;
-        [
-            [t[0], t[1], t[2], t[3]],
-            [t[4], t[5], t[6], t[7]],
-            [t[8], t[9], t[10], t[11]],
-            [t[12], t[13], t[14], t[15]],
-        ]
+        [[t[0], t[1], t[2], t[3]], [t[4], t[5], t[6], t[7]], [t[8], t[9], t[10], t[11]], [t[12], t[13], t[14], t[15]]]
     }
 
     /// Whether a flag bit is set.

@@ -1,7 +1,7 @@
 //! The `cofinet-service` command line (in the library so that test crates can build the same binary).
 
-use clap::Parser;
 use crate::{Config, ConfigError, engine, run};
+use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

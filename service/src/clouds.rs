@@ -47,17 +47,8 @@ impl Clouds {
 
 impl fmt::Debug for Clouds {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let kind = if matches!(self, Clouds::Owned { .. }) {
-            "owned"
-        } else {
-            "shared"
-        };
-        write!(
-            f,
-            "Clouds({kind}, {} + {} points)",
-            self.src().len(),
-            self.tgt().len()
-        )
+        let kind = if matches!(self, Clouds::Owned { .. }) { "owned" } else { "shared" };
+        write!(f, "Clouds({kind}, {} + {} points)", self.src().len(), self.tgt().len())
     }
 }
 
@@ -85,12 +76,7 @@ impl SharedClouds {
     /// value moved out of it are dropped. The server keeps the request's `ActiveRequest` alive until the
     /// pipeline has handed the job back (or its threads have stopped), which is what makes this hold.
     pub unsafe fn new(src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Self {
-        Self {
-            src: src.as_ptr(),
-            n_src: src.len(),
-            tgt: tgt.as_ptr(),
-            n_tgt: tgt.len(),
-        }
+        Self { src: src.as_ptr(), n_src: src.len(), tgt: tgt.as_ptr(), n_tgt: tgt.len() }
     }
 
     fn src(&self) -> &[[f32; 3]] {
@@ -114,14 +100,8 @@ mod tests {
         let (a, b) = payload.split_at(4);
         // SAFETY: `payload` outlives the thread, which is joined before it is dropped.
         let shared = Clouds::Shared(unsafe { SharedClouds::new(a, b) });
-        let owned = Clouds::Owned {
-            src: a.to_vec(),
-            tgt: b.to_vec(),
-        };
-        let seen = std::thread::scope(|s| {
-            s.spawn(move || (shared.src().to_vec(), shared.tgt().to_vec()))
-                .join()
-        });
+        let owned = Clouds::Owned { src: a.to_vec(), tgt: b.to_vec() };
+        let seen = std::thread::scope(|s| s.spawn(move || (shared.src().to_vec(), shared.tgt().to_vec())).join());
         let (src, tgt) = seen.expect("thread");
         assert_eq!((src.as_slice(), tgt.as_slice()), (owned.src(), owned.tgt()));
         assert_eq!(format!("{owned:?}"), "Clouds(owned, 4 + 6 points)");

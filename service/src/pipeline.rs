@@ -9,8 +9,8 @@
 
 use crate::clouds::Clouds;
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
-use cofinet_model::registrar::PreparedPair;
 use crate::validate::{Rejection, check_cloud, check_cloud_dropping_invalid};
+use cofinet_model::registrar::PreparedPair;
 use cofinet_protocol::{RegisterOptions, StatusCode};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
@@ -98,7 +98,14 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, EngineError>) -> Result<
 }
 
 fn input<'a>(job: &'a Job, prepared: Option<&'a PreparedPair>) -> RegisterInput<'a> {
-    RegisterInput { job_id: job.id, request_id: job.request_id, src: job.clouds.src(), tgt: job.clouds.tgt(), options: job.options, prepared }
+    RegisterInput {
+        job_id: job.id,
+        request_id: job.request_id,
+        src: job.clouds.src(),
+        tgt: job.clouds.tgt(),
+        options: job.options,
+        prepared,
+    }
 }
 
 fn cancelled() -> Rejection {
@@ -195,7 +202,11 @@ fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc
         // The trust boundary: one copy out of the client's memory, then the checks on that copy.
         job.clouds = job.clouds.into_owned();
         let check = |name: &str, points: &[[f32; 3]]| {
-            if job.options.drop_invalid { check_cloud_dropping_invalid(name, points.as_flattened()).map(|_| ()) } else { check_cloud(name, points.as_flattened()) }
+            if job.options.drop_invalid {
+                check_cloud_dropping_invalid(name, points.as_flattened()).map(|_| ())
+            } else {
+                check_cloud(name, points.as_flattened())
+            }
         };
         let checked = check("src", job.clouds.src()).and_then(|()| check("tgt", job.clouds.tgt()));
         let prepared = match (&stages, checked) {
@@ -276,9 +287,16 @@ mod tests {
 
     impl CpuStages for Count {
         fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError> {
-            cofinet_model::registrar::RegistrarSettings::indoor_light().prepare(input.src, input.tgt).map_err(|e| EngineError::Failed(e.to_string()))
+            cofinet_model::registrar::RegistrarSettings::indoor_light()
+                .prepare(input.src, input.tgt)
+                .map_err(|e| EngineError::Failed(e.to_string()))
         }
-        fn finish(&self, input: &RegisterInput<'_>, matches: Option<cofinet_model::registrar::MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+        fn finish(
+            &self,
+            input: &RegisterInput<'_>,
+            matches: Option<cofinet_model::registrar::MatchOutput>,
+            output: &mut RegisterOutput,
+        ) -> Result<(), EngineError> {
             assert!(matches.is_none(), "the echo engine computes no correspondences");
             let n = input.prepared.ok_or(EngineError::Failed("no prepared".into()))?.src.len();
             output.inliers = n as u32;
@@ -301,7 +319,8 @@ mod tests {
 
     /// A 4 m x 4 m grid of 10 cm cells: 1,600 points, all kept by a 5 cm voxel.
     fn job(id: u64) -> Job {
-        let src: Vec<[f32; 3]> = (0..1600).map(|i| [(i % 40) as f32 * 0.1, (i / 40) as f32 * 0.1, 0.1 * (i % 3) as f32]).collect();
+        let src: Vec<[f32; 3]> =
+            (0..1600).map(|i| [(i % 40) as f32 * 0.1, (i / 40) as f32 * 0.1, 0.1 * (i % 3) as f32]).collect();
         let clouds = Clouds::Owned { tgt: src.clone(), src };
         Job { id, request_id: id, clouds, options: Default::default(), received: Instant::now() }
     }
@@ -317,7 +336,8 @@ mod tests {
         let t = Instant::now();
         assert!(p.cancel(Duration::from_secs(10)), "the threads stop");
         assert!(t.elapsed() < Duration::from_millis(1000), "waited {:?} (4 jobs would take 1.2 s)", t.elapsed());
-        let outcomes: Vec<_> = std::iter::from_fn(|| p.try_result()).map(|r| r.outcome.map_err(|e| e.message)).collect();
+        let outcomes: Vec<_> =
+            std::iter::from_fn(|| p.try_result()).map(|r| r.outcome.map_err(|e| e.message)).collect();
         assert_eq!(outcomes.len(), 4, "every job is handed back");
         assert!(outcomes[1..].iter().all(|o| o.as_ref().is_err_and(|m| m.contains("stopped"))), "{outcomes:?}");
         assert!(p.submit(job(9)).is_err(), "no new jobs after cancel");

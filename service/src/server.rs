@@ -76,10 +76,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     config.validate()?;
     let names = ServiceNames::resolve(config.service_prefix.as_deref());
     let iox = iox_config(None)?;
-    let node = NodeBuilder::new()
-        .config(&iox)
-        .create::<ipc::Service>()
-        .map_err(ipc_err("creating the node"))?;
+    let node = NodeBuilder::new().config(&iox).create::<ipc::Service>().map_err(ipc_err("creating the node"))?;
     remove_dead_nodes(&node);
 
     let limits = &config.limits;
@@ -296,14 +293,23 @@ impl Loop<'_> {
         let rid = header.request_id;
         debug!(request_id = rid, n_src = header.n_src, n_tgt = header.n_tgt, "request received");
         if self.draining {
-            return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, "the service is shutting down"));
+            return self.reject(
+                &active,
+                &header,
+                received,
+                Rejection::new(StatusCode::Busy, "the service is shutting down"),
+            );
         }
         // The payload's length is the client's word (its chunk header): bounded by what this service
         // accepts before anything else, and no point is read on this thread.
         let payload = active.payload();
         let most = 2 * self.config.limits.max_points as usize * FLOATS_PER_POINT;
         if payload.len() > most {
-            let msg = format!("the payload holds {} floats, this service accepts at most {most} (2 x {} points)", payload.len(), self.config.limits.max_points);
+            let msg = format!(
+                "the payload holds {} floats, this service accepts at most {most} (2 x {} points)",
+                payload.len(),
+                self.config.limits.max_points
+            );
             return self.reject(&active, &header, received, Rejection::new(StatusCode::TooLarge, msg));
         }
         let mut options = match check_header(&header, payload.len(), &self.config.limits) {
@@ -311,7 +317,11 @@ impl Loop<'_> {
             Err(r) => return self.reject(&active, &header, received, r),
         };
         if self.in_flight.len() >= self.config.limits.queue_depth {
-            let msg = format!("{} requests in flight, the queue holds {}", self.in_flight.len(), self.config.limits.queue_depth);
+            let msg = format!(
+                "{} requests in flight, the queue holds {}",
+                self.in_flight.len(),
+                self.config.limits.queue_depth
+            );
             return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, msg));
         }
         // No copy here: the pipeline's prepare thread copies the points out of shared memory and checks them.
@@ -321,7 +331,8 @@ impl Loop<'_> {
         // thread (`run`), or never (forgotten when the engine cannot be stopped); the pipeline reads it once,
         // to copy it (a client that writes it after sending changes only what that copy reads, never what
         // was checked). If `submit` fails the job comes back here and is dropped before `active`.
-        let shared = unsafe { SharedClouds::new(src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0) };
+        let shared =
+            unsafe { SharedClouds::new(src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0) };
         if options.preset == Preset::Default {
             options.preset = self.default_preset;
         }
@@ -358,8 +369,13 @@ impl Loop<'_> {
             Ok(out) => {
                 let h = ok_header(f.request_id, &out, result.queue_us, service_us);
                 info!(
-                    request_id = f.request_id, inliers = out.inliers, fitness = out.fitness,
-                    total_us = out.timings.total, queue_us = result.queue_us, service_us, "registered"
+                    request_id = f.request_id,
+                    inliers = out.inliers,
+                    fitness = out.fitness,
+                    total_us = out.timings.total,
+                    queue_us = result.queue_us,
+                    service_us,
+                    "registered"
                 );
                 let corr = if h.n_correspondences > 0 { &out.correspondences[..] } else { &[] };
                 self.respond(&f.active, f.request_id, f.reply_to, &h, corr);
@@ -376,7 +392,14 @@ impl Loop<'_> {
         }
     }
 
-    fn respond(&self, active: &RegActive, request_id: u64, reply_to: u128, h: &ResponseHeader, corr: &[Correspondence]) {
+    fn respond(
+        &self,
+        active: &RegActive,
+        request_id: u64,
+        reply_to: u128,
+        h: &ResponseHeader,
+        corr: &[Correspondence],
+    ) {
         if !active.is_connected() {
             debug!(request_id, "client gone before the answer");
             return;
@@ -507,7 +530,8 @@ fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u
         fitness: out.fitness,
         inlier_rmse: out.inlier_rmse,
         confidence: out.confidence,
-        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 },
+        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 }
+            | if out.from_guess { ResponseFlags::FROM_GUESS } else { 0 },
         timings: out.timings,
         queue_us,
         service_us,

@@ -111,7 +111,8 @@ pub fn check_cloud(name: &str, floats: &[f32]) -> Result<(), Rejection> {
     }
     // Step 4: the extent per axis (lanes j, j + 3, j + 6, j + 9 hold axis j).
     let spread = (0..FLOATS_PER_POINT).any(|k| {
-        let axis = |a: &[f32; LANES], f: fn(f32, f32) -> f32| (k..LANES).step_by(FLOATS_PER_POINT).map(|j| a[j]).reduce(f);
+        let axis =
+            |a: &[f32; LANES], f: fn(f32, f32) -> f32| (k..LANES).step_by(FLOATS_PER_POINT).map(|j| a[j]).reduce(f);
         matches!((axis(&hi, f32::max), axis(&lo, f32::min)), (Some(h), Some(l)) if h > l)
     });
     if !spread {
@@ -136,10 +137,17 @@ pub fn check_cloud_dropping_invalid(name: &str, floats: &[f32]) -> Result<usize,
         Ok(()) => Ok(0),
         Err(r) if floats.iter().all(|v| v.is_finite()) => Err(r),
         Err(_) => {
-            let finite: Vec<f32> = floats.chunks_exact(FLOATS_PER_POINT).filter(|p| p.iter().all(|v| v.is_finite())).flatten().copied().collect();
+            let finite: Vec<f32> = floats
+                .chunks_exact(FLOATS_PER_POINT)
+                .filter(|p| p.iter().all(|v| v.is_finite()))
+                .flatten()
+                .copied()
+                .collect();
             let (n, kept) = (floats.len() / FLOATS_PER_POINT, finite.len() / FLOATS_PER_POINT);
             if kept < 3 {
-                return Err(Rejection::invalid(format!("{name} has {kept} finite points (of {n}), at least 3 are needed")));
+                return Err(Rejection::invalid(format!(
+                    "{name} has {kept} finite points (of {n}), at least 3 are needed"
+                )));
             }
             check_cloud(name, &finite).map(|()| n - kept)
         }

@@ -39,7 +39,10 @@ impl Drop for Sweep {
         let Ok(config) = cofinet_protocol::iox_config(Some(&self.iox_prefix)) else {
             return;
         };
-        let node = NodeBuilder::new().config(&config).signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>();
+        let node = NodeBuilder::new()
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>();
         if let Ok(node) = node {
             node.try_cleanup_dead_nodes();
         }
@@ -100,7 +103,16 @@ impl Env {
             .map(|s| {
                 let child = self
                     .command("t-client")
-                    .args(["--timeout", &timeout_s.to_string(), "--no-spawn", "register", "--demo", "--json", "--seed", &s.to_string()])
+                    .args([
+                        "--timeout",
+                        &timeout_s.to_string(),
+                        "--no-spawn",
+                        "register",
+                        "--demo",
+                        "--json",
+                        "--seed",
+                        &s.to_string(),
+                    ])
                     .stdout(Stdio::piped())
                     .stderr(Stdio::piped())
                     .spawn()
@@ -112,21 +124,45 @@ impl Env {
 
     /// Starts the service with extra flags and waits until it is ready.
     pub fn start_service(&self, flags: &[&str]) -> Proc {
+        self.start_service_at(&bin("t-service"), flags)
+    }
+
+    /// Starts the service binary at `program` (e.g. a copy outside the build directory) with extra flags,
+    /// without `$COFINET_WEIGHTS`, and waits until it is ready.
+    pub fn start_service_at(&self, program: &std::path::Path, flags: &[&str]) -> Proc {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let log = self.dir.join(format!("service-{n}.log"));
         let file = std::fs::File::create(&log).expect("log file");
-        let child = self
-            .command("t-service")
+        let mut command = Command::new(program);
+        command
+            .env("COFINET_IOX2_PREFIX", &self.iox_prefix)
+            .env("COFINET_SERVICE_PREFIX", &self.prefix)
+            .env("COFINET_LOG", "info")
+            .env_remove("COFINET_WEIGHTS")
+            .stdin(Stdio::null());
+        command
             .args(["--housekeeping-ms", "100"])
             // The wiring tests use the echo engine unless they pick one.
             .args(if flags.contains(&"--engine") { &[][..] } else { &["--engine", "echo"][..] })
             .args(flags)
             .stdout(Stdio::null())
-            .stderr(file)
-            .spawn()
-            .expect("start t-service");
+            .stderr(file);
+        // A freshly copied binary can be busy for a moment (a child forked by another test thread may still
+        // hold the copy's write descriptor): retry that error only.
+        let mut tries = 0;
+        let child = loop {
+            match command.spawn() {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 50 => {
+                    tries += 1;
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                other => break other.unwrap_or_else(|e| panic!("start {}: {e}", program.display())),
+            }
+        };
         let proc = Proc { child: Some(child), log: Some(log) };
-        self.wait_ready(&proc, Duration::from_secs(10));
+        // The model engine loads its weights before it is ready.
+        let model = flags.windows(2).any(|w| w == ["--engine", "model"]);
+        self.wait_ready(&proc, Duration::from_secs(if model { 60 } else { 10 }));
         proc
     }
 

@@ -16,7 +16,14 @@ fn four_client_processes_get_the_in_process_result() {
         .iter()
         .map(|&s| {
             let p = pair(s);
-            let input = RegisterInput { job_id: 0, request_id: 0, src: &p.src, tgt: &p.tgt, options: Default::default(), prepared: None };
+            let input = RegisterInput {
+                job_id: 0,
+                request_id: 0,
+                src: &p.src,
+                tgt: &p.tgt,
+                options: Default::default(),
+                prepared: None,
+            };
             EchoEngine::new().register(&input).expect("echo").output.transform
         })
         .collect();

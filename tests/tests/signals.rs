@@ -11,9 +11,7 @@ fn stop_and_continue_leave_the_service_serving_and_sigint_stops_it() {
     let mut service = env.start_service(&["--engine", "echo"]);
     let mut client = env.client(Duration::from_secs(5)).expect("connect");
     let (src, tgt) = (cloud(30, 0.0), cloud(30, 0.25));
-    client
-        .register(&src, &tgt, &RegisterOptions::default())
-        .expect("answers before");
+    client.register(&src, &tgt, &RegisterOptions::default()).expect("answers before");
     for _ in 0..3 {
         service.signal("STOP");
         std::thread::sleep(Duration::from_millis(100));
@@ -21,19 +19,10 @@ fn stop_and_continue_leave_the_service_serving_and_sigint_stops_it() {
         std::thread::sleep(Duration::from_millis(100));
     }
     let r = client.register(&src, &tgt, &RegisterOptions::default());
-    assert!(
-        r.is_ok(),
-        "the service stopped on SIGSTOP/SIGCONT: {r:?}\n{}",
-        service.log()
-    );
-    assert!(
-        service.wait_exit(Duration::from_millis(200)).is_none(),
-        "still running"
-    );
+    assert!(r.is_ok(), "the service stopped on SIGSTOP/SIGCONT: {r:?}\n{}", service.log());
+    assert!(service.wait_exit(Duration::from_millis(200)).is_none(), "still running");
     service.signal("INT");
-    let status = service
-        .wait_exit(Duration::from_secs(5))
-        .expect("SIGINT stops the service");
+    let status = service.wait_exit(Duration::from_secs(5)).expect("SIGINT stops the service");
     assert!(status.success(), "exit {status:?}\n{}", service.log());
 }
 
@@ -65,7 +54,8 @@ fn sigterm_stops_a_service_under_back_to_back_requests() {
     let status = service.wait_exit(Duration::from_secs(3));
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let ok = load.join().expect("load thread");
-    let status = status.unwrap_or_else(|| panic!("SIGTERM under load did not stop the service within 3 s\n{}", service.log()));
+    let status =
+        status.unwrap_or_else(|| panic!("SIGTERM under load did not stop the service within 3 s\n{}", service.log()));
     assert!(status.success(), "exit {status:?}\n{}", service.log());
     assert!(ok > 10, "only {ok} requests answered before SIGTERM");
 }

@@ -9,7 +9,14 @@ use cofinet_train::eval::{load_inputs, settings_for};
 use std::path::PathBuf;
 
 /// Inlier ratio of the pairs (`src[a[i]]`, `tgt[b[i]]`) under `gt` within `threshold` metres.
-fn ratio(src: &[[f32; 3]], tgt: &[[f32; 3]], a: &[usize], b: &[usize], gt: &nalgebra::Matrix4<f64>, threshold: f32) -> f64 {
+fn ratio(
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    a: &[usize],
+    b: &[usize],
+    gt: &nalgebra::Matrix4<f64>,
+    threshold: f32,
+) -> f64 {
     let (s, t): (Vec<[f32; 3]>, Vec<[f32; 3]>) = a.iter().zip(b).map(|(&i, &j)| (src[i], tgt[j])).unzip();
     inlier_ratio(&s, &t, gt, threshold as f64)
 }
@@ -28,7 +35,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cell = settings.matcher.pyramid.cell(settings.matcher.pyramid.num_levels - 2);
     let reg = Registrar::from_model(model, settings.clone(), &Device::flex());
     println!("node cell {cell} m, tau_m {}", settings.matcher.tau_m);
-    println!("{:40} {:>5} {:>5} {:>6} {:>6} {:>6} {:>6} {:>7} {:>6}", "pair", "n", "m", "pairs", "tau", "prec", "top50", "fine", "IR");
+    println!(
+        "{:40} {:>5} {:>5} {:>6} {:>6} {:>6} {:>6} {:>7} {:>6}",
+        "pair", "n", "m", "pairs", "tau", "prec", "top50", "fine", "IR"
+    );
     for p in &pairs {
         let prep = settings.prepare(&p.src, &p.tgt)?;
         let out = reg.run_network(&prep)?;
@@ -46,7 +56,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let fine_ir = ratio(l0.src_points(), l0.tgt_points(), &out.fine.src, &out.fine.tgt, &gt, 0.1);
         println!(
             "{:40} {:>5} {:>5} {:>6} {:>6.3} {:>6.3} {:>6.2} {:>7} {:>6.3}",
-            p.name, out.nodes[0], out.nodes[1], out.coarse.len(), out.coarse.tau, prec, top, out.fine.len(), fine_ir
+            p.name,
+            out.nodes[0],
+            out.nodes[1],
+            out.coarse.len(),
+            out.coarse.tau,
+            prec,
+            top,
+            out.fine.len(),
+            fine_ir
         );
     }
     Ok(())

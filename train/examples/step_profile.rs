@@ -26,7 +26,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(dir) => {
             let folder = FolderSource::open(&PathBuf::from(dir), &["indoor-rgbd".to_string()], cfg.voxel)?;
             let clouds = folder.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect();
-            Box::new(MixedSource { sources: vec![synthetic, Box::new(CropSource::new(clouds, CropSettings::default(), 3)?)] })
+            Box::new(MixedSource {
+                sources: vec![synthetic, Box::new(CropSource::new(clouds, CropSettings::default(), 3)?)],
+            })
         }
         None => synthetic,
     };
@@ -70,7 +72,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mark(7, &mut t);
         t[8].push(t0.elapsed().as_secs_f64());
         let [a, b] = inputs.pyramid.levels[0].lengths;
-        eprintln!("step {step}: {pair} ({a} + {b} points, {} patch pairs) {:.2} s", inputs.patches.len(), t0.elapsed().as_secs_f64());
+        eprintln!(
+            "step {step}: {pair} ({a} + {b} points, {} patch pairs) {:.2} s",
+            inputs.patches.len(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     println!("median over {steps} steps (s):");
     for (n, v) in names.iter().zip(t) {

@@ -68,7 +68,8 @@ mod tests {
 
     #[test]
     fn augmentation_keeps_the_ground_truth_consistent() {
-        let src: Vec<[f32; 3]> = (0..400).map(|i| [(i % 20) as f32 * 0.1, (i / 20) as f32 * 0.1, 0.3 * ((i % 7) as f32)]).collect();
+        let src: Vec<[f32; 3]> =
+            (0..400).map(|i| [(i % 20) as f32 * 0.1, (i / 20) as f32 * 0.1, 0.3 * ((i % 7) as f32)]).collect();
         let mut gt = Matrix4::identity();
         gt[(0, 3)] = 0.3;
         let tgt = apply_all(&gt, &src);
@@ -79,7 +80,11 @@ mod tests {
             // Every src point lands on a tgt point.
             let err = out.src.iter().map(|s| {
                 let m = apply(&out.gt, *s);
-                out.tgt.iter().map(|t| (0..3).map(|a| (m[a] - t[a]).powi(2)).sum::<f32>()).fold(f32::INFINITY, f32::min).sqrt()
+                out.tgt
+                    .iter()
+                    .map(|t| (0..3).map(|a| (m[a] - t[a]).powi(2)).sum::<f32>())
+                    .fold(f32::INFINITY, f32::min)
+                    .sqrt()
             });
             assert!(err.fold(0.0f32, f32::max) < 1e-4);
         }

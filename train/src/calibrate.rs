@@ -41,18 +41,27 @@ impl Scored {
 
     /// The rule itself.
     pub fn rule(&self) -> ConfidenceRule {
-        ConfidenceRule { min_inliers: self.min_inliers, min_inlier_fraction: self.min_inlier_fraction, min_icp_fitness: self.min_icp_fitness }
+        ConfidenceRule {
+            min_inliers: self.min_inliers,
+            min_inlier_fraction: self.min_inlier_fraction,
+            min_icp_fitness: self.min_icp_fitness,
+        }
     }
 }
 
 /// The support of an evaluated pair, `None` when no pose was estimated.
 fn support(p: &PairResult) -> Option<Support> {
-    p.error.is_none().then_some(Support { inliers: p.inliers, inlier_fraction: p.inlier_fraction, icp_fitness: p.icp_fitness })
+    p.error.is_none().then_some(Support {
+        inliers: p.inliers,
+        inlier_fraction: p.inlier_fraction,
+        icp_fitness: p.icp_fitness,
+    })
 }
 
 /// Scores `rule` on `pairs` (pairs without a pose are never flagged).
 pub fn score(rule: &ConfidenceRule, pairs: &[PairResult]) -> Scored {
-    let flags: Vec<(bool, bool)> = pairs.iter().map(|p| (support(p).is_some_and(|s| rule.judge(&s).is_confident()), p.registered)).collect();
+    let flags: Vec<(bool, bool)> =
+        pairs.iter().map(|p| (support(p).is_some_and(|s| rule.judge(&s).is_confident()), p.registered)).collect();
     Scored {
         min_inliers: rule.min_inliers,
         min_inlier_fraction: rule.min_inlier_fraction,
@@ -90,7 +99,15 @@ pub fn choose(scored: &[Scored], precision: f64) -> Option<Scored> {
 
 /// Writes `count` pairs of `source` (from index `first`) into `dir` as a pairs folder: `<name>_src.ply`,
 /// `<name>_tgt.ply` and a `pairs.json` of kind `kind` with the ground truth and the overlap at `radius`.
-pub fn write_pairs(source: &dyn PairSource, first: u64, count: usize, kind: &str, radius: f64, dir: &Path, mut prepare: impl FnMut(TrainPair) -> TrainPair) -> Result<Vec<String>, TrainError> {
+pub fn write_pairs(
+    source: &dyn PairSource,
+    first: u64,
+    count: usize,
+    kind: &str,
+    radius: f64,
+    dir: &Path,
+    mut prepare: impl FnMut(TrainPair) -> TrainPair,
+) -> Result<Vec<String>, TrainError> {
     std::fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
     let mut entries = Vec::with_capacity(count);
     let mut names = Vec::with_capacity(count);
@@ -140,7 +157,13 @@ mod tests {
     #[test]
     fn the_chosen_rule_has_the_best_recall_at_the_precision_asked() {
         // Right poses have ICP fitness >= 0.3; two wrong ones have many inliers but low fitness.
-        let pairs = vec![pair(true, 300, 0.3, 0.6), pair(true, 40, 0.05, 0.35), pair(true, 25, 0.04, 0.3), pair(false, 200, 0.2, 0.12), pair(false, 30, 0.05, 0.2)];
+        let pairs = vec![
+            pair(true, 300, 0.3, 0.6),
+            pair(true, 40, 0.05, 0.35),
+            pair(true, 25, 0.04, 0.3),
+            pair(false, 200, 0.2, 0.12),
+            pair(false, 30, 0.05, 0.2),
+        ];
         let best = choose(&sweep(&pairs), 1.0).expect("a rule");
         assert_eq!((best.right, best.flagged, best.registered), (3, 3, 3));
         assert!(best.min_icp_fitness > 0.2 && best.min_icp_fitness <= 0.3, "{best:?}");
@@ -150,6 +173,9 @@ mod tests {
         assert_eq!((s.precision(), s.recall()), (1.0, 1.0));
         // A pair without a pose is never flagged.
         let none = PairResult { error: Some("not registered".into()), ..pair(false, 0, 0.0, 0.0) };
-        assert_eq!(score(&ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_icp_fitness: 0.0 }, &[none]).flagged, 0);
+        assert_eq!(
+            score(&ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_icp_fitness: 0.0 }, &[none]).flagged,
+            0
+        );
     }
 }

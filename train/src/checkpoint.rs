@@ -43,7 +43,8 @@ fn write_json(path: &Path, meta: &CheckpointMeta) -> Result<(), TrainError> {
 pub fn read_meta(path: &Path) -> Result<(CheckpointMeta, PathBuf), TrainError> {
     let file = if path.is_dir() { path.join("latest.json") } else { path.to_path_buf() };
     let text = std::fs::read_to_string(&file).map_err(|e| TrainError::io(&file, e))?;
-    let meta: CheckpointMeta = serde_json::from_str(&text).map_err(|e| TrainError::io(&file, format!("not a checkpoint JSON: {e}")))?;
+    let meta: CheckpointMeta =
+        serde_json::from_str(&text).map_err(|e| TrainError::io(&file, format!("not a checkpoint JSON: {e}")))?;
     let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok((meta, dir))
 }
@@ -89,7 +90,14 @@ pub fn save(trainer: &Trainer, dir: &Path) -> Result<PathBuf, TrainError> {
     let opath = dir.join(&optimizer);
     trainer.optim.save(&opath).map_err(|e| TrainError::Optimizer { path: opath.clone(), message: format!("{e:?}") })?;
     // Step 2: metadata, then the latest pointer.
-    let meta = CheckpointMeta { step: trainer.step, lr: trainer.cfg.lr_at(trainer.step), config: trainer.cfg.clone(), weights, optimizer, param_ids: param_ids(&trainer.model) };
+    let meta = CheckpointMeta {
+        step: trainer.step,
+        lr: trainer.cfg.lr_at(trainer.step),
+        config: trainer.cfg.clone(),
+        weights,
+        optimizer,
+        param_ids: param_ids(&trainer.model),
+    };
     let json = dir.join(format!("{stem}.json"));
     write_json(&json, &meta)?;
     write_json(&dir.join("latest.json"), &meta)?;
@@ -109,12 +117,15 @@ pub fn resume(path: &Path, source: Box<dyn PairSource>, steps: Option<u64>) -> R
     let mut model = load_safetensors(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), &dir.join(&meta.weights))?;
     let shared = restore_param_ids(&mut model, &meta.param_ids)?;
     if shared > 0 {
-        eprintln!("resume: {shared} parameters shared an id with another in the checkpoint; they continue with fresh Adam moments");
+        eprintln!(
+            "resume: {shared} parameters shared an id with another in the checkpoint; they continue with fresh Adam moments"
+        );
     }
     // Step 2: optimizer state, read into memory (a record loaded from the file reads its tensors lazily, so a
     // checkpoint folder removed or pruned later would fail the first update).
     let opath = dir.join(&meta.optimizer);
-    let bytes = std::fs::read(&opath).map_err(|e| TrainError::Optimizer { path: opath.clone(), message: e.to_string() })?;
+    let bytes =
+        std::fs::read(&opath).map_err(|e| TrainError::Optimizer { path: opath.clone(), message: e.to_string() })?;
     let optim = make_optimizer(&cfg)
         .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
         .map_err(|e| TrainError::Optimizer { path: opath.clone(), message: format!("{e:?}") })?;
@@ -124,7 +135,12 @@ pub fn resume(path: &Path, source: Box<dyn PairSource>, steps: Option<u64>) -> R
 /// A trainer that starts from trained weights (a project `.safetensors` or an official `.pth`) with a fresh
 /// optimizer (no Adam state ships with them), at step `step` so the learning-rate schedule and the per-step
 /// seeds continue where those weights stopped.
-pub fn warm_start(weights: &Path, cfg: TrainConfig, step: u64, source: Box<dyn PairSource>) -> Result<Trainer, TrainError> {
+pub fn warm_start(
+    weights: &Path,
+    cfg: TrainConfig,
+    step: u64,
+    source: Box<dyn PairSource>,
+) -> Result<Trainer, TrainError> {
     cfg.validate()?;
     let device = Device::flex().autodiff();
     let model = cofinet_model::checkpoint::load(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;

@@ -1,8 +1,8 @@
 //! Training configuration (TOML, every field optional) with the reference's defaults scaled to the chosen
 //! training voxel. Radii given in metres; `None` means "the reference value scaled by voxel / 0.025".
 
-use crate::error::TrainError;
 use crate::data::CropSettings;
+use crate::error::TrainError;
 use cofinet::geometry::PyramidSettings;
 use cofinet::synth::PairSettings;
 use cofinet_model::ModelConfig;
@@ -28,7 +28,13 @@ pub struct ModelSection {
 impl Default for ModelSection {
     fn default() -> Self {
         let m = ModelConfig::default();
-        Self { first_feats_dim: m.first_feats_dim, gnn_feats_dim: m.gnn_feats_dim, final_feats_dim: m.final_feats_dim, patch_size: m.patch_size, sinkhorn_iters: m.sinkhorn_iters }
+        Self {
+            first_feats_dim: m.first_feats_dim,
+            gnn_feats_dim: m.gnn_feats_dim,
+            final_feats_dim: m.final_feats_dim,
+            patch_size: m.patch_size,
+            sinkhorn_iters: m.sinkhorn_iters,
+        }
     }
 }
 
@@ -183,8 +189,14 @@ impl Default for TrainConfig {
             noise: 0.005,
             noise_kind: NoiseKind::Gaussian,
             seed: 0,
-            crop_offset: { let o = CropSettings::default().offset; [o.0, o.1] },
-            synth_overlap: { let o = PairSettings::default().overlap_range; [o.0, o.1] },
+            crop_offset: {
+                let o = CropSettings::default().offset;
+                [o.0, o.1]
+            },
+            synth_overlap: {
+                let o = PairSettings::default().overlap_range;
+                [o.0, o.1]
+            },
             crop_hold_out: None,
             source: None,
         }
@@ -200,7 +212,16 @@ impl TrainConfig {
 
     /// A small network for tests and quick experiments.
     pub fn tiny() -> Self {
-        Self { model: ModelSection { first_feats_dim: 32, gnn_feats_dim: 64, final_feats_dim: 16, patch_size: 32, sinkhorn_iters: 20 }, ..Self::default() }
+        Self {
+            model: ModelSection {
+                first_feats_dim: 32,
+                gnn_feats_dim: 64,
+                final_feats_dim: 16,
+                patch_size: 32,
+                sinkhorn_iters: 20,
+            },
+            ..Self::default()
+        }
     }
 
     /// Scale from the reference voxel (0.025 m) to ours.
@@ -257,7 +278,10 @@ impl TrainConfig {
         if !(self.lr > 0.0) || !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
             return bad("lr must be positive and lr_decay in (0, 1]");
         }
-        if !self.model.first_feats_dim.is_multiple_of(2) || !self.model.gnn_feats_dim.is_multiple_of(4) || !self.model.final_feats_dim.is_multiple_of(4) {
+        if !self.model.first_feats_dim.is_multiple_of(2)
+            || !self.model.gnn_feats_dim.is_multiple_of(4)
+            || !self.model.final_feats_dim.is_multiple_of(4)
+        {
             return bad("first_feats_dim must be even, gnn_feats_dim and final_feats_dim multiples of 4 (4 heads)");
         }
         let [c0, c1] = self.crop_offset;

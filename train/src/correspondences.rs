@@ -7,7 +7,12 @@ use nalgebra::Matrix4;
 use rayon::prelude::*;
 
 /// All pairs `[src, tgt]` within `radius` after mapping src by `gt` (tgt = gt * src), sorted by src then tgt.
-pub fn ground_truth_correspondences(src: &[[f32; 3]], tgt: &[[f32; 3]], gt: &Matrix4<f64>, radius: f32) -> Result<Vec<[u32; 2]>, TrainError> {
+pub fn ground_truth_correspondences(
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    gt: &Matrix4<f64>,
+    radius: f32,
+) -> Result<Vec<[u32; 2]>, TrainError> {
     if src.is_empty() || tgt.is_empty() {
         return Ok(Vec::new());
     }
@@ -20,7 +25,15 @@ pub fn ground_truth_correspondences(src: &[[f32; 3]], tgt: &[[f32; 3]], gt: &Mat
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
-            let mut hits: Vec<u32> = tree.query(p).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().into_iter().filter(|h| h.distance < r2).map(|h| h.item).collect();
+            let mut hits: Vec<u32> = tree
+                .query(p)
+                .within::<SquaredEuclidean<f32>>(r2)
+                .unsorted()
+                .execute()
+                .into_iter()
+                .filter(|h| h.distance < r2)
+                .map(|h| h.item)
+                .collect();
             hits.sort_unstable();
             hits.into_iter().map(|j| [i as u32, j]).collect()
         })

@@ -1,11 +1,11 @@
 //! `cofinet eval`: a pairs folder, a weights file, per-pair and summary IR / FMR / RR / RRE / RTE.
 
 use crate::checkpoint::config_for_weights;
-use cofinet::geometry::se3::{scale_points, scale_translation};
 use crate::data::{FolderSource, ListSource, PairSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
 use burn::prelude::*;
+use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet_model::CoFiNet;
 use cofinet_model::checkpoint::load;
 use cofinet_model::registrar::{RegistrarSettings, scene_scale};
@@ -40,7 +40,12 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
                 .filter_map(RegistrarSettings::preset)
                 .find(|p| (p.voxel_size - cfg.voxel).abs() < 1e-6);
             match preset {
-                Some(p) => RegistrarSettings { model: trained.model, matcher: trained.matcher, return_correspondences: true, ..p },
+                Some(p) => RegistrarSettings {
+                    model: trained.model,
+                    matcher: trained.matcher,
+                    return_correspondences: true,
+                    ..p
+                },
                 None => trained,
             }
         }
@@ -55,7 +60,14 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
 /// Loads the pairs of `dir` and the weights. Clouds are scaled by `scale` (e.g. 15 cm objects to room
 /// size; the ground truth's translation scales with them) and voxelised at the settings' voxel.
 /// With `info` (a reference pair list), `dir` is its data root and every listed pair is loaded.
-pub fn load_inputs(weights: &Path, dir: &Path, info: Option<&Path>, kinds: &[String], settings: &RegistrarSettings, scale: f32) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
+pub fn load_inputs(
+    weights: &Path,
+    dir: &Path,
+    info: Option<&Path>,
+    kinds: &[String],
+    settings: &RegistrarSettings,
+    scale: f32,
+) -> Result<(CoFiNet, Vec<TrainPair>), TrainError> {
     let model = load(CoFiNet::new(&settings.model, 0, &Device::flex()), weights)?;
     // A light pre-voxelisation only (a sixteenth of the voxel, in the clouds' own units): the registrar
     // voxelises itself, as the service does with raw clouds. An object scan (under 1 m once scaled by
@@ -76,13 +88,24 @@ pub fn load_inputs(weights: &Path, dir: &Path, info: Option<&Path>, kinds: &[Str
     };
     let scaled = pairs
         .iter()
-        .map(|p| TrainPair { name: p.name.clone(), src: scale_points(&p.src, scale), tgt: scale_points(&p.tgt, scale), gt: scale_translation(&p.gt, scale as f64) })
+        .map(|p| TrainPair {
+            name: p.name.clone(),
+            src: scale_points(&p.src, scale),
+            tgt: scale_points(&p.tgt, scale),
+            gt: scale_translation(&p.gt, scale as f64),
+        })
         .collect();
     Ok((model, scaled))
 }
 
 /// Runs the evaluation, calling `on_pair` after each pair.
-pub fn run_eval(weights: &Path, model: CoFiNet, settings: RegistrarSettings, pairs: &[TrainPair], on_pair: impl FnMut(&PairResult)) -> EvalReport {
+pub fn run_eval(
+    weights: &Path,
+    model: CoFiNet,
+    settings: RegistrarSettings,
+    pairs: &[TrainPair],
+    on_pair: impl FnMut(&PairResult),
+) -> EvalReport {
     let (preset, voxel) = (settings.preset.to_string(), settings.voxel_size);
     let (pairs, summary) = evaluate(model, settings, pairs, on_pair);
     EvalReport { weights: weights.display().to_string(), preset, voxel, pairs, summary }
@@ -90,7 +113,10 @@ pub fn run_eval(weights: &Path, model: CoFiNet, settings: RegistrarSettings, pai
 
 /// A plain-text table of the report.
 pub fn format_table(r: &EvalReport) -> String {
-    let mut out = format!("{:<40} {:>7} {:>9} {:>9} {:>8} {:>6} {:>5} {:>7} {:>6}\n", "pair", "IR", "RRE(deg)", "RTE(m)", "RMSE(m)", "reg", "conf", "corr", "s");
+    let mut out = format!(
+        "{:<40} {:>7} {:>9} {:>9} {:>8} {:>6} {:>5} {:>7} {:>6}\n",
+        "pair", "IR", "RRE(deg)", "RTE(m)", "RMSE(m)", "reg", "conf", "corr", "s"
+    );
     let yes = |b: bool| if b { "yes" } else { "no" };
     for p in &r.pairs {
         out += &format!(
@@ -160,11 +186,15 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("cofinet-eval-object-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
         // A 15 cm square sheet at 0.5 mm spacing (300 x 300 points) and a 1.2 m one at 1.5 mm (800 x 800).
-        let sheet = |size: f32, n: usize| -> Vec<[f32; 3]> { (0..n * n).map(|i| [(i % n) as f32 * size / n as f32, (i / n) as f32 * size / n as f32, 0.0]).collect() };
+        let sheet = |size: f32, n: usize| -> Vec<[f32; 3]> {
+            (0..n * n).map(|i| [(i % n) as f32 * size / n as f32, (i / n) as f32 * size / n as f32, 0.0]).collect()
+        };
         write_ply(dir.join("small.ply"), &sheet(0.15, 300), PlyFormat::BinaryLittleEndian).expect("ply");
         write_ply(dir.join("large.ply"), &sheet(1.2, 800), PlyFormat::BinaryLittleEndian).expect("ply");
         let id = "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]";
-        let json = format!(r#"[{{"name":"s","src":"small.ply","tgt":"small.ply","T_src_to_tgt":{id},"kind":"object-scan"}},{{"name":"l","src":"large.ply","tgt":"large.ply","T_src_to_tgt":{id},"kind":"object-scan"}}]"#);
+        let json = format!(
+            r#"[{{"name":"s","src":"small.ply","tgt":"small.ply","T_src_to_tgt":{id},"kind":"object-scan"}},{{"name":"l","src":"large.ply","tgt":"large.ply","T_src_to_tgt":{id},"kind":"object-scan"}}]"#
+        );
         std::fs::write(dir.join("pairs.json"), json).expect("pairs.json");
         let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
         let settings = settings_for(&weights, None);

@@ -8,7 +8,13 @@ use cofinet_model::fine::PatchPairs;
 use nalgebra::Matrix4;
 
 /// B~ of every patch pair, row-major (K, k+1, k+1).
-pub fn fine_targets(patches: &PatchPairs, src: &[[f32; 3]], tgt: &[[f32; 3]], gt: &Matrix4<f64>, radius: f32) -> Vec<f32> {
+pub fn fine_targets(
+    patches: &PatchPairs,
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    gt: &Matrix4<f64>,
+    radius: f32,
+) -> Vec<f32> {
     let k = patches.k;
     let w = k + 1;
     let r2 = radius * radius;
@@ -48,7 +54,13 @@ mod tests {
     #[test]
     fn binary_block_slack_and_padding() {
         // One patch pair, k = 3. Src slots: points 0, 1, padding. Tgt slots: points 0, 1, 2.
-        let patches = PatchPairs { k: 3, src_ids: vec![0, 1, 0], tgt_ids: vec![0, 1, 2], src_mask: vec![false, false, true], tgt_mask: vec![false; 3] };
+        let patches = PatchPairs {
+            k: 3,
+            src_ids: vec![0, 1, 0],
+            tgt_ids: vec![0, 1, 2],
+            src_mask: vec![false, false, true],
+            tgt_mask: vec![false; 3],
+        };
         let src = [[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]];
         let tgt = [[0.01, 0.0, 0.0], [0.02, 0.0, 0.0], [9.0, 0.0, 0.0]];
         let b = fine_targets(&patches, &src, &tgt, &Matrix4::identity(), 0.05);

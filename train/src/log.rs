@@ -31,7 +31,10 @@ impl RunLog {
     /// Opens (appends to) the logs in `dir`.
     pub fn open(dir: &Path) -> Result<Self, TrainError> {
         std::fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
-        let train = open_csv(&dir.join("train.csv"), "step,loss,coarse,fine,lr,secs,src_points,tgt_points,src_nodes,tgt_nodes,pair")?;
+        let train = open_csv(
+            &dir.join("train.csv"),
+            "step,loss,coarse,fine,lr,secs,src_points,tgt_points,src_nodes,tgt_nodes,pair",
+        )?;
         let val = open_csv(&dir.join("val.csv"), "step,pairs,inlier_ratio,fmr,rr,rre_deg,rte_m")?;
         Ok(Self { dir: dir.to_path_buf(), train, val })
     }
@@ -39,24 +42,42 @@ impl RunLog {
     /// One training row.
     pub fn step(&mut self, r: &StepReport) -> Result<(), TrainError> {
         let fine = r.fine.map(|f| f.to_string()).unwrap_or_default();
-        writeln!(self.train, "{},{},{},{},{},{:.3},{},{},{},{},{}", r.step, r.loss, r.coarse, fine, r.lr, r.secs, r.points[0], r.points[1], r.nodes[0], r.nodes[1], r.pair)
-            .map_err(|e| TrainError::io(self.dir.join("train.csv"), e))
+        writeln!(
+            self.train,
+            "{},{},{},{},{},{:.3},{},{},{},{},{}",
+            r.step, r.loss, r.coarse, fine, r.lr, r.secs, r.points[0], r.points[1], r.nodes[0], r.nodes[1], r.pair
+        )
+        .map_err(|e| TrainError::io(self.dir.join("train.csv"), e))
     }
 
     /// One validation row.
     pub fn validation(&mut self, step: u64, s: &EvalSummary) -> Result<(), TrainError> {
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
-        writeln!(self.val, "{step},{},{:.4},{:.4},{:.4},{},{}", s.pairs, s.inlier_ratio, s.fmr, s.rr, opt(s.rre_deg), opt(s.rte_m)).map_err(|e| TrainError::io(self.dir.join("val.csv"), e))
+        writeln!(
+            self.val,
+            "{step},{},{:.4},{:.4},{:.4},{},{}",
+            s.pairs,
+            s.inlier_ratio,
+            s.fmr,
+            s.rr,
+            opt(s.rre_deg),
+            opt(s.rte_m)
+        )
+        .map_err(|e| TrainError::io(self.dir.join("val.csv"), e))
     }
 }
 
 /// Reads (step, loss) from a `train.csv`.
 pub fn read_losses(path: &Path) -> Result<Vec<(u64, f32)>, TrainError> {
     let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    Ok(text.lines().skip(1).filter_map(|l| {
-        let mut f = l.split(',');
-        Some((f.next()?.parse().ok()?, f.next()?.parse().ok()?))
-    }).collect())
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut f = l.split(',');
+            Some((f.next()?.parse().ok()?, f.next()?.parse().ok()?))
+        })
+        .collect())
 }
 
 /// Draws the loss curve (raw and a moving average over `window` steps) into a PNG with labelled axes:
@@ -89,7 +110,8 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     for y in glyphs::ticks(y_max, ys) {
         chart.draw_series(LineSeries::new([(0.0, y), (x_max, y)], grey)).map_err(|e| err(&e))?;
         let (px, py) = chart.backend_coord(&(0.0, y));
-        glyphs::draw(&root, &glyphs::tick_label(y, ys), (px - 8, py - 7), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
+        glyphs::draw(&root, &glyphs::tick_label(y, ys), (px - 8, py - 7), 2, Anchor::Right, &ink)
+            .map_err(|e| err(&e))?;
     }
     glyphs::draw(&root, "STEP", (486, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
     glyphs::draw(&root, "LOSS", (8, 14), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;

@@ -36,7 +36,13 @@ impl CoarseWeights {
 
 /// For each group of correspondences sharing their first index, the distinct node ids of their second index:
 /// returns counts[first_node * other_nodes + second_node] of distinct first points and the visible count.
-fn distinct_counts(pairs: &[[u32; 2]], first_node: &[usize], second_node: &[usize], n_first: usize, n_second: usize) -> (Vec<u32>, Vec<u32>) {
+fn distinct_counts(
+    pairs: &[[u32; 2]],
+    first_node: &[usize],
+    second_node: &[usize],
+    n_first: usize,
+    n_second: usize,
+) -> (Vec<u32>, Vec<u32>) {
     let mut counts = vec![0u32; n_first * n_second];
     let mut visible = vec![0u32; n_first];
     let mut nodes: Vec<usize> = Vec::new();

@@ -47,7 +47,10 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
     let total = trainer.cfg.steps;
     let start_step = trainer.step();
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
-    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     bar.set_position(start_step);
     let t0 = Instant::now();
     let (mut losses, mut validation, mut ckpt) = (Vec::new(), None, None);
@@ -59,7 +62,14 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
         let done = trainer.step() - start_step;
         let sps = done as f64 / t0.elapsed().as_secs_f64().max(1e-9);
         let recent = mean(&losses[losses.len().saturating_sub(20)..]);
-        bar.set_message(format!("loss {:.3} (avg20 {recent:.3}, c {:.3}, f {}) lr {:.2e} {sps:.2} steps/s  {} pts", r.loss, r.coarse, r.fine.map(|f| format!("{f:.3}")).unwrap_or("-".into()), r.lr, r.points[0] + r.points[1]));
+        bar.set_message(format!(
+            "loss {:.3} (avg20 {recent:.3}, c {:.3}, f {}) lr {:.2e} {sps:.2} steps/s  {} pts",
+            r.loss,
+            r.coarse,
+            r.fine.map(|f| format!("{f:.3}")).unwrap_or("-".into()),
+            r.lr,
+            r.points[0] + r.points[1]
+        ));
         bar.set_position(trainer.step());
         let s = trainer.step();
         // Step 2: checkpoint and validation on schedule.
@@ -67,10 +77,15 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
         if every(trainer.cfg.checkpoint_every) || s == total {
             ckpt = Some(checkpoint::save(trainer, &out.join("checkpoints"))?);
         }
-        if (every(trainer.cfg.validate_every) || (s == total && trainer.cfg.validate_every > 0)) && !val_pairs.is_empty() {
+        if (every(trainer.cfg.validate_every) || (s == total && trainer.cfg.validate_every > 0))
+            && !val_pairs.is_empty()
+        {
             let v = validate(trainer, val_pairs);
             log.validation(s, &v)?;
-            bar.println(format!("step {s}: validation on {} held-in pairs: IR {:.3} FMR {:.3} RR {:.3}", v.pairs, v.inlier_ratio, v.fmr, v.rr));
+            bar.println(format!(
+                "step {s}: validation on {} held-in pairs: IR {:.3} FMR {:.3} RR {:.3}",
+                v.pairs, v.inlier_ratio, v.fmr, v.rr
+            ));
             validation = Some(v);
         }
     }

@@ -75,14 +75,20 @@ pub struct Losses {
 }
 
 /// Forward pass and loss on `device` (an autodiff device for training).
-pub fn forward_loss(model: &CoFiNet, inputs: &StepInputs, cfg: &TrainConfig, device: &Device) -> Result<Losses, TrainError> {
+pub fn forward_loss(
+    model: &CoFiNet,
+    inputs: &StepInputs,
+    cfg: &TrainConfig,
+    device: &Device,
+) -> Result<Losses, TrainError> {
     let iters = cfg.model.sinkhorn_iters;
     // Step 1: encoder and coarse OT -> L_c.
     let p = PyramidTensors::upload(&inputs.pyramid, device);
     let enc = model.encode(&p);
     let n_src_nodes = inputs.weights.n;
     let coarse = model.coarse(enc.nodes.clone(), n_src_nodes, iters);
-    let lc = coarse_loss(coarse.log_ot.clone(), &inputs.weights).ok_or_else(|| TrainError::Skip("W' is all zero".into()))?;
+    let lc =
+        coarse_loss(coarse.log_ot.clone(), &inputs.weights).ok_or_else(|| TrainError::Skip("W' is all zero".into()))?;
     let coarse_value = scalar(&lc);
     // Step 2: decoder and local OT on the sampled patches -> L_f.
     let lf = if inputs.patches.is_empty() {

@@ -65,7 +65,12 @@ impl std::fmt::Debug for Trainer {
 pub(crate) fn make_optimizer(cfg: &TrainConfig) -> ModuleOptimizer {
     let wd = (cfg.weight_decay > 0.0).then(|| WeightDecayConfig::new(cfg.weight_decay));
     match cfg.optimizer {
-        OptimizerKind::Adam => AdamConfig::new().with_beta_1(cfg.beta1).with_beta_2(cfg.beta2).with_epsilon(cfg.epsilon).with_weight_decay(wd).init(),
+        OptimizerKind::Adam => AdamConfig::new()
+            .with_beta_1(cfg.beta1)
+            .with_beta_2(cfg.beta2)
+            .with_epsilon(cfg.epsilon)
+            .with_weight_decay(wd)
+            .init(),
         OptimizerKind::Sgd => SgdConfig::new().with_weight_decay(wd).init(),
     }
 }
@@ -81,7 +86,13 @@ impl Trainer {
     }
 
     /// Assembles a trainer from restored parts (see [`crate::checkpoint`]).
-    pub(crate) fn from_parts(cfg: TrainConfig, model: CoFiNet, optim: ModuleOptimizer, step: u64, source: Box<dyn PairSource>) -> Self {
+    pub(crate) fn from_parts(
+        cfg: TrainConfig,
+        model: CoFiNet,
+        optim: ModuleOptimizer,
+        step: u64,
+        source: Box<dyn PairSource>,
+    ) -> Self {
         Self { cfg, model, optim, step, device: Device::flex().autodiff(), source }
     }
 
@@ -110,7 +121,11 @@ impl Trainer {
     pub fn inputs_for(&self, step: u64) -> Result<(StepInputs, String, u64), TrainError> {
         let mut last = None;
         for attempt in 0..MAX_ATTEMPTS {
-            let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ step.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ attempt.wrapping_mul(0xD1B5_4A32_D192_ED03));
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                self.cfg.seed
+                    ^ step.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    ^ attempt.wrapping_mul(0xD1B5_4A32_D192_ED03),
+            );
             let index = step.wrapping_add(attempt.wrapping_mul(1_000_003));
             let pair = prepare_pair(&self.source.pair(index)?, &self.cfg, &mut rng);
             match build_inputs(&pair, &self.cfg, &mut rng) {
@@ -119,7 +134,10 @@ impl Trainer {
                 Err(e) => return Err(e),
             }
         }
-        Err(TrainError::Skip(format!("no usable pair in {MAX_ATTEMPTS} attempts at step {step}: {}", last.unwrap_or_default())))
+        Err(TrainError::Skip(format!(
+            "no usable pair in {MAX_ATTEMPTS} attempts at step {step}: {}",
+            last.unwrap_or_default()
+        )))
     }
 
     /// Loss on `inputs` without updating (total, coarse, fine).

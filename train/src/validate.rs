@@ -4,12 +4,14 @@
 
 use crate::config::TrainConfig;
 use crate::data::TrainPair;
-use cofinet::eval::{EvalThresholds, PairMetrics, RegistrationRecall, Summary, inlier_ratio, rmse_on_points, rre_deg, rte};
+use burn::prelude::*;
+use cofinet::eval::{
+    EvalThresholds, PairMetrics, RegistrationRecall, Summary, inlier_ratio, rmse_on_points, rre_deg, rte,
+};
 use cofinet::registration::RansacSettings;
 use cofinet_model::CoFiNet;
 use cofinet_model::pipeline::MatchSettings;
 use cofinet_model::registrar::{Registrar, RegistrarSettings};
-use burn::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -63,15 +65,41 @@ pub struct EvalSummary {
 
 impl From<Summary> for EvalSummary {
     fn from(s: Summary) -> Self {
-        Self { pairs: s.pairs, inlier_ratio: s.mean_inlier_ratio, fmr: s.feature_matching_recall, rr: s.registration_recall, rre_deg: s.mean_rre_deg, rte_m: s.mean_rte_m }
+        Self {
+            pairs: s.pairs,
+            inlier_ratio: s.mean_inlier_ratio,
+            fmr: s.feature_matching_recall,
+            rr: s.registration_recall,
+            rre_deg: s.mean_rre_deg,
+            rte_m: s.mean_rte_m,
+        }
     }
 }
 
 /// Registrar settings matching a training configuration (voxel, architecture, patch size).
 pub fn registrar_settings(cfg: &TrainConfig) -> RegistrarSettings {
-    let matcher = MatchSettings { pyramid: cfg.pyramid(), patch_size: cfg.model.patch_size, sinkhorn_iters: cfg.model.sinkhorn_iters, ..MatchSettings::default() };
-    let ransac = RansacSettings { max_correspondence_distance: (2.0 * cfg.voxel as f64).max(0.05), distance_check: Some((2.0 * cfg.voxel as f64).max(0.05)), max_iterations: cfg.validate_ransac_iters, ..RansacSettings::default() };
-    RegistrarSettings { preset: "training", model: cfg.model_config(), matcher, voxel_size: cfg.voxel, max_points: cfg.max_points, ransac: Some(ransac), return_correspondences: true, ..RegistrarSettings::default() }
+    let matcher = MatchSettings {
+        pyramid: cfg.pyramid(),
+        patch_size: cfg.model.patch_size,
+        sinkhorn_iters: cfg.model.sinkhorn_iters,
+        ..MatchSettings::default()
+    };
+    let ransac = RansacSettings {
+        max_correspondence_distance: (2.0 * cfg.voxel as f64).max(0.05),
+        distance_check: Some((2.0 * cfg.voxel as f64).max(0.05)),
+        max_iterations: cfg.validate_ransac_iters,
+        ..RansacSettings::default()
+    };
+    RegistrarSettings {
+        preset: "training",
+        model: cfg.model_config(),
+        matcher,
+        voxel_size: cfg.voxel,
+        max_points: cfg.max_points,
+        ransac: Some(ransac),
+        return_correspondences: true,
+        ..RegistrarSettings::default()
+    }
 }
 
 /// Registers one pair and measures it.
@@ -118,7 +146,12 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
 }
 
 /// Evaluates `model` (an inference copy, `model.valid()`) on `pairs`; `on_pair` is called after each.
-pub fn evaluate(model: CoFiNet, settings: RegistrarSettings, pairs: &[TrainPair], mut on_pair: impl FnMut(&PairResult)) -> (Vec<PairResult>, EvalSummary) {
+pub fn evaluate(
+    model: CoFiNet,
+    settings: RegistrarSettings,
+    pairs: &[TrainPair],
+    mut on_pair: impl FnMut(&PairResult),
+) -> (Vec<PairResult>, EvalSummary) {
     let registrar = Registrar::from_model(model, settings, &Device::flex());
     let th = EvalThresholds::default();
     let mut recall = RegistrationRecall::new(th);

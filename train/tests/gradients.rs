@@ -34,7 +34,13 @@ fn coarse_and_fine_sinkhorn_losses_match_finite_differences() {
     // Coarse: (3, 4) scores, soft W' with slack entries.
     let (n, m) = (3, 4);
     let x: Vec<f32> = (0..n * m).map(|i| ((i * 7 % 11) as f32 - 5.0) * 0.3).collect();
-    let w = CoarseWeights { n, m, w: (0..(n + 1) * (m + 1)).map(|i| if i == (n + 1) * (m + 1) - 1 { 0.0 } else { ((i * 5 % 7) as f32) / 7.0 }).collect() };
+    let w = CoarseWeights {
+        n,
+        m,
+        w: (0..(n + 1) * (m + 1))
+            .map(|i| if i == (n + 1) * (m + 1) - 1 { 0.0 } else { ((i * 5 % 7) as f32) / 7.0 })
+            .collect(),
+    };
     let coarse = |x: &[f32], d: &Device| {
         let s = Tensor::<2>::from_data(TensorData::new(x.to_vec(), [n, m]), d);
         (coarse_loss(coarse_log_ot(s.clone(), Tensor::from_data([0.5f32], d), 100), &w).expect("w"), s)
@@ -54,7 +60,9 @@ fn coarse_and_fine_sinkhorn_losses_match_finite_differences() {
     let (kk, k) = (2, 3);
     let y: Vec<f32> = (0..kk * k * k).map(|i| if i == 2 { -1e6 } else { ((i * 3 % 8) as f32 - 4.0) * 0.4 }).collect();
     let b: Vec<f32> = (0..kk * (k + 1) * (k + 1)).map(|i| if i % 5 == 0 && i % 16 != 15 { 1.0 } else { 0.0 }).collect();
-    let fine = |y: &[f32], d: &Device| fine_loss(fine_log_ot(Tensor::<3>::from_data(TensorData::new(y.to_vec(), [kk, k, k]), d), 100), &b).expect("b");
+    let fine = |y: &[f32], d: &Device| {
+        fine_loss(fine_log_ot(Tensor::<3>::from_data(TensorData::new(y.to_vec(), [kk, k, k]), d), 100), &b).expect("b")
+    };
     let t = Tensor::<3>::from_data(TensorData::new(y.clone(), [kk, k, k]), &ad).require_grad();
     let grads = fine_loss(fine_log_ot(t.clone(), 100), &b).expect("b").backward();
     let g: Vec<f32> = t.grad(&grads).expect("grad").into_data().try_into_vec_as::<f32>().expect("vec");
@@ -78,7 +86,15 @@ fn network_parameters_match_finite_differences() {
     assert!(l.fine.is_some(), "the fixture must exercise the fine loss");
     let grads = l.total.backward();
     let g_bin = scalar(&model.bin_score.val().grad(&grads).expect("bin_score grad"));
-    let g_bias = model.l_final_proj.bias.val().grad(&grads).expect("bias grad").into_data().try_into_vec_as::<f32>().expect("vec")[0];
+    let g_bias = model
+        .l_final_proj
+        .bias
+        .val()
+        .grad(&grads)
+        .expect("bias grad")
+        .into_data()
+        .try_into_vec_as::<f32>()
+        .expect("vec")[0];
     // Finite differences on inference copies.
     let dev = Device::flex();
     let base = model.valid();

@@ -16,8 +16,14 @@ use std::path::PathBuf;
 
 /// Parameters that no step changes, by design, with the reason.
 const FROZEN: [(&str, &str); 3] = [
-    ("KPConv.kernel_points", "rigid KPConv: the kernel point dispositions are fixed (no gradient, as in the reference)"),
-    ("l_bin_score", "the fine slack is a constant 0 (paper section 3.3 uses no learned fine slack); the parameter only keeps the state-dict layout"),
+    (
+        "KPConv.kernel_points",
+        "rigid KPConv: the kernel point dispositions are fixed (no gradient, as in the reference)",
+    ),
+    (
+        "l_bin_score",
+        "the fine slack is a constant 0 (paper section 3.3 uses no learned fine slack); the parameter only keeps the state-dict layout",
+    ),
     ("encoder.epsilon", "an unused scalar of the official state dict, kept so official checkpoints load"),
 ];
 
@@ -57,7 +63,12 @@ fn assert_one_step_changes_every_trainable_tensor(t: &mut Trainer, what: &str) {
     t.update_on(&inputs, 1e-3).expect("update");
     let (_, after) = snapshot(t.model());
     let unchanged: Vec<&String> = before.keys().filter(|k| !frozen(k) && before[*k] == after[*k]).collect();
-    assert!(unchanged.is_empty(), "{what}: {} of {} trainable tensors did not change in one step: {unchanged:?}", unchanged.len(), before.len());
+    assert!(
+        unchanged.is_empty(),
+        "{what}: {} of {} trainable tensors did not change in one step: {unchanged:?}",
+        unchanged.len(),
+        before.len()
+    );
     let moved: Vec<&String> = before.keys().filter(|k| frozen(k) && before[*k] != after[*k]).collect();
     assert!(moved.is_empty(), "{what}: tensors frozen on purpose changed: {moved:?}");
 }
@@ -98,7 +109,8 @@ fn a_checkpoint_with_shared_attention_ids_resumes_with_distinct_ones() {
     let dir = std::env::temp_dir().join(format!("cofinet-params-shared-{}", std::process::id()));
     let json = checkpoint::save(&t, &dir).expect("save");
     // Rewrite the ids as such a checkpoint has them: proj.1, proj.2 and merge take proj.0's id.
-    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).expect("read")).expect("json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("read")).expect("json");
     let ids = meta["param_ids"].as_object_mut().expect("param_ids");
     let names: Vec<String> = ids.keys().filter(|k| k.contains(".attn.proj.0.")).cloned().collect();
     for q in names {
@@ -114,21 +126,21 @@ fn a_checkpoint_with_shared_attention_ids_resumes_with_distinct_ones() {
     assert_one_step_changes_every_trainable_tensor(&mut r, "resumed from shared ids");
 }
 
-fn distinct_attention_checkpoint() -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet/distinct_attention/weights_distinct_attention.pth");
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIP: {} not found", p.display());
-        None
-    }
-}
-
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn init_from_an_official_checkpoint_keeps_its_values_and_trains_every_tensor() {
-    let Some(pth) = distinct_attention_checkpoint() else { return };
+    let pth = PathBuf::from(env!("COFINET_SHARED_DIR"))
+        .join("reference/cofinet/distinct_attention/weights_distinct_attention.pth");
     // The official 3DMatch architecture at the reference voxel, on the tiny pair.
-    let cfg = cofinet_train::TrainConfig { model: Default::default(), voxel: 0.025, max_points: 1500, corr_sel: 8, rotate: false, noise: 0.0, ..Default::default() };
+    let cfg = cofinet_train::TrainConfig {
+        model: Default::default(),
+        voxel: 0.025,
+        max_points: 1500,
+        corr_sel: 8,
+        rotate: false,
+        noise: 0.0,
+        ..Default::default()
+    };
     let mut t = checkpoint::warm_start(&pth, cfg.clone(), 0, source()).expect("--init from the official checkpoint");
     assert_distinct_ids(t.model(), "--init from .pth");
     // The file's q, k, v and merge differ, and each landed in its own place.
@@ -137,7 +149,11 @@ fn init_from_an_official_checkpoint_keeps_its_values_and_trains_every_tensor() {
         let names = ["proj.0", "proj.1", "proj.2", "merge"].map(|p| format!("{module}.attn.{p}.weight"));
         for i in 0..4 {
             for j in i + 1..4 {
-                assert_ne!(values[&names[i]], values[&names[j]], "{} and {} are equal after loading", names[i], names[j]);
+                assert_ne!(
+                    values[&names[i]], values[&names[j]],
+                    "{} and {} are equal after loading",
+                    names[i], names[j]
+                );
             }
         }
     }

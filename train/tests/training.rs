@@ -32,7 +32,9 @@ fn fifty_steps_overfit_one_pair() {
     let (before, c0, f0) = t.evaluate_on(&fixed).expect("loss");
     let losses: Vec<f32> = (0..50).map(|_| t.train_step().expect("step").loss).collect();
     let (after, c1, f1) = t.evaluate_on(&fixed).expect("loss");
-    eprintln!("overfit: fixed batch {before:.4} (c {c0:.4} f {f0:?}) -> {after:.4} (c {c1:.4} f {f1:?}); step losses {losses:?}");
+    eprintln!(
+        "overfit: fixed batch {before:.4} (c {c0:.4} f {f0:?}) -> {after:.4} (c {c1:.4} f {f1:?}); step losses {losses:?}"
+    );
     assert!(after < 0.65 * before, "no clear drop: {before} -> {after}");
     assert!(f1 < f0, "fine loss did not drop: {f0:?} -> {f1:?}");
     assert!(c1 < c0, "coarse loss did not drop: {c0} -> {c1}");
@@ -41,7 +43,12 @@ fn fifty_steps_overfit_one_pair() {
 #[test]
 fn resume_repeats_the_uninterrupted_run() {
     // Augmentation on, so the per-step seeding is exercised too.
-    let cfg = cofinet_train::TrainConfig { rotate: true, noise: 0.005, optimizer: OptimizerKind::Adam, ..common::tiny_config() };
+    let cfg = cofinet_train::TrainConfig {
+        rotate: true,
+        noise: 0.005,
+        optimizer: OptimizerKind::Adam,
+        ..common::tiny_config()
+    };
     let mut a = trainer(cfg.clone(), 12);
     let full: Vec<f32> = (0..3).map(|_| a.train_step().expect("step").loss).collect();
     let mut b = trainer(cfg, 12);
@@ -49,7 +56,8 @@ fn resume_repeats_the_uninterrupted_run() {
     let dir = std::env::temp_dir().join(format!("cofinet-train-resume-{}", std::process::id()));
     let json = checkpoint::save(&b, &dir).expect("save");
     drop(b);
-    let mut c = checkpoint::resume(&json, Box::new(MemorySource { pairs: vec![common::tiny_pair(12)] }), None).expect("resume");
+    let mut c =
+        checkpoint::resume(&json, Box::new(MemorySource { pairs: vec![common::tiny_pair(12)] }), None).expect("resume");
     assert_eq!(c.step(), 1);
     let rest: Vec<f32> = (0..2).map(|_| c.train_step().expect("step").loss).collect();
     let _ = std::fs::remove_dir_all(&dir);

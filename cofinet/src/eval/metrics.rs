@@ -2,9 +2,7 @@
 
 use nalgebra::{Matrix4, Matrix6, Vector3, Vector6};
 
-use crate::geometry::se3::{
-    apply_f64, compose, inverse, quaternion, rotation, rotation_angle_deg, translation,
-};
+use crate::geometry::se3::{apply_f64, compose, inverse, quaternion, rotation, rotation_angle_deg, translation};
 
 /// Inlier distance for IR (3DMatch: 10 cm).
 pub const INLIER_DISTANCE: f64 = 0.1;
@@ -18,21 +16,13 @@ pub const RMSE_THRESHOLD: f64 = 0.2;
 /// Returns 0 for empty input. Pairs are taken from both slices in lock-step;
 /// if the lengths differ the extra entries are ignored and the ratio is over
 /// the shorter length. Non-finite points never count as inliers.
-pub fn inlier_ratio(
-    src_corr: &[[f32; 3]],
-    tgt_corr: &[[f32; 3]],
-    gt: &Matrix4<f64>,
-    threshold: f64,
-) -> f64 {
+pub fn inlier_ratio(src_corr: &[[f32; 3]], tgt_corr: &[[f32; 3]], gt: &Matrix4<f64>, threshold: f64) -> f64 {
     let n = src_corr.len().min(tgt_corr.len());
     if n == 0 {
         return 0.0;
     }
-    let inliers = src_corr
-        .iter()
-        .zip(tgt_corr)
-        .filter(|(s, q)| (apply_f64(gt, &v64(**s)) - v64(**q)).norm() < threshold)
-        .count();
+    let inliers =
+        src_corr.iter().zip(tgt_corr).filter(|(s, q)| (apply_f64(gt, &v64(**s)) - v64(**q)).norm() < threshold).count();
     inliers as f64 / n as f64
 }
 
@@ -49,11 +39,7 @@ pub fn feature_matching_recall(inlier_ratios: &[f64], tau2: f64) -> f64 {
 /// `E = inv(T_gt) * T_est`; `xi = [t_E; q_E.xyz]` with `q_E` the unit quaternion
 /// of `R_E` taken with `w >= 0` (as `transforms3d.quaternions.mat2quat`);
 /// `info` is the 6x6 information matrix of `gt.info`. NaN if `Sigma[0][0]` is not positive.
-pub fn transformation_error_3dmatch(
-    est: &Matrix4<f64>,
-    gt: &Matrix4<f64>,
-    info: &Matrix6<f64>,
-) -> f64 {
+pub fn transformation_error_3dmatch(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>) -> f64 {
     if info[(0, 0)].is_nan() || info[(0, 0)] <= 0.0 {
         return f64::NAN;
     }
@@ -73,12 +59,7 @@ pub fn rmse_3dmatch(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>) 
 ///
 /// Note: the CoFiNet/Predator `evaluate_registration(..., err2=0.2)` compares the
 /// *squared* `p` against 0.2 (rmse <= ~0.447 m); see [`registration_success_cofinet_script`].
-pub fn registration_success(
-    est: &Matrix4<f64>,
-    gt: &Matrix4<f64>,
-    info: &Matrix6<f64>,
-    threshold: f64,
-) -> bool {
+pub fn registration_success(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>, threshold: f64) -> bool {
     rmse_3dmatch(est, gt, info) <= threshold
 }
 
@@ -99,10 +80,7 @@ pub fn rmse_on_points(est: &Matrix4<f64>, gt: &Matrix4<f64>, points: &[[f32; 3]]
     if points.is_empty() {
         return 0.0;
     }
-    let sse: f64 = points
-        .iter()
-        .map(|&p| (apply_f64(est, &v64(p)) - apply_f64(gt, &v64(p))).norm_squared())
-        .sum();
+    let sse: f64 = points.iter().map(|&p| (apply_f64(est, &v64(p)) - apply_f64(gt, &v64(p))).norm_squared()).sum();
     (sse / points.len() as f64).sqrt()
 }
 
@@ -156,10 +134,8 @@ mod tests {
     #[test]
     fn rotation_error_uses_positive_w_quaternion() {
         // 90 degrees about z: q = (cos 45, 0, 0, sin 45); xi = [0,0,0, 0,0,sin 45].
-        let rz = from_rotation_translation(
-            &from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2),
-            &Vector3::zeros(),
-        );
+        let rz =
+            from_rotation_translation(&from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2), &Vector3::zeros());
         let gt = Matrix4::identity();
         assert!((rre_deg(&rz, &gt) - 90.0).abs() < 1e-9);
         let p = transformation_error_3dmatch(&rz, &gt, &Matrix6::identity());
@@ -173,10 +149,8 @@ mod tests {
         let expect = 0.01 + s * s + 2.0 * 0.1 * s;
         assert!((transformation_error_3dmatch(&est, &gt, &info) - expect).abs() < 1e-12);
         // A 270-degree turn is -90: w >= 0 flips the vector part to -sin 45.
-        let r270 = from_rotation_translation(
-            &from_axis_angle(&Vector3::z(), 1.5 * std::f64::consts::PI),
-            &Vector3::zeros(),
-        );
+        let r270 =
+            from_rotation_translation(&from_axis_angle(&Vector3::z(), 1.5 * std::f64::consts::PI), &Vector3::zeros());
         let est = compose(&from_translation(&Vector3::new(0.0, 0.0, 0.1)), &r270);
         let expect = 0.01 + s * s - 2.0 * 0.1 * s;
         assert!((transformation_error_3dmatch(&est, &gt, &info) - expect).abs() < 1e-12);

@@ -9,7 +9,7 @@ pub mod recall;
 
 pub use metrics::{
     INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio,
-    registration_success, registration_success_cofinet_script, rmse_3dmatch, rmse_on_points,
-    rre_deg, rte, transformation_error_3dmatch,
+    registration_success, registration_success_cofinet_script, rmse_3dmatch, rmse_on_points, rre_deg, rte,
+    transformation_error_3dmatch,
 };
 pub use recall::{EvalThresholds, PairMetrics, RegistrationRecall, Summary};

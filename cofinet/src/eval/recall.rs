@@ -6,8 +6,8 @@
 use nalgebra::{Matrix4, Matrix6};
 
 use super::metrics::{
-    INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio,
-    rmse_3dmatch, rmse_on_points, rre_deg, rte,
+    INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio, rmse_3dmatch,
+    rmse_on_points, rre_deg, rte,
 };
 
 /// Thresholds of the protocol (defaults: 0.1 m, 0.05, 0.2 m).
@@ -23,11 +23,7 @@ pub struct EvalThresholds {
 
 impl Default for EvalThresholds {
     fn default() -> Self {
-        EvalThresholds {
-            inlier_distance: INLIER_DISTANCE,
-            inlier_ratio: INLIER_RATIO_THRESHOLD,
-            rmse: RMSE_THRESHOLD,
-        }
+        EvalThresholds { inlier_distance: INLIER_DISTANCE, inlier_ratio: INLIER_RATIO_THRESHOLD, rmse: RMSE_THRESHOLD }
     }
 }
 
@@ -64,23 +60,11 @@ impl PairMetrics {
         corr: (&[[f32; 3]], &[[f32; 3]]),
         inlier_distance: f64,
     ) -> Self {
-        Self::assemble(
-            est,
-            gt,
-            rmse_on_points(est, gt, points),
-            corr,
-            inlier_distance,
-        )
+        Self::assemble(est, gt, rmse_on_points(est, gt, points), corr, inlier_distance)
     }
 
     /// Fills the remaining fields.
-    fn assemble(
-        est: &Matrix4<f64>,
-        gt: &Matrix4<f64>,
-        rmse: f64,
-        corr: (&[[f32; 3]], &[[f32; 3]]),
-        d: f64,
-    ) -> Self {
+    fn assemble(est: &Matrix4<f64>, gt: &Matrix4<f64>, rmse: f64, corr: (&[[f32; 3]], &[[f32; 3]]), d: f64) -> Self {
         PairMetrics {
             inlier_ratio: inlier_ratio(corr.0, corr.1, gt, d),
             rmse,
@@ -124,10 +108,7 @@ pub struct RegistrationRecall {
 impl RegistrationRecall {
     /// Empty aggregator with the given thresholds.
     pub fn new(thresholds: EvalThresholds) -> Self {
-        RegistrationRecall {
-            thresholds,
-            pairs: Vec::new(),
-        }
+        RegistrationRecall { thresholds, pairs: Vec::new() }
     }
 
     /// Thresholds in use.
@@ -151,11 +132,7 @@ impl RegistrationRecall {
         let frac = |k: usize| if n == 0 { 0.0 } else { k as f64 / n as f64 };
         let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         let irs: Vec<f64> = self.pairs.iter().map(|p| p.inlier_ratio).collect();
-        let ok: Vec<&PairMetrics> = self
-            .pairs
-            .iter()
-            .filter(|p| p.is_registered(self.thresholds.rmse))
-            .collect();
+        let ok: Vec<&PairMetrics> = self.pairs.iter().filter(|p| p.is_registered(self.thresholds.rmse)).collect();
         let rre: Vec<f64> = ok.iter().map(|p| p.rre_deg).collect();
         let rte: Vec<f64> = ok.iter().map(|p| p.rte_m).collect();
         Summary {
@@ -185,13 +162,7 @@ mod tests {
         let mut rr = RegistrationRecall::default();
         for dx in [0.0, 0.1, 0.5] {
             let est = from_translation(&Vector3::new(dx, 0.0, 0.0));
-            rr.push(PairMetrics::with_info(
-                &est,
-                &gt,
-                &info,
-                (&src, &tgt),
-                rr.thresholds().inlier_distance,
-            ));
+            rr.push(PairMetrics::with_info(&est, &gt, &info, (&src, &tgt), rr.thresholds().inlier_distance));
         }
         let s = rr.summary();
         assert_eq!((s.pairs, s.registered), (3, 2));

@@ -1,8 +1,8 @@
 //! Geometry: voxel grids, radius neighbours, the KPConv pyramid and SE(3) helpers.
 
 pub mod neighbors;
-pub mod se3;
 pub mod pyramid;
+pub mod se3;
 pub mod voxel;
 
 pub use neighbors::{Neighbors, SupportIndex, batch_radius_neighbors};

@@ -56,7 +56,11 @@ impl SupportIndex {
             .into_par_iter()
             .map(|(o, len)| {
                 let slice = &supports[o..o + len];
-                if slice.is_empty() { None } else { ImmutableKdTree::new_from_slice(slice).ok().map(|t| (t, o as u32, len)) }
+                if slice.is_empty() {
+                    None
+                } else {
+                    ImmutableKdTree::new_from_slice(slice).ok().map(|t| (t, o as u32, len))
+                }
             })
             .collect();
         Self { trees, shadow: supports.len() as u32 }
@@ -72,7 +76,14 @@ impl SupportIndex {
             .par_iter()
             .zip(cloud_of.par_iter())
             .map(|(q, &b)| match self.trees.get(b) {
-                Some(Some((tree, _, _))) => tree.query(q).within::<SquaredEuclidean<f32>>(r2).unsorted().execute().into_iter().filter(|h| h.distance < r2).count(),
+                Some(Some((tree, _, _))) => tree
+                    .query(q)
+                    .within::<SquaredEuclidean<f32>>(r2)
+                    .unsorted()
+                    .execute()
+                    .into_iter()
+                    .filter(|h| h.distance < r2)
+                    .count(),
                 _ => 0,
             })
             .max()

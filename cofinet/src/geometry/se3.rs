@@ -97,11 +97,8 @@ pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
     let theta = w.norm();
     let k = hat(w);
     // Series coefficients sin(t)/t and (1-cos(t))/t^2, first-order near zero.
-    let (a, b) = if theta < SMALL_ANGLE {
-        (1.0, 0.5)
-    } else {
-        (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta))
-    };
+    let (a, b) =
+        if theta < SMALL_ANGLE { (1.0, 0.5) } else { (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta)) };
     Matrix3::identity() + k * a + k * k * b
 }
 
@@ -125,19 +122,12 @@ pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
 /// Unit quaternion of a rotation matrix, sign chosen so that `w >= 0`.
 pub fn quaternion(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    if q.w < 0.0 {
-        UnitQuaternion::new_unchecked(-q.into_inner())
-    } else {
-        q
-    }
+    if q.w < 0.0 { UnitQuaternion::new_unchecked(-q.into_inner()) } else { q }
 }
 
 /// Angle of a rotation matrix in degrees, `acos((tr R - 1) / 2)` with clamping.
 pub fn rotation_angle_deg_of(r: &Matrix3<f64>) -> f64 {
-    ((r.trace() - 1.0) / 2.0)
-        .clamp(-1.0, 1.0)
-        .acos()
-        .to_degrees()
+    ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 /// Angle in degrees of the relative rotation `a^T b` between two rotations.
@@ -170,11 +160,7 @@ pub fn orthonormalize_transform(t: &Matrix4<f64>) -> Matrix4<f64> {
 pub fn random_rigid<R: Rng + ?Sized>(rng: &mut R, max_translation: f64) -> Matrix4<f64> {
     let r = random_rotation(rng);
     let m = max_translation.abs();
-    let t = if m > 0.0 {
-        Vector3::from_fn(|_, _| rng.random_range(-m..=m))
-    } else {
-        Vector3::zeros()
-    };
+    let t = if m > 0.0 { Vector3::from_fn(|_, _| rng.random_range(-m..=m)) } else { Vector3::zeros() };
     from_rotation_translation(&r, &t)
 }
 
@@ -185,9 +171,7 @@ pub fn random_rotation<R: Rng + ?Sized>(rng: &mut R) -> Matrix3<f64> {
     let u3: f64 = rng.random::<f64>() * std::f64::consts::TAU;
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
     let q = nalgebra::Quaternion::new(b * u3.cos(), a * u2.sin(), a * u2.cos(), b * u3.sin());
-    UnitQuaternion::from_quaternion(q)
-        .to_rotation_matrix()
-        .into_inner()
+    UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner()
 }
 
 /// True when `t` is a finite rigid transform: `R^T R = I` and `det R = 1`
@@ -229,22 +213,14 @@ mod tests {
     #[test]
     fn exp_log_special_angles() {
         // Identity, tiny, and exactly pi about z.
-        for w in [
-            Vector3::zeros(),
-            Vector3::new(1e-12, 0.0, 0.0),
-            Vector3::new(0.0, 0.0, std::f64::consts::PI),
-        ] {
+        for w in [Vector3::zeros(), Vector3::new(1e-12, 0.0, 0.0), Vector3::new(0.0, 0.0, std::f64::consts::PI)] {
             let r = exp_so3(&w);
             assert!((exp_so3(&log_so3(&r)) - r).amax() < 1e-9);
         }
         let rz = from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2);
         assert!((rotation_angle_deg_of(&rz) - 90.0).abs() < 1e-9);
         assert!(
-            (apply_f64(
-                &from_rotation_translation(&rz, &Vector3::zeros()),
-                &Vector3::x()
-            ) - Vector3::y())
-            .norm()
+            (apply_f64(&from_rotation_translation(&rz, &Vector3::zeros()), &Vector3::x()) - Vector3::y()).norm()
                 < 1e-12
         );
     }
@@ -254,10 +230,7 @@ mod tests {
         let r = rotation(&rigid(3));
         let noisy = r + Matrix3::from_element(1e-4);
         let fixed = orthonormalize(&noisy);
-        assert!(is_rigid(
-            &from_rotation_translation(&fixed, &Vector3::zeros()),
-            1e-12
-        ));
+        assert!(is_rigid(&from_rotation_translation(&fixed, &Vector3::zeros()), 1e-12));
         assert!(rotation_angle_deg(&fixed, &r) < 0.1);
         let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
         assert!((orthonormalize(&mirror).determinant() - 1.0).abs() < 1e-12);

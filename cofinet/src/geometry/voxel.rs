@@ -32,13 +32,15 @@ fn cell_keys(points: &[[f32; 3]], dl: f32) -> Vec<u64> {
     // size_t arithmetic wraps into a key of its own, so keys are computed with the same wrapping.
     let inv = 1.0f32 / dl;
     let origin = min.map(|m| (m * inv).floor() * dl);
-    let n_cells: [u64; 3] = std::array::from_fn(|a| (((max[a] - origin[a]) / dl).floor() as i64 as u64).wrapping_add(1));
+    let n_cells: [u64; 3] =
+        std::array::from_fn(|a| (((max[a] - origin[a]) / dl).floor() as i64 as u64).wrapping_add(1));
     // Step 3: one linear key per point.
     points
         .iter()
         .map(|p| {
             let c: [u64; 3] = std::array::from_fn(|a| ((p[a] - origin[a]) / dl).floor() as i64 as u64);
-            c[0].wrapping_add(n_cells[0].wrapping_mul(c[1])).wrapping_add(n_cells[0].wrapping_mul(n_cells[1]).wrapping_mul(c[2]))
+            c[0].wrapping_add(n_cells[0].wrapping_mul(c[1]))
+                .wrapping_add(n_cells[0].wrapping_mul(n_cells[1]).wrapping_mul(c[2]))
         })
         .collect()
 }
@@ -85,10 +87,7 @@ pub fn voxel_filter_indices(points: &[[f32; 3]], voxel: f32) -> Vec<usize> {
     }
     let keys = cell_keys(points, voxel);
     let mut seen: HashMap<u64, ()> = HashMap::with_capacity(points.len() / 4 + 1);
-    keys.iter()
-        .enumerate()
-        .filter_map(|(i, k)| seen.insert(*k, ()).is_none().then_some(i))
-        .collect()
+    keys.iter().enumerate().filter_map(|(i, k)| seen.insert(*k, ()).is_none().then_some(i)).collect()
 }
 
 /// One-point-per-cell voxel filter (see [`voxel_filter_indices`]) returning the kept points.

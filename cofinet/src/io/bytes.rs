@@ -129,18 +129,9 @@ mod tests {
         assert_eq!(Scalar::I8.decode(&[0xff], Endian::Big), Some(-1.0));
         assert_eq!(Scalar::U16.decode(&[1, 2], Endian::Little), Some(513.0));
         assert_eq!(Scalar::U16.decode(&[1, 2], Endian::Big), Some(258.0));
-        assert_eq!(
-            Scalar::I32.decode(&(-7i32).to_be_bytes(), Endian::Big),
-            Some(-7.0)
-        );
-        assert_eq!(
-            Scalar::F32.decode(&1.5f32.to_le_bytes(), Endian::Little),
-            Some(1.5)
-        );
-        assert_eq!(
-            Scalar::F64.decode(&2.25f64.to_be_bytes(), Endian::Big),
-            Some(2.25)
-        );
+        assert_eq!(Scalar::I32.decode(&(-7i32).to_be_bytes(), Endian::Big), Some(-7.0));
+        assert_eq!(Scalar::F32.decode(&1.5f32.to_le_bytes(), Endian::Little), Some(1.5));
+        assert_eq!(Scalar::F64.decode(&2.25f64.to_be_bytes(), Endian::Big), Some(2.25));
         assert_eq!(Scalar::F64.decode(&[0; 7], Endian::Big), None);
     }
 

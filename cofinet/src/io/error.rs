@@ -125,16 +125,10 @@ impl Fault {
 
 /// Reads a whole file, wrapping failures with its path.
 pub(super) fn read_file(path: &Path) -> Result<Vec<u8>, IoError> {
-    std::fs::read(path).map_err(|source| IoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::read(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })
 }
 
 /// Writes a whole file, wrapping failures with its path.
 pub(super) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    std::fs::write(path, bytes).map_err(|source| IoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, bytes).map_err(|source| IoError::Io { path: path.to_path_buf(), source })
 }

@@ -37,9 +37,7 @@ pub fn read_kitti_bin(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> 
 }
 
 /// Reads the points and per-point intensities of a KITTI velodyne `.bin` scan.
-pub fn read_kitti_bin_with_intensity(
-    path: impl AsRef<Path>,
-) -> Result<(Vec<[f32; 3]>, Vec<f32>), IoError> {
+pub fn read_kitti_bin_with_intensity(path: impl AsRef<Path>) -> Result<(Vec<[f32; 3]>, Vec<f32>), IoError> {
     let path = path.as_ref();
     decode_kitti_bin(&read_file(path)?, path)
 }
@@ -62,19 +60,11 @@ pub fn encode_kitti_bin(points: &[[f32; 3]], intensity: Option<&[f32]>) -> Optio
 }
 
 /// Writes a KITTI velodyne `.bin` scan; intensities default to 0 when `None`.
-pub fn write_kitti_bin(
-    path: impl AsRef<Path>,
-    points: &[[f32; 3]],
-    intensity: Option<&[f32]>,
-) -> Result<(), IoError> {
+pub fn write_kitti_bin(path: impl AsRef<Path>, points: &[[f32; 3]], intensity: Option<&[f32]>) -> Result<(), IoError> {
     let path = path.as_ref();
     let bytes = encode_kitti_bin(points, intensity).ok_or_else(|| IoError::InvalidInput {
         path: path.to_path_buf(),
-        reason: format!(
-            "{} points but {} intensities",
-            points.len(),
-            intensity.map_or(0, <[f32]>::len)
-        ),
+        reason: format!("{} points but {} intensities", points.len(), intensity.map_or(0, <[f32]>::len)),
     })?;
     write_file(path, &bytes)
 }
@@ -89,10 +79,7 @@ mod tests {
         let points = vec![[1.0, -2.0, 3.5], [0.125, 1e-9, -7e5]];
         let file = TempFile::new("kitti", "bin");
         write_kitti_bin(file.path(), &points, Some(&[0.5, 0.25])).expect("write");
-        assert_eq!(
-            read_kitti_bin_with_intensity(file.path()).expect("read"),
-            (points.clone(), vec![0.5, 0.25])
-        );
+        assert_eq!(read_kitti_bin_with_intensity(file.path()).expect("read"), (points.clone(), vec![0.5, 0.25]));
         write_kitti_bin(file.path(), &points, None).expect("write");
         assert_eq!(read_kitti_bin(file.path()).expect("read"), points);
         write_kitti_bin(file.path(), &[], None).expect("write empty");
@@ -102,13 +89,8 @@ mod tests {
     #[test]
     fn rejects_lengths_that_are_not_whole_records() {
         let file = TempFile::with_bytes("kitti-bad", "bin", &[0u8; 20]);
-        let msg = read_kitti_bin(file.path())
-            .expect_err("must fail")
-            .to_string();
-        assert!(
-            msg.contains("length 20 is not a multiple of 16") && msg.contains("kitti-bad"),
-            "{msg}"
-        );
+        let msg = read_kitti_bin(file.path()).expect_err("must fail").to_string();
+        assert!(msg.contains("length 20 is not a multiple of 16") && msg.contains("kitti-bad"), "{msg}");
     }
 
     #[test]

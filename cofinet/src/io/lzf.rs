@@ -25,9 +25,7 @@ pub enum LzfError {
         at: usize,
     },
     /// A back-reference points before the start of the output.
-    #[error(
-        "LZF back-reference at byte {at} reaches {distance} bytes back but only {produced} bytes were produced"
-    )]
+    #[error("LZF back-reference at byte {at} reaches {distance} bytes back but only {produced} bytes were produced")]
     BadBackReference {
         /// Offset of the chunk's control byte.
         at: usize,
@@ -55,8 +53,7 @@ pub enum LzfError {
 /// Decompresses an LZF stream that must expand to exactly `expected_len` bytes.
 pub fn decompress(input: &[u8], expected_len: usize) -> Result<Vec<u8>, LzfError> {
     // One 3-byte chunk yields at most MAX_MATCH bytes, which bounds the allocation.
-    let mut out =
-        Vec::with_capacity(expected_len.min(input.len().saturating_mul(MAX_MATCH / 3 + 1)));
+    let mut out = Vec::with_capacity(expected_len.min(input.len().saturating_mul(MAX_MATCH / 3 + 1)));
     let mut i = 0;
     while let Some(&ctrl) = input.get(i) {
         let at = i;
@@ -64,13 +61,9 @@ pub fn decompress(input: &[u8], expected_len: usize) -> Result<Vec<u8>, LzfError
         i += 1;
         if ctrl < 32 {
             // Literal run.
-            let run = input
-                .get(i..i + ctrl + 1)
-                .ok_or(LzfError::TruncatedInput { at })?;
+            let run = input.get(i..i + ctrl + 1).ok_or(LzfError::TruncatedInput { at })?;
             if out.len() + run.len() > expected_len {
-                return Err(LzfError::TooLong {
-                    expected: expected_len,
-                });
+                return Err(LzfError::TooLong { expected: expected_len });
             }
             out.extend_from_slice(run);
             i += run.len();
@@ -87,16 +80,10 @@ pub fn decompress(input: &[u8], expected_len: usize) -> Result<Vec<u8>, LzfError
             let len = len + 2;
             let produced = out.len();
             if distance > produced {
-                return Err(LzfError::BadBackReference {
-                    at,
-                    distance,
-                    produced,
-                });
+                return Err(LzfError::BadBackReference { at, distance, produced });
             }
             if produced + len > expected_len {
-                return Err(LzfError::TooLong {
-                    expected: expected_len,
-                });
+                return Err(LzfError::TooLong { expected: expected_len });
             }
             // Byte-wise copy so overlapping references repeat their pattern.
             let start = produced - distance;
@@ -107,10 +94,7 @@ pub fn decompress(input: &[u8], expected_len: usize) -> Result<Vec<u8>, LzfError
         }
     }
     if out.len() != expected_len {
-        return Err(LzfError::TooShort {
-            expected: expected_len,
-            produced: out.len(),
-        });
+        return Err(LzfError::TooShort { expected: expected_len, produced: out.len() });
     }
     Ok(out)
 }
@@ -188,39 +172,18 @@ mod tests {
         let packed = compress(&data);
         assert!(packed.len() < data.len() / 10, "{}", packed.len());
         assert_eq!(decompress(&packed, data.len()).expect("valid"), data);
-        assert_eq!(
-            decompress(&compress(&[]), 0).expect("empty"),
-            Vec::<u8>::new()
-        );
+        assert_eq!(decompress(&compress(&[]), 0).expect("empty"), Vec::<u8>::new());
     }
 
     #[test]
     fn rejects_corrupt_streams() {
         // Back-reference before the start of the output.
-        assert!(matches!(
-            decompress(&[1 << 5, 0], 3),
-            Err(LzfError::BadBackReference { .. })
-        ));
-        assert!(matches!(
-            decompress(&[5, 1, 2], 6),
-            Err(LzfError::TruncatedInput { at: 0 })
-        ));
-        assert!(matches!(
-            decompress(&[0, 1, 7 << 5], 100),
-            Err(LzfError::TruncatedInput { at: 2 })
-        ));
-        assert!(matches!(
-            decompress(&[1, 1, 2], 1),
-            Err(LzfError::TooLong { expected: 1 })
-        ));
-        assert!(matches!(
-            decompress(&[1, 1, 2], 3),
-            Err(LzfError::TooShort { produced: 2, .. })
-        ));
-        assert!(matches!(
-            decompress(&[0, 1, 1 << 5, 0], 2),
-            Err(LzfError::TooLong { .. })
-        ));
+        assert!(matches!(decompress(&[1 << 5, 0], 3), Err(LzfError::BadBackReference { .. })));
+        assert!(matches!(decompress(&[5, 1, 2], 6), Err(LzfError::TruncatedInput { at: 0 })));
+        assert!(matches!(decompress(&[0, 1, 7 << 5], 100), Err(LzfError::TruncatedInput { at: 2 })));
+        assert!(matches!(decompress(&[1, 1, 2], 1), Err(LzfError::TooLong { expected: 1 })));
+        assert!(matches!(decompress(&[1, 1, 2], 3), Err(LzfError::TooShort { produced: 2, .. })));
+        assert!(matches!(decompress(&[0, 1, 1 << 5, 0], 2), Err(LzfError::TooLong { .. })));
     }
 
     proptest! {

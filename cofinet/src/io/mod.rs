@@ -32,22 +32,16 @@ mod test_util;
 use std::path::Path;
 
 pub use error::IoError;
-pub use kitti::{
-    decode_kitti_bin, encode_kitti_bin, read_kitti_bin, read_kitti_bin_with_intensity,
-    write_kitti_bin,
-};
+pub use kitti::{decode_kitti_bin, encode_kitti_bin, read_kitti_bin, read_kitti_bin_with_intensity, write_kitti_bin};
 pub use npy::{NpyArray, NpyData, decode_npy, encode_npy, read_npy, read_npy_points, write_npy};
 pub use npz::{read_npz, read_npz_array, write_npz};
-pub use pcd::{
-    PcdEncoding, PcdField, PcdHeader, decode_pcd, encode_pcd, read_pcd, read_pcd_with_header,
-    write_pcd,
-};
 pub use pair_list::{ListedPair, read_pair_list};
+pub use pcd::{PcdEncoding, PcdField, PcdHeader, decode_pcd, encode_pcd, read_pcd, read_pcd_with_header, write_pcd};
 pub use pickle::{PyObject, decode_pickle, read_pickle, read_torch_pickle};
 pub use ply::{PlyFormat, decode_ply, encode_ply, read_ply, write_ply};
 pub use threedmatch::{
-    GtInfoEntry, GtLogEntry, decode_gt_info, decode_gt_log, encode_gt_info, encode_gt_log,
-    read_gt_info, read_gt_log, write_gt_info, write_gt_log,
+    GtInfoEntry, GtLogEntry, decode_gt_info, decode_gt_log, encode_gt_info, encode_gt_log, read_gt_info, read_gt_log,
+    write_gt_info, write_gt_log,
 };
 
 /// File extensions understood by [`read_points`], lower case, without the dot.
@@ -61,10 +55,7 @@ pub const POINT_EXTENSIONS: [&str; 5] = ["ply", "pcd", "bin", "npy", "pth"];
 /// Any other extension gives [`IoError::UnknownExtension`].
 pub fn read_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
     let path = path.as_ref();
-    let extension = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
+    let extension = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     match extension.as_str() {
         "ply" => read_ply(path),
         "pcd" => read_pcd(path),
@@ -75,12 +66,12 @@ pub fn read_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
                 path: path.to_path_buf(),
                 reason: format!("a NumPy array of shape {:?}, not (N, 3) or (N, 4) points", a.shape),
             }),
-            other => Err(IoError::Data { path: path.to_path_buf(), reason: format!("holds a {}, not a NumPy array of points", other.kind()) }),
+            other => Err(IoError::Data {
+                path: path.to_path_buf(),
+                reason: format!("holds a {}, not a NumPy array of points", other.kind()),
+            }),
         },
-        _ => Err(IoError::UnknownExtension {
-            path: path.to_path_buf(),
-            extension,
-        }),
+        _ => Err(IoError::UnknownExtension { path: path.to_path_buf(), extension }),
     }
 }
 
@@ -109,10 +100,7 @@ mod tests {
     fn dispatch_rejects_unknown_extension_and_lists_supported() {
         let err = read_points("/nonexistent/cloud.xyz").expect_err("must fail");
         let msg = err.to_string();
-        assert!(
-            msg.contains("cloud.xyz") && msg.contains(".ply") && msg.contains(".npy"),
-            "{msg}"
-        );
+        assert!(msg.contains("cloud.xyz") && msg.contains(".ply") && msg.contains(".npy"), "{msg}");
         assert!(read_points("/nonexistent/noext").is_err());
     }
 

@@ -50,10 +50,7 @@ macro_rules! map_all {
             NpyData::I32(v) => v.iter().map(|&x| $f(f64::from(x), i64::from(x))).collect(),
             NpyData::I64(v) => v.iter().map(|&x| $f(x as f64, x)).collect(),
             NpyData::U8(v) => v.iter().map(|&x| $f(f64::from(x), i64::from(x))).collect(),
-            NpyData::Bool(v) => v
-                .iter()
-                .map(|&x| $f(f64::from(u8::from(x)), i64::from(x)))
-                .collect(),
+            NpyData::Bool(v) => v.iter().map(|&x| $f(f64::from(u8::from(x)), i64::from(x))).collect(),
         }
     };
 }
@@ -61,10 +58,7 @@ macro_rules! map_all {
 impl NpyArray {
     /// A float32 array of shape `(N, 3)` holding `points`.
     pub fn from_points(points: &[[f32; 3]]) -> Self {
-        NpyArray {
-            shape: vec![points.len(), 3],
-            data: NpyData::F32(points.iter().flatten().copied().collect()),
-        }
+        NpyArray { shape: vec![points.len(), 3], data: NpyData::F32(points.iter().flatten().copied().collect()) }
     }
 
     /// Number of elements.
@@ -122,12 +116,7 @@ impl NpyArray {
             NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
             _ => return None,
         };
-        Some(
-            values
-                .chunks_exact(cols)
-                .map(|r| [r[0], r[1], r[2]])
-                .collect(),
-        )
+        Some(values.chunks_exact(cols).map(|r| [r[0], r[1], r[2]]).collect())
     }
 }
 
@@ -135,14 +124,7 @@ impl NpyArray {
 fn shape_text(shape: &[usize]) -> String {
     match shape {
         [n] => format!("({n},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        _ => format!("({})", shape.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")),
     }
 }
 
@@ -175,11 +157,7 @@ impl Kind {
 
 /// Parses a dtype string such as `<f4` or `|b1`.
 fn parse_descr(descr: &str) -> Result<(Kind, Endian), Fault> {
-    let native = if cfg!(target_endian = "big") {
-        Endian::Big
-    } else {
-        Endian::Little
-    };
+    let native = if cfg!(target_endian = "big") { Endian::Big } else { Endian::Little };
     let (endian, code) = match descr.as_bytes().first() {
         Some(b'<') => (Endian::Little, &descr[1..]),
         Some(b'>') => (Endian::Big, &descr[1..]),
@@ -225,25 +203,10 @@ fn decode_data(kind: Kind, endian: Endian, bytes: &[u8]) -> NpyData {
         Kind::Bool => NpyData::Bool(bytes.iter().map(|&b| b != 0).collect()),
         Kind::U8 => NpyData::U8(bytes.to_vec()),
         Kind::I8 => NpyData::I32(bytes.iter().map(|&b| i32::from(b as i8)).collect()),
-        Kind::I16 => NpyData::I32(
-            elements!(i16, bytes, endian)
-                .into_iter()
-                .map(i32::from)
-                .collect(),
-        ),
-        Kind::U16 => NpyData::I32(
-            elements!(u16, bytes, endian)
-                .into_iter()
-                .map(i32::from)
-                .collect(),
-        ),
+        Kind::I16 => NpyData::I32(elements!(i16, bytes, endian).into_iter().map(i32::from).collect()),
+        Kind::U16 => NpyData::I32(elements!(u16, bytes, endian).into_iter().map(i32::from).collect()),
         Kind::I32 => NpyData::I32(elements!(i32, bytes, endian)),
-        Kind::U32 => NpyData::I64(
-            elements!(u32, bytes, endian)
-                .into_iter()
-                .map(i64::from)
-                .collect(),
-        ),
+        Kind::U32 => NpyData::I64(elements!(u32, bytes, endian).into_iter().map(i64::from).collect()),
         Kind::I64 => NpyData::I64(elements!(i64, bytes, endian)),
         Kind::F32 => NpyData::F32(elements!(f32, bytes, endian)),
         Kind::F64 => NpyData::F64(elements!(f64, bytes, endian)),
@@ -300,40 +263,22 @@ fn split_header(bytes: &[u8]) -> Result<(String, &[u8]), Fault> {
         return Err(Fault::Header("missing \\x93NUMPY magic".into()));
     }
     let (Some(&major), Some(&minor)) = (bytes.get(6), bytes.get(7)) else {
-        return Err(Fault::Truncated(
-            "file ends inside the version bytes".into(),
-        ));
+        return Err(Fault::Truncated("file ends inside the version bytes".into()));
     };
     let (len, start) = match major {
-        1 => (
-            le_u16(bytes.get(8..).unwrap_or_default()).map(usize::from),
-            10,
-        ),
-        2 | 3 => (
-            le_u32(bytes.get(8..).unwrap_or_default()).map(|n| n as usize),
-            12,
-        ),
+        1 => (le_u16(bytes.get(8..).unwrap_or_default()).map(usize::from), 10),
+        2 | 3 => (le_u32(bytes.get(8..).unwrap_or_default()).map(|n| n as usize), 12),
         _ => {
-            return Err(Fault::Unsupported(format!(
-                "npy format version {major}.{minor}"
-            )));
+            return Err(Fault::Unsupported(format!("npy format version {major}.{minor}")));
         }
     };
     let len = len.ok_or_else(|| Fault::Truncated("file ends inside the header length".into()))?;
-    let header = bytes
-        .get(start..)
-        .and_then(|b| b.get(..len))
-        .ok_or_else(|| {
-            Fault::Truncated(format!(
-                "header declares {len} bytes but only {} follow",
-                bytes.len().saturating_sub(start)
-            ))
-        })?;
+    let header = bytes.get(start..).and_then(|b| b.get(..len)).ok_or_else(|| {
+        Fault::Truncated(format!("header declares {len} bytes but only {} follow", bytes.len().saturating_sub(start)))
+    })?;
     // Versions 1 and 2 store latin-1 text, version 3 UTF-8.
     let text = if major == 3 {
-        std::str::from_utf8(header)
-            .map_err(|_| Fault::Header("header is not UTF-8".into()))?
-            .to_string()
+        std::str::from_utf8(header).map_err(|_| Fault::Header("header is not UTF-8".into()))?.to_string()
     } else {
         header.iter().map(|&b| char::from(b)).collect()
     };
@@ -342,13 +287,9 @@ fn split_header(bytes: &[u8]) -> Result<(String, &[u8]), Fault> {
 
 /// Extracts dtype, order and shape from the header dict.
 fn parse_dict(text: &str) -> Result<(String, bool, Vec<usize>), Fault> {
-    let value = pyliteral::parse(text)
-        .map_err(|e| Fault::Header(format!("header is not a Python literal: {e}")))?;
+    let value = pyliteral::parse(text).map_err(|e| Fault::Header(format!("header is not a Python literal: {e}")))?;
     if !matches!(value, PyValue::Dict(_)) {
-        return Err(Fault::Header(format!(
-            "header is not a dict: {:?}",
-            text.trim()
-        )));
+        return Err(Fault::Header(format!("header is not a dict: {:?}", text.trim())));
     }
     let descr = match value.get("descr") {
         Some(PyValue::Str(s)) => s.clone(),
@@ -356,9 +297,7 @@ fn parse_dict(text: &str) -> Result<(String, bool, Vec<usize>), Fault> {
         _ => return Err(Fault::Header("'descr' is missing or not a string".into())),
     };
     let Some(&PyValue::Bool(fortran)) = value.get("fortran_order") else {
-        return Err(Fault::Header(
-            "'fortran_order' is missing or not a bool".into(),
-        ));
+        return Err(Fault::Header("'fortran_order' is missing or not a bool".into()));
     };
     let Some(PyValue::Tuple(dims)) = value.get("shape") else {
         return Err(Fault::Header("'shape' is missing or not a tuple".into()));
@@ -403,10 +342,7 @@ pub(super) fn decode_raw(descr: &str, shape: &[usize], fortran: bool, data: &[u8
     if fortran {
         elements = fortran_to_c(elements, shape);
     }
-    Ok(NpyArray {
-        shape: shape.to_vec(),
-        data: elements,
-    })
+    Ok(NpyArray { shape: shape.to_vec(), data: elements })
 }
 
 /// Reads a `.npy` file.
@@ -432,28 +368,14 @@ pub fn read_npy_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError>
 /// Encodes an array as a little-endian, C-ordered `.npy` file (version 1.0, or 2.0 for
 /// very long headers). Fails when the shape does not match the element count.
 pub fn encode_npy(array: &NpyArray) -> Result<Vec<u8>, String> {
-    let count = array
-        .shape
-        .iter()
-        .try_fold(1usize, |acc, &n| acc.checked_mul(n));
+    let count = array.shape.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n));
     if count != Some(array.len()) {
-        return Err(format!(
-            "shape {} does not hold {} elements",
-            shape_text(&array.shape),
-            array.len()
-        ));
+        return Err(format!("shape {} does not hold {} elements", shape_text(&array.shape), array.len()));
     }
-    let dict = format!(
-        "{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}",
-        array.dtype(),
-        shape_text(&array.shape)
-    );
+    let dict =
+        format!("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", array.dtype(), shape_text(&array.shape));
     // Pad with spaces so the data starts on a 64-byte boundary; the header ends in '\n'.
-    let prefix = if dict.len() + 11 > usize::from(u16::MAX) {
-        12
-    } else {
-        10
-    };
+    let prefix = if dict.len() + 11 > usize::from(u16::MAX) { 12 } else { 10 };
     let padded = (prefix + dict.len() + 1).div_ceil(64) * 64 - prefix;
     let mut out = MAGIC.to_vec();
     if prefix == 10 {
@@ -480,10 +402,7 @@ pub fn encode_npy(array: &NpyArray) -> Result<Vec<u8>, String> {
 /// Writes an array as a `.npy` file (any [`NpyData`] variant; little-endian, C order).
 pub fn write_npy(path: impl AsRef<Path>, array: &NpyArray) -> Result<(), IoError> {
     let path = path.as_ref();
-    let bytes = encode_npy(array).map_err(|reason| IoError::InvalidInput {
-        path: path.to_path_buf(),
-        reason,
-    })?;
+    let bytes = encode_npy(array).map_err(|reason| IoError::InvalidInput { path: path.to_path_buf(), reason })?;
     write_file(path, &bytes)
 }
 
@@ -516,39 +435,18 @@ mod tests {
     /// Asserts decoding fails and the message contains `needle`.
     fn fails_with(bytes: &[u8], needle: &str) {
         let msg = decode(bytes).expect_err("must fail").to_string();
-        assert!(
-            msg.starts_with("test.npy: ") && msg.contains(needle),
-            "{msg}"
-        );
+        assert!(msg.starts_with("test.npy: ") && msg.contains(needle), "{msg}");
     }
 
     #[test]
     fn round_trips_every_variant_through_a_file() {
         let arrays = [
-            NpyArray {
-                shape: vec![2, 3],
-                data: NpyData::F32(vec![1.0, -2.5, 3.25, 0.0, 1e-30, f32::MAX]),
-            },
-            NpyArray {
-                shape: vec![3],
-                data: NpyData::F64(vec![0.1, -0.2, 1e300]),
-            },
-            NpyArray {
-                shape: vec![2, 1, 2],
-                data: NpyData::I32(vec![i32::MIN, -1, 0, i32::MAX]),
-            },
-            NpyArray {
-                shape: vec![],
-                data: NpyData::I64(vec![-7]),
-            },
-            NpyArray {
-                shape: vec![0, 4],
-                data: NpyData::U8(vec![]),
-            },
-            NpyArray {
-                shape: vec![2],
-                data: NpyData::Bool(vec![true, false]),
-            },
+            NpyArray { shape: vec![2, 3], data: NpyData::F32(vec![1.0, -2.5, 3.25, 0.0, 1e-30, f32::MAX]) },
+            NpyArray { shape: vec![3], data: NpyData::F64(vec![0.1, -0.2, 1e300]) },
+            NpyArray { shape: vec![2, 1, 2], data: NpyData::I32(vec![i32::MIN, -1, 0, i32::MAX]) },
+            NpyArray { shape: vec![], data: NpyData::I64(vec![-7]) },
+            NpyArray { shape: vec![0, 4], data: NpyData::U8(vec![]) },
+            NpyArray { shape: vec![2], data: NpyData::Bool(vec![true, false]) },
         ];
         for array in arrays {
             let file = TempFile::new("npy-rt", "npy");
@@ -562,133 +460,62 @@ mod tests {
 
     #[test]
     fn reads_versions_2_and_3_and_big_endian() {
-        let be: Vec<u8> = [1.5f64, -2.0]
-            .iter()
-            .flat_map(|v| v.to_be_bytes())
-            .collect();
-        let a = decode(&raw_npy(
-            2,
-            "{'descr': '>f8', 'fortran_order': False, 'shape': (2,)}",
-            &be,
-        ))
-        .expect("v2");
+        let be: Vec<u8> = [1.5f64, -2.0].iter().flat_map(|v| v.to_be_bytes()).collect();
+        let a = decode(&raw_npy(2, "{'descr': '>f8', 'fortran_order': False, 'shape': (2,)}", &be)).expect("v2");
         assert_eq!(a.data, NpyData::F64(vec![1.5, -2.0]));
         let be: Vec<u8> = [7i32, -8].iter().flat_map(|v| v.to_be_bytes()).collect();
-        let a = decode(&raw_npy(
-            3,
-            "{'shape': (1, 2), 'fortran_order': False, 'descr': '>i4'}",
-            &be,
-        ))
-        .expect("v3");
+        let a = decode(&raw_npy(3, "{'shape': (1, 2), 'fortran_order': False, 'descr': '>i4'}", &be)).expect("v3");
         assert_eq!((a.shape, a.data), (vec![1, 2], NpyData::I32(vec![7, -8])));
         let le: Vec<u8> = [3i64, -4].iter().flat_map(|v| v.to_le_bytes()).collect();
         assert_eq!(
-            decode(&raw_npy(
-                1,
-                "{'descr': '<i8', 'fortran_order': False, 'shape': (2L,)}",
-                &le
-            ))
-            .expect("i8")
-            .data,
+            decode(&raw_npy(1, "{'descr': '<i8', 'fortran_order': False, 'shape': (2L,)}", &le)).expect("i8").data,
             NpyData::I64(vec![3, -4])
         );
-        let a = decode(&raw_npy(
-            1,
-            "{'descr': '|b1', 'fortran_order': True, 'shape': (3,)}",
-            &[1, 0, 2],
-        ))
-        .expect("b1");
+        let a = decode(&raw_npy(1, "{'descr': '|b1', 'fortran_order': True, 'shape': (3,)}", &[1, 0, 2])).expect("b1");
         assert_eq!(a.data, NpyData::Bool(vec![true, false, true]));
-        let a = decode(&raw_npy(
-            1,
-            "{'descr': '>u2', 'fortran_order': False, 'shape': (1,)}",
-            &[1, 2],
-        ))
-        .expect("u2");
+        let a = decode(&raw_npy(1, "{'descr': '>u2', 'fortran_order': False, 'shape': (1,)}", &[1, 2])).expect("u2");
         assert_eq!(a.data, NpyData::I32(vec![258]));
     }
 
     #[test]
     fn reorders_fortran_arrays_into_c_order() {
         // Column-major storage of [[0, 1, 2], [3, 4, 5]].
-        let data: Vec<u8> = [0i32, 3, 1, 4, 2, 5]
-            .iter()
-            .flat_map(|v| v.to_le_bytes())
-            .collect();
-        let a = decode(&raw_npy(
-            1,
-            "{'descr': '<i4', 'fortran_order': True, 'shape': (2, 3)}",
-            &data,
-        ))
-        .expect("2-d");
+        let data: Vec<u8> = [0i32, 3, 1, 4, 2, 5].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let a = decode(&raw_npy(1, "{'descr': '<i4', 'fortran_order': True, 'shape': (2, 3)}", &data)).expect("2-d");
         assert_eq!(a.data, NpyData::I32(vec![0, 1, 2, 3, 4, 5]));
         // A (2, 2, 2) array: C element (i, j, k) holds 100i + 10j + k.
-        let c: Vec<f64> = (0..8)
-            .map(|n| f64::from(100 * (n / 4) + 10 * (n / 2 % 2) + n % 2))
-            .collect();
+        let c: Vec<f64> = (0..8).map(|n| f64::from(100 * (n / 4) + 10 * (n / 2 % 2) + n % 2)).collect();
         let f: Vec<u8> = (0..8)
             .flat_map(|n| {
                 let (i, j, k) = (n % 2, n / 2 % 2, n / 4);
                 c[i * 4 + j * 2 + k].to_be_bytes()
             })
             .collect();
-        let a = decode(&raw_npy(
-            1,
-            "{'descr': '>f8', 'fortran_order': True, 'shape': (2, 2, 2)}",
-            &f,
-        ))
-        .expect("3-d");
+        let a = decode(&raw_npy(1, "{'descr': '>f8', 'fortran_order': True, 'shape': (2, 2, 2)}", &f)).expect("3-d");
         assert_eq!(a.data, NpyData::F64(c));
     }
 
     #[test]
     fn converts_between_element_types() {
-        let a = NpyArray {
-            shape: vec![3],
-            data: NpyData::F64(vec![1.9, -2.9, f64::NAN]),
-        };
+        let a = NpyArray { shape: vec![3], data: NpyData::F64(vec![1.9, -2.9, f64::NAN]) };
         assert_eq!(a.as_i64_vec(), vec![1, -2, 0]);
-        let b = NpyArray {
-            shape: vec![2],
-            data: NpyData::Bool(vec![true, false]),
-        };
-        assert_eq!(
-            (b.as_f32_vec(), b.as_i64_vec()),
-            (vec![1.0, 0.0], vec![1, 0])
-        );
-        let c = NpyArray {
-            shape: vec![2],
-            data: NpyData::I32(vec![-3, 4]),
-        };
-        assert_eq!(
-            (c.as_f32_vec(), c.as_f64_vec(), c.len(), c.dtype()),
-            (vec![-3.0, 4.0], vec![-3.0, 4.0], 2, "<i4")
-        );
+        let b = NpyArray { shape: vec![2], data: NpyData::Bool(vec![true, false]) };
+        assert_eq!((b.as_f32_vec(), b.as_i64_vec()), (vec![1.0, 0.0], vec![1, 0]));
+        let c = NpyArray { shape: vec![2], data: NpyData::I32(vec![-3, 4]) };
+        assert_eq!((c.as_f32_vec(), c.as_f64_vec(), c.len(), c.dtype()), (vec![-3.0, 4.0], vec![-3.0, 4.0], 2, "<i4"));
     }
 
     #[test]
     fn reads_points_from_n3_and_n4_float_arrays() {
         let file = TempFile::new("npy-points", "npy");
-        let n4 = NpyArray {
-            shape: vec![2, 4],
-            data: NpyData::F64(vec![1.0, 2.0, 3.0, 9.0, 4.0, 5.0, 6.0, 9.0]),
-        };
+        let n4 = NpyArray { shape: vec![2, 4], data: NpyData::F64(vec![1.0, 2.0, 3.0, 9.0, 4.0, 5.0, 6.0, 9.0]) };
         write_npy(file.path(), &n4).expect("write");
-        assert_eq!(
-            read_npy_points(file.path()).expect("read"),
-            vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
-        );
-        let ints = NpyArray {
-            shape: vec![1, 3],
-            data: NpyData::I32(vec![1, 2, 3]),
-        };
+        assert_eq!(read_npy_points(file.path()).expect("read"), vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        let ints = NpyArray { shape: vec![1, 3], data: NpyData::I32(vec![1, 2, 3]) };
         write_npy(file.path(), &ints).expect("write");
         let msg = read_npy_points(file.path()).expect_err("ints").to_string();
         assert!(msg.contains("found <i4 of shape (1, 3)"), "{msg}");
-        let flat = NpyArray {
-            shape: vec![3],
-            data: NpyData::F32(vec![1.0, 2.0, 3.0]),
-        };
+        let flat = NpyArray { shape: vec![3], data: NpyData::F32(vec![1.0, 2.0, 3.0]) };
         assert_eq!(flat.to_points(), None);
     }
 
@@ -699,75 +526,28 @@ mod tests {
         fails_with(b"\x93NUMPX\x01\x00", "magic");
         fails_with(b"\x93NUMPY\x01", "version bytes");
         fails_with(b"\x93NUMPY\x04\x00\x10\x00", "version 4.0");
-        fails_with(
-            b"\x93NUMPY\x01\x00\xff\x00{'descr'",
-            "header declares 255 bytes",
-        );
+        fails_with(b"\x93NUMPY\x01\x00\xff\x00{'descr'", "header declares 255 bytes");
         fails_with(&raw_npy(1, "[1, 2]", &[]), "header is not a dict");
+        fails_with(&raw_npy(1, "{'descr': '<f4', 'fortran", &[]), "not a Python literal");
+        fails_with(&raw_npy(1, "{'descr': '<c16', 'fortran_order': False, 'shape': (1,)}", &[0; 16]), "dtype \"<c16\"");
+        fails_with(&raw_npy(1, "{'descr': '<U8', 'fortran_order': False, 'shape': (1,)}", &[0; 32]), "unsupported");
         fails_with(
-            &raw_npy(1, "{'descr': '<f4', 'fortran", &[]),
-            "not a Python literal",
-        );
-        fails_with(
-            &raw_npy(
-                1,
-                "{'descr': '<c16', 'fortran_order': False, 'shape': (1,)}",
-                &[0; 16],
-            ),
-            "dtype \"<c16\"",
-        );
-        fails_with(
-            &raw_npy(
-                1,
-                "{'descr': '<U8', 'fortran_order': False, 'shape': (1,)}",
-                &[0; 32],
-            ),
-            "unsupported",
-        );
-        fails_with(
-            &raw_npy(
-                1,
-                "{'descr': [('a', '<f4')], 'fortran_order': False, 'shape': (1,)}",
-                &[0; 4],
-            ),
+            &raw_npy(1, "{'descr': [('a', '<f4')], 'fortran_order': False, 'shape': (1,)}", &[0; 4]),
             "structured",
         );
+        fails_with(&raw_npy(1, dict, &[0; 12]), "shape (2, 2) of <f4 needs 16 bytes of data but only 12 follow");
+        fails_with(&raw_npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (-1,)}", &[]), "bad shape");
+        fails_with(&raw_npy(1, "{'descr': '<f4', 'fortran_order': False}", &[]), "'shape' is missing");
+        fails_with(&raw_npy(1, "{'descr': '<f4', 'fortran_order': 0, 'shape': ()}", &[]), "'fortran_order'");
         fails_with(
-            &raw_npy(1, dict, &[0; 12]),
-            "shape (2, 2) of <f4 needs 16 bytes of data but only 12 follow",
-        );
-        fails_with(
-            &raw_npy(
-                1,
-                "{'descr': '<f4', 'fortran_order': False, 'shape': (-1,)}",
-                &[],
-            ),
-            "bad shape",
-        );
-        fails_with(
-            &raw_npy(1, "{'descr': '<f4', 'fortran_order': False}", &[]),
-            "'shape' is missing",
-        );
-        fails_with(
-            &raw_npy(1, "{'descr': '<f4', 'fortran_order': 0, 'shape': ()}", &[]),
-            "'fortran_order'",
-        );
-        fails_with(
-            &raw_npy(
-                1,
-                "{'descr': '<f4', 'fortran_order': False, 'shape': (9223372036854775807, 4)}",
-                &[],
-            ),
+            &raw_npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (9223372036854775807, 4)}", &[]),
             "overflows",
         );
     }
 
     #[test]
     fn refuses_to_write_a_shape_that_does_not_match_the_data() {
-        let bad = NpyArray {
-            shape: vec![2, 2],
-            data: NpyData::F32(vec![1.0]),
-        };
+        let bad = NpyArray { shape: vec![2, 2], data: NpyData::F32(vec![1.0]) };
         assert!(matches!(
             write_npy(std::env::temp_dir().join("never-written.npy"), &bad),
             Err(IoError::InvalidInput { .. })

@@ -16,18 +16,12 @@ type Archive = ZipArchive<BufReader<File>>;
 
 /// Wraps a zip-library error with the archive path.
 fn archive_error(path: &Path, error: impl std::fmt::Display) -> IoError {
-    IoError::Archive {
-        path: path.to_path_buf(),
-        reason: error.to_string(),
-    }
+    IoError::Archive { path: path.to_path_buf(), reason: error.to_string() }
 }
 
 /// Opens an archive for reading.
 fn open(path: &Path) -> Result<Archive, IoError> {
-    let file = File::open(path).map_err(|source| IoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = File::open(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })?;
     ZipArchive::new(BufReader::new(file)).map_err(|e| archive_error(path, e))
 }
 
@@ -37,26 +31,15 @@ fn array_name(member: &str) -> &str {
 }
 
 /// Reads and decodes member `index`; `None` for directory entries.
-fn read_member(
-    archive: &mut Archive,
-    index: usize,
-    path: &Path,
-) -> Result<Option<(String, NpyArray)>, IoError> {
-    let mut member = archive
-        .by_index(index)
-        .map_err(|e| archive_error(path, e))?;
+fn read_member(archive: &mut Archive, index: usize, path: &Path) -> Result<Option<(String, NpyArray)>, IoError> {
+    let mut member = archive.by_index(index).map_err(|e| archive_error(path, e))?;
     if member.is_dir() {
         return Ok(None);
     }
-    let name = member
-        .name()
-        .map_err(|e| archive_error(path, e))?
-        .into_owned();
+    let name = member.name().map_err(|e| archive_error(path, e))?.into_owned();
     // The declared size is only a hint; cap it so a lying header cannot force a huge allocation.
     let mut bytes = Vec::with_capacity(member.size().min(1 << 26) as usize);
-    member
-        .read_to_end(&mut bytes)
-        .map_err(|e| archive_error(path, format!("member {name:?}: {e}")))?;
+    member.read_to_end(&mut bytes).map_err(|e| archive_error(path, format!("member {name:?}: {e}")))?;
     let source: PathBuf = path.join(&name);
     let array = decode_npy(&bytes, &source)?;
     Ok(Some((array_name(&name).to_string(), array)))
@@ -79,15 +62,10 @@ pub fn read_npz(path: impl AsRef<Path>) -> Result<BTreeMap<String, NpyArray>, Io
 pub fn read_npz_array(path: impl AsRef<Path>, name: &str) -> Result<NpyArray, IoError> {
     let path = path.as_ref();
     let mut archive = open(path)?;
-    let index = archive
-        .index_for_name(&format!("{name}.npy"))
-        .or_else(|| archive.index_for_name(name));
+    let index = archive.index_for_name(&format!("{name}.npy")).or_else(|| archive.index_for_name(name));
     let Some(index) = index else {
-        let available: Vec<String> = archive
-            .file_names()
-            .filter_map(Result::ok)
-            .map(|n| array_name(&n).to_string())
-            .collect();
+        let available: Vec<String> =
+            archive.file_names().filter_map(Result::ok).map(|n| array_name(&n).to_string()).collect();
         return Err(IoError::MissingMember {
             path: path.to_path_buf(),
             name: name.to_string(),
@@ -96,30 +74,16 @@ pub fn read_npz_array(path: impl AsRef<Path>, name: &str) -> Result<NpyArray, Io
     };
     match read_member(&mut archive, index, path)? {
         Some((_, array)) => Ok(array),
-        None => Err(archive_error(
-            path,
-            format!("member {name:?} is a directory"),
-        )),
+        None => Err(archive_error(path, format!("member {name:?} is a directory"))),
     }
 }
 
 /// Writes arrays as an `.npz` archive of `<name>.npy` members, deflated when `compressed`
 /// (like `numpy.savez_compressed`) and stored otherwise (like `numpy.savez`).
-pub fn write_npz(
-    path: impl AsRef<Path>,
-    arrays: &BTreeMap<String, NpyArray>,
-    compressed: bool,
-) -> Result<(), IoError> {
+pub fn write_npz(path: impl AsRef<Path>, arrays: &BTreeMap<String, NpyArray>, compressed: bool) -> Result<(), IoError> {
     let path = path.as_ref();
-    let method = if compressed {
-        zip::CompressionMethod::Deflated
-    } else {
-        zip::CompressionMethod::Stored
-    };
-    let file = File::create(path).map_err(|source| IoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let method = if compressed { zip::CompressionMethod::Deflated } else { zip::CompressionMethod::Stored };
+    let file = File::create(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })?;
     let mut zip = ZipWriter::new(file);
     for (name, array) in arrays {
         let bytes = encode_npy(array).map_err(|reason| IoError::InvalidInput {
@@ -129,8 +93,7 @@ pub fn write_npz(
         let options = SimpleFileOptions::default()
             .compression_method(method)
             .large_file(bytes.len() as u64 >= u64::from(u32::MAX));
-        zip.start_file(format!("{name}.npy"), options)
-            .map_err(|e| archive_error(path, e))?;
+        zip.start_file(format!("{name}.npy"), options).map_err(|e| archive_error(path, e))?;
         zip.write_all(&bytes).map_err(|e| archive_error(path, e))?;
     }
     zip.finish().map_err(|e| archive_error(path, e))?;
@@ -146,31 +109,10 @@ mod tests {
     /// A small set of arrays of several dtypes.
     fn arrays() -> BTreeMap<String, NpyArray> {
         BTreeMap::from([
-            (
-                "points".to_string(),
-                NpyArray::from_points(&[[1.0, 2.0, 3.0], [-4.0, 5.5, 6.25]]),
-            ),
-            (
-                "index".to_string(),
-                NpyArray {
-                    shape: vec![2, 2],
-                    data: NpyData::I32(vec![0, 1, 2, -1]),
-                },
-            ),
-            (
-                "scale".to_string(),
-                NpyArray {
-                    shape: vec![],
-                    data: NpyData::F64(vec![0.025]),
-                },
-            ),
-            (
-                "mask".to_string(),
-                NpyArray {
-                    shape: vec![3],
-                    data: NpyData::U8(vec![1, 0, 1]),
-                },
-            ),
+            ("points".to_string(), NpyArray::from_points(&[[1.0, 2.0, 3.0], [-4.0, 5.5, 6.25]])),
+            ("index".to_string(), NpyArray { shape: vec![2, 2], data: NpyData::I32(vec![0, 1, 2, -1]) }),
+            ("scale".to_string(), NpyArray { shape: vec![], data: NpyData::F64(vec![0.025]) }),
+            ("mask".to_string(), NpyArray { shape: vec![3], data: NpyData::U8(vec![1, 0, 1]) }),
         ])
     }
 
@@ -180,14 +122,8 @@ mod tests {
             let file = TempFile::new("npz-rt", "npz");
             write_npz(file.path(), &arrays(), compressed).expect("write");
             assert_eq!(read_npz(file.path()).expect("read all"), arrays());
-            assert_eq!(
-                read_npz_array(file.path(), "index").expect("one"),
-                arrays()["index"]
-            );
-            assert_eq!(
-                read_npz_array(file.path(), "scale.npy").expect("suffix"),
-                arrays()["scale"]
-            );
+            assert_eq!(read_npz_array(file.path(), "index").expect("one"), arrays()["index"]);
+            assert_eq!(read_npz_array(file.path(), "scale.npy").expect("suffix"), arrays()["scale"]);
         }
     }
 
@@ -198,43 +134,30 @@ mod tests {
         let err = read_npz_array(file.path(), "normals").expect_err("must fail");
         let msg = err.to_string();
         assert!(matches!(err, IoError::MissingMember { .. }), "{msg}");
-        assert!(
-            msg.contains("\"normals\"") && msg.contains("index, mask, points, scale"),
-            "{msg}"
-        );
+        assert!(msg.contains("\"normals\"") && msg.contains("index, mask, points, scale"), "{msg}");
     }
 
     #[test]
     fn rejects_non_zip_files_and_bad_members() {
         let junk = TempFile::with_bytes("npz-junk", "npz", b"this is not a zip archive at all");
-        assert!(matches!(
-            read_npz(junk.path()),
-            Err(IoError::Archive { .. })
-        ));
+        assert!(matches!(read_npz(junk.path()), Err(IoError::Archive { .. })));
         let empty = TempFile::with_bytes("npz-empty", "npz", b"");
         assert!(read_npz(empty.path()).is_err());
         // A member whose bytes are not an npy file: the error names archive and member.
         let file = TempFile::new("npz-badmember", "npz");
         let mut zip = ZipWriter::new(File::create(file.path()).expect("create"));
-        zip.start_file("broken.npy", SimpleFileOptions::default())
-            .expect("start");
-        zip.write_all(b"\x93NUMPY\x01\x00\x02\x00[]")
-            .expect("write");
+        zip.start_file("broken.npy", SimpleFileOptions::default()).expect("start");
+        zip.write_all(b"\x93NUMPY\x01\x00\x02\x00[]").expect("write");
         zip.finish().expect("finish");
         let msg = read_npz(file.path()).expect_err("must fail").to_string();
-        assert!(
-            msg.contains("broken.npy") && msg.contains("not a dict"),
-            "{msg}"
-        );
+        assert!(msg.contains("broken.npy") && msg.contains("not a dict"), "{msg}");
     }
 
     #[test]
+    #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
     fn reads_the_parity_reference_archive() {
-        let path = Path::new("/work/shared/reference/cofinet/parity_3dmatch.npz");
-        if !path.exists() {
-            println!("skipping: {} is absent", path.display());
-            return;
-        }
+        let path = Path::new(env!("COFINET_SHARED_DIR")).join("reference/cofinet/parity_3dmatch.npz");
+        let path = path.as_path();
         let src = read_npz_array(path, "input_src_points").expect("src points");
         assert_eq!(src.shape, vec![15953, 3]);
         assert!(matches!(src.data, NpyData::F32(_)));

@@ -79,7 +79,12 @@ pub fn read_pair_list(path: impl AsRef<Path>) -> Result<Vec<ListedPair>, IoError
         .map(|i| {
             let r = Matrix3::from_row_slice(&rot[9 * i..9 * i + 9]);
             let t = Vector3::from_row_slice(&trans[3 * i..3 * i + 3]);
-            ListedPair { src: src[i].clone(), tgt: tgt[i].clone(), transform: from_rotation_translation(&r, &t), overlap: overlap.as_ref().map(|o| o[i]) }
+            ListedPair {
+                src: src[i].clone(),
+                tgt: tgt[i].clone(),
+                transform: from_rotation_translation(&r, &t),
+                overlap: overlap.as_ref().map(|o| o[i]),
+            }
         })
         .collect())
 }
@@ -93,7 +98,10 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/pickle/info_p4.pkl");
         let pairs = read_pair_list(&path).expect("pair list");
         assert_eq!(pairs.len(), 2);
-        assert_eq!((pairs[0].src.as_str(), pairs[0].tgt.as_str()), ("train/scene-a/cloud_bin_1.pth", "train/scene-a/cloud_bin_0.pth"));
+        assert_eq!(
+            (pairs[0].src.as_str(), pairs[0].tgt.as_str()),
+            ("train/scene-a/cloud_bin_1.pth", "train/scene-a/cloud_bin_0.pth")
+        );
         assert_eq!(pairs[1].overlap, Some(0.3125));
         // Pair 0: 90 degrees about z, then (0.5, -0.25, 1): x -> y.
         let p = pairs[0].transform * nalgebra::Vector4::new(1.0, 0.0, 0.0, 1.0);

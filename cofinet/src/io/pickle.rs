@@ -57,7 +57,9 @@ impl PyObject {
     /// The value of `key` in a dict with string keys.
     pub fn get(&self, key: &str) -> Option<&PyObject> {
         match self {
-            PyObject::Dict(items) => items.iter().find(|(k, _)| matches!(k, PyObject::Str(s) if s == key)).map(|(_, v)| v),
+            PyObject::Dict(items) => {
+                items.iter().find(|(k, _)| matches!(k, PyObject::Str(s) if s == key)).map(|(_, v)| v)
+            }
             _ => None,
         }
     }
@@ -95,7 +97,11 @@ enum Node {
     Dtype(String),
     /// `_reconstruct(ndarray, ...)` before its BUILD state.
     EmptyArray,
-    Object { class: String, args: usize, state: Option<usize> },
+    Object {
+        class: String,
+        args: usize,
+        state: Option<usize>,
+    },
 }
 
 /// Stack entry: a mark or an arena reference.
@@ -139,13 +145,13 @@ pub fn read_torch_pickle(path: impl AsRef<Path>) -> Result<PyObject, IoError> {
             reason: "not a zip archive: only the zip format of torch.save (PyTorch >= 1.6) is read".into(),
         });
     }
-    let archive_error = |e: &dyn std::fmt::Display| IoError::Archive { path: path.to_path_buf(), reason: e.to_string() };
+    let archive_error =
+        |e: &dyn std::fmt::Display| IoError::Archive { path: path.to_path_buf(), reason: e.to_string() };
     let mut archive = zip::ZipArchive::new(std::io::Cursor::new(&bytes)).map_err(|e| archive_error(&e))?;
     let names: Vec<String> = archive.file_names().filter_map(Result::ok).map(|n| n.to_string()).collect();
-    let name = names
-        .iter()
-        .find(|n| *n == "data.pkl" || n.ends_with("/data.pkl"))
-        .ok_or_else(|| IoError::MissingMember { path: path.to_path_buf(), name: "data.pkl".into(), available: names.join(", ") })?;
+    let name = names.iter().find(|n| *n == "data.pkl" || n.ends_with("/data.pkl")).ok_or_else(|| {
+        IoError::MissingMember { path: path.to_path_buf(), name: "data.pkl".into(), available: names.join(", ") }
+    })?;
     let mut member = archive.by_name(name).map_err(|e| archive_error(&e))?;
     let mut pickle = Vec::new();
     member.read_to_end(&mut pickle).map_err(|e| archive_error(&e))?;
@@ -211,7 +217,11 @@ impl Machine<'_> {
 
     /// Pops everything down to the last mark (which is removed too).
     fn pop_mark(&mut self) -> Result<Vec<usize>, Fault> {
-        let at = self.stack.iter().rposition(|s| *s == Slot::Mark).ok_or_else(|| Fault::Data("pickle has no mark to pop to".into()))?;
+        let at = self
+            .stack
+            .iter()
+            .rposition(|s| *s == Slot::Mark)
+            .ok_or_else(|| Fault::Data("pickle has no mark to pop to".into()))?;
         let items = self.stack.split_off(at + 1).into_iter().map(|s| match s {
             Slot::Ref(i) => i,
             Slot::Mark => unreachable!("the last mark is at `at`"),
@@ -294,7 +304,9 @@ impl Machine<'_> {
                 }
                 b'F' => {
                     let s = self.line("FLOAT")?;
-                    self.value(PyObject::Float(s.parse().map_err(|_| Fault::Data(format!("bad float literal {s:?}")))?));
+                    self.value(PyObject::Float(
+                        s.parse().map_err(|_| Fault::Data(format!("bad float literal {s:?}")))?,
+                    ));
                 }
                 b'X' | 0x8c | 0x8d => {
                     let n = match op {
@@ -420,13 +432,20 @@ impl Machine<'_> {
                         b'h' => self.uint(1, "BINGET")?,
                         _ => self.uint(4, "LONG_BINGET")?,
                     };
-                    let t = *self.memo.get(&id).ok_or_else(|| Fault::Data(format!("memo entry {id} read before it was written")))?;
+                    let t = *self
+                        .memo
+                        .get(&id)
+                        .ok_or_else(|| Fault::Data(format!("memo entry {id} read before it was written")))?;
                     self.stack.push(Slot::Ref(t));
                 }
                 b'P' | b'Q' => {
-                    return Err(Fault::Unsupported("persistent ids (torch tensors): save NumPy arrays, or load the file as a checkpoint".into()));
+                    return Err(Fault::Unsupported(
+                        "persistent ids (torch tensors): save NumPy arrays, or load the file as a checkpoint".into(),
+                    ));
                 }
-                other => return Err(Fault::Unsupported(format!("pickle opcode {other:#04x} at byte {}", self.pos - 1))),
+                other => {
+                    return Err(Fault::Unsupported(format!("pickle opcode {other:#04x} at byte {}", self.pos - 1)));
+                }
             }
         }
     }
@@ -474,7 +493,12 @@ impl Machine<'_> {
             "_codecs.encode" => {
                 // Protocol 2's bytes: encode(str, 'latin1'), each char one byte.
                 let s = arg(0).map(|i| self.text(i)).transpose()?.unwrap_or_default();
-                let bytes = s.chars().map(|c| u8::try_from(u32::from(c)).map_err(|_| Fault::Data("latin1 bytes with a char above 255".into()))).collect::<Result<Vec<u8>, _>>()?;
+                let bytes = s
+                    .chars()
+                    .map(|c| {
+                        u8::try_from(u32::from(c)).map_err(|_| Fault::Data("latin1 bytes with a char above 255".into()))
+                    })
+                    .collect::<Result<Vec<u8>, _>>()?;
                 Node::Value(PyObject::Bytes(bytes))
             }
             "numpy.core.numeric._frombuffer" | "numpy._core.numeric._frombuffer" => {
@@ -501,7 +525,8 @@ impl Machine<'_> {
                 let [_, shape, dtype, fortran, raw] = fields[..] else {
                     return Err(Fault::Data(format!("NumPy array state has {} fields, expected 5", fields.len())));
                 };
-                let fortran = matches!(self.arena[fortran], Node::Value(PyObject::Bool(true)) | Node::Value(PyObject::Int(1)));
+                let fortran =
+                    matches!(self.arena[fortran], Node::Value(PyObject::Bool(true)) | Node::Value(PyObject::Int(1)));
                 let array = self.array(dtype, shape, fortran, raw)?;
                 self.arena[obj] = Node::Value(PyObject::Array(array));
             }
@@ -546,7 +571,9 @@ impl Machine<'_> {
             Node::Value(PyObject::Array(a)) => a.len() / 16,
             _ => 0,
         };
-        let left = self.budget.get().checked_sub(cost).ok_or_else(|| Fault::Unsupported("pickle expands to far more values than its size (shared references)".into()))?;
+        let left = self.budget.get().checked_sub(cost).ok_or_else(|| {
+            Fault::Unsupported("pickle expands to far more values than its size (shared references)".into())
+        })?;
         self.budget.set(left);
         let all = |v: &[usize]| v.iter().map(|&j| self.resolve(j, depth + 1)).collect::<Result<Vec<_>, _>>();
         Ok(match &self.arena[i] {
@@ -554,9 +581,17 @@ impl Machine<'_> {
             Node::List(v) => PyObject::List(all(v)?),
             Node::Tuple(v) => PyObject::Tuple(all(v)?),
             Node::Set(v) => PyObject::Set(all(v)?),
-            Node::Dict(v) => PyObject::Dict(v.iter().map(|&(k, x)| Ok((self.resolve(k, depth + 1)?, self.resolve(x, depth + 1)?))).collect::<Result<_, Fault>>()?),
+            Node::Dict(v) => PyObject::Dict(
+                v.iter()
+                    .map(|&(k, x)| Ok((self.resolve(k, depth + 1)?, self.resolve(x, depth + 1)?)))
+                    .collect::<Result<_, Fault>>()?,
+            ),
             Node::Global(name) => PyObject::Global(name.clone()),
-            Node::Dtype(d) => PyObject::Object { class: "numpy.dtype".into(), args: Box::new(PyObject::Str(d.clone())), state: Box::new(PyObject::None) },
+            Node::Dtype(d) => PyObject::Object {
+                class: "numpy.dtype".into(),
+                args: Box::new(PyObject::Str(d.clone())),
+                state: Box::new(PyObject::None),
+            },
             Node::EmptyArray => return Err(Fault::Data("NumPy array without its state".into())),
             Node::Object { class, args, state } => PyObject::Object {
                 class: class.clone(),
@@ -597,7 +632,10 @@ mod tests {
         let Some(PyObject::List(src)) = p2.get("src") else { panic!("src: {p2:?}") };
         assert_eq!(src[1], PyObject::Str("train/scene-a/cloud_bin_2.pth".into()));
         // The second tgt is a memo reference to the first string.
-        assert_eq!(p2.get("tgt"), Some(&PyObject::List(vec![PyObject::Str("train/scene-a/cloud_bin_0.pth".into()); 2])));
+        assert_eq!(
+            p2.get("tgt"),
+            Some(&PyObject::List(vec![PyObject::Str("train/scene-a/cloud_bin_0.pth".into()); 2]))
+        );
         let Some(PyObject::Array(rot)) = p2.get("rot") else { panic!("rot") };
         assert_eq!(rot.shape, vec![2, 3, 3]);
         assert_eq!(rot.as_f64_vec()[..9], [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
@@ -607,7 +645,9 @@ mod tests {
 
     #[test]
     fn reads_a_numpy_array_saved_by_torch_save() {
-        let PyObject::Array(a) = read_torch_pickle(fixture("cloud_bin_0.pth")).expect("pth") else { panic!("not an array") };
+        let PyObject::Array(a) = read_torch_pickle(fixture("cloud_bin_0.pth")).expect("pth") else {
+            panic!("not an array")
+        };
         assert_eq!(a.shape, vec![4, 3]);
         assert_eq!(a.to_points().expect("(N, 3)")[3], [0.0, 0.0, 1.5]);
     }

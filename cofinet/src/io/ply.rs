@@ -83,8 +83,7 @@ fn scalar_type(name: &str) -> Option<Scalar> {
 
 /// Parses a type name or reports it with its header line number.
 fn parse_type(name: &str, line: usize) -> Result<Scalar, Fault> {
-    scalar_type(name)
-        .ok_or_else(|| Fault::Header(format!("line {line}: unknown property type {name:?}")))
+    scalar_type(name).ok_or_else(|| Fault::Header(format!("line {line}: unknown property type {name:?}")))
 }
 
 /// Parses the header and returns it with the body bytes that follow `end_header`.
@@ -94,9 +93,7 @@ fn parse_header(bytes: &[u8]) -> Result<(Header, &[u8]), Fault> {
     }
     let first = split_line(bytes).map_or(bytes, |(line, _)| line);
     if first.trim_ascii() != b"ply" {
-        return Err(Fault::Header(
-            "missing 'ply' magic on the first line".into(),
-        ));
+        return Err(Fault::Header("missing 'ply' magic on the first line".into()));
     }
     let mut rest = bytes;
     let mut format = None;
@@ -108,9 +105,7 @@ fn parse_header(bytes: &[u8]) -> Result<(Header, &[u8]), Fault> {
             Some(split) => split,
             None if rest.trim_ascii() == b"end_header" => (rest, &rest[rest.len()..]),
             None => {
-                return Err(Fault::Truncated(format!(
-                    "header ends after {line_no} lines without 'end_header'"
-                )));
+                return Err(Fault::Truncated(format!("header ends after {line_no} lines without 'end_header'")));
             }
         };
         rest = tail;
@@ -139,57 +134,31 @@ fn parse_header(bytes: &[u8]) -> Result<(Header, &[u8]), Fault> {
                     return Err(bad("expected 'element <name> <count>'"));
                 };
                 let count = count.parse().map_err(|_| bad("bad element count"))?;
-                elements.push(Element {
-                    name: name.to_string(),
-                    count,
-                    props: Vec::new(),
-                });
+                elements.push(Element { name: name.to_string(), count, props: Vec::new() });
             }
             Some("property") => {
-                let element = elements
-                    .last_mut()
-                    .ok_or_else(|| bad("property before any element"))?;
+                let element = elements.last_mut().ok_or_else(|| bad("property before any element"))?;
                 let (name, kind) = match tokens[..] {
                     [_, "list", count, item, name] => {
                         let count = parse_type(count, line_no)?;
                         if !count.is_integer() {
                             return Err(bad("list length type must be an integer"));
                         }
-                        (
-                            name,
-                            PropKind::List {
-                                count,
-                                item: parse_type(item, line_no)?,
-                            },
-                        )
+                        (name, PropKind::List { count, item: parse_type(item, line_no)? })
                     }
-                    [_, ty, name] if ty != "list" => {
-                        (name, PropKind::Scalar(parse_type(ty, line_no)?))
-                    }
+                    [_, ty, name] if ty != "list" => (name, PropKind::Scalar(parse_type(ty, line_no)?)),
                     _ => {
-                        return Err(bad(
-                            "expected 'property <type> <name>' or 'property list <type> <type> <name>'",
-                        ));
+                        return Err(bad("expected 'property <type> <name>' or 'property list <type> <type> <name>'"));
                     }
                 };
-                element.props.push(Property {
-                    name: name.to_string(),
-                    kind,
-                });
+                element.props.push(Property { name: name.to_string(), kind });
             }
             Some("end_header") => break,
             Some(other) => return Err(bad(&format!("unknown keyword {other:?}"))),
         }
     }
     let format = format.ok_or_else(|| Fault::Header("no 'format' line".into()))?;
-    Ok((
-        Header {
-            format,
-            elements,
-            lines: line_no,
-        },
-        rest,
-    ))
+    Ok((Header { format, elements, lines: line_no }, rest))
 }
 
 /// Indices of the `x`, `y`, `z` properties of the vertex element (an index per slot).
@@ -211,15 +180,8 @@ fn xyz_slots(vertex: &Element) -> Result<Vec<Option<usize>>, Fault> {
 
 /// The error for an element whose rows run out after `row` of them.
 fn ran_out(element: &Element, row: usize) -> Fault {
-    let what = if element.name == "vertex" {
-        "vertices".to_string()
-    } else {
-        format!("'{}' elements", element.name)
-    };
-    Fault::Truncated(format!(
-        "header declares {} {what} but the file ends after {row}",
-        element.count
-    ))
+    let what = if element.name == "vertex" { "vertices".to_string() } else { format!("'{}' elements", element.name) };
+    Fault::Truncated(format!("header declares {} {what} but the file ends after {row}", element.count))
 }
 
 /// Converts a decoded list length to `usize`, rejecting negative or fractional values.
@@ -240,37 +202,21 @@ fn read_binary(header: &Header, body: &[u8], endian: Endian) -> Result<Vec<[f32;
         if element.props.is_empty() {
             continue;
         }
-        let slots = if is_vertex {
-            xyz_slots(element)?
-        } else {
-            vec![None; element.props.len()]
-        };
-        let mut points = Vec::with_capacity(if is_vertex {
-            element.count.min(cursor.remaining() / 3)
-        } else {
-            0
-        });
+        let slots = if is_vertex { xyz_slots(element)? } else { vec![None; element.props.len()] };
+        let mut points = Vec::with_capacity(if is_vertex { element.count.min(cursor.remaining() / 3) } else { 0 });
         for row in 0..element.count {
             let mut xyz = [0f32; 3];
             for (prop, slot) in element.props.iter().zip(&slots) {
                 match prop.kind {
                     PropKind::Scalar(ty) => {
-                        let value = cursor
-                            .scalar(ty, endian)
-                            .ok_or_else(|| ran_out(element, row))?;
+                        let value = cursor.scalar(ty, endian).ok_or_else(|| ran_out(element, row))?;
                         if let Some(axis) = slot {
                             xyz[*axis] = value as f32;
                         }
                     }
                     PropKind::List { count, item } => {
-                        let len = list_len(
-                            cursor
-                                .scalar(count, endian)
-                                .ok_or_else(|| ran_out(element, row))?,
-                        )?;
-                        let size = len
-                            .checked_mul(item.size())
-                            .ok_or_else(|| ran_out(element, row))?;
+                        let len = list_len(cursor.scalar(count, endian).ok_or_else(|| ran_out(element, row))?)?;
+                        let size = len.checked_mul(item.size()).ok_or_else(|| ran_out(element, row))?;
                         cursor.take(size).ok_or_else(|| ran_out(element, row))?;
                     }
                 }
@@ -289,17 +235,13 @@ fn read_binary(header: &Header, body: &[u8], endian: Endian) -> Result<Vec<[f32;
 
 /// Parses one ascii token as a number.
 fn ascii_number(token: Option<&str>, line: usize, prop: &str) -> Result<f64, Fault> {
-    let token =
-        token.ok_or_else(|| Fault::Line(line, format!("missing value for property '{prop}'")))?;
-    token
-        .parse()
-        .map_err(|_| Fault::Line(line, format!("bad number {token:?} for property '{prop}'")))
+    let token = token.ok_or_else(|| Fault::Line(line, format!("missing value for property '{prop}'")))?;
+    token.parse().map_err(|_| Fault::Line(line, format!("bad number {token:?} for property '{prop}'")))
 }
 
 /// Reads (or, for non-vertex elements, skips) the rows of an ascii body, one row per line.
 fn read_ascii(header: &Header, body: &[u8]) -> Result<Vec<[f32; 3]>, Fault> {
-    let text = std::str::from_utf8(body)
-        .map_err(|e| Fault::Data(format!("ascii body is not text: {e}")))?;
+    let text = std::str::from_utf8(body).map_err(|e| Fault::Data(format!("ascii body is not text: {e}")))?;
     let mut rows = text
         .lines()
         .enumerate()
@@ -311,16 +253,8 @@ fn read_ascii(header: &Header, body: &[u8]) -> Result<Vec<[f32; 3]>, Fault> {
         if element.props.is_empty() {
             continue;
         }
-        let slots = if is_vertex {
-            xyz_slots(element)?
-        } else {
-            vec![None; element.props.len()]
-        };
-        let mut points = Vec::with_capacity(if is_vertex {
-            element.count.min(text.len() / 6)
-        } else {
-            0
-        });
+        let slots = if is_vertex { xyz_slots(element)? } else { vec![None; element.props.len()] };
+        let mut points = Vec::with_capacity(if is_vertex { element.count.min(text.len() / 6) } else { 0 });
         for row in 0..element.count {
             let (line_no, line) = rows.next().ok_or_else(|| ran_out(element, row))?;
             let mut tokens = line.split_ascii_whitespace();
@@ -386,26 +320,16 @@ pub fn encode_ply(points: &[[f32; 3]], format: PlyFormat) -> Vec<u8> {
     for p in points {
         match format {
             // Display prints the shortest text that parses back to the same f32.
-            PlyFormat::Ascii => {
-                out.extend_from_slice(format!("{} {} {}\n", p[0], p[1], p[2]).as_bytes())
-            }
-            PlyFormat::BinaryLittleEndian => p
-                .iter()
-                .for_each(|v| out.extend_from_slice(&v.to_le_bytes())),
-            PlyFormat::BinaryBigEndian => p
-                .iter()
-                .for_each(|v| out.extend_from_slice(&v.to_be_bytes())),
+            PlyFormat::Ascii => out.extend_from_slice(format!("{} {} {}\n", p[0], p[1], p[2]).as_bytes()),
+            PlyFormat::BinaryLittleEndian => p.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes())),
+            PlyFormat::BinaryBigEndian => p.iter().for_each(|v| out.extend_from_slice(&v.to_be_bytes())),
         }
     }
     out
 }
 
 /// Writes points as a PLY file (`float x y z`) in the given format.
-pub fn write_ply(
-    path: impl AsRef<Path>,
-    points: &[[f32; 3]],
-    format: PlyFormat,
-) -> Result<(), IoError> {
+pub fn write_ply(path: impl AsRef<Path>, points: &[[f32; 3]], format: PlyFormat) -> Result<(), IoError> {
     write_file(path.as_ref(), &encode_ply(points, format))
 }
 
@@ -417,12 +341,7 @@ mod tests {
 
     /// Sample points covering signs, fractions and magnitudes.
     fn sample() -> Vec<[f32; 3]> {
-        vec![
-            [0.0, -0.0, 1.0],
-            [1.5e-7, -2.25, 3.0e6],
-            [-1.0 / 3.0, 7.125, f32::MAX],
-            [0.1, 0.2, 0.3],
-        ]
+        vec![[0.0, -0.0, 1.0], [1.5e-7, -2.25, 3.0e6], [-1.0 / 3.0, 7.125, f32::MAX], [0.1, 0.2, 0.3]]
     }
 
     /// Decodes bytes under a fixed fake name.
@@ -432,11 +351,7 @@ mod tests {
 
     #[test]
     fn round_trips_every_format_through_a_file() {
-        for format in [
-            PlyFormat::Ascii,
-            PlyFormat::BinaryLittleEndian,
-            PlyFormat::BinaryBigEndian,
-        ] {
+        for format in [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian] {
             let file = TempFile::new("ply-rt", "ply");
             write_ply(file.path(), &sample(), format).expect("write");
             assert_eq!(read_ply(file.path()).expect("read"), sample(), "{format:?}");
@@ -445,21 +360,13 @@ mod tests {
 
     #[test]
     fn round_trips_an_empty_cloud() {
-        assert!(
-            decode(&encode_ply(&[], PlyFormat::BinaryLittleEndian))
-                .expect("read")
-                .is_empty()
-        );
+        assert!(decode(&encode_ply(&[], PlyFormat::BinaryLittleEndian)).expect("read").is_empty());
     }
 
     /// A binary file with a face element before the vertex element, normals, colours
     /// and double coordinates in a shuffled order, then a trailing face element.
     fn rich_binary(endian: Endian) -> Vec<u8> {
-        let tag = if endian == Endian::Little {
-            "binary_little_endian"
-        } else {
-            "binary_big_endian"
-        };
+        let tag = if endian == Endian::Little { "binary_little_endian" } else { "binary_big_endian" };
         let mut out = format!(
             "ply\nformat {tag} 1.0\ncomment made by hand\nobj_info synthetic\n\
              element camera 1\nproperty list uchar int ids\nproperty float64 focal\n\
@@ -513,10 +420,7 @@ mod tests {
                     property short y\r\nproperty uchar red\r\nproperty float32 z\r\n\
                     element face 1\r\nproperty list uint8 int32 vertex_indices\r\nend_header\r\n\
                     1.5 -2 255 3e-2\r\n\r\n-4 5 0 6.5\r\n3 0 1 1\r\n";
-        assert_eq!(
-            decode(text.as_bytes()).expect("read"),
-            vec![[1.5, -2.0, 0.03], [-4.0, 5.0, 6.5]]
-        );
+        assert_eq!(decode(text.as_bytes()).expect("read"), vec![[1.5, -2.0, 0.03], [-4.0, 5.0, 6.5]]);
     }
 
     #[test]
@@ -541,30 +445,20 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
     fn reads_a_real_3dmatch_fragment() {
-        let path = Path::new("/work/shared/data/clouds/3dmatch_hotel3_cloud_bin_15.ply");
-        if !path.exists() {
-            println!("skipping: {} is absent", path.display());
-            return;
-        }
+        let path = Path::new(env!("COFINET_SHARED_DIR")).join("data/clouds/3dmatch_hotel3_cloud_bin_15.ply");
+        let path = path.as_path();
         let points = read_ply(path).expect("read real file");
         assert_eq!(points.len(), 20237);
-        assert!(
-            points
-                .iter()
-                .flatten()
-                .all(|v| v.is_finite() && v.abs() < 100.0)
-        );
+        assert!(points.iter().flatten().all(|v| v.is_finite() && v.abs() < 100.0));
     }
 
     /// Asserts decoding fails and the message contains `needle`.
     fn fails_with(bytes: &[u8], needle: &str) {
         let err = decode(bytes).expect_err("must fail");
         let msg = err.to_string();
-        assert!(
-            msg.starts_with("test.ply: ") && msg.contains(needle),
-            "{msg}"
-        );
+        assert!(msg.starts_with("test.ply: ") && msg.contains(needle), "{msg}");
     }
 
     const XYZ: &str = "property float x\nproperty float y\nproperty float z\nend_header\n";
@@ -573,88 +467,51 @@ mod tests {
     fn rejects_malformed_headers() {
         fails_with(b"", "file is empty");
         fails_with(b"plx\nformat ascii 1.0\n", "magic");
-        fails_with(
-            b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n",
-            "without 'end_header'",
-        );
+        fails_with(b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", "without 'end_header'");
         fails_with(b"ply", "without 'end_header'");
-        fails_with(b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n", "no 'z' property");
+        fails_with(
+            b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n",
+            "no 'z' property",
+        );
         fails_with(
             format!("ply\nformat binary_middle_endian 1.0\nelement vertex 0\n{XYZ}").as_bytes(),
             "binary_middle_endian",
         );
+        fails_with(format!("ply\nelement vertex 0\n{XYZ}").as_bytes(), "no 'format' line");
+        fails_with(format!("ply\nformat ascii 1.0\nelement vertex many\n{XYZ}").as_bytes(), "bad element count");
         fails_with(
-            format!("ply\nelement vertex 0\n{XYZ}").as_bytes(),
-            "no 'format' line",
-        );
-        fails_with(
-            format!("ply\nformat ascii 1.0\nelement vertex many\n{XYZ}").as_bytes(),
+            format!("ply\nformat ascii 1.0\nelement vertex 99999999999999999999999\n{XYZ}").as_bytes(),
             "bad element count",
         );
-        fails_with(
-            format!("ply\nformat ascii 1.0\nelement vertex 99999999999999999999999\n{XYZ}")
-                .as_bytes(),
-            "bad element count",
-        );
-        fails_with(
-            b"ply\nformat ascii 1.0\nproperty float x\nend_header\n",
-            "property before any element",
-        );
-        fails_with(
-            b"ply\nformat ascii 1.0\nelement vertex 0\nproperty quad x\nend_header\n",
-            "unknown property type",
-        );
-        fails_with(
-            b"ply\nformat ascii 1.0\nelement vertex 0\nproperty list float int x\nend_header\n",
-            "integer",
-        );
-        fails_with(
-            b"ply\nformat ascii 1.0\nbogus line\nend_header\n",
-            "unknown keyword",
-        );
-        fails_with(
-            b"ply\nformat ascii 1.0\nelement face 0\nend_header\n",
-            "no 'vertex' element",
-        );
+        fails_with(b"ply\nformat ascii 1.0\nproperty float x\nend_header\n", "property before any element");
+        fails_with(b"ply\nformat ascii 1.0\nelement vertex 0\nproperty quad x\nend_header\n", "unknown property type");
+        fails_with(b"ply\nformat ascii 1.0\nelement vertex 0\nproperty list float int x\nend_header\n", "integer");
+        fails_with(b"ply\nformat ascii 1.0\nbogus line\nend_header\n", "unknown keyword");
+        fails_with(b"ply\nformat ascii 1.0\nelement face 0\nend_header\n", "no 'vertex' element");
     }
 
     #[test]
     fn rejects_short_bodies_with_counts_in_the_message() {
-        let mut bin = format!("ply\nformat binary_little_endian 1.0\nelement vertex 1000\n{XYZ}")
-            .into_bytes();
+        let mut bin = format!("ply\nformat binary_little_endian 1.0\nelement vertex 1000\n{XYZ}").into_bytes();
         bin.extend(std::iter::repeat_n(0u8, 512 * 12 + 5));
-        fails_with(
-            &bin,
-            "header declares 1000 vertices but the file ends after 512",
-        );
+        fails_with(&bin, "header declares 1000 vertices but the file ends after 512");
         let ascii = format!("ply\nformat ascii 1.0\nelement vertex 3\n{XYZ}1 2 3\n4 5 6\n");
-        fails_with(
-            ascii.as_bytes(),
-            "header declares 3 vertices but the file ends after 2",
-        );
+        fails_with(ascii.as_bytes(), "header declares 3 vertices but the file ends after 2");
         let faces = format!(
             "ply\nformat binary_big_endian 1.0\nelement face 2\nproperty list uchar int i\nelement vertex 0\n{XYZ}\x01"
         );
-        fails_with(
-            faces.as_bytes(),
-            "header declares 2 'face' elements but the file ends after 0",
-        );
+        fails_with(faces.as_bytes(), "header declares 2 'face' elements but the file ends after 0");
     }
 
     #[test]
     fn skips_huge_elements_without_properties_instantly() {
         for format in ["ascii", "binary_little_endian"] {
-            let mut file = format!(
-                "ply\nformat {format} 1.0\nelement junk 1000000000000000\nelement vertex 1\n{XYZ}"
-            )
-            .into_bytes();
+            let mut file = format!("ply\nformat {format} 1.0\nelement junk 1000000000000000\nelement vertex 1\n{XYZ}")
+                .into_bytes();
             file.extend(if format == "ascii" {
                 b"1 2 3\n".to_vec()
             } else {
-                [1f32, 2.0, 3.0]
-                    .iter()
-                    .flat_map(|v| v.to_le_bytes())
-                    .collect()
+                [1f32, 2.0, 3.0].iter().flat_map(|v| v.to_le_bytes()).collect()
             });
             assert_eq!(decode(&file).expect(format), vec![[1.0, 2.0, 3.0]]);
         }
@@ -670,14 +527,10 @@ mod tests {
             format!("ply\nformat ascii 1.0\nelement vertex 1\n{XYZ}1 2\n").as_bytes(),
             "missing value for property 'z'",
         );
-        let list = format!(
-            "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int i\nelement vertex 0\n{XYZ}-1\n"
-        );
+        let list =
+            format!("ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int i\nelement vertex 0\n{XYZ}-1\n");
         fails_with(list.as_bytes(), "invalid list length");
-        fails_with(
-            format!("ply\nformat ascii 1.0\nelement vertex 1\n{XYZ}\u{0}\u{ff}").as_bytes(),
-            "",
-        );
+        fails_with(format!("ply\nformat ascii 1.0\nelement vertex 1\n{XYZ}\u{0}\u{ff}").as_bytes(), "");
     }
 
     proptest! {

@@ -24,10 +24,9 @@ impl PyValue {
     /// Looks up a string key in a dict; `None` for missing keys and non-dicts.
     pub(super) fn get(&self, key: &str) -> Option<&PyValue> {
         match self {
-            PyValue::Dict(entries) => entries
-                .iter()
-                .find(|(k, _)| matches!(k, PyValue::Str(s) if s == key))
-                .map(|(_, v)| v),
+            PyValue::Dict(entries) => {
+                entries.iter().find(|(k, _)| matches!(k, PyValue::Str(s) if s == key)).map(|(_, v)| v)
+            }
             _ => None,
         }
     }
@@ -119,22 +118,14 @@ impl Parser<'_> {
         self.pos += 1;
         let mut bytes = Vec::new();
         loop {
-            let c = *self
-                .text
-                .get(self.pos)
-                .ok_or_else(|| self.error("unterminated string"))?;
+            let c = *self.text.get(self.pos).ok_or_else(|| self.error("unterminated string"))?;
             self.pos += 1;
             match c {
                 _ if c == quote => {
                     return Ok(PyValue::Str(String::from_utf8_lossy(&bytes).into_owned()));
                 }
                 b'\\' => {
-                    bytes.push(
-                        *self
-                            .text
-                            .get(self.pos)
-                            .ok_or_else(|| self.error("unterminated string"))?,
-                    );
+                    bytes.push(*self.text.get(self.pos).ok_or_else(|| self.error("unterminated string"))?);
                     self.pos += 1;
                 }
                 _ => bytes.push(c),
@@ -151,11 +142,8 @@ impl Parser<'_> {
         while self.text.get(self.pos).is_some_and(u8::is_ascii_digit) {
             self.pos += 1;
         }
-        let digits = std::str::from_utf8(&self.text[start..self.pos])
-            .map_err(|_| self.error("bad integer"))?;
-        let value = digits
-            .parse()
-            .map_err(|_| self.error(&format!("bad integer {digits:?}")))?;
+        let digits = std::str::from_utf8(&self.text[start..self.pos]).map_err(|_| self.error("bad integer"))?;
+        let value = digits.parse().map_err(|_| self.error(&format!("bad integer {digits:?}")))?;
         if matches!(self.text.get(self.pos), Some(b'L' | b'l')) {
             self.pos += 1;
         }
@@ -165,31 +153,21 @@ impl Parser<'_> {
     /// Parses `True`, `False` or `None`.
     fn word(&mut self) -> Result<PyValue, String> {
         let start = self.pos;
-        while self
-            .text
-            .get(self.pos)
-            .is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_')
-        {
+        while self.text.get(self.pos).is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_') {
             self.pos += 1;
         }
         match &self.text[start..self.pos] {
             b"True" => Ok(PyValue::Bool(true)),
             b"False" => Ok(PyValue::Bool(false)),
             b"None" => Ok(PyValue::None),
-            other => Err(format!(
-                "unknown name {:?} at character {start}",
-                String::from_utf8_lossy(other)
-            )),
+            other => Err(format!("unknown name {:?} at character {start}", String::from_utf8_lossy(other))),
         }
     }
 }
 
 /// Parses a complete literal; trailing whitespace is allowed, anything else is an error.
 pub(super) fn parse(text: &str) -> Result<PyValue, String> {
-    let mut parser = Parser {
-        text: text.as_bytes(),
-        pos: 0,
-    };
+    let mut parser = Parser { text: text.as_bytes(), pos: 0 };
     let value = parser.value(0)?;
     match parser.peek() {
         None => Ok(value),
@@ -203,40 +181,21 @@ mod tests {
 
     #[test]
     fn parses_a_numpy_header() {
-        let v = parse("{'descr': '<f4', 'fortran_order': False, 'shape': (3L, 4), }   \n")
-            .expect("valid");
+        let v = parse("{'descr': '<f4', 'fortran_order': False, 'shape': (3L, 4), }   \n").expect("valid");
         assert_eq!(v.get("descr"), Some(&PyValue::Str("<f4".into())));
         assert_eq!(v.get("fortran_order"), Some(&PyValue::Bool(false)));
-        assert_eq!(
-            v.get("shape"),
-            Some(&PyValue::Tuple(vec![PyValue::Int(3), PyValue::Int(4)]))
-        );
+        assert_eq!(v.get("shape"), Some(&PyValue::Tuple(vec![PyValue::Int(3), PyValue::Int(4)])));
         assert_eq!(parse("(5,)"), Ok(PyValue::Tuple(vec![PyValue::Int(5)])));
         assert_eq!(
             parse("[\"a\\\"b\", None, True, -2]").expect("list"),
-            PyValue::List(vec![
-                PyValue::Str("a\"b".into()),
-                PyValue::None,
-                PyValue::Bool(true),
-                PyValue::Int(-2)
-            ])
+            PyValue::List(vec![PyValue::Str("a\"b".into()), PyValue::None, PyValue::Bool(true), PyValue::Int(-2)])
         );
     }
 
     #[test]
     fn rejects_malformed_literals() {
-        for bad in [
-            "",
-            "{",
-            "{'a' 1}",
-            "(1 2)",
-            "'open",
-            "yes",
-            "99999999999999999999",
-            "{} x",
-            "@",
-            &"(".repeat(100),
-        ] {
+        for bad in ["", "{", "{'a' 1}", "(1 2)", "'open", "yes", "99999999999999999999", "{} x", "@", &"(".repeat(100)]
+        {
             assert!(parse(bad).is_err(), "{bad:?}");
         }
     }

@@ -13,10 +13,8 @@ impl TempFile {
     /// A fresh, unused path `cofinet-io-<tag>-<pid>-<n>-<nanos>.<ext>`.
     pub(super) fn new(tag: &str, ext: &str) -> Self {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.subsec_nanos())
-            .unwrap_or(0);
+        let nanos =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
         let name = format!("cofinet-io-{tag}-{}-{n}-{nanos}.{ext}", std::process::id());
         TempFile(std::env::temp_dir().join(name))
     }

@@ -71,55 +71,33 @@ type Record = ([usize; 3], Vec<f64>);
 
 /// Parses records whose matrices have `dim` rows of `dim` numbers.
 fn parse_records(bytes: &[u8], dim: usize) -> Result<Vec<Record>, Fault> {
-    let text =
-        std::str::from_utf8(bytes).map_err(|e| Fault::Data(format!("not UTF-8 text: {e}")))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, line)| (i + 1, line))
-        .filter(|(_, line)| !line.trim().is_empty());
+    let text = std::str::from_utf8(bytes).map_err(|e| Fault::Data(format!("not UTF-8 text: {e}")))?;
+    let mut lines = text.lines().enumerate().map(|(i, line)| (i + 1, line)).filter(|(_, line)| !line.trim().is_empty());
     let mut records = Vec::new();
     while let Some((header_line, line)) = lines.next() {
         // Record header: exactly three non-negative integers.
-        let ids: Vec<usize> = line
-            .split_ascii_whitespace()
-            .map(str::parse)
-            .collect::<Result<_, _>>()
-            .map_err(|_| {
-                Fault::Line(
-                    header_line,
-                    format!("expected a record header 'i j n', found {:?}", line.trim()),
-                )
+        let ids: Vec<usize> =
+            line.split_ascii_whitespace().map(str::parse).collect::<Result<_, _>>().map_err(|_| {
+                Fault::Line(header_line, format!("expected a record header 'i j n', found {:?}", line.trim()))
             })?;
         let ids: [usize; 3] = ids.try_into().map_err(|_| {
-            Fault::Line(
-                header_line,
-                format!("expected a record header 'i j n', found {:?}", line.trim()),
-            )
+            Fault::Line(header_line, format!("expected a record header 'i j n', found {:?}", line.trim()))
         })?;
         let mut values = Vec::with_capacity(dim * dim);
         for row in 0..dim {
             let (line_no, line) = lines.next().ok_or_else(|| {
                 Fault::Line(
                     header_line,
-                    format!(
-                        "record '{} {} {}' ends after {row} of {dim} matrix rows",
-                        ids[0], ids[1], ids[2]
-                    ),
+                    format!("record '{} {} {}' ends after {row} of {dim} matrix rows", ids[0], ids[1], ids[2]),
                 )
             })?;
             let before = values.len();
             for token in line.split_ascii_whitespace() {
-                let value = token
-                    .parse()
-                    .map_err(|_| Fault::Line(line_no, format!("bad number {token:?}")))?;
+                let value = token.parse().map_err(|_| Fault::Line(line_no, format!("bad number {token:?}")))?;
                 values.push(value);
             }
             if values.len() - before != dim {
-                return Err(Fault::Line(
-                    line_no,
-                    format!("expected {dim} numbers, found {}", values.len() - before),
-                ));
+                return Err(Fault::Line(line_no, format!("expected {dim} numbers, found {}", values.len() - before)));
             }
         }
         records.push((ids, values));
@@ -183,12 +161,7 @@ pub fn encode_gt_log(entries: &[GtLogEntry]) -> String {
     let mut out = String::new();
     for e in entries {
         // nalgebra stores column-major, so the transpose's storage is row-major.
-        push_record(
-            &mut out,
-            [e.first, e.second, e.n_fragments],
-            4,
-            e.transform.transpose().as_slice(),
-        );
+        push_record(&mut out, [e.first, e.second, e.n_fragments], 4, e.transform.transpose().as_slice());
     }
     out
 }
@@ -197,12 +170,7 @@ pub fn encode_gt_log(entries: &[GtLogEntry]) -> String {
 pub fn encode_gt_info(entries: &[GtInfoEntry]) -> String {
     let mut out = String::new();
     for e in entries {
-        push_record(
-            &mut out,
-            [e.first, e.second, e.n_fragments],
-            6,
-            e.information.transpose().as_slice(),
-        );
+        push_record(&mut out, [e.first, e.second, e.n_fragments], 6, e.information.transpose().as_slice());
     }
     out
 }
@@ -237,22 +205,11 @@ mod tests {
 
     #[test]
     fn round_trips_log_and_info_files() {
-        let pose = (Translation3::new(0.5, -1.25, 2.0)
-            * Rotation3::from_axis_angle(&Vector3::z_axis(), 0.3))
-        .to_homogeneous();
+        let pose =
+            (Translation3::new(0.5, -1.25, 2.0) * Rotation3::from_axis_angle(&Vector3::z_axis(), 0.3)).to_homogeneous();
         let entries = vec![
-            GtLogEntry {
-                first: 0,
-                second: 1,
-                n_fragments: 60,
-                transform: pose,
-            },
-            GtLogEntry {
-                first: 3,
-                second: 17,
-                n_fragments: 60,
-                transform: Matrix4::identity(),
-            },
+            GtLogEntry { first: 0, second: 1, n_fragments: 60, transform: pose },
+            GtLogEntry { first: 3, second: 17, n_fragments: 60, transform: Matrix4::identity() },
         ];
         let file = TempFile::new("gt", "log");
         write_gt_log(file.path(), &entries).expect("write");
@@ -273,10 +230,7 @@ mod tests {
         let text = "0\t2\t60\n  9.99e-01   0.0  0.0  1.5 \n 0 1 0 -2\n0 0 1 0.25\n0 0 0 1\n\n";
         let entries = log(text).expect("read");
         assert_eq!(entries.len(), 1);
-        assert_eq!(
-            (entries[0].src(), entries[0].tgt(), entries[0].n_fragments),
-            (2, 0, 60)
-        );
+        assert_eq!((entries[0].src(), entries[0].tgt(), entries[0].n_fragments), (2, 0, 60));
         assert_eq!(entries[0].transform[(0, 0)], 0.999);
         assert_eq!(entries[0].transform[(1, 3)], -2.0);
         assert!(log("").expect("empty").is_empty());
@@ -284,26 +238,13 @@ mod tests {
 
     #[test]
     fn rejects_malformed_records_with_line_numbers() {
-        fails_with(
-            "0 1 60\n1 0 0 0\n0 1 0 0\n",
-            "line 1: record '0 1 60' ends after 2 of 4 matrix rows",
-        );
-        fails_with(
-            "0 1 60\n1 0 0 0\n0 1 x 0\n0 0 1 0\n0 0 0 1\n",
-            "line 3: bad number \"x\"",
-        );
-        fails_with(
-            "0 1 60\n1 0 0 0\n0 1 0\n0 0 1 0\n0 0 0 1\n",
-            "line 3: expected 4 numbers, found 3",
-        );
+        fails_with("0 1 60\n1 0 0 0\n0 1 0 0\n", "line 1: record '0 1 60' ends after 2 of 4 matrix rows");
+        fails_with("0 1 60\n1 0 0 0\n0 1 x 0\n0 0 1 0\n0 0 0 1\n", "line 3: bad number \"x\"");
+        fails_with("0 1 60\n1 0 0 0\n0 1 0\n0 0 1 0\n0 0 0 1\n", "line 3: expected 4 numbers, found 3");
         fails_with("0 1\n", "line 1: expected a record header");
         fails_with("a b c\n", "line 1: expected a record header");
-        let info =
-            decode_gt_info(b"0 1 5\n1 2 3 4 5 6\n", Path::new("gt.info")).expect_err("short");
-        assert!(
-            info.to_string().contains("ends after 1 of 6 matrix rows"),
-            "{info}"
-        );
+        let info = decode_gt_info(b"0 1 5\n1 2 3 4 5 6\n", Path::new("gt.info")).expect_err("short");
+        assert!(info.to_string().contains("ends after 1 of 6 matrix rows"), "{info}");
     }
 
     proptest! {

@@ -53,11 +53,17 @@ pub struct IcpResult {
 }
 
 /// Refines `initial` by ICP of `src` onto `tgt`.
-pub fn icp(src: &[[f32; 3]], tgt: &[[f32; 3]], initial: &Matrix4<f64>, settings: &IcpSettings) -> Result<IcpResult, RegistrationError> {
+pub fn icp(
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    initial: &Matrix4<f64>,
+    settings: &IcpSettings,
+) -> Result<IcpResult, RegistrationError> {
     if src.len() < 3 || tgt.len() < 3 {
         return Err(RegistrationError::TooFewCorrespondences { found: src.len().min(tgt.len()), required: 3 });
     }
-    let tree: ImmutableKdTree<f32, 3> = ImmutableKdTree::new_from_slice(tgt).map_err(|_| RegistrationError::Degenerate)?;
+    let tree: ImmutableKdTree<f32, 3> =
+        ImmutableKdTree::new_from_slice(tgt).map_err(|_| RegistrationError::Degenerate)?;
     let r2 = settings.max_correspondence_distance * settings.max_correspondence_distance;
     let normals = match settings.metric {
         IcpMetric::PointToPlane => Some(normals(tgt, &tree)),
@@ -102,7 +108,13 @@ pub fn icp(src: &[[f32; 3]], tgt: &[[f32; 3]], initial: &Matrix4<f64>, settings:
     }
     let m = matches(&t);
     let rmse = if m.is_empty() { 0.0 } else { (m.iter().map(|x| x.2 as f64).sum::<f64>() / m.len() as f64).sqrt() };
-    Ok(IcpResult { transform: t, inliers: m.len(), fitness: m.len() as f64 / src.len() as f64, inlier_rmse: rmse, iterations })
+    Ok(IcpResult {
+        transform: t,
+        inliers: m.len(),
+        fitness: m.len() as f64 / src.len() as f64,
+        inlier_rmse: rmse,
+        iterations,
+    })
 }
 
 /// Unit normal of every target point: the least-variance direction of it and its 9 nearest neighbours.
@@ -123,7 +135,13 @@ fn normals(tgt: &[[f32; 3]], tree: &ImmutableKdTree<f32, 3>) -> Vec<Vector3<f64>
 /// One Gauss-Newton step of the point-to-plane distances `n . (T p - q)`, linearised in a small rotation `w`
 /// and translation `v` applied after `t`: residual `r + (Tp x n) . w + n . v`. `None` when the 6 x 6 system
 /// is singular (all normals parallel: the pose is not determined).
-fn plane_step(src: &[[f32; 3]], tgt: &[[f32; 3]], normals: &[Vector3<f64>], m: &[(usize, usize, f32)], t: &Matrix4<f64>) -> Option<Matrix4<f64>> {
+fn plane_step(
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    normals: &[Vector3<f64>],
+    m: &[(usize, usize, f32)],
+    t: &Matrix4<f64>,
+) -> Option<Matrix4<f64>> {
     // Normal equations: (sum J^T J) x = -sum J^T r, J = [Tp x n, n]  // (6, 6), (6,)
     let (a, b) = m
         .par_iter()
@@ -161,13 +179,23 @@ mod tests {
             let (u, v): (f32, f32) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
             src.extend([[u, v, 0.0], [u, 0.0, v], [0.0, u, v]]);
         }
-        let truth = from_rotation_translation(&from_axis_angle(&Vector3::new(0.2, 1.0, 0.3).normalize(), 0.04), &Vector3::new(0.02, -0.015, 0.0));
+        let truth = from_rotation_translation(
+            &from_axis_angle(&Vector3::new(0.2, 1.0, 0.3).normalize(), 0.04),
+            &Vector3::new(0.02, -0.015, 0.0),
+        );
         let tgt = apply_all(&truth, &src);
         for metric in [IcpMetric::PointToPoint, IcpMetric::PointToPlane] {
             let s = IcpSettings { max_correspondence_distance: 0.1, max_iterations: 200, tolerance: 1e-9, metric };
             let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
-            assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.1, "{metric:?}: {}", r.transform);
-            assert!((r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm() < 1e-3, "{metric:?}");
+            assert!(
+                rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.1,
+                "{metric:?}: {}",
+                r.transform
+            );
+            assert!(
+                (r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm() < 1e-3,
+                "{metric:?}"
+            );
             assert!(r.fitness > 0.99, "{metric:?}");
         }
     }
@@ -186,12 +214,24 @@ mod tests {
             }
             pts
         };
-        let truth = from_rotation_translation(&from_axis_angle(&Vector3::new(1.0, 0.3, 0.2).normalize(), 0.03), &Vector3::new(-0.01, 0.02, 0.015));
+        let truth = from_rotation_translation(
+            &from_axis_angle(&Vector3::new(1.0, 0.3, 0.2).normalize(), 0.03),
+            &Vector3::new(-0.01, 0.02, 0.015),
+        );
         let (src, tgt) = (corner(1, 800), apply_all(&truth, &corner(2, 800)));
-        let s = IcpSettings { max_correspondence_distance: 0.1, max_iterations: 100, tolerance: 1e-9, metric: IcpMetric::PointToPlane };
+        let s = IcpSettings {
+            max_correspondence_distance: 0.1,
+            max_iterations: 100,
+            tolerance: 1e-9,
+            metric: IcpMetric::PointToPlane,
+        };
         let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
         let t_err = (r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm();
-        assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.2 && t_err < 3e-3, "{t_err} {}", r.transform);
+        assert!(
+            rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.2 && t_err < 3e-3,
+            "{t_err} {}",
+            r.transform
+        );
     }
 
     /// A single plane leaves three degrees of freedom free: point-to-plane stops (singular system) instead of
@@ -199,7 +239,13 @@ mod tests {
     #[test]
     fn point_to_plane_on_one_plane_keeps_the_start() {
         let src: Vec<[f32; 3]> = (0..400).map(|i| [(i % 20) as f32 * 0.05, (i / 20) as f32 * 0.05, 0.0]).collect();
-        let r = icp(&src, &src, &Matrix4::identity(), &IcpSettings { max_correspondence_distance: 0.1, ..IcpSettings::default() }).expect("icp");
+        let r = icp(
+            &src,
+            &src,
+            &Matrix4::identity(),
+            &IcpSettings { max_correspondence_distance: 0.1, ..IcpSettings::default() },
+        )
+        .expect("icp");
         assert!(r.transform.iter().all(|v| v.is_finite()));
         assert!((r.transform - Matrix4::identity()).norm() < 1e-6, "{}", r.transform);
     }

@@ -18,23 +18,13 @@ const COLLINEAR_RATIO: f64 = 1e-6;
 /// [`RegistrationError::LengthMismatch`], [`RegistrationError::TooFewCorrespondences`] (< 3),
 /// [`RegistrationError::NonFinite`], [`RegistrationError::NegativeWeight`],
 /// [`RegistrationError::ZeroWeights`], [`RegistrationError::Degenerate`] (collinear or coincident).
-pub fn kabsch(
-    src: &[[f32; 3]],
-    tgt: &[[f32; 3]],
-    weights: Option<&[f32]>,
-) -> Result<Matrix4<f64>, RegistrationError> {
+pub fn kabsch(src: &[[f32; 3]], tgt: &[[f32; 3]], weights: Option<&[f32]>) -> Result<Matrix4<f64>, RegistrationError> {
     // Validate shapes and values.
     if src.len() != tgt.len() {
-        return Err(RegistrationError::LengthMismatch {
-            left: src.len(),
-            right: tgt.len(),
-        });
+        return Err(RegistrationError::LengthMismatch { left: src.len(), right: tgt.len() });
     }
     if src.len() < 3 {
-        return Err(RegistrationError::TooFewCorrespondences {
-            found: src.len(),
-            required: 3,
-        });
+        return Err(RegistrationError::TooFewCorrespondences { found: src.len(), required: 3 });
     }
     let finite = |p: &[f32; 3]| p.iter().all(|v| v.is_finite());
     if !src.iter().all(finite) || !tgt.iter().all(finite) {
@@ -42,10 +32,7 @@ pub fn kabsch(
     }
     if let Some(w) = weights {
         if w.len() != src.len() {
-            return Err(RegistrationError::LengthMismatch {
-                left: src.len(),
-                right: w.len(),
-            });
+            return Err(RegistrationError::LengthMismatch { left: src.len(), right: w.len() });
         }
         if !w.iter().all(|v| v.is_finite()) {
             return Err(RegistrationError::NonFinite);
@@ -130,9 +117,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn cloud(rng: &mut ChaCha8Rng, n: usize) -> Vec<[f32; 3]> {
-        (0..n)
-            .map(|_| std::array::from_fn(|_| rng.random_range(-1.0f32..1.0)))
-            .collect()
+        (0..n).map(|_| std::array::from_fn(|_| rng.random_range(-1.0f32..1.0))).collect()
     }
 
     proptest! {
@@ -158,12 +143,7 @@ mod tests {
     #[test]
     fn mirrored_planar_set_gives_proper_rotation() {
         // Planar square mirrored through the z=0 plane is itself: fits identity, det +1.
-        let src = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-        ];
+        let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
         let t = kabsch(&src, &src, None).expect("planar fit");
         assert!((t - Matrix4::identity()).amax() < 1e-9);
         // Rotated planar sets: the free third singular direction must not yield a reflection.
@@ -175,13 +155,7 @@ mod tests {
             assert!((est - gt).amax() < 1e-5);
         }
         // A true mirror (x -> -x) of a 3-D set cannot be matched by a rotation; det must stay +1.
-        let src3 = [
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [1.0, 1.0, 1.0],
-            [0.3, 0.2, 0.9],
-        ];
+        let src3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [0.3, 0.2, 0.9]];
         let mirrored: Vec<[f32; 3]> = src3.iter().map(|p| [-p[0], p[1], p[2]]).collect();
         let t = kabsch(&src3, &mirrored, None).expect("mirror fit");
         assert!((t.fixed_view::<3, 3>(0, 0).determinant() - 1.0).abs() < 1e-9);
@@ -193,40 +167,16 @@ mod tests {
         let line = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
         let nan = [[f32::NAN, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
         use RegistrationError as E;
-        assert!(matches!(
-            kabsch(&a[..2], &a[..2], None),
-            Err(E::TooFewCorrespondences { .. })
-        ));
-        assert!(matches!(
-            kabsch(&a, &a[..2], None),
-            Err(E::LengthMismatch { .. })
-        ));
+        assert!(matches!(kabsch(&a[..2], &a[..2], None), Err(E::TooFewCorrespondences { .. })));
+        assert!(matches!(kabsch(&a, &a[..2], None), Err(E::LengthMismatch { .. })));
         assert!(matches!(kabsch(&nan, &a, None), Err(E::NonFinite)));
-        assert!(matches!(
-            kabsch(&a, &a, Some(&[0.0; 3])),
-            Err(E::ZeroWeights)
-        ));
-        assert!(matches!(
-            kabsch(&a, &a, Some(&[1.0, -1.0, 1.0])),
-            Err(E::NegativeWeight)
-        ));
-        assert!(matches!(
-            kabsch(&a, &a, Some(&[1.0, f32::NAN, 1.0])),
-            Err(E::NonFinite)
-        ));
-        assert!(matches!(
-            kabsch(&a, &a, Some(&[1.0])),
-            Err(E::LengthMismatch { .. })
-        ));
+        assert!(matches!(kabsch(&a, &a, Some(&[0.0; 3])), Err(E::ZeroWeights)));
+        assert!(matches!(kabsch(&a, &a, Some(&[1.0, -1.0, 1.0])), Err(E::NegativeWeight)));
+        assert!(matches!(kabsch(&a, &a, Some(&[1.0, f32::NAN, 1.0])), Err(E::NonFinite)));
+        assert!(matches!(kabsch(&a, &a, Some(&[1.0])), Err(E::LengthMismatch { .. })));
         assert!(matches!(kabsch(&line, &line, None), Err(E::Degenerate)));
-        assert!(matches!(
-            kabsch(&[[1.0; 3]; 4], &[[2.0; 3]; 4], None),
-            Err(E::Degenerate)
-        ));
+        assert!(matches!(kabsch(&[[1.0; 3]; 4], &[[2.0; 3]; 4], None), Err(E::Degenerate)));
         // Zero weights leaving only two points active are degenerate too.
-        assert!(matches!(
-            kabsch(&a, &a, Some(&[1.0, 1.0, 0.0])),
-            Err(E::Degenerate)
-        ));
+        assert!(matches!(kabsch(&a, &a, Some(&[1.0, 1.0, 0.0])), Err(E::Degenerate)));
     }
 }

@@ -62,11 +62,7 @@ impl RansacSettings {
     /// exit (the script's `RANSACConvergenceCriteria(50000, 1000)` passes 1000 as
     /// confidence, clamped to 1.0), best = most inliers then lower RMSE, no refit.
     pub fn open3d_benchmark() -> Self {
-        RansacSettings {
-            confidence: 1.0,
-            refit: false,
-            ..Self::default()
-        }
+        RansacSettings { confidence: 1.0, refit: false, ..Self::default() }
     }
 
     /// KITTI thresholds (0.3 m, `ransac_n = 4`, distance checker 0.3 m) on the fast defaults.
@@ -96,10 +92,7 @@ impl RansacSettings {
         if !(0.0..=1.0).contains(&self.confidence) {
             return Err(bad("confidence must lie in [0, 1]"));
         }
-        if self
-            .edge_length_ratio
-            .is_some_and(|r| !(0.0..=1.0).contains(&r))
-        {
+        if self.edge_length_ratio.is_some_and(|r| !(0.0..=1.0).contains(&r)) {
             return Err(bad("edge_length_ratio must lie in [0, 1]"));
         }
         if self.distance_check.is_some_and(|d| !positive(d)) {
@@ -167,16 +160,10 @@ pub fn ransac(
     // Validate input.
     settings.validate()?;
     if src.len() != tgt.len() {
-        return Err(RegistrationError::LengthMismatch {
-            left: src.len(),
-            right: tgt.len(),
-        });
+        return Err(RegistrationError::LengthMismatch { left: src.len(), right: tgt.len() });
     }
     if src.len() < settings.sample_size {
-        return Err(RegistrationError::TooFewCorrespondences {
-            found: src.len(),
-            required: settings.sample_size,
-        });
+        return Err(RegistrationError::TooFewCorrespondences { found: src.len(), required: settings.sample_size });
     }
     if !src.iter().chain(tgt).flatten().all(|v| v.is_finite()) {
         return Err(RegistrationError::NonFinite);
@@ -189,10 +176,7 @@ pub fn ransac(
         let end = (evaluated + settings.batch).min(settings.max_iterations);
         let batch_best = (evaluated..end)
             .into_par_iter()
-            .map_init(
-                || Vec::with_capacity(settings.sample_size),
-                |buf, i| run.hypothesis(i, buf),
-            )
+            .map_init(|| Vec::with_capacity(settings.sample_size), |buf, i| run.hypothesis(i, buf))
             .flatten()
             .reduce_with(best_of);
         best = match (best, batch_best) {
@@ -200,16 +184,11 @@ pub fn ransac(
             (a, b) => a.or(b),
         };
         evaluated = end;
-        if best
-            .as_ref()
-            .is_some_and(|b| run.converged(b.count, evaluated))
-        {
+        if best.as_ref().is_some_and(|b| run.converged(b.count, evaluated)) {
             break;
         }
     }
-    let best = best
-        .filter(|b| b.count > 0)
-        .ok_or(RegistrationError::NoValidHypothesis)?;
+    let best = best.filter(|b| b.count > 0).ok_or(RegistrationError::NoValidHypothesis)?;
     Ok(run.finish(best, evaluated))
 }
 
@@ -227,14 +206,7 @@ impl<'a> Run<'a> {
     fn new(src: &'a [[f32; 3]], tgt: &'a [[f32; 3]], settings: &'a RansacSettings) -> Self {
         let thr = settings.max_correspondence_distance as f32;
         let key = ChaCha8Rng::seed_from_u64(settings.seed).get_seed();
-        Run {
-            src,
-            tgt,
-            settings,
-            scorer: Scorer::new(src, tgt),
-            thr2: thr * thr,
-            key,
-        }
+        Run { src, tgt, settings, scorer: Scorer::new(src, tgt), thr2: thr * thr, key }
     }
 
     /// Draws, checks, fits and scores hypothesis `i`; `None` when rejected.
@@ -243,20 +215,13 @@ impl<'a> Run<'a> {
         if !self.edges_ok(sample) {
             return None;
         }
-        let pairs = sample
-            .iter()
-            .map(|&j| (to_f64(self.src[j]), to_f64(self.tgt[j]), 1.0));
+        let pairs = sample.iter().map(|&j| (to_f64(self.src[j]), to_f64(self.tgt[j]), 1.0));
         let transform = fit_pairs(pairs).ok()?;
         if !self.distances_ok(&transform, sample) {
             return None;
         }
         let (count, sse) = self.scorer.score(&transform, self.thr2);
-        Some(Candidate {
-            index: i,
-            count,
-            sse,
-            transform,
-        })
+        Some(Candidate { index: i, count, sse, transform })
     }
 
     /// `sample_size` distinct indices from stream `i`.
@@ -292,9 +257,7 @@ impl<'a> Run<'a> {
         let Some(d) = self.settings.distance_check else {
             return true;
         };
-        sample
-            .iter()
-            .all(|&j| (apply_f64(t, &to_f64(self.src[j])) - to_f64(self.tgt[j])).norm() <= d)
+        sample.iter().all(|&j| (apply_f64(t, &to_f64(self.src[j])) - to_f64(self.tgt[j])).norm() <= d)
     }
 
     /// Early exit once `evaluated >= log(1 - confidence) / log(1 - w^n)`.
@@ -318,9 +281,7 @@ impl<'a> Run<'a> {
         if self.settings.refit {
             for _ in 0..2 {
                 let (inl, _) = self.scorer.inliers(&transform, self.thr2);
-                let pairs = inl
-                    .iter()
-                    .map(|&j| (to_f64(self.src[j]), to_f64(self.tgt[j]), 1.0));
+                let pairs = inl.iter().map(|&j| (to_f64(self.src[j]), to_f64(self.tgt[j]), 1.0));
                 let Ok(refit) = fit_pairs(pairs) else { break };
                 // Keep the refit only if it does not lose inliers.
                 let (c, _) = self.scorer.score(&refit, self.thr2);

@@ -22,11 +22,7 @@ pub fn weighted_sample_without_replacement(weights: &[f32], n: usize, seed: u64)
         .enumerate()
         .map(|(i, &w)| {
             let u = 1.0 - rng.random::<f64>();
-            let key = if w.is_finite() && w > 0.0 {
-                u.ln() / w as f64
-            } else {
-                f64::NEG_INFINITY
-            };
+            let key = if w.is_finite() && w > 0.0 { u.ln() / w as f64 } else { f64::NEG_INFINITY };
             (key, i)
         })
         .collect();
@@ -53,10 +49,7 @@ mod tests {
         s.sort_unstable();
         s.dedup();
         assert_eq!(s.len(), 30);
-        assert_eq!(
-            weighted_sample_without_replacement(&w, 500, 1),
-            (0..100).collect::<Vec<_>>()
-        );
+        assert_eq!(weighted_sample_without_replacement(&w, 500, 1), (0..100).collect::<Vec<_>>());
         assert!(weighted_sample_without_replacement(&w, 0, 1).is_empty());
     }
 
@@ -69,9 +62,7 @@ mod tests {
         assert_eq!(s, vec![1, 3]);
         // First draw frequency matches p = w / sum(w) (item 1 has p = 0.75).
         let w = [1.0, 3.0];
-        let hits = (0..4000)
-            .filter(|&seed| weighted_sample_without_replacement(&w, 1, seed)[0] == 1)
-            .count();
+        let hits = (0..4000).filter(|&seed| weighted_sample_without_replacement(&w, 1, seed)[0] == 1).count();
         assert!((hits as f64 / 4000.0 - 0.75).abs() < 0.03, "{hits}");
     }
 }

@@ -43,10 +43,7 @@ impl Scorer {
     /// Packs `src[i] <-> tgt[i]` (equal lengths, finite values).
     pub(crate) fn new(src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Self {
         // Padding: target NaN makes the residual NaN, which never compares as inlier.
-        let pad = Block {
-            src: [[0.0; LANES]; 3],
-            tgt: [[f32::NAN; LANES]; 3],
-        };
+        let pad = Block { src: [[0.0; LANES]; 3], tgt: [[f32::NAN; LANES]; 3] };
         let mut blocks = vec![pad; src.len().div_ceil(LANES)];
         for (i, (s, q)) in src.iter().zip(tgt).enumerate() {
             let b = &mut blocks[i / LANES];
@@ -55,10 +52,7 @@ impl Scorer {
                 b.tgt[a][i % LANES] = q[a];
             }
         }
-        Scorer {
-            blocks,
-            len: src.len(),
-        }
+        Scorer { blocks, len: src.len() }
     }
 
     /// Number of correspondences.
@@ -99,11 +93,7 @@ impl Scorer {
                 sse += d2 as f64;
             }
         }
-        let rmse = if idx.is_empty() {
-            0.0
-        } else {
-            (sse / idx.len() as f64).sqrt()
-        };
+        let rmse = if idx.is_empty() { 0.0 } else { (sse / idx.len() as f64).sqrt() };
         (idx, rmse)
     }
 }

@@ -56,16 +56,12 @@ impl DepthCamera {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: &str| Err(SynthError::InvalidSettings(format!("camera: {m}")));
         if self.width == 0 || self.height == 0 || self.width > MAX_SIDE || self.height > MAX_SIDE {
-            return bad(&format!(
-                "image size {}x{} must be within 1..={MAX_SIDE}",
-                self.width, self.height
-            ));
+            return bad(&format!("image size {}x{} must be within 1..={MAX_SIDE}", self.width, self.height));
         }
         if !(self.fov_x_deg > 0.0 && self.fov_x_deg < 179.0) {
             return bad("fov_x_deg must be in (0, 179)");
         }
-        if !(self.min_range >= 0.0 && self.max_range.is_finite() && self.max_range > self.min_range)
-        {
+        if !(self.min_range >= 0.0 && self.max_range.is_finite() && self.max_range > self.min_range) {
             return bad("ranges must satisfy 0 <= min_range < max_range < inf");
         }
         if !(self.noise_sigma >= 0.0 && self.noise_sigma.is_finite()) {
@@ -79,11 +75,7 @@ impl DepthCamera {
 
     /// Same camera without noise or dropout (for exact geometry).
     pub fn noise_free(&self) -> Self {
-        Self {
-            noise_sigma: 0.0,
-            dropout: 0.0,
-            ..self.clone()
-        }
+        Self { noise_sigma: 0.0, dropout: 0.0, ..self.clone() }
     }
 
     /// Unit ray directions in the sensor frame, row-major.
@@ -92,10 +84,8 @@ impl DepthCamera {
         let (cx, cy) = (self.width as f64 / 2.0, self.height as f64 / 2.0);
         (0..self.height)
             .flat_map(|v| {
-                (0..self.width).map(move |u| {
-                    Vector3::new((u as f64 + 0.5 - cx) / f, (v as f64 + 0.5 - cy) / f, 1.0)
-                        .normalize()
-                })
+                (0..self.width)
+                    .map(move |u| Vector3::new((u as f64 + 0.5 - cx) / f, (v as f64 + 0.5 - cy) / f, 1.0).normalize())
             })
             .collect()
     }
@@ -104,26 +94,16 @@ impl DepthCamera {
     ///
     /// Rays are cast in parallel; noise and dropout are then drawn from `rng` in
     /// pixel order (two draws per pixel), so the result is deterministic.
-    pub fn scan<R: Rng + ?Sized>(
-        &self,
-        scene: &Scene,
-        pose: &Matrix4<f64>,
-        rng: &mut R,
-    ) -> Result<Vec<[f32; 3]>> {
+    pub fn scan<R: Rng + ?Sized>(&self, scene: &Scene, pose: &Matrix4<f64>, rng: &mut R) -> Result<Vec<[f32; 3]>> {
         self.validate()?;
         if !pose.iter().all(|x| x.is_finite()) {
-            return Err(SynthError::InvalidSettings(
-                "camera pose must be finite".into(),
-            ));
+            return Err(SynthError::InvalidSettings("camera pose must be finite".into()));
         }
         let dirs = self.ray_directions();
         let origin = Point3::from(pose.fixed_view::<3, 1>(0, 3).into_owned());
         let rot = pose.fixed_view::<3, 3>(0, 0).into_owned();
         // parallel noise-free casting, order preserved
-        let hits: Vec<Option<f64>> = dirs
-            .par_iter()
-            .map(|d| scene.cast(&origin, &(rot * d), self.max_range))
-            .collect();
+        let hits: Vec<Option<f64>> = dirs.par_iter().map(|d| scene.cast(&origin, &(rot * d), self.max_range)).collect();
         // sequential noise and dropout
         let mut out = Vec::with_capacity(hits.len());
         for (d, hit) in dirs.iter().zip(hits) {
@@ -132,11 +112,7 @@ impl DepthCamera {
             let Some(t) = hit.filter(|&t| keep && t >= self.min_range) else {
                 continue;
             };
-            let sigma = if self.noise_proportional {
-                self.noise_sigma * t
-            } else {
-                self.noise_sigma
-            };
+            let sigma = if self.noise_proportional { self.noise_sigma * t } else { self.noise_sigma };
             let r = t + sigma * n;
             if r > 0.0 {
                 out.push([(d.x * r) as f32, (d.y * r) as f32, (d.z * r) as f32]);
@@ -155,9 +131,7 @@ impl DepthCamera {
         rng: &mut R,
     ) -> Result<Vec<[f32; 3]>> {
         let Some(reference) = poses.first() else {
-            return Err(SynthError::InvalidSettings(
-                "fragment needs at least one view".into(),
-            ));
+            return Err(SynthError::InvalidSettings("fragment needs at least one view".into()));
         };
         let to_ref = rigid_inverse(reference);
         let mut out = Vec::new();
@@ -184,42 +158,25 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn small() -> DepthCamera {
-        DepthCamera {
-            width: 40,
-            height: 30,
-            ..DepthCamera::default()
-        }
+        DepthCamera { width: 40, height: 30, ..DepthCamera::default() }
     }
 
     #[test]
     fn box_occludes_wall() {
         // wall at x = 3, box in front of it at x = 1.5..2 in the central field of view
         let mut s = Scene::new();
-        s.push(Rect::new(
-            Point3::new(3.0, 0.0, 0.0),
-            Vector3::y(),
-            Vector3::z(),
-            5.0,
-            5.0,
-        ));
-        s.push(OrientedBox::axis_aligned(
-            Point3::new(1.5, -0.3, -0.3),
-            Point3::new(2.0, 0.3, 0.3),
-        ));
+        s.push(Rect::new(Point3::new(3.0, 0.0, 0.0), Vector3::y(), Vector3::z(), 5.0, 5.0));
+        s.push(OrientedBox::axis_aligned(Point3::new(1.5, -0.3, -0.3), Point3::new(2.0, 0.3, 0.3)));
         let cam = small().noise_free();
         let pose = camera_pose(Point3::origin(), 0.0, 0.0, 0.0);
-        let pts = cam
-            .scan(&s, &pose, &mut ChaCha8Rng::seed_from_u64(0))
-            .expect("scan");
+        let pts = cam.scan(&s, &pose, &mut ChaCha8Rng::seed_from_u64(0)).expect("scan");
         assert_eq!(pts.len(), cam.width * cam.height);
         let world = transform_points(&pts, &pose);
         let on_box = world.iter().filter(|p| (p[0] - 1.5).abs() < 1e-4).count();
         assert!(on_box > 20, "box hit by {on_box} rays");
         // nothing behind the box (|y|, |z| < 0.3 * 3 / 1.5 on the wall is shadowed)
-        let shadowed = world
-            .iter()
-            .filter(|p| (p[0] - 3.0).abs() < 1e-4 && p[1].abs() < 0.55 && p[2].abs() < 0.55)
-            .count();
+        let shadowed =
+            world.iter().filter(|p| (p[0] - 3.0).abs() < 1e-4 && p[1].abs() < 0.55 && p[2].abs() < 0.55).count();
         assert_eq!(shadowed, 0);
     }
 
@@ -228,23 +185,16 @@ mod tests {
         let scene = Scene::room(3, &RoomSettings::default()).expect("room");
         let cam = small();
         let pose = camera_pose(Point3::new(1.2, 1.3, 1.5), 0.8, -0.3, 0.0);
-        let pts = cam
-            .scan(&scene, &pose, &mut ChaCha8Rng::seed_from_u64(1))
-            .expect("scan");
+        let pts = cam.scan(&scene, &pose, &mut ChaCha8Rng::seed_from_u64(1)).expect("scan");
         assert!(pts.len() > 800, "{} points", pts.len());
         // back in world, within a few sigma of some surface
         let far = transform_points(&pts, &pose)
             .iter()
             .filter(|p| {
-                scene.surface_distance(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64))
-                    > 4.0 * cam.noise_sigma
+                scene.surface_distance(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)) > 4.0 * cam.noise_sigma
             })
             .count();
-        assert!(
-            far * 100 < pts.len(),
-            "{far} of {} points off-surface",
-            pts.len()
-        );
+        assert!(far * 100 < pts.len(), "{far} of {} points off-surface", pts.len());
     }
 
     #[test]
@@ -256,9 +206,7 @@ mod tests {
             camera_pose(Point3::new(1.6, 1.5, 1.4), 0.6, -0.25, 0.0),
         ];
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let frag = cam
-            .scan_fragment(&scene, &poses, &mut rng)
-            .expect("fragment");
+        let frag = cam.scan_fragment(&scene, &poses, &mut rng).expect("fragment");
         assert!(frag.len() > cam.width * cam.height);
         let worst = transform_points(&frag, &poses[0])
             .iter()
@@ -274,39 +222,15 @@ mod tests {
         let pose = Matrix4::identity();
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let bad = [
-            DepthCamera {
-                width: 0,
-                ..small()
-            },
-            DepthCamera {
-                height: 0,
-                ..small()
-            },
-            DepthCamera {
-                fov_x_deg: 180.0,
-                ..small()
-            },
-            DepthCamera {
-                max_range: f64::INFINITY,
-                ..small()
-            },
-            DepthCamera {
-                dropout: 1.0,
-                ..small()
-            },
-            DepthCamera {
-                noise_sigma: -1.0,
-                ..small()
-            },
+            DepthCamera { width: 0, ..small() },
+            DepthCamera { height: 0, ..small() },
+            DepthCamera { fov_x_deg: 180.0, ..small() },
+            DepthCamera { max_range: f64::INFINITY, ..small() },
+            DepthCamera { dropout: 1.0, ..small() },
+            DepthCamera { noise_sigma: -1.0, ..small() },
         ];
         for cam in bad {
-            assert!(
-                matches!(
-                    cam.scan(&s, &pose, &mut rng),
-                    Err(SynthError::InvalidSettings(_))
-                ),
-                "{cam:?}"
-            );
+            assert!(matches!(cam.scan(&s, &pose, &mut rng), Err(SynthError::InvalidSettings(_))), "{cam:?}");
         }
         let nan = Matrix4::from_element(f64::NAN);
         assert!(small().scan(&s, &nan, &mut rng).is_err());

@@ -79,11 +79,7 @@ impl Builder<'_> {
         }
         if desk {
             let side = if self.rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            self.part(
-                &f,
-                [side * (w / 2.0 - 0.24), 0.0, (ht - 0.04) / 2.0],
-                [0.2, d / 2.0 - 0.04, (ht - 0.04) / 2.0],
-            );
+            self.part(&f, [side * (w / 2.0 - 0.24), 0.0, (ht - 0.04) / 2.0], [0.2, d / 2.0 - 0.04, (ht - 0.04) / 2.0]);
         }
         self.support(&f, [0.0, 0.0, ht], (w / 2.0 - 0.05, d / 2.0 - 0.05), 0.45);
     }
@@ -98,19 +94,11 @@ impl Builder<'_> {
         for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
             self.part(
                 &f,
-                [
-                    sx * (s / 2.0 - 0.03),
-                    sy * (s / 2.0 - 0.03),
-                    (seat - 0.04) / 2.0,
-                ],
+                [sx * (s / 2.0 - 0.03), sy * (s / 2.0 - 0.03), (seat - 0.04) / 2.0],
                 [0.015, 0.015, (seat - 0.04) / 2.0],
             );
         }
-        self.part(
-            &f,
-            [0.0, s / 2.0 - 0.015, seat + back / 2.0],
-            [s / 2.0, 0.015, back / 2.0],
-        );
+        self.part(&f, [0.0, s / 2.0 - 0.015, seat + back / 2.0], [s / 2.0, 0.015, back / 2.0]);
     }
 
     /// Bookshelf: sides, back, boards and blocks of books.
@@ -121,17 +109,9 @@ impl Builder<'_> {
         };
         let t = 0.02;
         for sx in [-1.0, 1.0] {
-            self.part(
-                &f,
-                [sx * (w / 2.0 - t / 2.0), 0.0, ht / 2.0],
-                [t / 2.0, d / 2.0, ht / 2.0],
-            );
+            self.part(&f, [sx * (w / 2.0 - t / 2.0), 0.0, ht / 2.0], [t / 2.0, d / 2.0, ht / 2.0]);
         }
-        self.part(
-            &f,
-            [0.0, d / 2.0 - 0.01, ht / 2.0],
-            [w / 2.0 - t, 0.01, ht / 2.0],
-        );
+        self.part(&f, [0.0, d / 2.0 - 0.01, ht / 2.0], [w / 2.0 - t, 0.01, ht / 2.0]);
         let n = self.rng.random_range(3..=5usize);
         let gap = (ht - 0.07) / n as f64;
         let inner = w / 2.0 - t;
@@ -154,12 +134,7 @@ impl Builder<'_> {
                 x += bw + self.u(0.01, 0.25);
             }
         }
-        self.support(
-            &f,
-            [0.0, 0.0, ht - 0.01],
-            (inner - 0.02, d / 2.0 - 0.04),
-            0.4,
-        );
+        self.support(&f, [0.0, 0.0, ht - 0.01], (inner - 0.02, d / 2.0 - 0.04), 0.4);
     }
 
     /// Bed: base, mattress, headboard, pillows and blanket.
@@ -169,22 +144,10 @@ impl Builder<'_> {
             return;
         };
         self.part(&f, [0.0, 0.0, 0.15], [w / 2.0, l / 2.0, 0.15]);
-        self.part(
-            &f,
-            [0.0, -0.02, 0.38],
-            [w / 2.0 - 0.03, l / 2.0 - 0.05, 0.08],
-        );
+        self.part(&f, [0.0, -0.02, 0.38], [w / 2.0 - 0.03, l / 2.0 - 0.05, 0.08]);
         let hb = self.u(0.9, 1.2);
-        self.part(
-            &f,
-            [0.0, l / 2.0 - 0.03, hb / 2.0],
-            [w / 2.0 + 0.02, 0.03, hb / 2.0],
-        );
-        let pillows = if w > 1.3 {
-            [-w / 4.0, w / 4.0].to_vec()
-        } else {
-            vec![0.0]
-        };
+        self.part(&f, [0.0, l / 2.0 - 0.03, hb / 2.0], [w / 2.0 + 0.02, 0.03, hb / 2.0]);
+        let pillows = if w > 1.3 { [-w / 4.0, w / 4.0].to_vec() } else { vec![0.0] };
         let pw = (w / pillows.len() as f64) / 2.0 - 0.08;
         for px in pillows {
             self.part(&f, [px, l / 2.0 - 0.32, 0.51], [pw, 0.18, 0.05]);
@@ -199,21 +162,9 @@ impl Builder<'_> {
         let Some(f) = self.place(w / 2.0, d / 2.0, wall) else {
             return;
         };
-        self.part(
-            &f,
-            [0.0, 0.0, 0.05 + (ht - 0.05) / 2.0],
-            [w / 2.0, d / 2.0, (ht - 0.05) / 2.0],
-        );
-        self.part(
-            &f,
-            [0.0, 0.02, 0.025],
-            [w / 2.0 - 0.03, d / 2.0 - 0.03, 0.025],
-        );
-        let doors = if w > 0.7 {
-            [-0.04, 0.04].to_vec()
-        } else {
-            vec![w / 2.0 - 0.06]
-        };
+        self.part(&f, [0.0, 0.0, 0.05 + (ht - 0.05) / 2.0], [w / 2.0, d / 2.0, (ht - 0.05) / 2.0]);
+        self.part(&f, [0.0, 0.02, 0.025], [w / 2.0 - 0.03, d / 2.0 - 0.03, 0.025]);
+        let doors = if w > 0.7 { [-0.04, 0.04].to_vec() } else { vec![w / 2.0 - 0.06] };
         for hx in doors {
             self.part(&f, [hx, -d / 2.0 - 0.012, ht * 0.75], [0.01, 0.012, 0.06]);
         }
@@ -229,21 +180,13 @@ impl Builder<'_> {
         self.part(&f, [0.0, 0.0, 0.2], [w / 2.0, d / 2.0, 0.2]);
         self.part(&f, [0.0, d / 2.0 - 0.1, 0.62], [w / 2.0, 0.1, 0.22]);
         for sx in [-1.0, 1.0] {
-            self.part(
-                &f,
-                [sx * (w / 2.0 - 0.09), -0.05, 0.52],
-                [0.09, d / 2.0 - 0.05, 0.12],
-            );
+            self.part(&f, [sx * (w / 2.0 - 0.09), -0.05, 0.52], [0.09, d / 2.0 - 0.05, 0.12]);
         }
         let n = self.rng.random_range(2..=3usize);
         let cw = (w - 0.18) / n as f64;
         for i in 0..n {
             let x = -w / 2.0 + 0.09 + cw * (i as f64 + 0.5);
-            self.part(
-                &f,
-                [x, -0.08, 0.45],
-                [cw / 2.0 - 0.01, d / 2.0 - 0.15, 0.05],
-            );
+            self.part(&f, [x, -0.08, 0.45], [cw / 2.0 - 0.01, d / 2.0 - 0.15, 0.05]);
         }
     }
 

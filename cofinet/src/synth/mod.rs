@@ -68,8 +68,6 @@ fn check_range(name: &str, r: (f64, f64), min: f64, max: f64) -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(SynthError::InvalidSettings(format!(
-            "{name} = {r:?} must satisfy {min} <= min <= max <= {max}"
-        )))
+        Err(SynthError::InvalidSettings(format!("{name} = {r:?} must satisfy {min} <= min <= max <= {max}")))
     }
 }

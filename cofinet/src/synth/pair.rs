@@ -134,34 +134,15 @@ fn is_free(scene: &Scene, (lo, hi): (Point3<f64>, Point3<f64>), p: &Point3<f64>)
 }
 
 /// Random free viewpoint looking roughly towards the room centre, slightly down.
-fn sample_viewpoint(
-    scene: &Scene,
-    bounds: (Point3<f64>, Point3<f64>),
-    rng: &mut ChaCha8Rng,
-) -> Result<Viewpoint> {
+fn sample_viewpoint(scene: &Scene, bounds: (Point3<f64>, Point3<f64>), rng: &mut ChaCha8Rng) -> Result<Viewpoint> {
     let (lo, hi) = bounds;
     let mid = nalgebra::center(&lo, &hi);
     for _ in 0..VIEWPOINT_TRIES {
-        let pos = Point3::new(
-            uniform(rng, lo.x, hi.x),
-            uniform(rng, lo.y, hi.y),
-            lo.z + uniform(rng, 1.0, 1.8),
-        );
-        let (yaw_c, jitter) = (
-            (mid.y - pos.y).atan2(mid.x - pos.x),
-            uniform(rng, -PI / 3.0, PI / 3.0),
-        );
-        let (pitch, roll) = (
-            uniform(rng, -35f64, -10.0).to_radians(),
-            uniform(rng, -3f64, 3.0).to_radians(),
-        );
+        let pos = Point3::new(uniform(rng, lo.x, hi.x), uniform(rng, lo.y, hi.y), lo.z + uniform(rng, 1.0, 1.8));
+        let (yaw_c, jitter) = ((mid.y - pos.y).atan2(mid.x - pos.x), uniform(rng, -PI / 3.0, PI / 3.0));
+        let (pitch, roll) = (uniform(rng, -35f64, -10.0).to_radians(), uniform(rng, -3f64, 3.0).to_radians());
         if is_free(scene, bounds, &pos) {
-            return Ok(Viewpoint {
-                pos,
-                yaw: yaw_c + jitter,
-                pitch,
-                roll,
-            });
+            return Ok(Viewpoint { pos, yaw: yaw_c + jitter, pitch, roll });
         }
     }
     Err(SynthError::NoViewpoint(VIEWPOINT_TRIES))
@@ -203,12 +184,7 @@ fn perturb(src: &Viewpoint, s: &PairSettings, rng: &mut ChaCha8Rng) -> Viewpoint
     let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
     let (dir, tilt) = (uniform(rng, -PI, PI), s.max_tilt_deg.to_radians());
     let dist = strength * s.max_translation;
-    let pos = src.pos
-        + nalgebra::Vector3::new(
-            dist * dir.cos(),
-            dist * dir.sin(),
-            uniform(rng, -0.15, 0.15),
-        );
+    let pos = src.pos + nalgebra::Vector3::new(dist * dir.cos(), dist * dir.sin(), uniform(rng, -0.15, 0.15));
     Viewpoint {
         pos,
         yaw: src.yaw + sign * strength * s.max_yaw_deg.to_radians(),
@@ -270,27 +246,14 @@ pub fn make_pair(seed: u64, settings: &PairSettings) -> Result<SyntheticPair> {
         let gt = rigid_inverse(&poses[0]) * src_pose;
         let overlap = overlap_ratio(&src, &tgt, &gt, settings.overlap_radius)?;
         if (min..=max).contains(&overlap) && tgt.len() >= MIN_POINTS {
-            return Ok(SyntheticPair {
-                src,
-                tgt,
-                gt,
-                overlap,
-                seed,
-                src_pose,
-                tgt_pose: poses[0],
-            });
+            return Ok(SyntheticPair { src, tgt, gt, overlap, seed, src_pose, tgt_pose: poses[0] });
         }
         let miss = (min - overlap).max(overlap - max);
         if miss < best.0 {
             best = (miss, overlap);
         }
     }
-    Err(SynthError::OverlapUnreachable {
-        min,
-        max,
-        tries: settings.max_tries,
-        best: best.1,
-    })
+    Err(SynthError::OverlapUnreachable { min, max, tries: settings.max_tries, best: best.1 })
 }
 
 #[cfg(test)]
@@ -300,16 +263,8 @@ mod tests {
 
     /// Fast settings: small sensor, two views per fragment.
     fn quick() -> PairSettings {
-        let camera = DepthCamera {
-            width: 48,
-            height: 36,
-            ..DepthCamera::default()
-        };
-        PairSettings {
-            camera,
-            views_per_fragment: 2,
-            ..PairSettings::default()
-        }
+        let camera = DepthCamera { width: 48, height: 36, ..DepthCamera::default() };
+        PairSettings { camera, views_per_fragment: 2, ..PairSettings::default() }
     }
 
     #[test]
@@ -328,11 +283,7 @@ mod tests {
         let s = quick();
         for seed in 0..4 {
             let p = make_pair(seed, &s).expect("pair");
-            assert!(
-                (0.3..=0.8).contains(&p.overlap),
-                "seed {seed}: {}",
-                p.overlap
-            );
+            assert!((0.3..=0.8).contains(&p.overlap), "seed {seed}: {}", p.overlap);
             let again = overlap_ratio(&p.src, &p.tgt, &p.gt, 0.05).expect("overlap");
             assert!((again - p.overlap).abs() < 1e-12);
             assert!((p.gt - Matrix4::identity()).norm() > 0.05, "gt is identity");
@@ -351,10 +302,7 @@ mod tests {
         let mut off = p.gt;
         off[(0, 3)] += 0.3;
         let wrong = overlap_ratio(&p.src, &p.tgt, &off, 0.03).expect("overlap");
-        assert!(
-            tight > 0.2 && wrong < tight / 2.0,
-            "tight {tight}, wrong {wrong}"
-        );
+        assert!(tight > 0.2 && wrong < tight / 2.0, "tight {tight}, wrong {wrong}");
         // moved src points, seen from the tgt camera, are on the scene surfaces
         let scene = Scene::room(ChaCha8Rng::seed_from_u64(5).random(), &s.room).expect("room");
         let world = transform_points(&moved, &p.tgt_pose);
@@ -367,54 +315,19 @@ mod tests {
 
     #[test]
     fn impossible_settings_are_errors() {
-        let strict = PairSettings {
-            overlap_range: (0.99, 1.0),
-            max_tries: 3,
-            ..quick()
-        };
-        assert!(matches!(
-            make_pair(1, &strict),
-            Err(SynthError::OverlapUnreachable { tries: 3, .. })
-        ));
+        let strict = PairSettings { overlap_range: (0.99, 1.0), max_tries: 3, ..quick() };
+        assert!(matches!(make_pair(1, &strict), Err(SynthError::OverlapUnreachable { tries: 3, .. })));
         let bad = [
-            PairSettings {
-                camera: DepthCamera {
-                    width: 0,
-                    height: 0,
-                    ..DepthCamera::default()
-                },
-                ..quick()
-            },
-            PairSettings {
-                overlap_range: (0.8, 0.3),
-                ..quick()
-            },
-            PairSettings {
-                overlap_range: (0.3, 1.5),
-                ..quick()
-            },
-            PairSettings {
-                views_per_fragment: 0,
-                ..quick()
-            },
-            PairSettings {
-                max_tries: 0,
-                ..quick()
-            },
-            PairSettings {
-                overlap_radius: 0.0,
-                ..quick()
-            },
-            PairSettings {
-                max_yaw_deg: f64::NAN,
-                ..quick()
-            },
+            PairSettings { camera: DepthCamera { width: 0, height: 0, ..DepthCamera::default() }, ..quick() },
+            PairSettings { overlap_range: (0.8, 0.3), ..quick() },
+            PairSettings { overlap_range: (0.3, 1.5), ..quick() },
+            PairSettings { views_per_fragment: 0, ..quick() },
+            PairSettings { max_tries: 0, ..quick() },
+            PairSettings { overlap_radius: 0.0, ..quick() },
+            PairSettings { max_yaw_deg: f64::NAN, ..quick() },
         ];
         for s in bad {
-            assert!(
-                matches!(make_pair(1, &s), Err(SynthError::InvalidSettings(_))),
-                "{s:?}"
-            );
+            assert!(matches!(make_pair(1, &s), Err(SynthError::InvalidSettings(_))), "{s:?}");
         }
     }
 }

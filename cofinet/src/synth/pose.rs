@@ -8,11 +8,7 @@ use nalgebra::{Matrix3, Matrix4, Point3, Rotation3, Unit, Vector3};
 /// The sensor frame is the usual depth-camera one: x right, y down, z forward.
 pub fn camera_pose(position: Point3<f64>, yaw: f64, pitch: f64, roll: f64) -> Matrix4<f64> {
     // forward, right and down axes, then roll about forward
-    let f = Vector3::new(
-        pitch.cos() * yaw.cos(),
-        pitch.cos() * yaw.sin(),
-        pitch.sin(),
-    );
+    let f = Vector3::new(pitch.cos() * yaw.cos(), pitch.cos() * yaw.sin(), pitch.sin());
     let r = Vector3::new(yaw.sin(), -yaw.cos(), 0.0);
     let d = f.cross(&r);
     let spin = Rotation3::from_axis_angle(&Unit::new_unchecked(f), roll);

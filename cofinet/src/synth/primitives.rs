@@ -33,20 +33,12 @@ pub struct OrientedBox {
 impl OrientedBox {
     /// Box with the given centre, half extents and orientation.
     pub fn new(center: Point3<f64>, half_extents: Vector3<f64>, rotation: Rotation3<f64>) -> Self {
-        Self {
-            center,
-            half_extents,
-            rotation,
-        }
+        Self { center, half_extents, rotation }
     }
 
     /// Box rotated by `yaw` radians about the world z axis.
     pub fn with_yaw(center: Point3<f64>, half_extents: Vector3<f64>, yaw: f64) -> Self {
-        Self::new(
-            center,
-            half_extents,
-            Rotation3::from_axis_angle(&Vector3::z_axis(), yaw),
-        )
+        Self::new(center, half_extents, Rotation3::from_axis_angle(&Vector3::z_axis(), yaw))
     }
 
     /// Axis-aligned box spanning `min..max`.
@@ -121,11 +113,7 @@ impl Cylinder {
     /// Cylinder standing on `z_min` and reaching `z_max`, axis through `(x, y)`.
     pub fn standing(x: f64, y: f64, z_min: f64, z_max: f64, radius: f64) -> Self {
         let center = Point3::new(x, y, 0.5 * (z_min + z_max));
-        Self {
-            center,
-            radius,
-            half_height: 0.5 * (z_max - z_min).abs(),
-        }
+        Self { center, radius, half_height: 0.5 * (z_max - z_min).abs() }
     }
 
     /// Distance along the unit ray to the first surface hit (side or cap).
@@ -164,10 +152,7 @@ impl Cylinder {
     /// Radial and axial signed excess of `p` over the cylinder.
     fn excess(&self, p: &Point3<f64>) -> (f64, f64) {
         let o = p - self.center;
-        (
-            (o.x * o.x + o.y * o.y).sqrt() - self.radius,
-            o.z.abs() - self.half_height,
-        )
+        ((o.x * o.x + o.y * o.y).sqrt() - self.radius, o.z.abs() - self.half_height)
     }
 
     /// Unsigned distance from `p` to the cylinder surface.
@@ -208,22 +193,10 @@ pub struct Rect {
 
 impl Rect {
     /// Rectangle spanned by `u` and `v` (normalised, `v` orthogonalised against `u`).
-    pub fn new(
-        center: Point3<f64>,
-        u: Vector3<f64>,
-        v: Vector3<f64>,
-        half_u: f64,
-        half_v: f64,
-    ) -> Self {
+    pub fn new(center: Point3<f64>, u: Vector3<f64>, v: Vector3<f64>, half_u: f64, half_v: f64) -> Self {
         let u = u.normalize();
         let v = (v - u * u.dot(&v)).normalize();
-        Self {
-            center,
-            u,
-            v,
-            half_u: half_u.abs(),
-            half_v: half_v.abs(),
-        }
+        Self { center, u, v, half_u: half_u.abs(), half_v: half_v.abs() }
     }
 
     /// Unit normal `u x v`.
@@ -243,8 +216,7 @@ impl Rect {
             return None;
         }
         let hit = origin + dir * t - self.center;
-        (hit.dot(&self.u).abs() <= self.half_u && hit.dot(&self.v).abs() <= self.half_v)
-            .then_some(t)
+        (hit.dot(&self.u).abs() <= self.half_u && hit.dot(&self.v).abs() <= self.half_v).then_some(t)
     }
 
     /// Distance from `p` to the closest point of the rectangle.
@@ -274,10 +246,7 @@ pub struct Plane {
 impl Plane {
     /// Plane through `point` with the (normalised) `normal`.
     pub fn new(point: Point3<f64>, normal: Vector3<f64>) -> Self {
-        Self {
-            point,
-            normal: normal.normalize(),
-        }
+        Self { point, normal: normal.normalize() }
     }
 
     /// Distance along the unit ray to the plane.
@@ -390,10 +359,7 @@ mod tests {
         assert_eq!(b.intersect(&o, &-Vector3::x()), None);
         assert_eq!(b.intersect(&o, &Vector3::y()), None);
         // from inside the box the exit face is reported
-        assert!(close(
-            b.intersect(&Point3::new(2.0, 0.0, 0.0), &Vector3::x()),
-            1.0
-        ));
+        assert!(close(b.intersect(&Point3::new(2.0, 0.0, 0.0), &Vector3::x()), 1.0));
         // diagonal ray hits the near face x = 1 at t = sqrt(2)
         let d = Vector3::new(1.0, 0.5, 0.0).normalize();
         assert!(close(b.intersect(&o, &d), (1.0f64 + 0.25).sqrt()));
@@ -402,11 +368,8 @@ mod tests {
     #[test]
     fn ray_hits_rotated_box() {
         // unit cube rotated 45 degrees: its corner points along -x towards the ray
-        let b = OrientedBox::with_yaw(
-            Point3::new(5.0, 0.0, 0.0),
-            Vector3::new(0.5, 0.5, 0.5),
-            std::f64::consts::FRAC_PI_4,
-        );
+        let b =
+            OrientedBox::with_yaw(Point3::new(5.0, 0.0, 0.0), Vector3::new(0.5, 0.5, 0.5), std::f64::consts::FRAC_PI_4);
         let t = b.intersect(&Point3::origin(), &Vector3::x());
         assert!(close(t, 5.0 - 0.5 * 2f64.sqrt()));
         assert!(b.contains(&Point3::new(5.6, 0.0, 0.0)));
@@ -420,15 +383,9 @@ mod tests {
         let o = Point3::new(0.0, 0.0, 1.0);
         assert!(close(c.intersect(&o, &Vector3::x()), 3.5));
         // off-axis ray: x = 4 - sqrt(0.25 - 0.09) = 3.6
-        assert!(close(
-            c.intersect(&Point3::new(0.0, 0.3, 1.0), &Vector3::x()),
-            3.6
-        ));
+        assert!(close(c.intersect(&Point3::new(0.0, 0.3, 1.0), &Vector3::x()), 3.6));
         // straight down onto the top cap
-        assert!(close(
-            c.intersect(&Point3::new(4.1, 0.0, 5.0), &-Vector3::z()),
-            3.0
-        ));
+        assert!(close(c.intersect(&Point3::new(4.1, 0.0, 5.0), &-Vector3::z()), 3.0));
         assert_eq!(c.intersect(&o, &Vector3::y()), None);
         assert!((c.surface_distance(&Point3::new(4.0, 1.5, 1.0)) - 1.0).abs() < 1e-12);
     }
@@ -439,25 +396,15 @@ mod tests {
         let d = Vector3::new(0.0, 0.6, 0.8);
         assert!(close(p.intersect(&Point3::origin(), &d), 2.5));
         assert_eq!(p.intersect(&Point3::origin(), &-d), None);
-        let r = Rect::new(
-            Point3::new(3.0, 0.0, 0.0),
-            Vector3::y(),
-            Vector3::z(),
-            1.0,
-            1.0,
-        );
+        let r = Rect::new(Point3::new(3.0, 0.0, 0.0), Vector3::y(), Vector3::z(), 1.0, 1.0);
         assert!(close(r.intersect(&Point3::origin(), &Vector3::x()), 3.0));
-        assert_eq!(
-            r.intersect(&Point3::new(0.0, 1.5, 0.0), &Vector3::x()),
-            None
-        );
+        assert_eq!(r.intersect(&Point3::new(0.0, 1.5, 0.0), &Vector3::x()), None);
         assert!((r.surface_distance(&Point3::new(3.0, 2.0, 0.0)) - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn box_surface_distance_inside_and_outside() {
-        let b =
-            OrientedBox::axis_aligned(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0));
+        let b = OrientedBox::axis_aligned(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0));
         assert!((b.surface_distance(&Point3::new(0.2, 0.0, 0.0)) - 0.8).abs() < 1e-12);
         assert!((b.surface_distance(&Point3::new(2.0, 2.0, 0.0)) - 2f64.sqrt()).abs() < 1e-12);
     }

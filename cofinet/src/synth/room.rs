@@ -52,16 +52,9 @@ impl RoomSettings {
         check_range("room size_x", self.size_x, 2.0, 100.0)?;
         check_range("room size_y", self.size_y, 2.0, 100.0)?;
         check_range("room height", self.height, 1.8, 20.0)?;
-        check_range(
-            "partition_probability",
-            (self.partition_probability, self.partition_probability),
-            0.0,
-            1.0,
-        )?;
+        check_range("partition_probability", (self.partition_probability, self.partition_probability), 0.0, 1.0)?;
         if self.furniture.max(self.clutter).max(self.wall_items) > MAX_COUNT {
-            return Err(SynthError::InvalidSettings(format!(
-                "object counts must be at most {MAX_COUNT}"
-            )));
+            return Err(SynthError::InvalidSettings(format!("object counts must be at most {MAX_COUNT}")));
         }
         Ok(())
     }
@@ -105,14 +98,9 @@ impl Footprint {
         let axes = |yaw: f64| [(yaw.cos(), yaw.sin()), (-yaw.sin(), yaw.cos())];
         let radius = |f: &Footprint, a: (f64, f64)| {
             let [u, v] = axes(f.yaw);
-            f.half.0 * (u.0 * a.0 + u.1 * a.1).abs()
-                + f.half.1 * (v.0 * a.0 + v.1 * a.1).abs()
-                + margin
+            f.half.0 * (u.0 * a.0 + u.1 * a.1).abs() + f.half.1 * (v.0 * a.0 + v.1 * a.1).abs() + margin
         };
-        let d = (
-            other.center.0 - self.center.0,
-            other.center.1 - self.center.1,
-        );
+        let d = (other.center.0 - self.center.0, other.center.1 - self.center.1);
         axes(self.yaw)
             .into_iter()
             .chain(axes(other.yaw))
@@ -132,15 +120,8 @@ impl Wall {
     /// Frame on the wall at distance `s` along it and `off` into the room, local +y facing the wall.
     fn frame(&self, s: f64, off: f64) -> Frame {
         let (n, p) = (self.normal, self.start);
-        let origin = Point3::new(
-            p.0 + self.along.0 * s + n.0 * off,
-            p.1 + self.along.1 * s + n.1 * off,
-            0.0,
-        );
-        Frame {
-            origin,
-            yaw: n.0.atan2(-n.1),
-        }
+        let origin = Point3::new(p.0 + self.along.0 * s + n.0 * off, p.1 + self.along.1 * s + n.1 * off, 0.0);
+        Frame { origin, yaw: n.0.atan2(-n.1) }
     }
 }
 
@@ -189,39 +170,12 @@ impl<'r> Builder<'r> {
     fn new(rng: &'r mut ChaCha8Rng, size: (f64, f64, f64)) -> Self {
         let (lx, ly, _) = size;
         let walls = [
-            Wall {
-                normal: (0.0, 1.0),
-                start: (0.0, 0.0),
-                along: (1.0, 0.0),
-                length: lx,
-            },
-            Wall {
-                normal: (0.0, -1.0),
-                start: (0.0, ly),
-                along: (1.0, 0.0),
-                length: lx,
-            },
-            Wall {
-                normal: (1.0, 0.0),
-                start: (0.0, 0.0),
-                along: (0.0, 1.0),
-                length: ly,
-            },
-            Wall {
-                normal: (-1.0, 0.0),
-                start: (lx, 0.0),
-                along: (0.0, 1.0),
-                length: ly,
-            },
+            Wall { normal: (0.0, 1.0), start: (0.0, 0.0), along: (1.0, 0.0), length: lx },
+            Wall { normal: (0.0, -1.0), start: (0.0, ly), along: (1.0, 0.0), length: lx },
+            Wall { normal: (1.0, 0.0), start: (0.0, 0.0), along: (0.0, 1.0), length: ly },
+            Wall { normal: (-1.0, 0.0), start: (lx, 0.0), along: (0.0, 1.0), length: ly },
         ];
-        Self {
-            rng,
-            prims: Vec::new(),
-            supports: Vec::new(),
-            footprints: Vec::new(),
-            walls,
-            size,
-        }
+        Self { rng, prims: Vec::new(), supports: Vec::new(), footprints: Vec::new(), walls, size }
     }
 
     /// Uniform sample in `lo..hi`.
@@ -238,19 +192,13 @@ impl<'r> Builder<'r> {
     /// Adds a vertical cylinder at local `(x, y)` between heights `z0..z1` above the frame.
     pub(super) fn post(&mut self, f: &Frame, xy: [f64; 2], z: [f64; 2], r: f64) {
         let p = f.at(Vector3::new(xy[0], xy[1], 0.0));
-        self.prims
-            .push(Cylinder::standing(p.x, p.y, p.z + z[0], p.z + z[1], r).into());
+        self.prims.push(Cylinder::standing(p.x, p.y, p.z + z[0], p.z + z[1], r).into());
     }
 
     /// Records a support surface (local centre and half extents).
     pub(super) fn support(&mut self, f: &Frame, c: [f64; 3], half: (f64, f64), headroom: f64) {
         if half.0 > 0.02 && half.1 > 0.02 && headroom > 0.03 {
-            self.supports.push(Support {
-                frame: *f,
-                center: Vector3::from(c),
-                half,
-                headroom,
-            });
+            self.supports.push(Support { frame: *f, center: Vector3::from(c), half, headroom });
         }
     }
 
@@ -259,76 +207,18 @@ impl<'r> Builder<'r> {
         let (lx, ly, h) = self.size;
         let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
         let e = 0.01;
-        self.prims.push(
-            Rect::new(
-                Point3::new(lx / 2.0, ly / 2.0, 0.0),
-                x,
-                y,
-                lx / 2.0 + e,
-                ly / 2.0 + e,
-            )
-            .into(),
-        );
-        self.prims.push(
-            Rect::new(
-                Point3::new(lx / 2.0, ly / 2.0, h),
-                x,
-                y,
-                lx / 2.0 + e,
-                ly / 2.0 + e,
-            )
-            .into(),
-        );
-        self.prims.push(
-            Rect::new(
-                Point3::new(lx / 2.0, 0.0, h / 2.0),
-                x,
-                z,
-                lx / 2.0 + e,
-                h / 2.0 + e,
-            )
-            .into(),
-        );
-        self.prims.push(
-            Rect::new(
-                Point3::new(lx / 2.0, ly, h / 2.0),
-                x,
-                z,
-                lx / 2.0 + e,
-                h / 2.0 + e,
-            )
-            .into(),
-        );
-        self.prims.push(
-            Rect::new(
-                Point3::new(0.0, ly / 2.0, h / 2.0),
-                y,
-                z,
-                ly / 2.0 + e,
-                h / 2.0 + e,
-            )
-            .into(),
-        );
-        self.prims.push(
-            Rect::new(
-                Point3::new(lx, ly / 2.0, h / 2.0),
-                y,
-                z,
-                ly / 2.0 + e,
-                h / 2.0 + e,
-            )
-            .into(),
-        );
+        self.prims.push(Rect::new(Point3::new(lx / 2.0, ly / 2.0, 0.0), x, y, lx / 2.0 + e, ly / 2.0 + e).into());
+        self.prims.push(Rect::new(Point3::new(lx / 2.0, ly / 2.0, h), x, y, lx / 2.0 + e, ly / 2.0 + e).into());
+        self.prims.push(Rect::new(Point3::new(lx / 2.0, 0.0, h / 2.0), x, z, lx / 2.0 + e, h / 2.0 + e).into());
+        self.prims.push(Rect::new(Point3::new(lx / 2.0, ly, h / 2.0), x, z, lx / 2.0 + e, h / 2.0 + e).into());
+        self.prims.push(Rect::new(Point3::new(0.0, ly / 2.0, h / 2.0), y, z, ly / 2.0 + e, h / 2.0 + e).into());
+        self.prims.push(Rect::new(Point3::new(lx, ly / 2.0, h / 2.0), y, z, ly / 2.0 + e, h / 2.0 + e).into());
         // skirting boards along each wall
         let skirt = self.u(0.05, 0.12);
         for i in 0..4 {
             let len = self.walls[i].length;
             let f = self.walls[i].frame(len / 2.0, 0.0);
-            self.part(
-                &f,
-                [0.0, -0.006, skirt / 2.0],
-                [len / 2.0, 0.006, skirt / 2.0],
-            );
+            self.part(&f, [0.0, -0.006, skirt / 2.0], [len / 2.0, 0.006, skirt / 2.0]);
         }
     }
 
@@ -338,29 +228,13 @@ impl<'r> Builder<'r> {
         if self.rng.random_bool(0.5) {
             // corner block making the room L-shaped
             let (bx, by) = (self.u(0.2, 0.35) * lx, self.u(0.2, 0.35) * ly);
-            let cx = if self.rng.random_bool(0.5) {
-                bx / 2.0
-            } else {
-                lx - bx / 2.0
-            };
-            let cy = if self.rng.random_bool(0.5) {
-                by / 2.0
-            } else {
-                ly - by / 2.0
-            };
+            let cx = if self.rng.random_bool(0.5) { bx / 2.0 } else { lx - bx / 2.0 };
+            let cy = if self.rng.random_bool(0.5) { by / 2.0 } else { ly - by / 2.0 };
             self.prims.push(
-                OrientedBox::with_yaw(
-                    Point3::new(cx, cy, h / 2.0),
-                    Vector3::new(bx / 2.0, by / 2.0, h / 2.0),
-                    0.0,
-                )
-                .into(),
+                OrientedBox::with_yaw(Point3::new(cx, cy, h / 2.0), Vector3::new(bx / 2.0, by / 2.0, h / 2.0), 0.0)
+                    .into(),
             );
-            self.footprints.push(Footprint {
-                center: (cx, cy),
-                half: (bx / 2.0, by / 2.0),
-                yaw: 0.0,
-            });
+            self.footprints.push(Footprint { center: (cx, cy), half: (bx / 2.0, by / 2.0), yaw: 0.0 });
         } else {
             // thin wall sticking out of a wall into the room
             let w = self.rng.random_range(0..4usize);
@@ -368,11 +242,7 @@ impl<'r> Builder<'r> {
             let (s, l) = (self.u(0.3, 0.7) * len, self.u(0.3, 0.55) * deep);
             let f = self.walls[w].frame(s, l / 2.0);
             self.part(&f, [0.0, 0.0, h / 2.0], [0.05, l / 2.0, h / 2.0]);
-            self.footprints.push(Footprint {
-                center: (f.origin.x, f.origin.y),
-                half: (0.05, l / 2.0),
-                yaw: f.yaw,
-            });
+            self.footprints.push(Footprint { center: (f.origin.x, f.origin.y), half: (0.05, l / 2.0), yaw: f.yaw });
         }
     }
 
@@ -402,16 +272,9 @@ impl<'r> Builder<'r> {
                 if lx < 2.0 * ex || ly < 2.0 * ey {
                     continue;
                 }
-                Frame {
-                    origin: Point3::new(self.u(ex, lx - ex), self.u(ey, ly - ey), 0.0),
-                    yaw,
-                }
+                Frame { origin: Point3::new(self.u(ex, lx - ex), self.u(ey, ly - ey), 0.0), yaw }
             };
-            let fp = Footprint {
-                center: (f.origin.x, f.origin.y),
-                half: (hx, hy),
-                yaw: f.yaw,
-            };
+            let fp = Footprint { center: (f.origin.x, f.origin.y), half: (hx, hy), yaw: f.yaw };
             if !self.footprints.iter().any(|o| o.overlaps(&fp, margin)) {
                 self.footprints.push(fp);
                 return Some(f);
@@ -427,24 +290,9 @@ impl<'r> Builder<'r> {
         let len = self.walls[w].length;
         // (width, proud depth, bottom, height) per kind
         let (iw, depth, z0, ih) = match self.rng.random_range(0..4u8) {
-            0 => (
-                self.u(0.3, 1.2),
-                self.u(0.02, 0.05),
-                self.u(1.0, 1.5),
-                self.u(0.3, 0.9),
-            ),
-            1 => (
-                self.u(0.8, 1.0),
-                self.u(0.02, 0.05),
-                0.0,
-                self.u(2.0, 2.1).min(h - 0.2),
-            ),
-            2 => (
-                self.u(0.6, 1.4),
-                self.u(0.08, 0.12),
-                self.u(0.1, 0.2),
-                self.u(0.4, 0.6),
-            ),
+            0 => (self.u(0.3, 1.2), self.u(0.02, 0.05), self.u(1.0, 1.5), self.u(0.3, 0.9)),
+            1 => (self.u(0.8, 1.0), self.u(0.02, 0.05), 0.0, self.u(2.0, 2.1).min(h - 0.2)),
+            2 => (self.u(0.6, 1.4), self.u(0.08, 0.12), self.u(0.1, 0.2), self.u(0.4, 0.6)),
             _ => (self.u(0.6, 1.2), self.u(0.15, 0.25), self.u(1.2, 1.8), 0.03),
         };
         if len < iw + 0.2 || z0 + ih > h - 0.05 {
@@ -452,19 +300,10 @@ impl<'r> Builder<'r> {
         }
         let s = self.u(iw / 2.0 + 0.1, len - iw / 2.0 - 0.1);
         let f = self.walls[w].frame(s, 0.0);
-        self.part(
-            &f,
-            [0.0, -depth / 2.0, z0 + ih / 2.0],
-            [iw / 2.0, depth / 2.0, ih / 2.0],
-        );
+        self.part(&f, [0.0, -depth / 2.0, z0 + ih / 2.0], [iw / 2.0, depth / 2.0, ih / 2.0]);
         if ih < 0.05 {
             // wall shelf: things can stand on it
-            self.support(
-                &f,
-                [0.0, -depth / 2.0, z0 + ih],
-                (iw / 2.0 - 0.02, depth / 2.0 - 0.02),
-                0.3,
-            );
+            self.support(&f, [0.0, -depth / 2.0, z0 + ih], (iw / 2.0 - 0.02, depth / 2.0 - 0.02), 0.3);
         }
     }
 
@@ -473,16 +312,8 @@ impl<'r> Builder<'r> {
         let (lx, ly, _) = self.size;
         let on_floor = self.supports.is_empty() || self.rng.random_bool(0.2);
         let (frame, center, half, headroom) = if on_floor {
-            let f = Frame {
-                origin: Point3::origin(),
-                yaw: 0.0,
-            };
-            (
-                f,
-                Vector3::new(lx / 2.0, ly / 2.0, 0.0),
-                (lx / 2.0 - 0.2, ly / 2.0 - 0.2),
-                0.5,
-            )
+            let f = Frame { origin: Point3::origin(), yaw: 0.0 };
+            (f, Vector3::new(lx / 2.0, ly / 2.0, 0.0), (lx / 2.0 - 0.2, ly / 2.0 - 0.2), 0.5)
         } else {
             let s = &self.supports[self.rng.random_range(0..self.supports.len())];
             (s.frame, s.center, s.half, s.headroom)
@@ -494,10 +325,7 @@ impl<'r> Builder<'r> {
         // turn it a little on the surface unless the turned footprint no longer fits
         let mut turn = self.u(-PI / 6.0, PI / 6.0);
         let extent = |a: f64| {
-            (
-                sx / 2.0 * a.cos().abs() + sy / 2.0 * a.sin().abs(),
-                sx / 2.0 * a.sin().abs() + sy / 2.0 * a.cos().abs(),
-            )
+            (sx / 2.0 * a.cos().abs() + sy / 2.0 * a.sin().abs(), sx / 2.0 * a.sin().abs() + sy / 2.0 * a.cos().abs())
         };
         if extent(turn).0 > half.0 || extent(turn).1 > half.1 {
             turn = 0.0;
@@ -509,8 +337,7 @@ impl<'r> Builder<'r> {
         if self.rng.random_bool(0.35) {
             // cup, bottle or vase
             let r = sx.min(sy) / 2.0;
-            self.prims
-                .push(Cylinder::standing(p.x, p.y, p.z, p.z + sz, r).into());
+            self.prims.push(Cylinder::standing(p.x, p.y, p.z, p.z + sz, r).into());
         } else {
             // book, box or monitor
             let yaw = frame.yaw + turn;
@@ -536,22 +363,9 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         // shell + skirting + furniture parts + clutter: far more than an empty box
-        assert!(
-            a.primitives().len() > 40,
-            "only {} primitives",
-            a.primitives().len()
-        );
-        let boxes = a
-            .primitives()
-            .iter()
-            .filter(|p| matches!(p, Primitive::Box(_)))
-            .count();
-        let cyls = c
-            .primitives()
-            .iter()
-            .chain(a.primitives())
-            .filter(|p| matches!(p, Primitive::Cylinder(_)))
-            .count();
+        assert!(a.primitives().len() > 40, "only {} primitives", a.primitives().len());
+        let boxes = a.primitives().iter().filter(|p| matches!(p, Primitive::Box(_))).count();
+        let cyls = c.primitives().iter().chain(a.primitives()).filter(|p| matches!(p, Primitive::Cylinder(_))).count();
         assert!(boxes > 20 && cyls > 0);
     }
 
@@ -569,32 +383,14 @@ mod tests {
     #[test]
     fn bad_room_settings_are_rejected() {
         let bad = [
-            RoomSettings {
-                size_x: (5.0, 3.0),
-                ..Default::default()
-            },
-            RoomSettings {
-                height: (f64::NAN, 3.0),
-                ..Default::default()
-            },
-            RoomSettings {
-                size_y: (0.5, 1.0),
-                ..Default::default()
-            },
-            RoomSettings {
-                partition_probability: 1.5,
-                ..Default::default()
-            },
-            RoomSettings {
-                clutter: usize::MAX,
-                ..Default::default()
-            },
+            RoomSettings { size_x: (5.0, 3.0), ..Default::default() },
+            RoomSettings { height: (f64::NAN, 3.0), ..Default::default() },
+            RoomSettings { size_y: (0.5, 1.0), ..Default::default() },
+            RoomSettings { partition_probability: 1.5, ..Default::default() },
+            RoomSettings { clutter: usize::MAX, ..Default::default() },
         ];
         for s in bad {
-            assert!(
-                matches!(Scene::room(0, &s), Err(SynthError::InvalidSettings(_))),
-                "{s:?}"
-            );
+            assert!(matches!(Scene::room(0, &s), Err(SynthError::InvalidSettings(_))), "{s:?}");
         }
     }
 }

@@ -34,12 +34,7 @@ impl Scene {
     /// Distance (metres) to the nearest surface hit by the ray, if within `max_range`.
     ///
     /// `ray_dir` need not be unit length; a zero or non-finite direction never hits.
-    pub fn cast(
-        &self,
-        ray_origin: &Point3<f64>,
-        ray_dir: &Vector3<f64>,
-        max_range: f64,
-    ) -> Option<f64> {
+    pub fn cast(&self, ray_origin: &Point3<f64>, ray_dir: &Vector3<f64>, max_range: f64) -> Option<f64> {
         let n = ray_dir.norm();
         if !(n.is_finite() && n > 0.0) {
             return None;
@@ -54,10 +49,7 @@ impl Scene {
 
     /// Unsigned distance from `p` to the nearest primitive surface (infinite if empty).
     pub fn surface_distance(&self, p: &Point3<f64>) -> f64 {
-        self.primitives
-            .iter()
-            .map(|q| q.surface_distance(p))
-            .fold(f64::INFINITY, f64::min)
+        self.primitives.iter().map(|q| q.surface_distance(p)).fold(f64::INFINITY, f64::min)
     }
 
     /// Whether `p` lies inside any solid primitive.
@@ -67,10 +59,7 @@ impl Scene {
 
     /// Axis-aligned bounds of all bounded primitives, `None` if there are none.
     pub fn bounds(&self) -> Option<(Point3<f64>, Point3<f64>)> {
-        self.primitives
-            .iter()
-            .filter_map(Primitive::aabb)
-            .reduce(|(a0, a1), (b0, b1)| (a0.inf(&b0), a1.sup(&b1)))
+        self.primitives.iter().filter_map(Primitive::aabb).reduce(|(a0, a1), (b0, b1)| (a0.inf(&b0), a1.sup(&b1)))
     }
 }
 
@@ -82,17 +71,8 @@ mod tests {
     #[test]
     fn nearest_hit_and_range() {
         let mut s = Scene::new();
-        s.push(Rect::new(
-            Point3::new(4.0, 0.0, 0.0),
-            Vector3::y(),
-            Vector3::z(),
-            2.0,
-            2.0,
-        ));
-        s.push(OrientedBox::axis_aligned(
-            Point3::new(2.0, -0.5, -0.5),
-            Point3::new(2.5, 0.5, 0.5),
-        ));
+        s.push(Rect::new(Point3::new(4.0, 0.0, 0.0), Vector3::y(), Vector3::z(), 2.0, 2.0));
+        s.push(OrientedBox::axis_aligned(Point3::new(2.0, -0.5, -0.5), Point3::new(2.5, 0.5, 0.5)));
         let o = Point3::origin();
         // the box occludes the wall behind it
         assert_eq!(s.cast(&o, &Vector3::new(3.0, 0.0, 0.0), 10.0), Some(2.0));

@@ -1,4 +1,5 @@
-//! Shared access to the reference parity data in `../shared` (tests skip cleanly when it is absent).
+//! Shared access to the reference parity data in `../shared`; the tests that use it are ignored where it is
+//! absent (`cfg(shared_data)`, set by the build script).
 
 #![allow(dead_code)]
 
@@ -7,23 +8,18 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-/// Folder of the reference data, if this checkout has `../shared` beside it.
-pub fn reference_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/cofinet");
-    dir.join("parity_3dmatch.npz").exists().then_some(dir)
+/// Folder of the reference data (`../shared/reference/cofinet`).
+pub fn reference_dir() -> PathBuf {
+    PathBuf::from(env!("COFINET_SHARED_DIR")).join("reference/cofinet")
 }
 
-/// The parity arrays, loaded once per test binary; `None` (with a message) when `../shared` is absent.
-pub fn parity() -> Option<&'static BTreeMap<String, NpyArray>> {
-    static DATA: OnceLock<Option<BTreeMap<String, NpyArray>>> = OnceLock::new();
+/// The parity arrays, loaded once per test binary.
+pub fn parity() -> &'static BTreeMap<String, NpyArray> {
+    static DATA: OnceLock<BTreeMap<String, NpyArray>> = OnceLock::new();
     DATA.get_or_init(|| {
-        let Some(dir) = reference_dir() else {
-            eprintln!("SKIP: ../shared/reference/cofinet/parity_3dmatch.npz not found; parity test skipped");
-            return None;
-        };
-        Some(read_npz(dir.join("parity_3dmatch.npz")).expect("parity npz must parse"))
+        read_npz(reference_dir().join("parity_3dmatch.npz"))
+            .expect("../shared/reference/cofinet/parity_3dmatch.npz must parse")
     })
-    .as_ref()
 }
 
 /// An array as `[f32; 3]` rows.

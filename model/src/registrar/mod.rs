@@ -19,7 +19,7 @@ mod verdict;
 
 pub use error::RegistrarError;
 pub use prepare::PreparedPair;
-pub use result::{Correspondence, Refinement, Registration, Timings};
+pub use result::{Correspondence, PoseSource, Refinement, Registration, Timings};
 pub use settings::{LIDAR_ABOVE_M, LIDAR_BELOW_M, OBJECT_BELOW_M, RegistrarSettings, scene_scale};
 pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
@@ -46,6 +46,19 @@ impl Registrar {
         Ok(Self { model, device: device.clone(), settings })
     }
 
+    /// Builds the network on `device` with weights held in memory (project safetensors, float32 or
+    /// float16), e.g. ones embedded in the binary; `name` names them in errors.
+    pub fn from_safetensors_bytes(
+        settings: RegistrarSettings,
+        bytes: &[u8],
+        name: &str,
+        device: &Device,
+    ) -> Result<Self, RegistrarError> {
+        let model = CoFiNet::new(&settings.model, settings.seed, device);
+        let model = crate::checkpoint::load_safetensors_bytes(model, bytes, Path::new(name))?;
+        Ok(Self { model, device: device.clone(), settings })
+    }
+
     /// Wraps an existing network (e.g. one being trained).
     pub fn from_model(model: CoFiNet, settings: RegistrarSettings, device: &Device) -> Self {
         Self { model, device: device.clone(), settings }
@@ -60,6 +73,23 @@ impl Registrar {
     pub fn register(&self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<Registration, RegistrarError> {
         let t = Instant::now();
         let prepared = self.prepare(src, tgt)?;
+        let matches = self.run_network(&prepared)?;
+        let mut reg = self.estimate_pose(&prepared, &matches)?;
+        reg.timings.total_us = t.elapsed().as_micros() as u64;
+        Ok(reg)
+    }
+
+    /// Registers `src` onto `tgt` from an initial estimate `guess` of the transform (source into target,
+    /// metres): the guess refined by ICP and the learned matcher's pose compete, the one with the larger
+    /// overlap is returned and [`Registration::pose_source`] says which.
+    pub fn register_from(
+        &self,
+        src: &[[f32; 3]],
+        tgt: &[[f32; 3]],
+        guess: &nalgebra::Matrix4<f64>,
+    ) -> Result<Registration, RegistrarError> {
+        let t = Instant::now();
+        let prepared = self.prepare(src, tgt)?.with_guess(guess);
         let matches = self.run_network(&prepared)?;
         let mut reg = self.estimate_pose(&prepared, &matches)?;
         reg.timings.total_us = t.elapsed().as_micros() as u64;
@@ -89,7 +119,11 @@ impl Registrar {
     }
 
     /// Stage 3 with the registrar's settings (see [`RegistrarSettings::estimate_pose`]).
-    pub fn estimate_pose(&self, prepared: &PreparedPair, matches: &MatchOutput) -> Result<Registration, RegistrarError> {
+    pub fn estimate_pose(
+        &self,
+        prepared: &PreparedPair,
+        matches: &MatchOutput,
+    ) -> Result<Registration, RegistrarError> {
         self.settings.estimate_pose(prepared, matches)
     }
 }

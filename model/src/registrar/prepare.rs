@@ -34,9 +34,19 @@ pub struct PreparedPair {
     pub scale: f32,
     /// Points of the source and the target dropped for a non-finite coordinate.
     pub dropped: [usize; 2],
+    /// An initial estimate of the transform in the prepared units (see [`Self::with_guess`]).
+    pub guess: Option<Matrix4<f64>>,
 }
 
 impl PreparedPair {
+    /// The pair with an initial estimate of the transform (source into target, the input's units), e.g. a
+    /// motion prediction: the pose stage refines it by ICP beside the learned matcher's pose and keeps
+    /// whichever fits the clouds better.
+    pub fn with_guess(mut self, guess: &Matrix4<f64>) -> Self {
+        self.guess = Some(self.to_prepared_units(guess));
+        self
+    }
+
     /// A transform of the input's units in the prepared (scaled) units: the translation times `scale`.
     pub fn to_prepared_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
         scale_translation(t, self.scale as f64)
@@ -66,7 +76,11 @@ impl RegistrarSettings {
         // The extents are measured once here (a pass over every point) and scaled for the checks of `prepare`.
         let (src_diag, tgt_diag) = (voxel::diagonal(src), voxel::diagonal(tgt));
         let scale = scene_scale(src_diag, tgt_diag, self);
-        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 { (src.into(), tgt.into()) } else { (scale_points(src, scale).into(), scale_points(tgt, scale).into()) };
+        let (src, tgt): (Points<'_>, Points<'_>) = if scale == 1.0 {
+            (src.into(), tgt.into())
+        } else {
+            (scale_points(src, scale).into(), scale_points(tgt, scale).into())
+        };
         // Step 2: checks, voxel grid, cap; then the pyramid.
         let (src_idx, src_pts) = prepare("src", &src, src_diag * scale, self, self.seed)?;
         let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
@@ -74,18 +88,36 @@ impl RegistrarSettings {
         let prepare_us = t.elapsed().as_micros() as u64;
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
-        Ok(PreparedPair { src_idx, src: src_pts, tgt_idx, tgt: tgt_pts, pyramid, prepare_us, pyramid_us: t.elapsed().as_micros() as u64, scale, dropped })
+        Ok(PreparedPair {
+            src_idx,
+            src: src_pts,
+            tgt_idx,
+            tgt: tgt_pts,
+            pyramid,
+            prepare_us,
+            pyramid_us: t.elapsed().as_micros() as u64,
+            scale,
+            dropped,
+            guess: None,
+        })
     }
 }
 
 /// The finite points of a cloud and, when some were dropped, the input index of each kept one. With
 /// `drop` false a non-finite point refuses the cloud, naming the point.
-fn finite_points<'a>(name: &str, points: &'a [[f32; 3]], drop: bool) -> Result<(Points<'a>, Option<Vec<usize>>), RegistrarError> {
+fn finite_points<'a>(
+    name: &str,
+    points: &'a [[f32; 3]],
+    drop: bool,
+) -> Result<(Points<'a>, Option<Vec<usize>>), RegistrarError> {
     let Some(first) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) else {
         return Ok((points.into(), None));
     };
     if !drop {
-        return Err(RegistrarError::InvalidInput(format!("{name}: point {first} has a non-finite coordinate {:?}", points[first])));
+        return Err(RegistrarError::InvalidInput(format!(
+            "{name}: point {first} has a non-finite coordinate {:?}",
+            points[first]
+        )));
     }
     let map: Vec<usize> = (0..points.len()).filter(|&i| points[i].iter().all(|v| v.is_finite())).collect();
     Ok((map.iter().map(|&i| points[i]).collect::<Vec<_>>().into(), Some(map)))
@@ -107,7 +139,10 @@ fn median_spacing(points: &[[f32; 3]]) -> f32 {
         .iter()
         .step_by(step)
         .map(|p| {
-            let nn = tree.query(p).nearest_n::<kiddo::SquaredEuclidean<f32>>(std::num::NonZero::<usize>::MIN.saturating_add(1)).execute();
+            let nn = tree
+                .query(p)
+                .nearest_n::<kiddo::SquaredEuclidean<f32>>(std::num::NonZero::<usize>::MIN.saturating_add(1))
+                .execute();
             nn.get(1).map(|h| h.distance.sqrt()).unwrap_or(0.0)
         })
         .collect();
@@ -121,7 +156,13 @@ fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, Str
 
 /// Checks a cloud of finite points, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
 /// for each, its index in the input (for voxelised clouds: the first input point of its cell).
-fn prepare(name: &str, points: &[[f32; 3]], diag: f32, s: &RegistrarSettings, seed: u64) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
+fn prepare(
+    name: &str,
+    points: &[[f32; 3]],
+    diag: f32,
+    s: &RegistrarSettings,
+    seed: u64,
+) -> Result<(Vec<usize>, Vec<[f32; 3]>), RegistrarError> {
     let bad = |m: String| Err(RegistrarError::InvalidInput(format!("{name}: {m}")));
     // Step 1: basic checks (every point is finite by now).
     if points.len() < 3 {

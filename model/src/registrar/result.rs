@@ -56,8 +56,20 @@ pub struct Registration {
     pub information: Matrix6<f64>,
     /// Points of the source and the target dropped for a non-finite coordinate.
     pub dropped: [usize; 2],
+    /// Where the pose comes from.
+    pub pose_source: PoseSource,
     /// Per-stage times.
     pub timings: Timings,
+}
+
+/// Which candidate pose a registration returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoseSource {
+    /// The learned matcher's correspondences (RANSAC or Kabsch, then ICP when it runs).
+    #[default]
+    Matcher,
+    /// The caller's initial guess refined by ICP: it fitted the clouds better than the matcher's pose.
+    Guess,
 }
 
 impl Registration {

@@ -88,7 +88,11 @@ impl RegistrarSettings {
     pub fn indoor_light() -> Self {
         let dl = 0.05;
         let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
-        let ransac = RansacSettings { max_correspondence_distance: 2.0 * dl as f64, distance_check: Some(2.0 * dl as f64), ..RansacSettings::default() };
+        let ransac = RansacSettings {
+            max_correspondence_distance: 2.0 * dl as f64,
+            distance_check: Some(2.0 * dl as f64),
+            ..RansacSettings::default()
+        };
         Self {
             preset: "indoor_light",
             model: ModelConfig { first_subsampling_dl: dl, ..ModelConfig::default() },
@@ -111,7 +115,11 @@ impl RegistrarSettings {
     /// Outdoor LiDAR scans (KITTI scale): 30 cm voxels, RANSAC 0.3 m with 4-point samples.
     pub fn outdoor_kitti() -> Self {
         let pyramid = PyramidSettings::kitti();
-        let model = ModelConfig { first_subsampling_dl: pyramid.first_subsampling_dl, conv_radius: pyramid.conv_radius, ..ModelConfig::default() };
+        let model = ModelConfig {
+            first_subsampling_dl: pyramid.first_subsampling_dl,
+            conv_radius: pyramid.conv_radius,
+            ..ModelConfig::default()
+        };
         Self {
             preset: "outdoor_kitti",
             model,
@@ -167,8 +175,9 @@ pub fn scene_scale(a: f32, b: f32, s: &RegistrarSettings) -> f32 {
     }
     match (s.object_span, s.lidar_voxel) {
         (Some(span), _) if large < OBJECT_BELOW_M => span / large,
-        (_, Some(cell)) if cell > 0.0 && (s.lidar_always || (small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M)) => s.voxel_size / cell,
+        (_, Some(cell)) if cell > 0.0 && (s.lidar_always || (small > LIDAR_ABOVE_M && large < LIDAR_BELOW_M)) => {
+            s.voxel_size / cell
+        }
         _ => 1.0,
     }
 }
-

@@ -79,7 +79,9 @@ impl Doubt {
     /// or bad settings (reported as errors).
     pub fn from_estimator(e: &RegistrationError) -> Option<Self> {
         match *e {
-            RegistrationError::TooFewCorrespondences { found, required } => Some(Doubt::TooFewCorrespondences { found, required }),
+            RegistrationError::TooFewCorrespondences { found, required } => {
+                Some(Doubt::TooFewCorrespondences { found, required })
+            }
             RegistrationError::NoValidHypothesis => Some(Doubt::NoHypothesis),
             RegistrationError::Degenerate => Some(Doubt::Degenerate),
             _ => None,
@@ -90,11 +92,17 @@ impl Doubt {
 impl std::fmt::Display for Doubt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Doubt::TooFewCorrespondences { found, required } => write!(f, "not registered: {found} correspondences, a pose needs {required}"),
+            Doubt::TooFewCorrespondences { found, required } => {
+                write!(f, "not registered: {found} correspondences, a pose needs {required}")
+            }
             Doubt::NoHypothesis => write!(f, "not registered: no RANSAC hypothesis passed its checks"),
             Doubt::Degenerate => write!(f, "not registered: the correspondences are degenerate"),
             Doubt::WeakSupport { support: s, rule: r } => {
-                write!(f, "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3})", s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction)?;
+                write!(
+                    f,
+                    "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3})",
+                    s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction
+                )?;
                 match s.icp_fitness {
                     Some(fit) => write!(f, ", ICP fitness {fit:.3} (>= {:.3})", r.min_icp_fitness),
                     None => Ok(()),

@@ -80,6 +80,7 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
         doubt: None,
         information: Default::default(),
         dropped: [src.1, tgt.1],
+        from_guess: false,
         timings: Default::default(),
         correspondences,
     }

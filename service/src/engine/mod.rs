@@ -10,7 +10,7 @@ mod slow;
 mod types;
 
 pub use echo::EchoEngine;
-pub use model::{ModelEngine, SHIPPED_PRESET, SHIPPED_WEIGHTS, shipped_weights};
+pub use model::{EMBEDDED_NAME, EMBEDDED_WEIGHTS, ModelEngine, SHIPPED_PRESET, SHIPPED_WEIGHTS};
 pub use slow::SlowEngine;
 pub use types::{EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 
@@ -42,7 +42,12 @@ pub trait CpuStages: Send + Sync {
     fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError>;
 
     /// After the device: the pose from the correspondences `register` returned in [`EngineOutput::matches`].
-    fn finish(&self, input: &RegisterInput<'_>, matches: Option<MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError>;
+    fn finish(
+        &self,
+        input: &RegisterInput<'_>,
+        matches: Option<MatchOutput>,
+        output: &mut RegisterOutput,
+    ) -> Result<(), EngineError>;
 }
 
 /// Builds the engine `config.engine` names: `model` (CoFiNet), `echo` or `slow` (wiring tests).

@@ -4,25 +4,26 @@
 use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
 use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
+use cofinet_model::registrar::{MatchOutput, PoseSource, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
 use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings};
-use std::path::{Path, PathBuf};
+use nalgebra::Matrix4;
+use std::path::PathBuf;
 use std::sync::Arc;
 
-/// The weights the project ships, and the preset they were trained for.
+/// The weights the project ships (`weights/`, float16), compiled into the binary: a copied or installed
+/// service has them without any file.
+pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../../../weights/cofinet-indoor-light-f16.safetensors");
+/// How [`EMBEDDED_WEIGHTS`] are named in logs and in the status.
+pub const EMBEDDED_NAME: &str = "embedded cofinet-indoor-light-f16";
+/// The file in the repository that [`EMBEDDED_WEIGHTS`] hold (float32 beside it).
 pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
-/// Preset of [`SHIPPED_WEIGHTS`].
+/// Preset of the shipped weights.
 pub const SHIPPED_PRESET: &str = "indoor_light";
 
-/// Where the shipped weights are: `$COFINET_WEIGHTS` (when set and not empty), `./weights/...`, or the
-/// source checkout's copy.
-pub fn shipped_weights() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("COFINET_WEIGHTS").filter(|p| !p.is_empty()) {
-        return Some(p.into());
-    }
-    let here = PathBuf::from(SHIPPED_WEIGHTS);
-    let checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(SHIPPED_WEIGHTS);
-    [here, checkout].into_iter().find(|p| p.is_file())
+/// Which weights the engine loads.
+enum Weights {
+    File(PathBuf),
+    Embedded,
 }
 
 /// CoFiNet behind the service.
@@ -40,22 +41,29 @@ struct ModelStages {
 impl ModelEngine {
     /// Picks the device, loads the weights once and keeps them resident.
     pub fn load(config: &Config) -> Result<Self, EngineError> {
-        let (weights, preset) = match &config.weights {
-            Some(w) => (w.clone(), config.preset.clone()),
-            None => {
-                let w = shipped_weights().ok_or_else(|| {
-                    EngineError::Unavailable(format!("no weights: pass --weights FILE (.pth or .safetensors) or set COFINET_WEIGHTS; the shipped file {SHIPPED_WEIGHTS} was not found"))
-                })?;
-                (w, SHIPPED_PRESET.to_string())
-            }
+        // --weights / the config, else $COFINET_WEIGHTS, else the embedded copy.
+        let from_env = std::env::var_os("COFINET_WEIGHTS").filter(|p| !p.is_empty()).map(PathBuf::from);
+        let (weights, preset) = match (&config.weights, from_env) {
+            (Some(w), _) => (Weights::File(w.clone()), config.preset.clone()),
+            (None, Some(w)) => (Weights::File(w), config.preset.clone()),
+            (None, None) => (Weights::Embedded, SHIPPED_PRESET.to_string()),
         };
-        let settings = RegistrarSettings::preset(&preset)
-            .ok_or_else(|| EngineError::Unavailable(format!("unknown preset {preset:?} (indoor_3dmatch, indoor_light, outdoor_kitti)")))?;
+        let settings = RegistrarSettings::preset(&preset).ok_or_else(|| {
+            EngineError::Unavailable(format!("unknown preset {preset:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"))
+        })?;
         let choice: DeviceChoice = config.device.parse().map_err(|e| EngineError::Unavailable(format!("{e}")))?;
         let device = select(choice).map_err(|e| EngineError::Unavailable(e.to_string()))?;
-        let registrar = Registrar::new(settings.clone(), &weights, &device.device).map_err(|e| EngineError::Unavailable(e.to_string()))?;
-        tracing::info!(weights = %weights.display(), preset = %preset, device = %device.description, "model engine ready");
-        let info = EngineInfo { name: "model".into(), device: device.description, weights: format!("{} ({preset})", weights.display()) };
+        let (registrar, name) = match &weights {
+            Weights::File(path) => (Registrar::new(settings.clone(), path, &device.device), path.display().to_string()),
+            Weights::Embedded => (
+                Registrar::from_safetensors_bytes(settings.clone(), EMBEDDED_WEIGHTS, EMBEDDED_NAME, &device.device),
+                EMBEDDED_NAME.to_string(),
+            ),
+        };
+        let registrar = registrar.map_err(|e| EngineError::Unavailable(e.to_string()))?;
+        tracing::info!(weights = %name, preset = %preset, device = %device.description, "model engine ready");
+        let info =
+            EngineInfo { name: "model".into(), device: device.description, weights: format!("{name} ({preset})") };
         Ok(Self { registrar, stages: Arc::new(ModelStages { settings }), info })
     }
 }
@@ -107,13 +115,24 @@ impl ModelStages {
 impl CpuStages for ModelStages {
     fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError> {
         let s = self.settings_for(&input.options)?;
-        s.prepare(input.src, input.tgt).map_err(rejected)
+        let prepared = s.prepare(input.src, input.tgt).map_err(rejected)?;
+        Ok(match input.options.guess {
+            Some(g) => prepared.with_guess(&Matrix4::from_row_slice(&g)),
+            None => prepared,
+        })
     }
 
-    fn finish(&self, input: &RegisterInput<'_>, matches: Option<MatchOutput>, output: &mut RegisterOutput) -> Result<(), EngineError> {
+    fn finish(
+        &self,
+        input: &RegisterInput<'_>,
+        matches: Option<MatchOutput>,
+        output: &mut RegisterOutput,
+    ) -> Result<(), EngineError> {
         let s = self.settings_for(&input.options)?;
         let prepared = prepared(input)?;
-        let matches = matches.ok_or_else(|| EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id)))?;
+        let matches = matches.ok_or_else(|| {
+            EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id))
+        })?;
         let t = std::time::Instant::now();
         // RANSAC, then ICP when the preset or the request asks for it.
         let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
@@ -131,7 +150,14 @@ impl CpuStages for ModelStages {
         output.doubt = reg.verdict.doubt().map(ToString::to_string);
         output.information = std::array::from_fn(|i| std::array::from_fn(|j| reg.information[(i, j)]));
         output.dropped = reg.dropped.map(|n| u32::try_from(n).unwrap_or(u32::MAX));
-        tracing::debug!(job = input.job_id, request = input.request_id, confident = output.confident, inliers = reg.inliers, "pose estimated");
+        output.from_guess = reg.pose_source == PoseSource::Guess;
+        tracing::debug!(
+            job = input.job_id,
+            request = input.request_id,
+            confident = output.confident,
+            inliers = reg.inliers,
+            "pose estimated"
+        );
         output.timings.ransac = t.elapsed().as_micros() as u64;
         output.correspondences = reg
             .correspondences
@@ -154,7 +180,8 @@ impl Engine for ModelEngine {
 
     fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
         // Direct callers (no pipeline) get the CPU stages run here, before and after.
-        let local: Option<PreparedPair> = if input.prepared.is_none() { Some(self.stages.prepare(input)?) } else { None };
+        let local: Option<PreparedPair> =
+            if input.prepared.is_none() { Some(self.stages.prepare(input)?) } else { None };
         let input = RegisterInput { prepared: input.prepared.or(local.as_ref()), ..*input };
         let prepared = prepared(&input)?;
         let m = self.registrar.run_network(prepared).map_err(rejected)?;

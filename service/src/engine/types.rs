@@ -55,6 +55,8 @@ pub struct RegisterOutput {
     pub information: [[f64; 6]; 6],
     /// Source and target points dropped for a non-finite coordinate.
     pub dropped: [u32; 2],
+    /// The transform is the request's guess refined by ICP (it fitted better than the matcher's pose).
+    pub from_guess: bool,
     /// Per-stage wall times (the pipeline sets `total`).
     pub timings: StageTimings,
     /// Correspondences, returned when the request asked for them.

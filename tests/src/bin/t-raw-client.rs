@@ -20,7 +20,9 @@ fn run(seed: u64, count: u64) -> Result<(), String> {
     let payload: Vec<f32> = p.src.iter().chain(&p.tgt).flatten().copied().collect();
     let (n_src, n_tgt) = (p.src.len() as u32, p.tgt.len() as u32);
     for id in 1..=count {
-        let r = client.register_raw(RequestHeader::new(id, n_src, n_tgt), &payload).map_err(|e| format!("request {id}: {e}"))?;
+        let r = client
+            .register_raw(RequestHeader::new(id, n_src, n_tgt), &payload)
+            .map_err(|e| format!("request {id}: {e}"))?;
         println!("{}", serde_json::json!({ "request_id": r.request_id, "transform": r.transform }));
     }
     Ok(())

@@ -1,20 +1,27 @@
 //! `cofinet train` and `cofinet eval`.
 
 use clap::{Parser, Subcommand};
-use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
-use cofinet_train::data::{CropSettings, CropSource, FolderSource, cloud_name, distinct_clouds, read_entries, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource, TrainPair};
 use cofinet_model::CoFiNet;
-use cofinet_train::error::TrainError;
-use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_model::registrar::RegistrarSettings;
 use cofinet_train::augment::prepare_pair;
+use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
+use cofinet_train::data::{
+    CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource,
+    TrainPair, cloud_name, distinct_clouds, read_entries,
+};
+use cofinet_train::error::TrainError;
+use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
 use cofinet_train::{Trainer, checkpoint, run};
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "cofinet", version, about = "Train and evaluate the CoFiNet point-cloud registration network on the CPU")]
+#[command(
+    name = "cofinet",
+    version,
+    about = "Train and evaluate the CoFiNet point-cloud registration network on the CPU"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -69,7 +76,6 @@ struct ExportArgs {
     f16: bool,
 }
 
-
 /// Where pairs come from (training, and `cofinet pairs`).
 #[derive(clap::Args, Debug)]
 struct SourceArgs {
@@ -108,7 +114,13 @@ impl SourceArgs {
     fn spec(&self, stored: Option<&SourceSpec>) -> SourceSpec {
         match (self.source, stored) {
             (None, Some(s)) => s.clone(),
-            (kind, _) => SourceSpec { kind: kind.unwrap_or(SourceKind::Synthetic), data: self.data.clone(), kinds: self.kinds.clone(), sequences: self.sequences.clone(), info: self.info.clone() },
+            (kind, _) => SourceSpec {
+                kind: kind.unwrap_or(SourceKind::Synthetic),
+                data: self.data.clone(),
+                kinds: self.kinds.clone(),
+                sequences: self.sequences.clone(),
+                info: self.info.clone(),
+            },
         }
     }
 
@@ -279,7 +291,18 @@ fn apply_flags(cfg: &mut TrainConfig, a: &TrainArgs) {
     macro_rules! set {
         ($($f:ident),*) => { $( if let Some(v) = a.$f { cfg.$f = v; } )* };
     }
-    set!(steps, voxel, max_points, corr_sel, lr, steps_per_epoch, checkpoint_every, validate_every, validate_pairs, seed);
+    set!(
+        steps,
+        voxel,
+        max_points,
+        corr_sel,
+        lr,
+        steps_per_epoch,
+        checkpoint_every,
+        validate_every,
+        validate_pairs,
+        seed
+    );
     a.pairs.apply(cfg);
 }
 
@@ -293,18 +316,26 @@ fn range_arg<T: std::str::FromStr>(s: &str) -> Result<[T; 2], String> {
 }
 
 fn source_for(a: &SourceSpec, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, TrainError> {
-    let need_dir = || a.data.clone().ok_or_else(|| TrainError::Config("--data DIR is required for this --source".into()));
+    let need_dir =
+        || a.data.clone().ok_or_else(|| TrainError::Config("--data DIR is required for this --source".into()));
     Ok(match a.kind {
         SourceKind::Synthetic => Box::new(synthetic(cfg)),
         SourceKind::Folder => Box::new(FolderSource::open(&need_dir()?, &a.kinds, cfg.voxel)?),
         SourceKind::Kitti => Box::new(KittiSource::open(&need_dir()?, &a.sequences, cfg.voxel)?),
         SourceKind::List => {
-            let info = a.info.as_ref().ok_or_else(|| TrainError::Config("--source list needs --info PAIRS.pkl (e.g. configs/indoor/train_info.pkl)".into()))?;
+            let info = a.info.as_ref().ok_or_else(|| {
+                TrainError::Config("--source list needs --info PAIRS.pkl (e.g. configs/indoor/train_info.pkl)".into())
+            })?;
             Box::new(ListSource::open(&need_dir()?, info, cfg.voxel, 0.3)?)
         }
-        SourceKind::Crops => Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?),
+        SourceKind::Crops => {
+            Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?)
+        }
         SourceKind::Mixed => Box::new(MixedSource {
-            sources: vec![Box::new(synthetic(cfg)), Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?)],
+            sources: vec![
+                Box::new(synthetic(cfg)),
+                Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?),
+            ],
         }),
     })
 }
@@ -312,11 +343,18 @@ fn source_for(a: &SourceSpec, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, 
 /// The clouds crops are cut from (see `TrainConfig::crop_hold_out`).
 fn crop_clouds(dir: &Path, kinds: &[String], cfg: &TrainConfig) -> Result<Vec<(String, Vec<[f32; 3]>)>, TrainError> {
     Ok(match &cfg.crop_hold_out {
-        None => FolderSource::open(dir, kinds, cfg.voxel)?.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect(),
+        None => {
+            FolderSource::open(dir, kinds, cfg.voxel)?.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect()
+        }
         Some(held) => {
             let clouds = distinct_clouds(dir, kinds, cfg.voxel, held)?;
             let names: Vec<&str> = clouds.iter().map(|c| c.0.as_str()).collect();
-            eprintln!("crops from {} clouds ({}); held out: {}", clouds.len(), names.join(", "), if held.is_empty() { "none".into() } else { held.join(", ") });
+            eprintln!(
+                "crops from {} clouds ({}); held out: {}",
+                clouds.len(),
+                names.join(", "),
+                if held.is_empty() { "none".into() } else { held.join(", ") }
+            );
             clouds
         }
     })
@@ -383,10 +421,23 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
         (None, Some(w)) => checkpoint::warm_start(w, cfg, checkpoint::step_for_weights(w).unwrap_or(0), source)?,
         (None, None) => Trainer::new(cfg, source)?,
     };
-    eprintln!("training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})", trainer.step(), trainer.cfg.steps, trainer.cfg.voxel, trainer.cfg.max_points, trainer.cfg.corr_sel, trainer.cfg.model.patch_size);
+    eprintln!(
+        "training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})",
+        trainer.step(),
+        trainer.cfg.steps,
+        trainer.cfg.voxel,
+        trainer.cfg.max_points,
+        trainer.cfg.corr_sel,
+        trainer.cfg.model.patch_size
+    );
     // Step 3: run and report.
     let s = run::run(&mut trainer, &a.out, &val, a.quiet)?;
-    println!("steps: {}  {:.2} s/step ({:.3} steps/s, incl. data, checkpoints, validation)", s.steps, s.secs_per_step, 1.0 / s.secs_per_step.max(1e-9));
+    println!(
+        "steps: {}  {:.2} s/step ({:.3} steps/s, incl. data, checkpoints, validation)",
+        s.steps,
+        s.secs_per_step,
+        1.0 / s.secs_per_step.max(1e-9)
+    );
     println!("peak memory: {}", s.peak_mib.map(|m| format!("{m:.0} MiB")).unwrap_or("unknown".into()));
     println!("loss: first 20 steps {:.4} -> last 20 steps {:.4}", s.first_loss, s.last_loss);
     if let Some(v) = &s.validation {
@@ -402,7 +453,9 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
 fn eval(a: EvalArgs) -> Result<(), TrainError> {
     let mut settings = settings_for(&a.weights, a.ransac_iters);
     if let Some(name) = &a.preset {
-        let mut p = RegistrarSettings::preset(name).ok_or_else(|| TrainError::Config(format!("unknown preset {name:?} (indoor_3dmatch, indoor_light, outdoor_kitti)")))?;
+        let mut p = RegistrarSettings::preset(name).ok_or_else(|| {
+            TrainError::Config(format!("unknown preset {name:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"))
+        })?;
         // The metrics need the correspondences; RANSAC iterations as asked.
         p.return_correspondences = true;
         if let (Some(n), Some(r)) = (a.ransac_iters, p.ransac.as_mut()) {
@@ -429,7 +482,11 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
             .collect();
         pairs.retain(|p| names.contains(&p.name));
         if pairs.is_empty() {
-            return Err(TrainError::Config(format!("no pair of {} is made only of the clouds {}", a.pairs.display(), clouds.join(", "))));
+            return Err(TrainError::Config(format!(
+                "no pair of {} is made only of the clouds {}",
+                a.pairs.display(),
+                clouds.join(", ")
+            )));
         }
     }
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
@@ -449,7 +506,8 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
 fn export(a: ExportArgs) -> Result<(), TrainError> {
     // Step 1: the architecture (from the JSON next to the weights, else the 3DMatch model) and the weights.
     let settings = settings_for(&a.weights, None);
-    let model = cofinet_model::checkpoint::load(CoFiNet::new(&settings.model, 0, &burn::prelude::Device::flex()), &a.weights)?;
+    let model =
+        cofinet_model::checkpoint::load(CoFiNet::new(&settings.model, 0, &burn::prelude::Device::flex()), &a.weights)?;
     // Step 2: write, then carry the training JSON along (naming the new file).
     if a.f16 {
         cofinet_model::checkpoint::save_safetensors_f16(&model, &a.out)?;
@@ -458,10 +516,12 @@ fn export(a: ExportArgs) -> Result<(), TrainError> {
     }
     let json = a.weights.with_extension("json");
     if let Ok(text) = std::fs::read_to_string(&json) {
-        let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| TrainError::Config(format!("{}: {e}", json.display())))?;
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| TrainError::Config(format!("{}: {e}", json.display())))?;
         v["weights"] = a.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().into();
         let out_json = a.out.with_extension("json");
-        std::fs::write(&out_json, serde_json::to_string_pretty(&v).unwrap_or_default()).map_err(|e| TrainError::Config(format!("{}: {e}", out_json.display())))?;
+        std::fs::write(&out_json, serde_json::to_string_pretty(&v).unwrap_or_default())
+            .map_err(|e| TrainError::Config(format!("{}: {e}", out_json.display())))?;
     }
     let bytes = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
     println!("wrote {} ({}, {:.1} MB)", a.out.display(), if a.f16 { "float16" } else { "float32" }, bytes as f64 / 1e6);
@@ -473,7 +533,13 @@ fn plot(a: PlotArgs) -> Result<(), TrainError> {
     cofinet_train::log::plot_losses(&losses, &a.out, a.window)?;
     let max = losses.iter().map(|p| p.1).filter(|v| v.is_finite()).fold(0.0f32, f32::max);
     let last = losses.last().map_or(0, |p| p.0);
-    println!("wrote {} ({} steps, axes labelled: x steps 0 to {last}, y loss 0 to {:.2}; light: per step, dark: mean of {})", a.out.display(), losses.len(), 1.05 * max, a.window);
+    println!(
+        "wrote {} ({} steps, axes labelled: x steps 0 to {last}, y loss 0 to {:.2}; light: per step, dark: mean of {})",
+        a.out.display(),
+        losses.len(),
+        1.05 * max,
+        a.window
+    );
     Ok(())
 }
 
@@ -484,7 +550,15 @@ fn pairs(a: PairsArgs) -> Result<(), TrainError> {
     let source = source_for(&a.pairs.spec(None), &cfg)?;
     eprintln!("data: {}", source.describe());
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(a.seed);
-    let names = cofinet_train::calibrate::write_pairs(source.as_ref(), 0, a.count, "indoor-rgbd", 1.5 * cfg.voxel as f64, &a.out, |p| prepare_pair(&p, &cfg, &mut rng))?;
+    let names = cofinet_train::calibrate::write_pairs(
+        source.as_ref(),
+        0,
+        a.count,
+        "indoor-rgbd",
+        1.5 * cfg.voxel as f64,
+        &a.out,
+        |p| prepare_pair(&p, &cfg, &mut rng),
+    )?;
     println!("{} pairs written to {}", names.len(), a.out.join("pairs.json").display());
     Ok(())
 }
@@ -515,7 +589,14 @@ fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
     let line = |name: &str, s: &cofinet_train::calibrate::Scored| {
         println!(
             "{name:<9} inliers >= {:<4} fraction >= {:<5} ICP fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
-            s.min_inliers, s.min_inlier_fraction, s.min_icp_fitness, s.flagged, s.right, s.registered, s.precision(), s.recall()
+            s.min_inliers,
+            s.min_inlier_fraction,
+            s.min_icp_fitness,
+            s.flagged,
+            s.right,
+            s.registered,
+            s.precision(),
+            s.recall()
         )
     };
     line("current", &now);

@@ -81,7 +81,13 @@ impl PairSource for CropSource {
     }
 
     fn describe(&self) -> String {
-        format!("crops of {} scans (endless, radius {} m, centres {}-{} radii apart)", self.clouds.len(), self.settings.radius, self.settings.offset.0, self.settings.offset.1)
+        format!(
+            "crops of {} scans (endless, radius {} m, centres {}-{} radii apart)",
+            self.clouds.len(),
+            self.settings.radius,
+            self.settings.offset.0,
+            self.settings.offset.1
+        )
     }
 }
 
@@ -92,8 +98,11 @@ mod tests {
 
     #[test]
     fn crops_overlap_under_their_ground_truth() {
-        let cloud: Vec<[f32; 3]> = (0..40_000).map(|i| [(i % 200) as f32 * 0.02, (i / 200) as f32 * 0.02, 0.0]).collect();
-        let src = CropSource::new(vec![("plane".into(), cloud)], CropSettings { radius: 1.0, ..CropSettings::default() }, 3).expect("source");
+        let cloud: Vec<[f32; 3]> =
+            (0..40_000).map(|i| [(i % 200) as f32 * 0.02, (i / 200) as f32 * 0.02, 0.0]).collect();
+        let src =
+            CropSource::new(vec![("plane".into(), cloud)], CropSettings { radius: 1.0, ..CropSettings::default() }, 3)
+                .expect("source");
         let a = src.pair(5).expect("pair");
         assert_eq!(a, src.pair(5).expect("pair"));
         let corr = ground_truth_correspondences(&a.src, &a.tgt, &a.gt, 0.005).expect("tree");
@@ -103,9 +112,15 @@ mod tests {
     #[test]
     fn farther_centres_give_lower_overlap() {
         // On a plane, discs of radius 1 with centres d apart overlap by about 1 - 0.64 d (area) for small d.
-        let cloud: Vec<[f32; 3]> = (0..40_000).map(|i| [(i % 200) as f32 * 0.02, (i / 200) as f32 * 0.02, 0.0]).collect();
+        let cloud: Vec<[f32; 3]> =
+            (0..40_000).map(|i| [(i % 200) as f32 * 0.02, (i / 200) as f32 * 0.02, 0.0]).collect();
         let overlap = |offset: (f32, f32)| {
-            let src = CropSource::new(vec![("plane".into(), cloud.clone())], CropSettings { radius: 1.0, offset, min_points: 100, ..CropSettings::default() }, 3).expect("source");
+            let src = CropSource::new(
+                vec![("plane".into(), cloud.clone())],
+                CropSettings { radius: 1.0, offset, min_points: 100, ..CropSettings::default() },
+                3,
+            )
+            .expect("source");
             let (mut hit, mut all) = (0, 0);
             for i in 0..10 {
                 let p = src.pair(i).expect("pair");

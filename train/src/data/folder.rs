@@ -53,7 +53,8 @@ pub fn read_cloud(path: &Path, voxel: f32) -> Result<Vec<[f32; 3]>, DataError> {
 
 /// As [`read_cloud`], the voxel chosen from the raw points.
 fn read_cloud_with(path: &Path, voxel: &impl Fn(&[[f32; 3]]) -> f32) -> Result<Vec<[f32; 3]>, DataError> {
-    let pts = cofinet::io::read_points(path).map_err(|e| DataError::File { path: path.to_path_buf(), message: e.to_string() })?;
+    let pts = cofinet::io::read_points(path)
+        .map_err(|e| DataError::File { path: path.to_path_buf(), message: e.to_string() })?;
     let v = voxel(&pts);
     Ok(if v > 0.0 { grid_subsample(&pts, v) } else { pts })
 }
@@ -86,7 +87,11 @@ pub fn read_benchmark_layout(dir: &Path) -> Result<Vec<FolderPair>, DataError> {
     for (scene, log) in logs {
         let records = cofinet::io::read_gt_log(&log).map_err(|e| file(&log, e.to_string()))?;
         // Fragments sit in the scene folder, or next to gt.log.
-        let frag_dir = if dir.join(&scene).is_dir() { scene.clone() } else { log.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default() };
+        let frag_dir = if dir.join(&scene).is_dir() {
+            scene.clone()
+        } else {
+            log.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+        };
         for r in records {
             let t = r.transform;
             pairs.push(FolderPair {
@@ -109,7 +114,10 @@ pub fn read_entries(dir: &Path, kinds: &[String]) -> Result<Vec<FolderPair>, Dat
     } else {
         let all = read_benchmark_layout(dir)?;
         if all.is_empty() {
-            return Err(DataError::Empty(format!("{}: neither a pairs.json nor a 3DMatch benchmark layout (scene folders with gt.log)", dir.display())));
+            return Err(DataError::Empty(format!(
+                "{}: neither a pairs.json nor a 3DMatch benchmark layout (scene folders with gt.log)",
+                dir.display()
+            )));
         }
         all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect()
     };
@@ -127,7 +135,12 @@ pub fn cloud_name(path: &str) -> String {
 /// The distinct clouds (sources and targets) of a folder's pairs, voxelised, in first-seen order, except the
 /// ones named in `hold_out` (see [`cloud_name`]); every held-out name must name a cloud of the folder, so a
 /// typo cannot leak a cloud into training.
-pub fn distinct_clouds(dir: &Path, kinds: &[String], voxel: f32, hold_out: &[String]) -> Result<Vec<(String, Vec<[f32; 3]>)>, DataError> {
+pub fn distinct_clouds(
+    dir: &Path,
+    kinds: &[String],
+    voxel: f32,
+    hold_out: &[String],
+) -> Result<Vec<(String, Vec<[f32; 3]>)>, DataError> {
     let entries = read_entries(dir, kinds)?;
     let mut paths: Vec<&str> = Vec::new();
     for e in &entries {
@@ -139,7 +152,11 @@ pub fn distinct_clouds(dir: &Path, kinds: &[String], voxel: f32, hold_out: &[Str
     }
     if let Some(unknown) = hold_out.iter().find(|h| !paths.iter().any(|p| cloud_name(p) == **h)) {
         let names: Vec<String> = paths.iter().map(|p| cloud_name(p)).collect();
-        return Err(DataError::Empty(format!("held-out cloud '{unknown}' is not a cloud of {} (clouds: {})", dir.display(), names.join(", "))));
+        return Err(DataError::Empty(format!(
+            "held-out cloud '{unknown}' is not a cloud of {} (clouds: {})",
+            dir.display(),
+            names.join(", ")
+        )));
     }
     let kept: Vec<&str> = paths.into_iter().filter(|p| !hold_out.contains(&cloud_name(p))).collect();
     if kept.is_empty() {
@@ -160,7 +177,14 @@ impl FolderSource {
         let entries = read_entries(dir, kinds)?;
         let pairs = entries
             .iter()
-            .map(|e| Ok(TrainPair { name: e.name.clone(), src: read_cloud_with(&dir.join(&e.src), &voxel)?, tgt: read_cloud_with(&dir.join(&e.tgt), &voxel)?, gt: e.gt() }))
+            .map(|e| {
+                Ok(TrainPair {
+                    name: e.name.clone(),
+                    src: read_cloud_with(&dir.join(&e.src), &voxel)?,
+                    tgt: read_cloud_with(&dir.join(&e.tgt), &voxel)?,
+                    gt: e.gt(),
+                })
+            })
             .collect::<Result<Vec<_>, DataError>>()?;
         Ok(Self { dir: dir.to_path_buf(), pairs })
     }
@@ -205,7 +229,11 @@ mod tests {
         write_ply(scene.join("cloud_bin_1.ply"), &b, PlyFormat::BinaryLittleEndian).expect("ply 1");
         let mut t = Matrix4::identity();
         t[(0, 3)] = -1.0;
-        write_gt_log(root.join("7-scenes-demo-evalution/gt.log"), &[GtLogEntry { first: 0, second: 1, n_fragments: 2, transform: t }]).expect("gt.log");
+        write_gt_log(
+            root.join("7-scenes-demo-evalution/gt.log"),
+            &[GtLogEntry { first: 0, second: 1, n_fragments: 2, transform: t }],
+        )
+        .expect("gt.log");
         let source = FolderSource::open(&root, &["indoor-rgbd".to_string()], 0.0).expect("benchmark layout");
         let p = &source.pairs()[0];
         assert_eq!(source.pairs().len(), 1);
@@ -229,8 +257,14 @@ mod tests {
             write_ply(dir.join(format!("{name}.ply")), &pts, PlyFormat::BinaryLittleEndian).expect("ply");
         }
         let id = "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]";
-        let entry = |n: &str, s: &str, t: &str| format!(r#"{{"name":"{n}","src":"{s}.ply","tgt":"{t}.ply","T_src_to_tgt":{id},"kind":"indoor-rgbd"}}"#);
-        std::fs::write(dir.join("pairs.json"), format!("[{},{},{}]", entry("ab", "a", "b"), entry("cb", "c", "b"), entry("ca", "c", "a"))).expect("pairs.json");
+        let entry = |n: &str, s: &str, t: &str| {
+            format!(r#"{{"name":"{n}","src":"{s}.ply","tgt":"{t}.ply","T_src_to_tgt":{id},"kind":"indoor-rgbd"}}"#)
+        };
+        std::fs::write(
+            dir.join("pairs.json"),
+            format!("[{},{},{}]", entry("ab", "a", "b"), entry("cb", "c", "b"), entry("ca", "c", "a")),
+        )
+        .expect("pairs.json");
         let names = |held: &[&str]| -> Vec<String> {
             let held: Vec<String> = held.iter().map(|s| s.to_string()).collect();
             distinct_clouds(&dir, &[], 0.0, &held).expect("clouds").into_iter().map(|c| c.0).collect()

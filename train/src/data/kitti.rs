@@ -34,7 +34,17 @@ pub struct KittiSource {
 
 /// Parses twelve numbers as a 3x4 row-major rigid transform, completed to 4x4.
 fn transform_3x4(values: &[f64]) -> Option<Matrix4<f64>> {
-    (values.len() == 12).then(|| Matrix4::from_fn(|r, c| if r < 3 { values[r * 4 + c] } else if c == 3 { 1.0 } else { 0.0 }))
+    (values.len() == 12).then(|| {
+        Matrix4::from_fn(|r, c| {
+            if r < 3 {
+                values[r * 4 + c]
+            } else if c == 3 {
+                1.0
+            } else {
+                0.0
+            }
+        })
+    })
 }
 
 fn numbers(line: &str) -> Result<Vec<f64>, String> {
@@ -71,9 +81,18 @@ fn pairs_of(sequence: &str, poses: &[Matrix4<f64>], velo_to_cam: &Matrix4<f64>, 
     let mut out = Vec::new();
     let mut i = 0;
     while i < poses.len() {
-        let Some(j) = (i + 1..poses.len()).find(|&j| (position(&poses[j]) - position(&poses[i])).norm() >= min_distance) else { break };
+        let Some(j) =
+            (i + 1..poses.len()).find(|&j| (position(&poses[j]) - position(&poses[i])).norm() >= min_distance)
+        else {
+            break;
+        };
         if let Some(inv_tgt) = poses[j].try_inverse() {
-            out.push(KittiPair { sequence: sequence.to_string(), src: i, tgt: j, gt: cam_to_velo * inv_tgt * poses[i] * velo_to_cam });
+            out.push(KittiPair {
+                sequence: sequence.to_string(),
+                src: i,
+                tgt: j,
+                gt: cam_to_velo * inv_tgt * poses[i] * velo_to_cam,
+            });
         }
         // The next pair starts at the target, so pairs do not repeat scans densely.
         i = j;
@@ -92,14 +111,18 @@ impl KittiSource {
             pairs.extend(pairs_of(seq, &poses, &tr, MIN_PAIR_DISTANCE_M));
         }
         if pairs.is_empty() {
-            return Err(DataError::Empty(format!("{}: no scan pair {MIN_PAIR_DISTANCE_M} m apart in sequences {sequences:?}", root.display())));
+            return Err(DataError::Empty(format!(
+                "{}: no scan pair {MIN_PAIR_DISTANCE_M} m apart in sequences {sequences:?}",
+                root.display()
+            )));
         }
         Ok(Self { root: root.to_path_buf(), voxel, pairs })
     }
 
     fn scan(&self, sequence: &str, index: usize) -> Result<Vec<[f32; 3]>, DataError> {
         let path = self.root.join("sequences").join(sequence).join("velodyne").join(format!("{index:06}.bin"));
-        let pts = cofinet::io::read_kitti_bin(&path).map_err(|e| DataError::File { path: path.clone(), message: e.to_string() })?;
+        let pts = cofinet::io::read_kitti_bin(&path)
+            .map_err(|e| DataError::File { path: path.clone(), message: e.to_string() })?;
         Ok(if self.voxel > 0.0 { grid_subsample(&pts, self.voxel) } else { pts })
     }
 }
@@ -126,7 +149,11 @@ mod tests {
     use cofinet::geometry::se3::apply_all;
 
     fn row_3x4(m: &Matrix4<f64>) -> String {
-        (0..3).flat_map(|r| (0..4).map(move |c| (r, c))).map(|(r, c)| format!("{:.9}", m[(r, c)])).collect::<Vec<_>>().join(" ")
+        (0..3)
+            .flat_map(|r| (0..4).map(move |c| (r, c)))
+            .map(|(r, c)| format!("{:.9}", m[(r, c)]))
+            .collect::<Vec<_>>()
+            .join(" ")
     }
 
     /// A drive of four scans 0, 6, 12 and 18 m along the camera's z axis, all of one static scene: pairs are
@@ -139,17 +166,37 @@ mod tests {
         std::fs::create_dir_all(root.join("poses")).expect("dirs");
         // Velodyne -> camera: x_cam = -y_velo, y_cam = -z_velo, z_cam = x_velo, plus an offset.
         let tr = Matrix4::new(0.0, -1.0, 0.0, 0.1, 0.0, 0.0, -1.0, -0.2, 1.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0);
-        std::fs::write(seq.join("calib.txt"), format!("P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: {}\n", row_3x4(&tr))).expect("calib");
+        std::fs::write(seq.join("calib.txt"), format!("P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: {}\n", row_3x4(&tr)))
+            .expect("calib");
         let poses: Vec<Matrix4<f64>> = [0.0f64, 6.0, 12.0, 18.0]
             .iter()
             .map(|&z| {
                 let yaw = z / 40.0;
-                Matrix4::new(yaw.cos(), 0.0, yaw.sin(), 0.5 * z, 0.0, 1.0, 0.0, 0.0, -yaw.sin(), 0.0, yaw.cos(), z, 0.0, 0.0, 0.0, 1.0)
+                Matrix4::new(
+                    yaw.cos(),
+                    0.0,
+                    yaw.sin(),
+                    0.5 * z,
+                    0.0,
+                    1.0,
+                    0.0,
+                    0.0,
+                    -yaw.sin(),
+                    0.0,
+                    yaw.cos(),
+                    z,
+                    0.0,
+                    0.0,
+                    0.0,
+                    1.0,
+                )
             })
             .collect();
-        std::fs::write(root.join("poses/00.txt"), poses.iter().map(row_3x4).collect::<Vec<_>>().join("\n")).expect("poses");
+        std::fs::write(root.join("poses/00.txt"), poses.iter().map(row_3x4).collect::<Vec<_>>().join("\n"))
+            .expect("poses");
         // The world scene, seen from each scan's velodyne frame: x_velo = Tr^-1 P^-1 x_world.
-        let world: Vec<[f32; 3]> = (0..200).map(|i| [(i % 20) as f32 - 10.0, (i / 20) as f32 * 0.5, 8.0 + (i % 7) as f32]).collect();
+        let world: Vec<[f32; 3]> =
+            (0..200).map(|i| [(i % 20) as f32 - 10.0, (i / 20) as f32 * 0.5, 8.0 + (i % 7) as f32]).collect();
         let tr_inv = tr.try_inverse().expect("invertible");
         for (k, p) in poses.iter().enumerate() {
             let to_velo = tr_inv * p.try_inverse().expect("invertible");
@@ -166,7 +213,9 @@ mod tests {
             }
         }
         // A missing poses file is a typed error naming it.
-        assert!(KittiSource::open(&root, &["01".to_string()], 0.0).expect_err("missing").to_string().contains("01.txt"));
+        assert!(
+            KittiSource::open(&root, &["01".to_string()], 0.0).expect_err("missing").to_string().contains("01.txt")
+        );
         std::fs::remove_dir_all(&root).ok();
     }
 }

@@ -33,7 +33,10 @@ impl ListSource {
         };
         let probe = root.join(&first.src);
         if !probe.is_file() {
-            return Err(DataError::File { path: probe, message: format!("the first fragment of {} is not under --data {}", list.display(), root.display()) });
+            return Err(DataError::File {
+                path: probe,
+                message: format!("the first fragment of {} is not under --data {}", list.display(), root.display()),
+            });
         }
         Ok(Self { root: root.to_path_buf(), list: list.to_path_buf(), pairs, voxel })
     }
@@ -52,7 +55,11 @@ impl PairSource for ListSource {
     fn pair(&self, index: u64) -> Result<TrainPair, DataError> {
         let p = &self.pairs[(index % self.pairs.len() as u64) as usize];
         let stem = |s: &str| Path::new(s).file_stem().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-        let scene = Path::new(&p.src).parent().and_then(|d| d.file_name()).map(|d| d.to_string_lossy().into_owned()).unwrap_or_default();
+        let scene = Path::new(&p.src)
+            .parent()
+            .and_then(|d| d.file_name())
+            .map(|d| d.to_string_lossy().into_owned())
+            .unwrap_or_default();
         Ok(TrainPair {
             name: format!("{scene}_{}_to_{}", stem(&p.src), stem(&p.tgt)),
             src: read_cloud(&self.root.join(&p.src), self.voxel)?,

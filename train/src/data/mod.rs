@@ -9,7 +9,9 @@ mod list;
 mod synthetic;
 
 pub use crops::{CropSettings, CropSource};
-pub use folder::{FolderPair, FolderSource, cloud_name, distinct_clouds, read_benchmark_layout, read_entries, read_pairs_json};
+pub use folder::{
+    FolderPair, FolderSource, cloud_name, distinct_clouds, read_benchmark_layout, read_entries, read_pairs_json,
+};
 pub use kitti::{KittiSource, MIN_PAIR_DISTANCE_M};
 pub use list::ListSource;
 pub use synthetic::SyntheticSource;

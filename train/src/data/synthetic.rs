@@ -32,6 +32,9 @@ impl PairSource for SyntheticSource {
     }
 
     fn describe(&self) -> String {
-        format!("synthetic rooms (endless, seed {}, overlap {}-{})", self.seed, self.settings.overlap_range.0, self.settings.overlap_range.1)
+        format!(
+            "synthetic rooms (endless, seed {}, overlap {}-{})",
+            self.seed, self.settings.overlap_range.0, self.settings.overlap_range.1
+        )
     }
 }

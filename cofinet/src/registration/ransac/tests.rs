@@ -6,16 +6,10 @@ use rand::Rng;
 
 /// Synthetic correspondences: `inlier_fraction` of them map through the ground
 /// truth with ~1 cm Gaussian noise, the rest are uniform in a 3 m box.
-fn scene(
-    n: usize,
-    inlier_fraction: f64,
-    seed: u64,
-) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
+fn scene(n: usize, inlier_fraction: f64, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let gt = random_rigid(&mut rng, 1.0);
-    let point = |rng: &mut ChaCha8Rng| -> [f32; 3] {
-        std::array::from_fn(|_| rng.random_range(0.0f32..3.0))
-    };
+    let point = |rng: &mut ChaCha8Rng| -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0f32..3.0)) };
     let (mut src, mut tgt) = (Vec::new(), Vec::new());
     for i in 0..n {
         let s = point(&mut rng);
@@ -44,15 +38,8 @@ fn recovers_pose_with_90_percent_outliers() {
     let r = ransac(&src, &tgt, &RansacSettings::default()).expect("ransac");
     let rot_err = rotation_angle_deg(&rotation(&r.transform), &rotation(&gt));
     let t_err = (translation(&r.transform) - translation(&gt)).norm();
-    assert!(
-        rot_err < 1.0 && t_err < 0.02,
-        "rot {rot_err} deg, t {t_err} m"
-    );
-    assert!(
-        r.inlier_count >= 450 && r.inlier_count == r.inliers.len(),
-        "{}",
-        r.inlier_count
-    );
+    assert!(rot_err < 1.0 && t_err < 0.02, "rot {rot_err} deg, t {t_err} m");
+    assert!(r.inlier_count >= 450 && r.inlier_count == r.inliers.len(), "{}", r.inlier_count);
     assert!((r.fitness - r.inlier_count as f64 / 5000.0).abs() < 1e-12);
     assert!(r.inlier_rmse > 0.0 && r.inlier_rmse < 0.05);
 }
@@ -60,10 +47,7 @@ fn recovers_pose_with_90_percent_outliers() {
 #[test]
 fn same_seed_same_result() {
     let (src, tgt, _) = scene(2000, 0.2, 2);
-    let s = RansacSettings {
-        max_iterations: 3000,
-        ..RansacSettings::default()
-    };
+    let s = RansacSettings { max_iterations: 3000, ..RansacSettings::default() };
     assert_eq!(ransac(&src, &tgt, &s), ransac(&src, &tgt, &s));
 }
 
@@ -72,14 +56,8 @@ fn thread_count_does_not_change_result() -> Result<(), Box<dyn std::error::Error
     let (src, tgt, _) = scene(2000, 0.2, 3);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     for s in [
-        RansacSettings {
-            max_iterations: 3000,
-            ..RansacSettings::open3d_benchmark()
-        },
-        RansacSettings {
-            batch: 64,
-            ..RansacSettings::default()
-        },
+        RansacSettings { max_iterations: 3000, ..RansacSettings::open3d_benchmark() },
+        RansacSettings { batch: 64, ..RansacSettings::default() },
     ] {
         let single = pool.install(|| ransac(&src, &tgt, &s))?;
         assert_eq!(single, ransac(&src, &tgt, &s)?);
@@ -115,58 +93,29 @@ fn rejects_bad_input() {
     use RegistrationError as E;
     let (src, tgt, _) = scene(10, 1.0, 7);
     let d = RansacSettings::default();
-    assert!(matches!(
-        ransac(&src[..2], &tgt[..2], &d),
-        Err(E::TooFewCorrespondences { .. })
-    ));
-    assert!(matches!(
-        ransac(&src, &tgt[..9], &d),
-        Err(E::LengthMismatch { .. })
-    ));
+    assert!(matches!(ransac(&src[..2], &tgt[..2], &d), Err(E::TooFewCorrespondences { .. })));
+    assert!(matches!(ransac(&src, &tgt[..9], &d), Err(E::LengthMismatch { .. })));
     let mut nan = src.clone();
     nan[3][1] = f32::NAN;
     assert!(matches!(ransac(&nan, &tgt, &d), Err(E::NonFinite)));
     for s in [
-        RansacSettings {
-            sample_size: 2,
-            ..d.clone()
-        },
-        RansacSettings {
-            max_correspondence_distance: f64::NAN,
-            ..d.clone()
-        },
-        RansacSettings {
-            confidence: 1.5,
-            ..d.clone()
-        },
-        RansacSettings {
-            batch: 0,
-            ..d.clone()
-        },
-        RansacSettings {
-            edge_length_ratio: Some(2.0),
-            ..d.clone()
-        },
+        RansacSettings { sample_size: 2, ..d.clone() },
+        RansacSettings { max_correspondence_distance: f64::NAN, ..d.clone() },
+        RansacSettings { confidence: 1.5, ..d.clone() },
+        RansacSettings { batch: 0, ..d.clone() },
+        RansacSettings { edge_length_ratio: Some(2.0), ..d.clone() },
     ] {
         assert!(matches!(ransac(&src, &tgt, &s), Err(E::InvalidSettings(_))));
     }
     // Coincident points: every hypothesis is degenerate.
     let same = vec![[1.0f32; 3]; 10];
-    let s = RansacSettings {
-        max_iterations: 100,
-        ..d
-    };
+    let s = RansacSettings { max_iterations: 100, ..d };
     assert_eq!(ransac(&same, &same, &s), Err(E::NoValidHypothesis));
 }
 
 #[test]
 fn candidate_order_is_count_then_sse_then_index() {
-    let c = |index, count, sse| Candidate {
-        index,
-        count,
-        sse,
-        transform: Matrix4::identity(),
-    };
+    let c = |index, count, sse| Candidate { index, count, sse, transform: Matrix4::identity() };
     assert!(c(5, 10, 1.0).better_than(&c(1, 9, 0.1)));
     assert!(c(5, 10, 0.5).better_than(&c(1, 10, 1.0)));
     assert!(c(1, 10, 0.5).better_than(&c(5, 10, 0.5)));
