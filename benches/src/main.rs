@@ -10,6 +10,7 @@ mod error;
 mod fleet;
 mod latency;
 mod network;
+mod peers;
 mod plot;
 mod producer;
 mod report;
@@ -59,6 +60,17 @@ enum Command {
         #[arg(long)]
         requests: Option<usize>,
     },
+    /// Every pair of PAIRS_DIR (a pairs.json folder, e.g. ../shared/data) through the service and through
+    /// Open3D's FPFH + RANSAC (100,000 iterations at 0.999, and 4,000,000 at 0.9999 unless --quick), side
+    /// by side: registration recall, RRE, RTE, seconds per pair.
+    Peers {
+        /// Folder with pairs.json (name, src, tgt, T_src_to_tgt, kind).
+        pairs_dir: PathBuf,
+        /// A Python with open3d (default: $COFINET_OPEN3D_PYTHON, else a virtual environment under
+        /// ~/.cache/cofinet/open3d-venv, created with pip when missing).
+        #[arg(long)]
+        python: Option<PathBuf>,
+    },
     /// (internal) The service's server loop, for transport/e2e/stages.
     #[command(hide = true)]
     Serve {
@@ -89,6 +101,7 @@ fn main() {
         Command::Network => ("network", network::run(reps.min(3)).map_err(BenchError::Data)),
         Command::Transport => ("transport", transport::run(cli.quick)),
         Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate)),
+        Command::Peers { pairs_dir, python } => ("peers", peers::run(&pairs_dir, python, !cli.quick)),
         Command::Stages { requests } => ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }))),
         Command::Serve { engine, queue_depth, idle_timeout } => {
             return exit(serve::run(&engine, queue_depth, idle_timeout));

@@ -9,8 +9,11 @@ use cofinet_client::{Client, RegisterOptions, StageTimings};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
+/// Reads one stage's time.
+type Field = fn(&StageTimings) -> u64;
+
 /// Stage name and field, in pipeline order.
-const STAGES: [(&str, fn(&StageTimings) -> u64); 11] = [
+const STAGES: [(&str, Field); 11] = [
     ("pyramid (CPU, prepare thread)", |t| t.pyramid),
     ("upload", |t| t.upload),
     ("KPConv encoder", |t| t.encoder),

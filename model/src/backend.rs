@@ -94,9 +94,20 @@ mod tests {
         assert!("tpu".parse::<DeviceChoice>().is_err());
     }
 
+    /// The CPU choice gives a device that computes; in a build without the GPU backend, asking for the GPU
+    /// is an error that says how to get it, and auto falls back to the CPU.
     #[test]
-    fn cpu_always_works_and_auto_falls_back() {
-        assert!(select(DeviceChoice::Cpu).is_ok());
-        assert!(select(DeviceChoice::Auto).is_ok());
+    fn cpu_computes_and_without_the_gpu_feature_auto_falls_back() {
+        use burn::tensor::Tensor;
+        let cpu = select(DeviceChoice::Cpu).expect("the CPU backend is always there");
+        assert!(cpu.description.starts_with("cpu (burn-flex"), "{}", cpu.description);
+        let x = Tensor::<1>::from_floats([1.0, 2.0, 3.0], &cpu.device);
+        assert_eq!(x.sum().into_data().try_into_vec_as::<f32>().expect("f32"), vec![6.0]);
+        if cfg!(not(feature = "gpu")) {
+            let e = select(DeviceChoice::Gpu).expect_err("no GPU backend in this build");
+            assert!(matches!(e, BackendError::GpuNotCompiled) && e.to_string().contains("--features gpu"), "{e}");
+            let auto = select(DeviceChoice::Auto).expect("auto falls back");
+            assert!(auto.description.starts_with("cpu"), "{}", auto.description);
+        }
     }
 }

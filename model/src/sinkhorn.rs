@@ -122,6 +122,42 @@ pub fn fine_log_ot_host(scores: &[f32], k: usize, iters: usize) -> Vec<f32> {
     out
 }
 
+/// Host (CPU inference) version of [`coarse_log_ot`]: scores (n * m, row-major) and the slack score ->
+/// log matrix ((n+1) * (m+1)), shifted by +log(n+m). Scalings in float64 on E = exp(Z - max Z).
+pub fn coarse_log_ot_host(scores: &[f32], n: usize, m: usize, bin_score: f32, iters: usize) -> Vec<f32> {
+    let (w, h) = (m + 1, n + 1);
+    // Step 1: augmented logits and their exponentials, shifted by the maximum for range.
+    let z: Vec<f64> = (0..h)
+        .flat_map(|i| (0..w).map(move |j| if i < n && j < m { scores[i * m + j] as f64 } else { bin_score as f64 }))
+        .collect();
+    let zmax = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let e: Vec<f64> = z.iter().map(|x| (x - zmax).exp()).collect();
+    // Step 2: SuperGlue marginals.
+    let total = (n + m) as f64;
+    let mu: Vec<f64> = (0..h).map(|i| if i < n { 1.0 / total } else { m as f64 / total }).collect();
+    let nu: Vec<f64> = (0..w).map(|j| if j < m { 1.0 / total } else { n as f64 / total }).collect();
+    // Step 3: alternate the scalings.
+    let (mut u, mut v) = (vec![1.0f64; h], vec![1.0f64; w]);
+    for _ in 0..iters {
+        for i in 0..h {
+            let s: f64 = e[i * w..(i + 1) * w].iter().zip(&v).map(|(x, y)| x * y).sum();
+            u[i] = mu[i] / s;
+        }
+        let mut col = vec![0.0f64; w];
+        for i in 0..h {
+            for (c, x) in col.iter_mut().zip(&e[i * w..(i + 1) * w]) {
+                *c += x * u[i];
+            }
+        }
+        for j in 0..w {
+            v[j] = nu[j] / col[j];
+        }
+    }
+    // Step 4: log P + log(n + m).
+    let (lu, lv): (Vec<f64>, Vec<f64>) = (u.iter().map(|x| x.ln()).collect(), v.iter().map(|x| x.ln()).collect());
+    (0..h * w).map(|ij| (z[ij] - zmax + lu[ij / w] + lv[ij % w] + total.ln()) as f32).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -187,40 +223,4 @@ mod tests {
             assert!((s - 1.0).abs() < 1e-4, "column {b} sums to {s}");
         }
     }
-}
-
-/// Host (CPU inference) version of [`coarse_log_ot`]: scores (n * m, row-major) and the slack score ->
-/// log matrix ((n+1) * (m+1)), shifted by +log(n+m). Scalings in float64 on E = exp(Z - max Z).
-pub fn coarse_log_ot_host(scores: &[f32], n: usize, m: usize, bin_score: f32, iters: usize) -> Vec<f32> {
-    let (w, h) = (m + 1, n + 1);
-    // Step 1: augmented logits and their exponentials, shifted by the maximum for range.
-    let z: Vec<f64> = (0..h)
-        .flat_map(|i| (0..w).map(move |j| if i < n && j < m { scores[i * m + j] as f64 } else { bin_score as f64 }))
-        .collect();
-    let zmax = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let e: Vec<f64> = z.iter().map(|x| (x - zmax).exp()).collect();
-    // Step 2: SuperGlue marginals.
-    let total = (n + m) as f64;
-    let mu: Vec<f64> = (0..h).map(|i| if i < n { 1.0 / total } else { m as f64 / total }).collect();
-    let nu: Vec<f64> = (0..w).map(|j| if j < m { 1.0 / total } else { n as f64 / total }).collect();
-    // Step 3: alternate the scalings.
-    let (mut u, mut v) = (vec![1.0f64; h], vec![1.0f64; w]);
-    for _ in 0..iters {
-        for i in 0..h {
-            let s: f64 = e[i * w..(i + 1) * w].iter().zip(&v).map(|(x, y)| x * y).sum();
-            u[i] = mu[i] / s;
-        }
-        let mut col = vec![0.0f64; w];
-        for i in 0..h {
-            for (c, x) in col.iter_mut().zip(&e[i * w..(i + 1) * w]) {
-                *c += x * u[i];
-            }
-        }
-        for j in 0..w {
-            v[j] = nu[j] / col[j];
-        }
-    }
-    // Step 4: log P + log(n + m).
-    let (lu, lv): (Vec<f64>, Vec<f64>) = (u.iter().map(|x| x.ln()).collect(), v.iter().map(|x| x.ln()).collect());
-    (0..h * w).map(|ij| (z[ij] - zmax + lu[ij / w] + lv[ij % w] + total.ln()) as f32).collect()
 }

@@ -74,7 +74,7 @@ fn safetensors_round_trip_is_exact_and_uses_official_keys() {
     let b = load_safetensors(CoFiNet::new(&small(), 2, &device), &p).expect("load");
     let again = tensors(&b, &tmp("roundtrip2.safetensors"));
     assert_eq!(original, again);
-    let _ = b.collect(None, None, false).iter().map(|t| bridge::to_data(t).is_ok()).count();
+    assert!(b.collect(None, None, false).iter().all(|t| bridge::to_data(t).is_ok()));
 }
 
 #[test]

@@ -60,7 +60,8 @@ fn assert_close(name: &str, ours: &[f32], reference: &[f32], atol: f32, rtol: f3
     for (a, b) in ours.iter().zip(reference) {
         let d = (a - b).abs();
         worst = worst.max(d);
-        if !(d <= atol + rtol * b.abs()) {
+        // NaN counts as a mismatch.
+        if d.is_nan() || d > atol + rtol * b.abs() {
             bad += 1;
         }
     }

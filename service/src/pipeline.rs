@@ -145,6 +145,7 @@ impl Pipeline {
     }
 
     /// Hands a job to the pipeline; gives it back if the pipeline is full or gone.
+    #[expect(clippy::result_large_err, reason = "the job goes back to the caller by value, without an allocation")]
     pub fn submit(&self, job: Job) -> Result<(), Job> {
         match &self.jobs {
             Some(tx) => tx.try_send(job).map_err(|e| match e {

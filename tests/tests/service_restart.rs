@@ -24,7 +24,10 @@ fn sigkilled_service_restarts_and_clients_recover() {
         "{err:?}"
     );
     assert!(took < timeout + Duration::from_millis(500), "error after {took:?}");
-    assert!(err.to_string().contains(&format!("restart/register/v{}", cofinet_protocol::PROTOCOL_VERSION)), "the error names the service: {err}");
+    assert!(
+        err.to_string().contains(&format!("restart/register/v{}", cofinet_protocol::PROTOCOL_VERSION)),
+        "the error names the service: {err}"
+    );
 
     let second = env.start_service(&[]);
     let start = Instant::now();

@@ -275,7 +275,7 @@ impl TrainConfig {
         if self.corr_sel == 0 || self.model.patch_size == 0 {
             return bad("corr_sel and model.patch_size must be positive");
         }
-        if !(self.lr > 0.0) || !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
+        if self.lr.is_nan() || self.lr <= 0.0 || !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
             return bad("lr must be positive and lr_decay in (0, 1]");
         }
         if !self.model.first_feats_dim.is_multiple_of(2)

@@ -81,7 +81,7 @@ impl RegistrarSettings {
         let chosen = match (matcher, prepared.guess) {
             (m, None) => m,
             (m, Some(guess)) => {
-                let g = self.from_guess(src_pts, tgt_pts, &guess, &cs, &ct, fraction);
+                let g = self.refine_guess(src_pts, tgt_pts, &guess, &cs, &ct, fraction);
                 match m {
                     Ok(m)
                         if overlap(src_pts, tgt_pts, &m.transform, distance)
@@ -157,7 +157,7 @@ impl RegistrarSettings {
 
     /// The guess refined by ICP (the preset's, else the default at the voxel size), supported by the
     /// sampled correspondences it agrees with.
-    fn from_guess(
+    fn refine_guess(
         &self,
         src: &[[f32; 3]],
         tgt: &[[f32; 3]],
@@ -237,6 +237,18 @@ pub fn information_matrix(
     info
 }
 
+/// Sum of the device-side stages.
+fn network_us(t: &StageTimings) -> u64 {
+    t.upload_us
+        + t.encoder_us
+        + t.coarse_us
+        + t.selection_us
+        + t.decoder_us
+        + t.patches_us
+        + t.fine_us
+        + t.extraction_us
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -263,16 +275,4 @@ mod tests {
         let far = information_matrix(&pts, &[[5.0, 5.0, 5.0]], &Matrix4::identity(), 0.1, 1.0);
         assert_eq!(far, Matrix6::zeros());
     }
-}
-
-/// Sum of the device-side stages.
-fn network_us(t: &StageTimings) -> u64 {
-    t.upload_us
-        + t.encoder_us
-        + t.coarse_us
-        + t.selection_us
-        + t.decoder_us
-        + t.patches_us
-        + t.fine_us
-        + t.extraction_us
 }

@@ -102,7 +102,7 @@ impl RegistrarSettings {
             samples: 5000,
             ransac: Some(ransac),
             icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
-            confidence: ConfidenceRule::default(),
+            confidence: ConfidenceRule::INDOOR_LIGHT,
             drop_invalid: true,
             return_correspondences: false,
             seed: 0,

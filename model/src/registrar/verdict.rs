@@ -17,7 +17,15 @@ pub struct ConfidenceRule {
     pub min_icp_fitness: f64,
 }
 
+impl ConfidenceRule {
+    /// The rule of the `indoor_light` preset (the shipped weights, RANSAC then ICP within one voxel),
+    /// chosen by `cofinet calibrate` at precision 0.95 on held-in pairs of the training sources: a pose
+    /// refined by ICP must overlap (fitness 0.15) and have RANSAC support.
+    pub const INDOOR_LIGHT: Self = Self { min_inliers: 20, min_inlier_fraction: 0.0, min_icp_fitness: 0.15 };
+}
+
 impl Default for ConfidenceRule {
+    /// The rule of the reference presets (no ICP, so support by correspondences only); not calibrated.
     fn default() -> Self {
         Self { min_inliers: 20, min_inlier_fraction: 0.05, min_icp_fitness: 0.0 }
     }

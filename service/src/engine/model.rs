@@ -10,12 +10,12 @@ use nalgebra::Matrix4;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// The weights the project ships (`weights/`, float16), compiled into the binary: a copied or installed
+/// The weights the project ships (`weights/`, float32), compiled into the binary: a copied or installed
 /// service has them without any file.
-pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../../../weights/cofinet-indoor-light-f16.safetensors");
+pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../../../weights/cofinet-indoor-light.safetensors");
 /// How [`EMBEDDED_WEIGHTS`] are named in logs and in the status.
-pub const EMBEDDED_NAME: &str = "embedded cofinet-indoor-light-f16";
-/// The file in the repository that [`EMBEDDED_WEIGHTS`] hold (float32 beside it).
+pub const EMBEDDED_NAME: &str = "embedded cofinet-indoor-light";
+/// The file in the repository that [`EMBEDDED_WEIGHTS`] hold.
 pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
 /// Preset of the shipped weights.
 pub const SHIPPED_PRESET: &str = "indoor_light";
@@ -87,13 +87,13 @@ impl ModelStages {
         // An outdoor request to indoor weights that know the LiDAR scaling: register as LiDAR.
         if asked == Some("outdoor_kitti") && s.lidar_voxel.is_some() && !s.preset.starts_with("outdoor") {
             s.lidar_always = true;
-        } else if let Some(a) = asked {
-            if !s.preset.starts_with(a) {
-                return Err(EngineError::Rejected(format!(
-                    "this service runs the {} preset (its weights are trained for it); start a service with --preset and matching --weights for {a}",
-                    s.preset
-                )));
-            }
+        } else if let Some(a) = asked
+            && !s.preset.starts_with(a)
+        {
+            return Err(EngineError::Rejected(format!(
+                "this service runs the {} preset (its weights are trained for it); start a service with --preset and matching --weights for {a}",
+                s.preset
+            )));
         }
         if let Some(v) = options.voxel_size.filter(|v| *v > 0.0) {
             s.voxel_size = v;

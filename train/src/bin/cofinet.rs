@@ -6,8 +6,8 @@ use cofinet_model::registrar::RegistrarSettings;
 use cofinet_train::augment::prepare_pair;
 use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
 use cofinet_train::data::{
-    CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, PairSource, SyntheticSource,
-    TrainPair, cloud_name, distinct_clouds, read_entries,
+    CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, NamedCloud, PairSource,
+    SyntheticSource, TrainPair, cloud_name, distinct_clouds, read_entries,
 };
 use cofinet_train::error::TrainError;
 use cofinet_train::eval::{format_table, load_inputs, run_eval, settings_for};
@@ -34,7 +34,7 @@ enum Command {
     /// Settings come from the defaults, then --config TOML (any subset of the fields printed by
     /// --print-config), then the flags. Writes OUT/train.csv, OUT/val.csv, OUT/loss.png and
     /// OUT/checkpoints/step_*.{safetensors,optim.bpk,json} (+ latest.json).
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Register every pair of a pairs folder with given weights and report IR / FMR / RR / RRE / RTE.
     Eval(EvalArgs),
     /// Write weights (an official .pth or a .safetensors) as a project safetensors file, float32 or float16.
@@ -341,7 +341,7 @@ fn source_for(a: &SourceSpec, cfg: &TrainConfig) -> Result<Box<dyn PairSource>, 
 }
 
 /// The clouds crops are cut from (see `TrainConfig::crop_hold_out`).
-fn crop_clouds(dir: &Path, kinds: &[String], cfg: &TrainConfig) -> Result<Vec<(String, Vec<[f32; 3]>)>, TrainError> {
+fn crop_clouds(dir: &Path, kinds: &[String], cfg: &TrainConfig) -> Result<Vec<NamedCloud>, TrainError> {
     Ok(match &cfg.crop_hold_out {
         None => {
             FolderSource::open(dir, kinds, cfg.voxel)?.pairs().iter().map(|p| (p.name.clone(), p.tgt.clone())).collect()
@@ -610,7 +610,7 @@ fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Train(a) => train(a),
+        Command::Train(a) => train(*a),
         Command::Eval(a) => eval(a),
         Command::Export(a) => export(a),
         Command::Plot(a) => plot(a),

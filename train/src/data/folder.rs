@@ -6,7 +6,7 @@
 //!   `gt.log` either in the scene folder or in `<scene>-evaluation/` (the original's spelling
 //!   `-evalution` too). Record `i j` maps fragment j into fragment i: src = j, tgt = i. Kind `indoor-rgbd`.
 
-use super::{PairSource, TrainPair};
+use super::{NamedCloud, PairSource, TrainPair};
 use crate::error::DataError;
 use cofinet::geometry::grid_subsample;
 use nalgebra::Matrix4;
@@ -37,13 +37,18 @@ impl FolderPair {
     }
 }
 
+/// Whether `kind` is among `kinds`; an empty list, or one of empty names only (`--kinds ""`), takes all.
+fn wanted(kinds: &[String], kind: &str) -> bool {
+    kinds.iter().all(|k| k.is_empty()) || kinds.iter().any(|k| k == kind)
+}
+
 /// Parses `dir/pairs.json`, keeping entries whose kind is in `kinds` (all when empty).
 pub fn read_pairs_json(dir: &Path, kinds: &[String]) -> Result<Vec<FolderPair>, DataError> {
     let path = dir.join("pairs.json");
     let file = |m: String| DataError::File { path: path.clone(), message: m };
     let text = std::fs::read_to_string(&path).map_err(|e| file(e.to_string()))?;
     let all: Vec<FolderPair> = serde_json::from_str(&text).map_err(|e| file(format!("not a pairs.json list: {e}")))?;
-    Ok(all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect())
+    Ok(all.into_iter().filter(|p| wanted(kinds, &p.kind)).collect())
 }
 
 /// Reads and voxelises one cloud.
@@ -119,7 +124,7 @@ pub fn read_entries(dir: &Path, kinds: &[String]) -> Result<Vec<FolderPair>, Dat
                 dir.display()
             )));
         }
-        all.into_iter().filter(|p| kinds.is_empty() || kinds.iter().any(|k| k == &p.kind)).collect()
+        all.into_iter().filter(|p| wanted(kinds, &p.kind)).collect()
     };
     if entries.is_empty() {
         return Err(DataError::Empty(format!("{}: no pair of kinds {kinds:?}", dir.display())));
@@ -140,7 +145,7 @@ pub fn distinct_clouds(
     kinds: &[String],
     voxel: f32,
     hold_out: &[String],
-) -> Result<Vec<(String, Vec<[f32; 3]>)>, DataError> {
+) -> Result<Vec<NamedCloud>, DataError> {
     let entries = read_entries(dir, kinds)?;
     let mut paths: Vec<&str> = Vec::new();
     for e in &entries {
@@ -217,6 +222,15 @@ mod tests {
 
     /// A two-fragment scene in the original benchmark's layout: fragments in `scene/`, gt.log in
     /// `scene-evalution/`; record "0 1" makes fragment 1 the source.
+    /// `--kinds ""` (clap's empty default) takes every kind, like no list at all.
+    #[test]
+    fn an_empty_kind_list_or_empty_names_take_every_kind() {
+        let k = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert!(wanted(&k(&[]), "object-scan") && wanted(&k(&[""]), "object-scan"));
+        assert!(wanted(&k(&["indoor-rgbd", "object-scan"]), "object-scan"));
+        assert!(!wanted(&k(&["indoor-rgbd"]), "object-scan") && !wanted(&k(&["indoor-rgbd", ""]), "outdoor-lidar"));
+    }
+
     #[test]
     fn reads_the_3dmatch_benchmark_layout() {
         let root = std::env::temp_dir().join(format!("cofinet-bench-layout-{}", std::process::id()));

@@ -32,10 +32,17 @@ pub struct TrainPair {
     pub gt: Matrix4<f64>,
 }
 
+/// A cloud with its name (the file name without extension).
+pub type NamedCloud = (String, Vec<[f32; 3]>);
+
 /// A deterministic, indexable stream of pairs.
 pub trait PairSource: Send + Sync {
     /// Number of distinct pairs; `None` for an endless source. Trainers wrap indices modulo this.
     fn len(&self) -> Option<usize>;
+    /// Whether the source holds no pair (an endless one never is empty).
+    fn is_empty(&self) -> bool {
+        self.len() == Some(0)
+    }
     /// The pair at `index` (the same index always gives the same pair).
     fn pair(&self, index: u64) -> Result<TrainPair, DataError>;
     /// One line for logs.
