@@ -8,9 +8,15 @@ use std::path::PathBuf;
 
 fn main() {
     let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default());
-    let shared = manifest.join("../../shared");
+    // `COFINET_SHARED_DIR=/elsewhere cargo test` points the tests at another copy (or at none, to see what
+    // a checkout without the data reports).
+    let shared = match std::env::var_os("COFINET_SHARED_DIR").filter(|d| !d.is_empty()) {
+        Some(dir) => PathBuf::from(dir),
+        None => manifest.join("../../shared"),
+    };
     println!("cargo::rustc-check-cfg=cfg(shared_data)");
     println!("cargo::rerun-if-changed=../build-support/shared_data.rs");
+    println!("cargo::rerun-if-env-changed=COFINET_SHARED_DIR");
     println!("cargo::rustc-env=COFINET_SHARED_DIR={}", shared.display());
     let marker = shared.join("reference/cofinet/parity_manifest.json");
     if marker.is_file() && shared.join("data/pairs.json").is_file() {
