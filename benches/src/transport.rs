@@ -1,6 +1,6 @@
 //! `transport`: round trips through the service's protocol with the model replaced by the echo engine,
 //! iceoryx2 (the server loop in a child process) against a Unix socket with the same framing (echo server
-//! in a child process), interleaved request by request in the same run.
+//! in a child process), in a random order each round, isolated and back-to-back, in the same run.
 
 use crate::child::{Namespace, Proc};
 use crate::error::{BenchError, client, io};
@@ -111,55 +111,92 @@ fn stalls(window: Duration, at: Duration) -> [f64; 2] {
     [longest, late.unwrap_or_default()].map(|d| d.as_secs_f64() * 1e6)
 }
 
-/// One round of the four paths on one pair; checks that both transports computed the same answer. `stall`
-/// gets the machine's [`stalls`] over a window as long as this round's register_with round trip, `at` a
-/// moment drawn from `rng` within it.
+/// How a request meets the service: after a pause long enough for the service's polling to end (it has to
+/// be woken), or right after the previous answer (it is still polling).
+const PACES: [&str; 2] = ["isolated", "back-to-back"];
+
+/// Pause before an isolated request: past the service's polling (spin_us 1000 by default).
+const PAUSE: Duration = Duration::from_millis(2);
+
+/// One request on path `k` (0 copy, 1 in place, 2 register_with, 3 socket); returns its answer's
+/// translation and records the sample.
+fn request(
+    p: &mut Paths,
+    k: usize,
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    s: &mut Samples,
+) -> Result<[f64; 3], BenchError> {
+    let opts = RegisterOptions::default();
+    // The in-place paths: the client's own writing of the points is timed apart (`filled`).
+    let mut filled = Duration::ZERO;
+    let t = Instant::now();
+    let (service_us, engine_us, translation) = match k {
+        0 => {
+            let r = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
+            (r.service_us, r.timings.total, [0, 1, 2].map(|i| r.transform[i][3]))
+        }
+        1 => {
+            let fill = |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| {
+                filled = elapsed(|| (a.copy_from_slice(src), b.copy_from_slice(tgt)))
+            };
+            let r = p
+                .iox
+                .register_in_place(src.len(), tgt.len(), &opts, fill)
+                .map_err(client("iceoryx2 in-place round trip"))?;
+            (r.service_us, r.timings.total, [0, 1, 2].map(|i| r.transform[i][3]))
+        }
+        2 => {
+            let fill = |w: &mut cofinet_client::PointWriter<'_>| {
+                filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)))
+            };
+            let r = p
+                .iox
+                .register_with(src.len(), tgt.len(), &opts, fill)
+                .map_err(client("iceoryx2 register_with round trip"))?;
+            (r.service_us, r.timings.total, [0, 1, 2].map(|i| r.transform[i][3]))
+        }
+        _ => {
+            let r = p.uds.register(src, tgt)?;
+            (r.service_us, r.total_us, r.translation)
+        }
+    };
+    s.add(t.elapsed(), service_us, engine_us, filled);
+    Ok(translation)
+}
+
+/// One round on one pair: the four paths in an order drawn from `rng`, each once isolated and once
+/// back-to-back; checks that all computed the same answer. `stall` gets the machine's [`stalls`] over a
+/// window as long as this round's isolated register_with round trip, at a moment drawn within it.
 fn round(
     p: &mut Paths,
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    s: &mut [Samples; 4],
+    s: &mut [[Samples; 2]; 4],
     stall: &mut Vec<[f64; 2]>,
     rng: &mut ChaCha8Rng,
 ) -> Result<(), BenchError> {
-    let opts = RegisterOptions::default();
-    let t = Instant::now();
-    let copy = p.iox.register(src, tgt, &opts).map_err(client("iceoryx2 round trip"))?;
-    s[0].add(t.elapsed(), copy.service_us, copy.timings.total, Duration::ZERO);
-    // The in-place paths: the client's own writing of the points is timed apart (`filled`).
-    let mut filled = Duration::ZERO;
-    let t = Instant::now();
-    let fill =
-        |a: &mut [[f32; 3]], b: &mut [[f32; 3]]| filled = elapsed(|| (a.copy_from_slice(src), b.copy_from_slice(tgt)));
-    let in_place =
-        p.iox.register_in_place(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 in-place round trip"))?;
-    s[1].add(t.elapsed(), in_place.service_us, in_place.timings.total, filled);
-    let t = Instant::now();
-    let fill = |w: &mut cofinet_client::PointWriter<'_>| {
-        filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)))
-    };
-    let written =
-        p.iox.register_with(src.len(), tgt.len(), &opts, fill).map_err(client("iceoryx2 register_with round trip"))?;
-    let window = t.elapsed();
-    s[2].add(window, written.service_us, written.timings.total, filled);
-    // Past the service's polling (spin_us 1000 by default), then 0.2 ms of spinning before the probe: a
-    // thread just woken from a sleep meets the kernel's deferred work first, a spinning client does not.
-    std::thread::sleep(Duration::from_millis(2));
+    let mut order = [0usize, 1, 2, 3];
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let mut answers = [[0.0f64; 3]; 4];
+    for k in order {
+        std::thread::sleep(PAUSE);
+        answers[k] = request(p, k, src, tgt, &mut s[k][0])?;
+        let again = request(p, k, src, tgt, &mut s[k][1])?;
+        if again != answers[k] {
+            return Err(BenchError::Child(format!("path {k} answered the same request differently")));
+        }
+    }
+    // After a pause and 0.2 ms of spinning (a thread just woken meets the kernel's deferred work first, a
+    // spinning client does not): the machine alone, for as long as the isolated register_with took.
+    let window = Duration::from_secs_f64(s[2][0].rtt.last().copied().unwrap_or(0.0) / 1e6);
+    std::thread::sleep(PAUSE);
     stalls(Duration::from_micros(200), Duration::ZERO);
     stall.push(stalls(window, window.mul_f64(rng.random_range(0.0..1.0))));
-    let t = Instant::now();
-    let uds = p.uds.register(src, tgt)?;
-    s[3].add(t.elapsed(), uds.service_us, uds.total_us, Duration::ZERO);
-    let same = (0..3).all(|k| {
-        (copy.transform[k][3] - uds.translation[k]).abs() < 1e-9
-            && in_place.transform[k][3] == copy.transform[k][3]
-            && written.transform[k][3] == copy.transform[k][3]
-    });
-    if !same {
-        return Err(BenchError::Child(format!(
-            "the transports disagree: iceoryx2 {:?}, uds {:?}",
-            copy.transform, uds.translation
-        )));
+    if answers.iter().any(|a| a.iter().zip(&answers[0]).any(|(x, y)| (x - y).abs() > 1e-9)) {
+        return Err(BenchError::Child(format!("the transports disagree: {answers:?}")));
     }
     Ok(())
 }
@@ -197,7 +234,7 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
         let src = cloud(n / 2, 2 * i as u64);
         let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
-        let (mut s, mut stall): ([Samples; 4], Vec<[f64; 2]>) = Default::default();
+        let (mut s, mut stall): ([[Samples; 2]; 4], Vec<[f64; 2]>) = Default::default();
         let mut rng = ChaCha8Rng::seed_from_u64(i as u64);
         for _ in 0..10 {
             round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
@@ -206,18 +243,22 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
         for _ in 0..reps(n, quick) {
             round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
         }
-        let p: Vec<Percentiles> = s.iter().map(|x| Percentiles::of(&x.rtt)).collect();
+        let mut p: [[Percentiles; 2]; 4] = Default::default();
         for (k, name) in names.iter().enumerate() {
-            let mut row = vec![json!(label), json!(name), json!(p[k].n)];
-            row.extend(p[k].cells(1.0));
-            row.push(json!(Percentiles::of(&s[k].server).p50));
-            row.push(json!(Percentiles::of(&s[k].echo).p50));
-            lat.push(row);
-            let t = Percentiles::of(&s[k].transport);
-            let mut row = vec![json!(label), json!(name), json!(t.n)];
-            row.extend(t.cells(1.0));
-            row.push(json!(if t.p99 < 50.0 { "yes" } else { "no" }));
-            over.push(row);
+            for (m, pace) in PACES.iter().enumerate() {
+                let x = &s[k][m];
+                p[k][m] = Percentiles::of(&x.rtt);
+                let mut row = vec![json!(label), json!(format!("{name}, {pace}")), json!(p[k][m].n)];
+                row.extend(p[k][m].cells(1.0));
+                row.push(json!(Percentiles::of(&x.server).p50));
+                row.push(json!(Percentiles::of(&x.echo).p50));
+                lat.push(row);
+                let t = Percentiles::of(&x.transport);
+                let mut row = vec![json!(label), json!(format!("{name}, {pace}")), json!(t.n)];
+                row.extend(t.cells(1.0));
+                row.push(json!(if t.p99 < 50.0 { "yes" } else { "no" }));
+                over.push(row);
+            }
         }
         // The machine under every row: its stalls in the same rounds (no IPC).
         let probes = [
@@ -231,15 +272,17 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }
-        ratio.push(vec![
-            json!(label),
-            json!(p[3].p50 / p[0].p50),
-            json!(p[3].p99 / p[0].p99),
-            json!(p[3].p50 / p[1].p50),
-            json!(p[3].p99 / p[1].p99),
-            json!(p[3].p50 / p[2].p50),
-            json!(p[3].p99 / p[2].p99),
-        ]);
+        for (m, pace) in PACES.iter().enumerate() {
+            ratio.push(vec![
+                json!(format!("{label}, {pace}")),
+                json!(p[3][m].p50 / p[0][m].p50),
+                json!(p[3][m].p99 / p[0][m].p99),
+                json!(p[3][m].p50 / p[1][m].p50),
+                json!(p[3][m].p99 / p[1][m].p99),
+                json!(p[3][m].p50 / p[2][m].p50),
+                json!(p[3][m].p99 / p[2][m].p99),
+            ]);
+        }
     }
     lat.caption = Some(CAPTION.into());
     over.caption = Some(OVERHEAD.into());
@@ -247,7 +290,7 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
         title: "transport: iceoryx2 service vs Unix socket, echo engine".into(),
         facts: vec![
             ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
-            ("rounds".into(), format!("the four paths alternate request by request; 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
+            ("rounds".into(), format!("each round runs the four paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
             ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, check_cloud on the points in shared memory (no copy), the 3-thread pipeline (prepare, engine, finish) reading them there, its waker, the response loan, the reply event".into()),
             ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
             ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),
@@ -259,4 +302,4 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
 
 const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place and register_with: a memcpy into the loaned buffer, zeroed first for register_in_place, not for register_with). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Echo engine: the centroid computation of both clouds (response timings.total), included in both the round trip and the server time.";
 
-const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place and register_with, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's serialisation and the kernel's copies. The two machine rows are measured in the same rounds, 2 ms after each register_with round trip (the service's polling has ended, the other core is idle) and after 0.2 ms of spinning to warm up: one thread of the bench reads the clock in a loop for as long as that round trip took. Longest stall: the longest gap between two reads, what the VM and the kernel took from a running thread within such a window. Floor: how late the first read after a moment drawn at random within the window came, the delay a polling client meets when its answer arrives at a random moment (a round trip has at least two such moments: the service noticing the request, the client noticing the answer). Where the floor's p99 is near or above 50 us, this machine cannot show a transport under 50 us p99.";
+const OVERHEAD: &str = "What the transport itself costs: the round trip less the server's receipt-to-answer time (its checks, pipeline and echo engine, which a real model would replace) and, for register_in_place and register_with, less the time the client spends writing its points into the loaned buffer (a producer writes its scan somewhere in any case; with iceoryx2 it writes it into shared memory). What is left: loan, send, the wake-up event, the server's WaitSet wake-up and receive, the response loan and send, the reply event, the client's wake-up and decode. For register (copy) it includes the client's copy into shared memory; for the Unix socket the client's copy of the points into its send buffer and the kernel's copies. The two machine rows are measured in the same rounds, 2 ms after the round's last request (the service's polling has ended, the other core is idle) and after 0.2 ms of spinning to warm up: one thread of the bench reads the clock in a loop for as long as the round's isolated register_with round trip took. Longest stall: the longest gap between two reads, what the machine and the kernel took from a running thread within such a window. Floor: how late the first read after a moment drawn at random within the window came, the delay a polling client meets when its answer arrives at a random moment (a round trip has at least two such moments: the service noticing the request, the client noticing the answer). Where the floor's p99 is near or above 50 us, the machine cannot show a transport under 50 us p99.";

@@ -35,7 +35,7 @@ pub fn serve(socket: &Path) -> Result<(), BenchError> {
 /// Answers one client until it hangs up.
 fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
     let mut head = [0u8; REQUEST_BYTES];
-    let mut payload: Vec<u8> = Vec::new();
+    let mut payload: Vec<f32> = Vec::new();
     let mut answer = vec![0u8; RESPONSE_BYTES];
     let mut echo = EchoEngine::new();
     let limits = Limits { max_points: MAX_POINTS as u32, ..Limits::default() };
@@ -50,11 +50,11 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
         if points > MAX_POINTS {
             return Err(BenchError::Child(format!("request of {points} points, more than {MAX_POINTS}")));
         }
-        payload.resize(points * FLOATS_PER_POINT * 4, 0);
-        stream.read_exact(&mut payload).map_err(io("reading a request payload"))?;
+        // The payload read straight into the floats' bytes (whole buffer, no per-float decoding).
+        payload.resize(points * FLOATS_PER_POINT, 0.0);
+        stream.read_exact(bytemuck::cast_slice_mut(&mut payload)).map_err(io("reading a request payload"))?;
         let received = Instant::now();
-        // Bytes to floats (what a safe socket server must do), then the service's own checks and copy.
-        let floats: Vec<f32> = payload.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let floats = &payload[..];
         let (src, tgt) = floats.split_at((h.n_src as usize * FLOATS_PER_POINT).min(floats.len()));
         let checked = check_header(&h, floats.len(), &limits)
             .and_then(|_| check_cloud("src", src))
@@ -122,12 +122,12 @@ impl UdsClient {
             |n: usize| u32::try_from(n).map_err(|_| BenchError::Data(format!("{n} points do not fit the header")));
         let h = RequestHeader::new(self.next_id, count(src.len())?, count(tgt.len())?);
         self.next_id += 1;
-        let floats = src.as_flattened().iter().chain(tgt.as_flattened());
-        self.buf.resize(REQUEST_BYTES + h.payload_len() * 4, 0);
+        // Header, then both clouds as whole byte buffers (one memcpy each; floats in native byte order, as the
+        // server reads them).
+        self.buf.resize(REQUEST_BYTES, 0);
         encode_request(&h, &mut self.buf);
-        for (dst, f) in self.buf[REQUEST_BYTES..].chunks_exact_mut(4).zip(floats) {
-            dst.copy_from_slice(&f.to_le_bytes());
-        }
+        self.buf.extend_from_slice(bytemuck::cast_slice(src.as_flattened()));
+        self.buf.extend_from_slice(bytemuck::cast_slice(tgt.as_flattened()));
         self.stream.write_all(&self.buf).map_err(io("writing a request"))?;
         let mut answer = [0u8; RESPONSE_BYTES];
         self.stream.read_exact(&mut answer).map_err(io("reading a response"))?;

@@ -2,7 +2,7 @@
 //! a conv-IN-ReLU-conv MLP on [x; message] returning a residual delta, and the self / cross (sequential) /
 //! self pattern shared by the coarse nodes and the local patches.
 
-use crate::layers::{Conv1x1, instance_norm};
+use crate::layers::{Conv1x1, Conv1x1Config, instance_norm};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use burn::tensor::module::attention;
@@ -55,15 +55,15 @@ impl AttentionalPropagation {
     /// Random init for width `b`; like the reference, q/k/v/merge start with the values of one conv, as
     /// four independent parameters.
     pub fn new(rng: &mut ChaCha8Rng, width: usize, device: &Device) -> Self {
-        let base = Conv1x1::new(rng, width, width, false, device);
+        let base = Conv1x1Config::new(width, width).init(rng, device);
         Self {
             attn: MultiHeadedAttention {
                 proj: vec![base.deep_copy(), base.deep_copy(), base.deep_copy()],
                 merge: base,
             },
             mlp: MessageMlp {
-                conv1: Conv1x1::new(rng, 2 * width, 2 * width, false, device),
-                conv2: Conv1x1::new(rng, 2 * width, width, true, device),
+                conv1: Conv1x1Config::new(2 * width, 2 * width).init(rng, device),
+                conv2: Conv1x1Config::new(2 * width, width).with_zero_bias(true).init(rng, device),
             },
         }
     }

@@ -5,9 +5,10 @@ use crate::config::ModelConfig;
 use crate::decoder::{Decoder, DecoderOutput};
 use crate::encoder::{Encoder, EncoderBlock, EncoderOutput};
 use crate::fine::PatchPairs;
+use crate::host::sinkhorn::{coarse_log_ot_host, fine_log_ot_host};
 use crate::inputs::PyramidTensors;
-use crate::layers::{Conv1x1, Unary, constant_param, host_fast_path};
-use crate::sinkhorn::{coarse_log_ot, coarse_log_ot_host, fine_log_ot, fine_log_ot_host};
+use crate::layers::{Conv1x1, Conv1x1Config, UnaryConfig, constant_param, host_fast_path};
+use crate::sinkhorn::{coarse_log_ot, fine_log_ot};
 use burn::module::Param;
 use burn::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -111,25 +112,25 @@ impl CoFiNet {
             .enumerate()
             .map(|(i, (c_in, c_out))| {
                 let last = i + 1 == n_dec;
-                Unary::new(rng, c_in, c_out, !last, !last, device)
+                UnaryConfig::new(c_in, c_out).with_norm(!last).with_relu(!last).init(rng, device)
             })
             .collect();
         let (b, c) = (config.gnn_feats_dim, config.final_feats_dim);
         Self {
             encoder: Encoder {
                 encoder_blocks,
-                bottle: Conv1x1::new(rng, config.encoder_out_dim(), b, false, device),
+                bottle: Conv1x1Config::new(config.encoder_out_dim(), b).init(rng, device),
                 epsilon: constant_param([1], -5.0, device),
             },
             decoder: Decoder { decoder_blocks },
             sattn1: AttentionalPropagation::new(rng, b, device),
             cattn: AttentionalPropagation::new(rng, b, device),
             sattn2: AttentionalPropagation::new(rng, b, device),
-            final_proj: Conv1x1::new(rng, b, b, false, device),
+            final_proj: Conv1x1Config::new(b, b).init(rng, device),
             l_sattn1: AttentionalPropagation::new(rng, c, device),
             l_cattn: AttentionalPropagation::new(rng, c, device),
             l_sattn2: AttentionalPropagation::new(rng, c, device),
-            l_final_proj: Conv1x1::new(rng, c, c, false, device),
+            l_final_proj: Conv1x1Config::new(c, c).init(rng, device),
             bin_score: constant_param([1], 1.0, device),
             l_bin_score: constant_param([1], 1.0, device),
         }

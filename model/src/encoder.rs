@@ -4,7 +4,7 @@
 
 use crate::inputs::PyramidTensors;
 use crate::kpconv::KPConv;
-use crate::layers::{Conv1x1, Unary, instance_norm_rows, leaky, max_pool};
+use crate::layers::{Conv1x1, Unary, UnaryConfig, instance_norm_rows, leaky, max_pool};
 use burn::module::Param;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
@@ -62,11 +62,11 @@ impl EncoderBlock {
             BlockKind::Resnet | BlockKind::Strided => {
                 let mid = c_out / 4;
                 let shortcut = (kind == BlockKind::Resnet && c_in != c_out)
-                    .then(|| Unary::new(rng, c_in, c_out, true, false, &device));
+                    .then(|| UnaryConfig::new(c_in, c_out).with_relu(false).init(rng, &device));
                 Self {
-                    unary1: Some(Unary::new(rng, c_in, mid, true, true, &device)),
+                    unary1: Some(UnaryConfig::new(c_in, mid).init(rng, &device)),
                     KPConv: KPConv::new(rng, kernel_points, mid, mid, sigma),
-                    unary2: Some(Unary::new(rng, mid, c_out, true, false, &device)),
+                    unary2: Some(UnaryConfig::new(mid, c_out).with_relu(false).init(rng, &device)),
                     unary_shortcut: shortcut,
                     level,
                     kind: if kind == BlockKind::Resnet { 1 } else { 2 },

@@ -56,15 +56,33 @@ pub struct Conv1x1 {
     pub bias: Param<Tensor<1>>,
 }
 
-impl Conv1x1 {
-    /// Random init (uniform, bound 1/sqrt(in)); `zero_bias` for layers the reference initialises to 0.
-    pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, zero_bias: bool, device: &Device) -> Self {
-        let bound = 1.0 / (c_in as f32).sqrt();
-        let bias =
-            if zero_bias { constant_param([c_out], 0.0, device) } else { uniform_param(rng, [c_out], bound, device) };
-        Self { weight: uniform_param(rng, [c_out, c_in, 1], bound, device), bias }
-    }
+/// Settings of a [`Conv1x1`]: `Conv1x1Config::new(c_in, c_out).with_zero_bias(true)`.
+#[derive(Config, Debug, Copy)]
+pub struct Conv1x1Config {
+    /// Input channels.
+    pub c_in: usize,
+    /// Output channels.
+    pub c_out: usize,
+    /// Start the bias at 0 (the layers the reference initialises so) instead of uniform.
+    #[config(default = false)]
+    pub zero_bias: bool,
+}
 
+impl Conv1x1Config {
+    /// Random init (uniform, bound 1/sqrt(in)), drawing from `rng`.
+    pub fn init(&self, rng: &mut ChaCha8Rng, device: &Device) -> Conv1x1 {
+        let (c_in, c_out) = (self.c_in, self.c_out);
+        let bound = 1.0 / (c_in as f32).sqrt();
+        let bias = if self.zero_bias {
+            constant_param([c_out], 0.0, device)
+        } else {
+            uniform_param(rng, [c_out], bound, device)
+        };
+        Conv1x1 { weight: uniform_param(rng, [c_out, c_in, 1], bound, device), bias }
+    }
+}
+
+impl Conv1x1 {
     /// An independent copy with the same values (torch's `copy.deepcopy`): new tensors in new parameters
     /// with their own ids. `clone()` keeps the ids, and the optimiser, which keys gradients and state by
     /// id, would then train one tensor for all copies; a new parameter around the same tensor would still
@@ -132,12 +150,29 @@ pub struct Unary {
     pub relu: bool,
 }
 
-impl Unary {
-    /// Random init.
-    pub fn new(rng: &mut ChaCha8Rng, c_in: usize, c_out: usize, norm: bool, relu: bool, device: &Device) -> Self {
-        Self { mlp: Dense::new(rng, c_in, c_out, device), norm, relu }
-    }
+/// Settings of a [`Unary`] block: `UnaryConfig::new(c_in, c_out).with_relu(false)`.
+#[derive(Config, Debug, Copy)]
+pub struct UnaryConfig {
+    /// Input channels.
+    pub c_in: usize,
+    /// Output channels.
+    pub c_out: usize,
+    /// InstanceNorm after the linear map (off only for the decoder's last layer).
+    #[config(default = true)]
+    pub norm: bool,
+    /// LeakyReLU after the norm.
+    #[config(default = true)]
+    pub relu: bool,
+}
 
+impl UnaryConfig {
+    /// Random init, drawing from `rng`.
+    pub fn init(&self, rng: &mut ChaCha8Rng, device: &Device) -> Unary {
+        Unary { mlp: Dense::new(rng, self.c_in, self.c_out, device), norm: self.norm, relu: self.relu }
+    }
+}
+
+impl Unary {
     /// (N, C_in) -> (N, C_out)
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let mut x = self.mlp.forward(x);

@@ -16,6 +16,7 @@ pub mod config;
 pub mod decoder;
 pub mod encoder;
 pub mod fine;
+pub mod host;
 pub mod inputs;
 pub mod kpconv;
 pub mod layers;

@@ -80,9 +80,13 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
     if model_requests > 0 {
         let env = Env::new("soak-model");
         let service = env.start_service(&["--engine", "model", "--max-points", "20000"]);
+        let loaded = rss_mib(service.pid());
         let procs = (1..=2).map(|s| producer(&env, s, model_requests, 20_000, true)).collect();
         assert_eq!(answered(procs, Duration::from_secs(1800), &service), 2 * model_requests);
-        eprintln!("soak: 2 x {model_requests} model requests, service RSS {:.1} MiB", rss_mib(service.pid()));
+        eprintln!(
+            "soak: 2 x {model_requests} model requests; service RSS {loaded:.1} MiB with the weights loaded, {:.1} MiB after",
+            rss_mib(service.pid())
+        );
     }
 }
 
