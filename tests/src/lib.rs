@@ -4,7 +4,7 @@
 //! in parallel without seeing each other and can count exactly their own iceoryx2 resources. Every child
 //! process is killed when its [`Proc`] drops and every wait has a timeout.
 
-use cofinet_client::{Client, ClientError, ClientOptions};
+use cofinet_client::{Client, ClientError, ClientOptions, RegisterOptions, Registration};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
@@ -78,6 +78,15 @@ impl Env {
             initial_points: 4096,
             ..ClientOptions::default()
         }
+    }
+
+    /// One small registration sent from a thread of its own (to occupy a slow engine); join for its result.
+    pub fn occupy(&self) -> std::thread::JoinHandle<Result<Registration, ClientError>> {
+        let env = self.clone();
+        std::thread::spawn(move || {
+            let mut c = env.client(Duration::from_secs(10)).expect("connect");
+            c.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default())
+        })
     }
 
     /// Connects a client in this process.
@@ -289,4 +298,13 @@ pub fn pair(seed: u64) -> cofinet::synth::SyntheticPair {
 /// A simple valid cloud of `n` points.
 pub fn cloud(n: usize, offset: f32) -> Vec<[f32; 3]> {
     (0..n).map(|i| [i as f32 * 0.01 + offset, (i % 7) as f32 * 0.1, (i % 3) as f32 * 0.2]).collect()
+}
+
+/// Waits (at most 5 s) until the service of `client` has at least `n` requests in flight.
+pub fn wait_in_flight(client: &mut Client, n: u32) {
+    let start = Instant::now();
+    while client.status().expect("status").queue_depth < n {
+        assert!(start.elapsed() < Duration::from_secs(5), "{n} request(s) never arrived");
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }

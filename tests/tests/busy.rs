@@ -1,7 +1,7 @@
 //! A full queue answers Busy at once.
 
 use cofinet_client::{RegisterOptions, StatusCode};
-use cofinet_tests::{Env, cloud};
+use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 
 #[test]
@@ -9,18 +9,10 @@ fn full_queue_answers_busy_immediately() {
     let env = Env::new("busy");
     let _service = env.start_service(&["--engine", "slow", "--slow-ms", "1500", "--queue-depth", "1"]);
     let opts = RegisterOptions::default();
-    let env2 = env.clone();
-    let occupant = std::thread::spawn(move || {
-        let mut c = env2.client(Duration::from_secs(10)).expect("connect");
-        c.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default())
-    });
+    let occupant = env.occupy();
     let mut client = env.client(Duration::from_secs(10)).expect("connect");
     // Wait until the occupant's request is in flight.
-    let start = Instant::now();
-    while client.status().expect("status").queue_depth == 0 {
-        assert!(start.elapsed() < Duration::from_secs(5), "the first request never arrived");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_in_flight(&mut client, 1);
     let t = Instant::now();
     let err = client.register(&cloud(10, 0.0), &cloud(10, 0.5), &opts).expect_err("busy");
     let took = t.elapsed();

@@ -1,26 +1,19 @@
 //! SIGTERM drains in-flight requests and exits cleanly.
 
 use cofinet_client::{RegisterOptions, StatusCode};
-use cofinet_tests::{Env, cloud};
+use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 
 #[test]
 fn sigterm_answers_in_flight_requests_then_exits_zero() {
     let env = Env::new("drain");
     let mut service = env.start_service(&["--engine", "slow", "--slow-ms", "600"]);
-    let env2 = env.clone();
-    let in_flight = std::thread::spawn(move || {
-        let mut c = env2.client(Duration::from_secs(10)).expect("connect");
-        c.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default())
-    });
+    let in_flight = env.occupy();
     let mut probe = env.client(Duration::from_secs(5)).expect("connect");
-    let start = Instant::now();
-    while probe.status().expect("status").queue_depth == 0 {
-        assert!(start.elapsed() < Duration::from_secs(5), "request never arrived");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_in_flight(&mut probe, 1);
     service.signal("TERM");
     // Once the service says it is draining (not ready), new work is refused with Busy at once.
+    let start = Instant::now();
     while probe.status().expect("status while draining").ready {
         assert!(start.elapsed() < Duration::from_secs(5), "the service never started draining");
         std::thread::sleep(Duration::from_millis(5));
@@ -55,11 +48,7 @@ fn requests_left_at_the_drain_timeout_are_answered_and_the_service_exits_nonzero
         })
         .collect();
     let mut probe = env.client(Duration::from_secs(5)).expect("connect");
-    let start = Instant::now();
-    while probe.status().expect("status").queue_depth < 2 {
-        assert!(start.elapsed() < Duration::from_secs(5), "requests never arrived");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_in_flight(&mut probe, 2);
     drop(probe);
     let t = Instant::now();
     service.signal("TERM");

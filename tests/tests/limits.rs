@@ -1,7 +1,7 @@
 //! The service's limits answer with what was exceeded: a request's deadline, the number of clients.
 
 use cofinet_client::{ClientError, RegisterOptions, StatusCode};
-use cofinet_tests::{Env, cloud};
+use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 
 /// A request whose deadline passes while it waits behind a slow one is answered DeadlineExceeded without
@@ -10,17 +10,9 @@ use std::time::{Duration, Instant};
 fn a_deadline_shorter_than_the_queue_wait_is_exceeded() {
     let env = Env::new("deadline");
     let _service = env.start_service(&["--engine", "slow", "--slow-ms", "800"]);
-    let env2 = env.clone();
-    let occupant = std::thread::spawn(move || {
-        let mut c = env2.client(Duration::from_secs(10)).expect("connect");
-        c.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default())
-    });
+    let occupant = env.occupy();
     let mut client = env.client(Duration::from_secs(10)).expect("connect");
-    let start = Instant::now();
-    while client.status().expect("status").queue_depth == 0 {
-        assert!(start.elapsed() < Duration::from_secs(5), "the first request never arrived");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_in_flight(&mut client, 1);
     let hurried = RegisterOptions { deadline: Some(Duration::from_millis(100)), ..RegisterOptions::default() };
     let t = Instant::now();
     let e = client.register(&cloud(10, 0.0), &cloud(10, 0.5), &hurried).expect_err("the deadline passes in the queue");

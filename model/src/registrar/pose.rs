@@ -82,13 +82,11 @@ impl RegistrarSettings {
             (m, None) => m,
             (m, Some(guess)) => {
                 let g = self.refine_guess(src_pts, tgt_pts, &guess, &cs, &ct, fraction);
+                // Both candidates scored against one tree of the target.
+                let tree = ImmutableKdTree::<f32, 3>::new_from_slice(tgt_pts).ok();
+                let score = |t: &Matrix4<f64>| tree.as_ref().map_or(0, |tree| overlap(src_pts, tree, t, distance));
                 match m {
-                    Ok(m)
-                        if overlap(src_pts, tgt_pts, &m.transform, distance)
-                            >= overlap(src_pts, tgt_pts, &g.transform, distance) =>
-                    {
-                        Ok(m)
-                    }
+                    Ok(m) if score(&m.transform) >= score(&g.transform) => Ok(m),
                     _ => Ok(g),
                 }
             }
@@ -191,8 +189,7 @@ impl RegistrarSettings {
 }
 
 /// Source points (prepared) with a target point within `distance` under `transform`.
-fn overlap(src: &[[f32; 3]], tgt: &[[f32; 3]], transform: &Matrix4<f64>, distance: f64) -> usize {
-    let Ok(tree) = ImmutableKdTree::<f32, 3>::new_from_slice(tgt) else { return 0 };
+fn overlap(src: &[[f32; 3]], tree: &ImmutableKdTree<f32, 3>, transform: &Matrix4<f64>, distance: f64) -> usize {
     let r2 = (distance * distance) as f32;
     src.iter()
         .filter(|p| {
