@@ -14,7 +14,9 @@ services:
     volumes:
       - iceoryx2:/tmp/iceoryx2
       - ./cofinet.toml:/etc/cofinet/cofinet.toml:ro
-      - weights:/var/lib/cofinet:ro
+      # The config uses the weights compiled into the binary. For the official checkpoint, add
+      #   - ./weights:/var/lib/cofinet:ro   (a folder holding best_3dmatch.pth)
+      # and set `weights` and `preset` in cofinet.toml.
     stop_signal: SIGTERM
     stop_grace_period: 40s
     restart: unless-stopped
@@ -37,4 +39,3 @@ services:
 
 volumes:
   iceoryx2:
-  weights:

@@ -30,6 +30,8 @@ spec:
           args: ["--config", "/etc/cofinet/cofinet.toml"]
           env:
             - {name: COFINET_LOG, value: info}
+            # Vulkan needs the driver's graphics capability besides compute.
+            - {name: NVIDIA_DRIVER_CAPABILITIES, value: "compute,utility,graphics"}
           resources:
             limits:
               nvidia.com/gpu: 1
@@ -55,7 +57,7 @@ spec:
         - name: config
           configMap: {name: cofinet-config}
         - name: weights
-          hostPath: {path: /var/lib/cofinet, type: Directory}
+          hostPath: {path: /var/lib/cofinet, type: DirectoryOrCreate}
         - name: iceoryx2
           hostPath: {path: /tmp/iceoryx2, type: DirectoryOrCreate}
         - name: shm
@@ -68,9 +70,13 @@ metadata:
 data:
   cofinet.toml: |
     engine = "model"
-    weights = "/var/lib/cofinet/cofinet_3dmatch.pth"
-    preset = "indoor_3dmatch"
-    device = "gpu"
+    # The embedded weights; for the official checkpoint put best_3dmatch.pth on the node's
+    # /var/lib/cofinet and uncomment both lines.
+    # weights = "/var/lib/cofinet/best_3dmatch.pth"
+    # preset = "indoor_3dmatch"
+    # auto takes the node's GPU (the image has the gpu feature and the Vulkan loader; the NVIDIA
+    # container runtime mounts the driver's Vulkan ICD) and logs which device it picked.
+    device = "auto"
     [limits]
     max_points = 500000
     max_clients = 64

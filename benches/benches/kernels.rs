@@ -55,12 +55,7 @@ fn kernels(c: &mut Criterion) {
     let n0 = level.points.len();
     let x = Tensor::<2>::from_data(TensorData::new(noise(n0 * c_in, 1), [n0, c_in]), &device); // (N_0, C)
     c.bench_function(&format!("KPConv layer (level 0, {n0} points, {c_in} -> {c_in} channels)"), |b| {
-        b.iter(|| {
-            black_box(
-                conv.forward(&level.points, &level.points, &level.neighbors, tensors.neighbors[0].clone(), x.clone())
-                    .into_data(),
-            )
-        })
+        b.iter(|| black_box(conv.forward(&tensors.conv(0), x.clone()).into_data()))
     });
 
     // Coarse attention: self / cross / self on the node features of the pair, then the final projection.

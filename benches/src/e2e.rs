@@ -22,11 +22,12 @@ const OPEN_THREADS: usize = 1;
 
 /// Runs the e2e benchmark; `rate` (requests/s over the fleet) defaults to half the saturation throughput
 /// (the best closed-loop throughput).
-pub fn run(quick: bool, rate: Option<f64>) -> Result<Report, BenchError> {
+pub fn run(quick: bool, rate: Option<f64>, device: &str) -> Result<Report, BenchError> {
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("e2e");
-    let args: Vec<String> =
-        ["--engine", "model", "--queue-depth", "16", "--idle-timeout", "900"].map(String::from).to_vec();
+    let args: Vec<String> = ["--engine", "model", "--queue-depth", "16", "--idle-timeout", "900", "--device", device]
+        .map(String::from)
+        .to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
     let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000))
         .map_err(client("connecting to the model service"))?;

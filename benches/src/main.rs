@@ -1,6 +1,5 @@
-//! `cofinet-bench`: timings of the core stages and of the network, next to the reference's figures
-//! (ARCHITECTURE.md section 17, measured on this kind of 2-core machine), and the latency harness of the
-//! service (transport, e2e, stages).
+//! `cofinet-bench`: timings of the core stages and of the network (on the CPU or the GPU), next to the
+//! reference's figures, and the latency harness of the service (transport, e2e, stages).
 
 mod child;
 mod core;
@@ -38,13 +37,17 @@ struct Cli {
     /// Fewer repetitions (finishes in well under a minute).
     #[arg(long, global = true)]
     quick: bool,
+    /// Device of the network (network, e2e, stages): cpu, gpu (any wgpu adapter) or auto. Results other than
+    /// the CPU's are written as <subcommand>-<device>.{json,md}, next to the CPU's.
+    #[arg(long, global = true, default_value = "cpu")]
+    device: String,
 }
 
 #[derive(Subcommand)]
 enum Command {
     /// Voxel grid, pyramid and RANSAC on the parity pair (synthetic pair when ../shared is absent).
     Core,
-    /// Per-stage times of one CoFiNet forward on the parity pair, CPU backend, and peak memory.
+    /// Per-stage times of one CoFiNet forward on the parity pair on --device, and peak memory.
     Network,
     /// Echo-engine round trips, 1 KB to 2.4 MB: iceoryx2 service against a Unix socket, same framing.
     Transport,
@@ -80,6 +83,8 @@ enum Command {
         queue_depth: usize,
         #[arg(long, default_value_t = 600)]
         idle_timeout: u64,
+        #[arg(long, default_value = "cpu")]
+        device: String,
     },
     /// (internal) The Unix-socket echo server of `transport`.
     #[command(hide = true)]
@@ -96,23 +101,31 @@ fn main() {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     let reps = if cli.quick { 3 } else { 7 };
+    let device = cli.device.to_ascii_lowercase();
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
-        Command::Network => ("network", network::run(reps.min(3)).map_err(BenchError::Data)),
+        Command::Network => ("network", network::run(reps.min(3), &device)),
         Command::Transport => ("transport", transport::run(cli.quick)),
-        Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate)),
+        Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate, &device)),
         Command::Peers { pairs_dir, python } => ("peers", peers::run(&pairs_dir, python, !cli.quick)),
-        Command::Stages { requests } => ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }))),
-        Command::Serve { engine, queue_depth, idle_timeout } => {
-            return exit(serve::run(&engine, queue_depth, idle_timeout));
+        Command::Stages { requests } => {
+            ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }), &device))
+        }
+        Command::Serve { engine, queue_depth, idle_timeout, device } => {
+            return exit(serve::run(&engine, queue_depth, idle_timeout, &device));
         }
         Command::UdsEcho { socket } => return exit(uds::serve(&socket)),
         Command::Producer(args) => return exit(producer::run(&args)),
     };
+    // Results of another device sit beside the CPU's instead of replacing them.
+    let name = match name {
+        "network" | "e2e" | "stages" if device != "cpu" => format!("{name}-{device}"),
+        _ => name.to_string(),
+    };
     match result {
         Ok(report) => {
             report.print(cli.json);
-            match report.save(name) {
+            match report.save(&name) {
                 Ok(paths) => eprintln!(
                     "cofinet-bench: wrote {}",
                     paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")

@@ -1,20 +1,23 @@
-//! Per-stage times of one CoFiNet forward on the parity pair (random weights), CPU backend.
+//! Per-stage times of one CoFiNet forward on the parity pair (random weights), on the CPU or the GPU.
 
 use crate::data::{parity_pair, reference_dir};
+use crate::error::BenchError;
 use crate::report::{Report, Row, peak_rss_mib, stats};
-use burn::prelude::*;
+use cofinet_model::backend::{BackendError, DeviceChoice, select};
 use cofinet_model::pipeline::{MatchSettings, StageTimings, match_points};
 use cofinet_model::{CoFiNet, ModelConfig};
 
-/// Runs the network benchmark.
-pub fn run(reps: usize) -> Result<Report, String> {
-    let pair = parity_pair()?;
-    let device = Device::flex();
+/// Runs the network benchmark on `device` (cpu, gpu or auto).
+pub fn run(reps: usize, device: &str) -> Result<Report, BenchError> {
+    let choice: DeviceChoice = device.parse().map_err(|e: BackendError| BenchError::Data(e.to_string()))?;
+    let selected = select(choice).map_err(|e| BenchError::Data(e.to_string()))?;
+    let device = selected.device.clone();
+    let pair = parity_pair().map_err(BenchError::Data)?;
     let mut model = CoFiNet::new(&ModelConfig::default(), 0, &device);
     let mut weights = "seeded random init".to_string();
     if let Some(dir) = reference_dir() {
         model = cofinet_model::checkpoint::load_pth(model, &dir.join("weights_random_seed0.pth"))
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| BenchError::Data(e.to_string()))?;
         weights = "weights_random_seed0.pth".into();
     }
     let settings = MatchSettings::default();
@@ -36,7 +39,7 @@ pub fn run(reps: usize) -> Result<Report, String> {
     let total = stats(runs.iter().map(|r| r.1).collect());
     let forward = stats(runs.iter().map(|r| r.1 - r.0.pyramid_us as f64 / 1e3).collect());
     Ok(Report {
-        title: "CoFiNet forward, CPU backend (burn-flex)".into(),
+        title: format!("CoFiNet forward, {}", selected.description),
         facts: vec![
             ("input".into(), format!("{}: {} + {} points", pair.origin, pair.src.len(), pair.tgt.len())),
             ("weights".into(), weights),

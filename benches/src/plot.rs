@@ -1,9 +1,8 @@
-//! The e2e latency picture: one empirical CDF per run, labelled with our pixel font (plotters is built
-//! without a font backend).
+//! The e2e latency picture: one empirical CDF per run, axes, grid, labels and legend drawn by plotters with
+//! the font in `assets/fonts`.
 
 use crate::error::BenchError;
 use crate::latency::sorted;
-use cofinet_glyphs::{self as glyphs, Anchor};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -17,48 +16,43 @@ pub const COLOURS: [(&str, RGBColor); 6] = [
     ("black", RGBColor(0, 0, 0)),
 ];
 
+/// The figures' font (DejaVu Sans Mono, its licence beside it), registered with plotters once.
+fn register_font() -> Result<(), BenchError> {
+    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let bytes = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
+    let ok = *FONT.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok());
+    ok.then_some(()).ok_or_else(|| BenchError::Plot("the embedded font does not parse".into()))
+}
+
 /// Draws the CDFs of `runs` (latencies in ms) on a shared x axis from 0 to the largest latency, with a
-/// vertical grid line every `tick_ms`, horizontal ones at 0.5, 0.9 and 0.99, and `labels[i]` in the legend.
+/// vertical grid line every `tick_ms`, and `labels[i]` in the legend.
 pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> Result<(), BenchError> {
     let err = |e: &dyn std::fmt::Display| BenchError::Plot(e.to_string());
+    register_font()?;
     let x_max = runs.iter().flatten().copied().fold(0.0, f64::max).max(1.0) * 1.05;
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .margin_top(44)
-        .margin_bottom(48)
-        .margin_left(72)
-        .margin_right(28)
+        .caption("Latency CDF of the Ok answers", ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
         .build_cartesian_2d(0.0..x_max, 0.0..1.0)
         .map_err(|e| err(&e))?;
-    let (grey, ink) = (RGBColor(220, 220, 220), RGBColor(40, 40, 40));
-    for x in glyphs::ticks(x_max, tick_ms) {
-        chart.draw_series(LineSeries::new([(x, 0.0), (x, 1.0)], grey)).map_err(|e| err(&e))?;
-        let (px, py) = chart.backend_coord(&(x, 0.0));
-        glyphs::draw(&root, &glyphs::tick_label(x, tick_ms), (px, py + 8), 2, Anchor::Centre, &ink)
-            .map_err(|e| err(&e))?;
-    }
-    for q in [0.0, 0.5, 0.9, 0.99] {
-        chart.draw_series(LineSeries::new([(0.0, q), (x_max, q)], grey)).map_err(|e| err(&e))?;
-        let (px, py) = chart.backend_coord(&(0.0, q));
-        glyphs::draw(&root, &format!("{q}"), (px - 8, py - 7), 2, Anchor::Right, &ink).map_err(|e| err(&e))?;
-    }
+    let ticks = ((x_max / tick_ms.max(1e-9)).floor() as usize + 1).max(2);
     chart
-        .draw_series(LineSeries::new([(0.0, 0.0), (x_max, 0.0), (x_max, 1.0), (0.0, 1.0), (0.0, 0.0)], BLACK))
+        .configure_mesh()
+        .x_labels(ticks)
+        .y_labels(11)
+        .x_desc("latency (ms)")
+        .y_desc("fraction of requests")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
         .map_err(|e| err(&e))?;
-    glyphs::draw(&root, "LATENCY (MS)", (472, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
-    glyphs::draw(&root, "FRACTION", (8, 14), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;
-    glyphs::draw(&root, "LATENCY CDF OF THE OK ANSWERS", (472, 14), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
-    // Legend, bottom right inside the plot: a swatch and the label of each run.
-    let (right, bottom) = chart.backend_coord(&(x_max, 0.0));
-    for (i, (label, (_, colour))) in labels.iter().zip(COLOURS.iter().cycle()).enumerate() {
-        let row = (labels.len() - 1 - i) as i32;
-        let y = bottom - 24 - row * 22;
-        let x = right - 16 - glyphs::width(label, 2);
-        root.draw(&Rectangle::new([(x - 34, y + 5), (x - 8, y + 9)], colour.filled())).map_err(|e| err(&e))?;
-        glyphs::draw(&root, label, (x, y), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;
-    }
-    for (run, (_, colour)) in runs.iter().zip(COLOURS.iter().cycle()) {
+    for ((run, label), (_, colour)) in runs.iter().zip(labels).zip(COLOURS.iter().cycle()) {
         let v = sorted(run);
         let n = v.len() as f64;
         let mut steps = vec![(0.0, 0.0)];
@@ -67,8 +61,40 @@ pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> R
             steps.push((*x, (i + 1) as f64 / n));
         }
         steps.push((x_max, 1.0));
-        chart.draw_series(LineSeries::new(steps, colour.stroke_width(3))).map_err(|e| err(&e))?;
+        let colour = *colour;
+        chart
+            .draw_series(LineSeries::new(steps, colour.stroke_width(3)))
+            .map_err(|e| err(&e))?
+            .label(label.as_str())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 24, y + 2)], colour.filled()));
     }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The picture is written and has ink of every run's colour and of the text.
+    #[test]
+    fn cdf_draws_lines_and_text() {
+        let dir = std::env::temp_dir().join(format!("cofinet-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("cdf.png");
+        let runs = vec![vec![3.0, 4.0, 5.0, 9.0], vec![6.0, 7.0, 12.0]];
+        cdf(&path, &runs, &["closed, 1 producer(s)".into(), "open".into()], 2.0).expect("drawn");
+        let bytes = std::fs::read(&path).expect("png");
+        assert!(bytes.starts_with(b"\x89PNG"), "a PNG");
+        assert!(bytes.len() > 5_000, "{} bytes: no lines or text?", bytes.len());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -5,7 +5,7 @@ use crate::error::BenchError;
 use cofinet_service::{Config, engine};
 
 /// Builds the engine and serves until SIGTERM or `idle_timeout_s` (a safety net if the parent dies).
-pub fn run(engine_name: &str, queue_depth: usize, idle_timeout_s: u64) -> Result<(), BenchError> {
+pub fn run(engine_name: &str, queue_depth: usize, idle_timeout_s: u64, device: &str) -> Result<(), BenchError> {
     let filter = tracing_subscriber::EnvFilter::try_from_env("COFINET_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
@@ -14,6 +14,7 @@ pub fn run(engine_name: &str, queue_depth: usize, idle_timeout_s: u64) -> Result
         housekeeping_ms: 100,
         idle_timeout_s,
         drain_timeout_s: 10,
+        device: device.into(),
         ..Config::default()
     };
     config.limits.queue_depth = queue_depth;

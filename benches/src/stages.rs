@@ -28,12 +28,13 @@ const STAGES: [(&str, Field); 11] = [
 ];
 
 /// Runs `n` requests (after one warm-up) through a model service and reports stage medians.
-pub fn run(n: usize) -> Result<Report, BenchError> {
+pub fn run(n: usize, device: &str) -> Result<Report, BenchError> {
     let n = n.max(1);
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("stages");
-    let args: Vec<String> =
-        ["--engine", "model", "--queue-depth", "4", "--idle-timeout", "900"].map(String::from).to_vec();
+    let args: Vec<String> = ["--engine", "model", "--queue-depth", "4", "--idle-timeout", "900", "--device", device]
+        .map(String::from)
+        .to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
     let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000))
         .map_err(client("connecting to the model service"))?;

@@ -77,6 +77,64 @@ enum Cmd {
         #[arg(long, value_name = "OUT")]
         correspondences: Option<PathBuf>,
     },
+    /// Odometry: registers each scan of a sequence onto the previous one (natural file order: 000009 before
+    /// 000010), several requests in flight, and writes the chained poses (scan i in the frame of scan 0).
+    /// A step that is not confident keeps the previous motion and is marked in OUT.steps.csv.
+    ///
+    /// Example: cofinet-client odometry sequences/00/velodyne --out poses.txt --preset outdoor_kitti
+    Odometry {
+        /// A folder of scans (ply, pcd, KITTI bin, npy) or a text file listing one scan path a line.
+        input: PathBuf,
+        /// Pose file to write.
+        #[arg(long, value_name = "POSES.txt")]
+        out: PathBuf,
+        /// Pose format.
+        #[arg(long, value_enum, default_value = "kitti")]
+        format: crate::odometry::PoseFormat,
+        /// True poses (KITTI format, one line per scan): print ATE and RPE.
+        #[arg(long, value_name = "POSES_GT.txt")]
+        gt: Option<PathBuf>,
+        /// Requests in flight at once (the service queues them).
+        #[arg(long, default_value_t = 2)]
+        in_flight: usize,
+        /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
+        #[arg(long)]
+        preset: Option<String>,
+        /// Input voxel size in metres.
+        #[arg(long)]
+        voxel: Option<f32>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Registers every pair of a pair set, several in flight, and writes the 3DMatch est.log (the
+    /// benchmark tools' input) and OUT.jsonl (one JSON result a pair, with RRE / RTE where the set has
+    /// ground truth).
+    ///
+    /// PAIRS: a folder with pairs.json (name, src, tgt, T_src_to_tgt), a 3DMatch scene folder with gt.log
+    /// and cloud_bin_<i>.ply, or a text file with `SRC TGT` a line.
+    Batch {
+        /// The pair set.
+        pairs: PathBuf,
+        /// est.log to write.
+        #[arg(long, value_name = "EST.log")]
+        out: PathBuf,
+        /// Requests in flight at once.
+        #[arg(long, default_value_t = 2)]
+        in_flight: usize,
+        /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
+        #[arg(long)]
+        preset: Option<String>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Prints the service's status (exit 0 when it is ready).
     Status {
         /// Print JSON.
@@ -124,6 +182,139 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 print_status(&s, &client.names().register);
             }
             Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
+        }
+        Cmd::Batch { pairs, out, in_flight, preset, json, quiet } => {
+            let preset = match preset {
+                None => Preset::Default,
+                Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}")))?,
+            };
+            let opts = RegisterOptions { preset, ..RegisterOptions::default() };
+            let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
+            let (_, spawned) = connect_or_spawn(&options, args.no_spawn)?;
+            let bar = progress(set.len(), *quiet);
+            let jobs: Vec<crate::pool::Job> = set.iter().map(|p| p.job.clone()).collect();
+            let start = std::time::Instant::now();
+            let done = crate::pool::register_all(&jobs, &options, &opts, *in_flight, |d| {
+                bar.set_message(set[d.job].name.clone());
+                bar.inc(1);
+            })
+            .map_err(Failure)?;
+            bar.finish_and_clear();
+            let wall_s = start.elapsed().as_secs_f64();
+            let mut log = Vec::new();
+            let mut lines = Vec::new();
+            let (mut confident, mut failed, mut right, mut with_gt) = (0, 0, 0, 0);
+            for (pair, d) in set.iter().zip(&done) {
+                let mut line = json!({ "name": pair.name, "src": pair.job.src.display().to_string(), "tgt": pair.job.tgt.display().to_string(), "latency_ms": d.latency_ms });
+                match &d.result {
+                    Ok(r) => {
+                        let t = nalgebra::Matrix4::from_fn(|i, j| r.transform[i][j]);
+                        log.push(cofinet::io::GtLogEntry {
+                            first: pair.ids[0],
+                            second: pair.ids[1],
+                            n_fragments: fragments,
+                            transform: t,
+                        });
+                        confident += usize::from(r.confident);
+                        line["result"] = registration_json(r);
+                        if let Some(gt) = &pair.gt {
+                            let (rre, rte) = (cofinet::eval::rre_deg(&t, gt), cofinet::eval::rte(&t, gt));
+                            with_gt += 1;
+                            right += usize::from(rre < 15.0 && rte < 0.3);
+                            line["rre_deg"] = json!(rre);
+                            line["rte_m"] = json!(rte);
+                        }
+                    }
+                    Err(e) => {
+                        failed += 1;
+                        line["error"] = json!(e);
+                    }
+                }
+                lines.push(line.to_string());
+            }
+            cofinet::io::write_gt_log(out, &log).map_err(|e| Failure::from(("writing the est.log", e)))?;
+            let jsonl = out.with_extension("jsonl");
+            std::fs::write(&jsonl, lines.join("\n") + "\n")
+                .map_err(|e| Failure(format!("writing {}: {e}", jsonl.display())))?;
+            let (p50, p99) = crate::pool::p50_p99(&done);
+            let summary = json!({
+                "pairs": set.len(), "answered": set.len() - failed, "confident": confident, "failed": failed,
+                "with_ground_truth": with_gt, "within_15deg_30cm": right,
+                "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": wall_s,
+                "est_log": out.display().to_string(), "jsonl": jsonl.display().to_string(), "service_spawned": spawned,
+            });
+            if *json {
+                println!("{summary:#}");
+            } else {
+                println!(
+                    "{} pairs in {wall_s:.1} s: {} answered, {confident} confident, {failed} failed",
+                    set.len(),
+                    set.len() - failed
+                );
+                if with_gt > 0 {
+                    println!("against the ground truth: {right} of {with_gt} within 15 deg and 30 cm");
+                }
+                println!("latency per pair: p50 {p50:.0} ms, p99 {p99:.0} ms");
+                println!("est.log: {}  results: {}", out.display(), jsonl.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Odometry { input, out, format, gt, in_flight, preset, voxel, json, quiet } => {
+            let preset = match preset {
+                None => Preset::Default,
+                Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}")))?,
+            };
+            let opts = RegisterOptions { preset, voxel_size: *voxel, ..RegisterOptions::default() };
+            let scans = crate::odometry::list_scans(input).map_err(Failure)?;
+            let gt = gt
+                .as_ref()
+                .map(|p| cofinet::io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
+                .transpose()?;
+            let (_, spawned) = connect_or_spawn(&options, args.no_spawn)?;
+            let bar = progress(scans.len() - 1, *quiet);
+            let mut failed = 0;
+            let run = crate::odometry::run(&scans, &options, &opts, *in_flight, |step| {
+                failed += usize::from(!step.confident());
+                bar.set_message(format!("{failed} not confident"));
+                bar.inc(1);
+            })
+            .map_err(Failure)?;
+            bar.finish_and_clear();
+            let csv = run.write(out, *format).map_err(Failure)?;
+            let (p50, p99) = run.latency_p50_p99();
+            let errors = gt.map(|g| run.errors(&g)).transpose().map_err(Failure)?;
+            if *json {
+                let mut v = json!({
+                    "scans": run.scans.len(), "steps": run.steps.len(), "not_confident": run.failures(),
+                    "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": run.wall_s,
+                    "scans_per_s": run.steps.len() as f64 / run.wall_s.max(1e-9),
+                    "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
+                    "service_spawned": spawned,
+                });
+                if let Some((ate, rpe)) = errors {
+                    v["ate_m"] = json!(ate);
+                    v["rpe"] = json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
+                }
+                println!("{v:#}");
+            } else {
+                println!(
+                    "{} scans, {} steps in {:.1} s ({:.2} scans/s), {} not confident (kept the previous motion)",
+                    run.scans.len(),
+                    run.steps.len(),
+                    run.wall_s,
+                    run.steps.len() as f64 / run.wall_s.max(1e-9),
+                    run.failures()
+                );
+                println!("latency per step: p50 {p50:.0} ms, p99 {p99:.0} ms");
+                if let Some((ate, rpe)) = errors {
+                    println!(
+                        "ATE {ate:.3} m; RPE per step {:.3} m, {:.2} deg",
+                        rpe.translation_rmse_m, rpe.rotation_mean_deg
+                    );
+                }
+                println!("poses: {}  steps: {}", out.display(), csv.display());
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Register {
             src,
@@ -218,6 +409,16 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
 }
 
 /// Connects; if no service runs and spawning is allowed, starts one and says so on stderr.
+/// A progress bar over `n` registrations with their rate (hidden with --quiet).
+fn progress(n: usize, quiet: bool) -> indicatif::ProgressBar {
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(n as u64) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len}  {per_sec}  eta {eta}  {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
 fn connect_or_spawn(options: &ClientOptions, no_spawn: bool) -> Result<(Client, bool), Failure> {
     match Client::connect(options.clone()) {
         Ok(c) => Ok((c, false)),

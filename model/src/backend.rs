@@ -1,5 +1,5 @@
-//! Picking the compute device at start-up: burn-wgpu when compiled in and an adapter exists, else the flex
-//! CPU backend, with one log line saying which.
+//! Picking the compute device at start-up: burn-wgpu when compiled in and a hardware adapter exists, else the
+//! flex CPU backend, with one log line saying which and why.
 
 use burn::tensor::Device;
 
@@ -46,18 +46,34 @@ pub enum BackendError {
 pub struct Selected {
     /// The burn device.
     pub device: Device,
-    /// e.g. "cpu (burn-flex, 2 threads)" or "gpu (burn-wgpu)".
+    /// e.g. "cpu (burn-flex, 2 threads)" or "gpu (wgpu/Vulkan, NVIDIA H100 80GB HBM3)".
     pub description: String,
 }
 
-/// Resolves a [`DeviceChoice`] to a device, logging the result. Call once per process: wgpu refuses a second
-/// initialisation, so clone the returned device instead.
+impl Selected {
+    /// Whether this is the wgpu backend.
+    pub fn is_gpu(&self) -> bool {
+        self.description.starts_with("gpu")
+    }
+}
+
+/// Resolves a [`DeviceChoice`] to a device, logging the result. `Auto` takes a wgpu adapter only when it is
+/// hardware: a software Vulkan (lavapipe, llvmpipe) is many times slower than the CPU backend, so `auto`
+/// leaves it to an explicit `gpu`. The wgpu runtime is initialised once per process and shared by later calls.
 pub fn select(choice: DeviceChoice) -> Result<Selected, BackendError> {
     let selected = match choice {
         DeviceChoice::Cpu => cpu(),
-        DeviceChoice::Gpu => gpu()?,
+        DeviceChoice::Gpu => gpu()?.selected,
         DeviceChoice::Auto => match gpu() {
-            Ok(s) => s,
+            Ok(gpu) if !gpu.software => gpu.selected,
+            Ok(gpu) => {
+                tracing::info!(
+                    adapter = %gpu.selected.description,
+                    "GPU not used: the only adapter is a software implementation (use --device gpu to force it); \
+                     falling back to the CPU backend"
+                );
+                cpu()
+            }
             Err(e) => {
                 tracing::info!("GPU not used ({e}); falling back to the CPU backend");
                 cpu()
@@ -73,14 +89,33 @@ fn cpu() -> Selected {
     Selected { device: Device::flex(), description: format!("cpu (burn-flex, {threads} threads)") }
 }
 
+/// A wgpu adapter and whether it is a software implementation.
+#[derive(Debug, Clone)]
+#[cfg_attr(not(feature = "gpu"), allow(dead_code))]
+struct Gpu {
+    selected: Selected,
+    software: bool,
+}
+
 #[cfg(feature = "gpu")]
-fn gpu() -> Result<Selected, BackendError> {
-    let device = Device::wgpu_options().init().map_err(|e| BackendError::NoAdapter(e.to_string()))?;
-    Ok(Selected { device, description: "gpu (burn-wgpu)".to_string() })
+fn gpu() -> Result<Gpu, BackendError> {
+    use burn::tensor::wgpu::wgpu::DeviceType;
+    use std::sync::OnceLock;
+    // wgpu refuses a second initialisation of the same adapter: keep the first outcome for the process.
+    static GPU: OnceLock<Result<Gpu, String>> = OnceLock::new();
+    let outcome = GPU.get_or_init(|| {
+        let (device, setup) = Device::wgpu_options().init_with_setup().map_err(|e| e.to_string())?;
+        let info = setup.adapter.get_info();
+        let software = info.device_type == DeviceType::Cpu;
+        let kind = if software { ", software" } else { "" };
+        let description = format!("gpu (wgpu/{:?}, {}{kind})", info.backend, info.name);
+        Ok(Gpu { selected: Selected { device, description }, software })
+    });
+    outcome.clone().map_err(BackendError::NoAdapter)
 }
 
 #[cfg(not(feature = "gpu"))]
-fn gpu() -> Result<Selected, BackendError> {
+fn gpu() -> Result<Gpu, BackendError> {
     Err(BackendError::GpuNotCompiled)
 }
 
@@ -109,5 +144,20 @@ mod tests {
             let auto = select(DeviceChoice::Auto).expect("auto falls back");
             assert!(auto.description.starts_with("cpu"), "{}", auto.description);
         }
+    }
+
+    /// `gpu` takes whatever wgpu adapter exists and computes on it; `auto` takes it only when it is hardware.
+    #[test]
+    #[cfg(feature = "gpu")]
+    #[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+    fn gpu_takes_any_adapter_and_auto_only_a_hardware_one() {
+        use burn::tensor::Tensor;
+        let gpu = select(DeviceChoice::Gpu).expect("a GPU adapter");
+        assert!(gpu.is_gpu() && gpu.description.starts_with("gpu (wgpu/"), "{}", gpu.description);
+        let x = Tensor::<1>::from_floats([1.0, 2.0, 3.0], &gpu.device);
+        assert_eq!(x.sum().into_data().try_into_vec_as::<f32>().expect("f32"), vec![6.0]);
+        let auto = select(DeviceChoice::Auto).expect("auto always selects");
+        let software = gpu.description.ends_with(", software)");
+        assert_eq!(auto.is_gpu(), !software, "auto on {}: {}", gpu.description, auto.description);
     }
 }

@@ -7,7 +7,8 @@ use crate::encoder::{Encoder, EncoderBlock, EncoderOutput};
 use crate::fine::PatchPairs;
 use crate::host::sinkhorn::{coarse_log_ot_host, fine_log_ot_host};
 use crate::inputs::PyramidTensors;
-use crate::layers::{Conv1x1, Conv1x1Config, UnaryConfig, constant_param, host_fast_path};
+use crate::layers::{Conv1x1, Conv1x1Config, UnaryConfig, constant_param, host_fast_path, select_rows};
+use crate::readback::to_host;
 use crate::sinkhorn::{coarse_log_ot, fine_log_ot};
 use burn::module::Param;
 use burn::prelude::*;
@@ -155,16 +156,8 @@ impl CoFiNet {
         let log_ot = if host_fast_path(&scores.device()) {
             let device = scores.device();
             let [n, m] = scores.dims();
-            let host: Vec<f32> = scores.clone().into_data().try_into_vec_as::<f32>().unwrap_or_default();
-            let bin: f32 = self
-                .bin_score
-                .val()
-                .into_data()
-                .try_into_vec_as::<f32>()
-                .unwrap_or_default()
-                .first()
-                .copied()
-                .unwrap_or(1.0);
+            let host = to_host(scores.clone());
+            let bin = to_host(self.bin_score.val()).first().copied().unwrap_or(1.0);
             Tensor::from_data(
                 TensorData::new(coarse_log_ot_host(&host, n, m, bin, sinkhorn_iters), [n + 1, m + 1]),
                 &device,
@@ -192,7 +185,7 @@ impl CoFiNet {
         let gather = |ids: &[i64], offset: usize| {
             let idx: Vec<i32> = ids.iter().map(|&i| (i as usize + offset) as i32).collect();
             let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [ids.len()]), &device);
-            dense.clone().select(0, idx).reshape([kk, k, c]) // (K, k, c)
+            select_rows(dense.clone(), idx).reshape([kk, k, c]) // (K, k, c)
         };
         let s = gather(&patches.src_ids, 0);
         let t = gather(&patches.tgt_ids, n_src);
@@ -203,7 +196,7 @@ impl CoFiNet {
         let mask = Tensor::<3, Bool>::from_data(TensorData::new(patches.score_mask(), [kk, k, k]), &device);
         let scores = scores.mask_fill(mask, -1e6);
         let log_ot = if host_fast_path(&device) {
-            let host: Vec<f32> = scores.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+            let host = to_host(scores);
             Tensor::from_data(TensorData::new(fine_log_ot_host(&host, k, sinkhorn_iters), [kk, k + 1, k + 1]), &device)
         } else {
             fine_log_ot(scores, sinkhorn_iters)

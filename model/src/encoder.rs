@@ -79,31 +79,25 @@ impl EncoderBlock {
     pub fn forward(&self, x: Tensor<2>, p: &PyramidTensors) -> Tensor<2> {
         let l = self.level;
         if self.kind == 0 {
-            let pts = &p.host.levels[l].points;
-            let y = self.KPConv.forward(pts, pts, &p.host.levels[l].neighbors, p.neighbors[l].clone(), x);
+            let y = self.KPConv.forward(&p.conv(l), x);
             return leaky(instance_norm_rows(y));
         }
         let strided = self.kind == 2;
         // Step 1: queries and neighbourhoods (next level and pools when strided).
-        let level = &p.host.levels[l];
-        let (q, nb_host, nb) = if strided {
-            (&p.host.levels[l + 1].points, &level.pools, p.pools[l].clone())
-        } else {
-            (&level.points, &level.neighbors, p.neighbors[l].clone())
-        };
+        let hood = if strided { p.pool(l) } else { p.conv(l) };
         // Step 2: reduce, convolve, expand.
         let mut y = x.clone();
         if let Some(u) = &self.unary1 {
             y = u.forward(y);
         }
-        y = self.KPConv.forward(q, &level.points, nb_host, nb.clone(), y);
+        y = self.KPConv.forward(&hood, y);
         y = leaky(instance_norm_rows(y));
         if let Some(u) = &self.unary2 {
             y = u.forward(y);
         }
         // Step 3: shortcut (max-pool over the pooling neighbourhood, shadow rows count as 0) and residual.
         let shortcut = if strided {
-            max_pool(x, nb_host, nb)
+            max_pool(x, hood.neighbors, hood.index)
         } else if let Some(u) = &self.unary_shortcut {
             u.forward(x)
         } else {

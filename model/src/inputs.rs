@@ -1,5 +1,6 @@
 //! The pyramid uploaded to the device once per registration.
 
+use crate::kpconv::Neighborhood;
 use burn::prelude::*;
 use cofinet::geometry::{Neighbors, Pyramid};
 use std::sync::Arc;
@@ -17,7 +18,7 @@ pub struct PyramidTensors {
     pub upsamples: Vec<Tensor<2, Int>>,
     /// `[n_src, n_tgt]` per level.
     pub lengths: Vec<[usize; 2]>,
-    /// The host pyramid (KPConv computes its kernel influences from host points).
+    /// The host pyramid (the CPU kernels read its points and neighbour lists).
     pub host: Arc<Pyramid>,
 }
 
@@ -38,6 +39,32 @@ pub fn points_tensor(points: &[[f32; 3]], device: &Device) -> Tensor<2> {
 }
 
 impl PyramidTensors {
+    /// The convolution neighbourhood of level `l`: its points among themselves.
+    pub fn conv(&self, l: usize) -> Neighborhood<'_> {
+        let level = &self.host.levels[l];
+        Neighborhood {
+            queries: &level.points,
+            supports: &level.points,
+            neighbors: &level.neighbors,
+            query_points: self.points[l].clone(),
+            support_points: self.points[l].clone(),
+            index: self.neighbors[l].clone(),
+        }
+    }
+
+    /// The pooling neighbourhood from level `l` to `l + 1`: next-level points among level-`l` points.
+    pub fn pool(&self, l: usize) -> Neighborhood<'_> {
+        let (level, next) = (&self.host.levels[l], &self.host.levels[l + 1]);
+        Neighborhood {
+            queries: &next.points,
+            supports: &level.points,
+            neighbors: &level.pools,
+            query_points: self.points[l + 1].clone(),
+            support_points: self.points[l].clone(),
+            index: self.pools[l].clone(),
+        }
+    }
+
     /// Uploads every level of `pyramid`.
     pub fn upload(pyramid: &Pyramid, device: &Device) -> Self {
         let last = pyramid.levels.len() - 1;

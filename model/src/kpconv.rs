@@ -2,14 +2,14 @@
 
 use crate::host::kpconv::conv_host;
 use crate::layers::{gather_rows, host_fast_path, uniform_param};
+use crate::readback::to_host;
 use burn::module::Param;
 use burn::prelude::*;
 use cofinet::geometry::Neighbors;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
-/// Largest gathered neighbour-feature buffer of the device path, bytes.
-const CHUNK_BYTES: usize = 64 << 20;
+/// Largest single buffer the device path creates, bytes: half of wgpu's 128 MiB limit on one storage buffer.
+pub const MAX_BUFFER_BYTES: usize = 64 << 20;
 
 /// One KPConv layer.
 #[derive(Module, Debug)]
@@ -35,91 +35,91 @@ impl KPConv {
         }
     }
 
-    /// Kernel-point influences on the host: for query m, neighbour slot h and kernel point k,
-    /// max(0, 1 - |(s_h - q_m) - k| / sigma), zero for shadow slots. Points and kernel points carry no
-    /// gradient, so this needs no autodiff. Returns (M * H * K) values, row-major.
-    fn influence(&self, q_points: &[[f32; 3]], s_points: &[[f32; 3]], neighbors: &Neighbors) -> Vec<f32> {
-        let kp = self.kernel_points_host();
-        let k = kp.len();
-        let (h, shadow, sigma) = (neighbors.cols, neighbors.shadow, self.sigma);
-        let mut out = vec![0.0f32; neighbors.rows * h * k];
-        out.par_chunks_mut(h * k).enumerate().for_each(|(m, row)| {
-            let q = q_points[m];
-            for (slot, &j) in neighbors.row(m).iter().enumerate() {
-                if j == shadow {
-                    continue;
-                }
-                let s = s_points[j as usize];
-                let y = [s[0] - q[0], s[1] - q[1], s[2] - q[2]];
-                for (w, p) in row[slot * k..(slot + 1) * k].iter_mut().zip(&kp) {
-                    let d = [y[0] - p[0], y[1] - p[1], y[2] - p[2]];
-                    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    *w = (1.0 - dist / sigma).max(0.0);
-                }
-            }
-        });
-        out
-    }
-
-    /// The (K, 3) kernel points on the host.
+    /// The (K, 3) kernel points on the host (the CPU path only: the device path keeps them on the device).
     fn kernel_points_host(&self) -> Vec<[f32; 3]> {
-        let kp: Vec<f32> = self.kernel_points.val().into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        let kp = to_host(self.kernel_points.val());
         kp.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
     }
 
-    /// Queries (M) among supports (N) with the (M, H) neighbour matrix (host copy and device copy, shadow N);
-    /// x (N, C_in) -> (M, C_out). On the CPU without autodiff, influences, aggregation and the kernel
-    /// weights run fused in blocks of queries (no (M, H, K) or (M, K, C) buffer); otherwise as gathers and
-    /// batched matmuls on the device.
-    pub fn forward(
-        &self,
-        q_points: &[[f32; 3]],
-        s_points: &[[f32; 3]],
-        neighbors: &Neighbors,
-        neighbor_index: Tensor<2, Int>,
-        x: Tensor<2>,
-    ) -> Tensor<2> {
-        let [m, h] = neighbor_index.dims();
+    /// x (N, C_in) on the supports of `hood` -> (M, C_out) on its queries. On the CPU without autodiff,
+    /// influences, aggregation and the kernel weights run fused in blocks of queries on the host (no (M, H, K)
+    /// or (M, K, C) buffer); otherwise everything stays on the device, in row chunks (see [`device_rows`]).
+    pub fn forward(&self, hood: &Neighborhood<'_>, x: Tensor<2>) -> Tensor<2> {
         let [k, c_in, c_out] = self.weights.dims();
         let device = x.device();
         let weights = self.weights.val().reshape([k * c_in, c_out]); // (K * C_in, C_out)
         if host_fast_path(&device) {
-            let host_x: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+            let host_x = to_host(x);
             let kp = self.kernel_points_host();
-            return conv_host(q_points, s_points, neighbors, &kp, self.sigma, &host_x, c_in, weights);
+            return conv_host(hood.queries, hood.supports, hood.neighbors, &kp, self.sigma, &host_x, c_in, weights);
         }
-        // Step 1: influence of every kernel point on every neighbour (host, no gradient).
-        let influence = self.influence(q_points, s_points, neighbors); // (M, H, K)
-        // Step 2: per kernel point, the influence-weighted sum of neighbour features, and the normaliser, in
-        // row chunks so no gathered buffer exceeds ~64 MiB (wgpu refuses single buffers over 128 MiB).
-        let rows = (CHUNK_BYTES / (h * c_in.max(k) * 4).max(1)).max(1);
-        let (weighted, count) = aggregate_device(
-            Tensor::<3>::from_data(TensorData::new(influence, [m, h, k]), &device),
-            x,
-            neighbor_index,
-            rows,
-        );
-        // Step 3: the kernel weights, divided by the number of neighbours with a positive feature sum.
-        weighted.matmul(weights) / count // (M, C_out)
+        let [_, h] = hood.index.dims();
+        self.forward_device(hood, x, weights, device_rows((h * (3 * k).max(c_in)).max(k * c_in)))
+    }
+
+    /// The device path in chunks of `rows` queries: influences, gathered features (r, H, C_in), their
+    /// influence-weighted sums (r, K * C_in) and the kernel weights, one chunk at a time.
+    fn forward_device(&self, hood: &Neighborhood<'_>, x: Tensor<2>, weights: Tensor<2>, rows: usize) -> Tensor<2> {
+        let [m, h] = hood.index.dims();
+        let [k, c_in, _] = self.weights.dims();
+        let chunks = (0..m)
+            .step_by(rows.max(1))
+            .map(|start| {
+                let end = (start + rows).min(m);
+                let index = hood.index.clone().slice([start..end, 0..h]); // (r, H)
+                let queries = hood.query_points.clone().slice([start..end, 0..3]); // (r, 3)
+                let influence = self.influence_device(queries, hood.support_points.clone(), index.clone()); // (r, H, K)
+                let nx = gather_rows(x.clone(), index, 0.0); // (r, H, C_in)
+                // The normaliser: neighbours with a positive feature sum, at least 1.
+                let count = nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([end - start, 1]);
+                let weighted = influence.swap_dims(1, 2).matmul(nx).reshape([end - start, k * c_in]); // (r, K * C_in)
+                weighted.matmul(weights.clone()) / count.clamp_min(1.0) // (r, C_out)
+            })
+            .collect();
+        Tensor::cat(chunks, 0) // (M, C_out)
+    }
+
+    /// Kernel-point influences on the device for a chunk of queries (r, 3) with their neighbour indices
+    /// (r, H) into the supports (N, 3): max(0, 1 - |(s_h - q) - k| / sigma), (r, H, K). Shadow slots gather a
+    /// point [`SHADOW_COORD`] metres away, whose influence is 0. Points carry no gradient.
+    fn influence_device(&self, queries: Tensor<2>, supports: Tensor<2>, index: Tensor<2, Int>) -> Tensor<3> {
+        let [r, h] = index.dims();
+        let [k, _] = self.kernel_points.dims();
+        let neighbours = gather_rows(supports, index, SHADOW_COORD); // (r, H, 3)
+        let offsets = neighbours - queries.unsqueeze_dim::<3>(1); // (r, H, 3)
+        let kernel = self.kernel_points.val().reshape([1, 1, k, 3]); // (1, 1, K, 3)
+        let d = offsets.unsqueeze_dim::<4>(2) - kernel; // (r, H, K, 3)
+        let dist = d.powi_scalar(2).sum_dim(3).sqrt().reshape([r, h, k]); // (r, H, K)
+        (dist.div_scalar(self.sigma).neg() + 1.0).clamp_min(0.0)
     }
 }
 
-/// Device version of step 2 in chunks of `rows` queries: influence (M, H, K), x (N, C), index (M, H) ->
-/// weighted (M, K * C) and the normaliser (M, 1).
-fn aggregate_device(influence: Tensor<3>, x: Tensor<2>, index: Tensor<2, Int>, rows: usize) -> (Tensor<2>, Tensor<2>) {
-    let [m, h, k] = influence.dims();
-    let [_, c] = x.dims();
-    let mut weighted = Vec::new();
-    let mut counts = Vec::new();
-    for start in (0..m).step_by(rows.max(1)) {
-        let end = (start + rows).min(m);
-        let nx = gather_rows(x.clone(), index.clone().slice([start..end, 0..h]), 0.0); // (r, H, C)
-        counts
-            .push(nx.clone().sum_dim(2).greater_elem(0.0).float().sum_dim(1).reshape([end - start, 1]).clamp_min(1.0)); // (r, 1)
-        let infl = influence.clone().slice([start..end, 0..h, 0..k]); // (r, H, K)
-        weighted.push(infl.swap_dims(1, 2).matmul(nx).reshape([end - start, k * c])); // (r, K * C)
-    }
-    (Tensor::cat(weighted, 0), Tensor::cat(counts, 0))
+/// Coordinate of the shadow support point on the device path (as the reference's shadow points): far enough
+/// from every real point that no kernel point reaches it.
+const SHADOW_COORD: f32 = 1e6;
+
+/// Rows of a chunk whose widest intermediate has `floats_per_row` f32 values per row: the largest that keeps
+/// every buffer within [`MAX_BUFFER_BYTES`], at least 1.
+pub fn device_rows(floats_per_row: usize) -> usize {
+    (MAX_BUFFER_BYTES / (4 * floats_per_row.max(1))).max(1)
+}
+
+/// The queries, supports and (M, H) neighbour matrix of one convolution or pooling, on the host (for the
+/// CPU kernels) and on the device: queries (M, 3), supports (N, 3), indices (M, H) with shadow N.
+#[derive(Debug, Clone)]
+pub struct Neighborhood<'a> {
+    /// Query points, host.
+    pub queries: &'a [[f32; 3]],
+    /// Support points, host.
+    pub supports: &'a [[f32; 3]],
+    /// Neighbour matrix, host.
+    pub neighbors: &'a Neighbors,
+    /// (M, 3) query points, device.
+    pub query_points: Tensor<2>,
+    /// (N, 3) support points, device.
+    pub support_points: Tensor<2>,
+    /// (M, H) neighbour indices, device.
+    pub index: Tensor<2, Int>,
 }
 
 #[cfg(test)]
@@ -153,10 +153,18 @@ mod tests {
             .into_data()
             .try_into_vec_as::<f32>()
             .expect("f32");
-        // Device path with 7-row chunks (several chunks, one partial).
-        let it = Tensor::<3>::from_data(TensorData::new(conv.influence(&pts, &pts, &nb), [n, nb.cols, 15]), &device);
-        let (dw, dn) = aggregate_device(it, xt, idx, 7);
-        let dev: Vec<f32> = (dw.matmul(weights) / dn).into_data().try_into_vec_as::<f32>().expect("f32");
+        // Device path (influences on the device too) with 7-row chunks: several chunks, one partial.
+        let hood = Neighborhood {
+            queries: &pts,
+            supports: &pts,
+            neighbors: &nb,
+            query_points: crate::inputs::points_tensor(&pts, &device),
+            support_points: crate::inputs::points_tensor(&pts, &device),
+            index: idx,
+        };
+        let dev: Vec<f32> =
+            conv.forward_device(&hood, xt, weights, 7).into_data().try_into_vec_as::<f32>().expect("f32");
+        assert!(nb.data.contains(&nb.shadow), "the case has shadow slots");
         assert_eq!(host.len(), n * 3);
         assert!(host.iter().any(|v| v.abs() > 1e-3), "the test case has non-zero outputs");
         for (a, b) in host.iter().zip(&dev) {

@@ -195,7 +195,26 @@ pub fn with_shadow_row(x: Tensor<2>, value: f32) -> Tensor<2> {
 pub fn gather_rows(x: Tensor<2>, index: Tensor<2, Int>, shadow_value: f32) -> Tensor<3> {
     let [m, h] = index.dims();
     let [_, c] = x.dims();
-    with_shadow_row(x, shadow_value).select(0, index.reshape([m * h])).reshape([m, h, c])
+    select_rows(with_shadow_row(x, shadow_value), index.reshape([m * h])).reshape([m, h, c])
+}
+
+/// burn-wgpu 0.22.1 keeps only the first 65,535 indices of one `select` in its gradient (the forward is
+/// right): gathers that train on a GPU are split into calls of at most this many indices.
+pub const SELECT_GRADIENT_MAX: usize = 65_535;
+
+/// `x.select(0, index)`: rows of x (N, C) by index (M,) -> (M, C). Under autodiff on a device other than the
+/// CPU backend, split into calls of at most [`SELECT_GRADIENT_MAX`] indices.
+pub fn select_rows(x: Tensor<2>, index: Tensor<1, Int>) -> Tensor<2> {
+    let [m] = index.dims();
+    let device = x.device();
+    if m <= SELECT_GRADIENT_MAX || !device.is_autodiff() || device.without_autodiff() == Device::flex() {
+        return x.select(0, index);
+    }
+    let parts = (0..m)
+        .step_by(SELECT_GRADIENT_MAX)
+        .map(|start| x.clone().select(0, index.clone().slice([start..(start + SELECT_GRADIENT_MAX).min(m)])))
+        .collect();
+    Tensor::cat(parts, 0) // (M, C)
 }
 
 /// Whether `device` runs host-side fused kernels: the CPU backend without autodiff.
@@ -205,14 +224,25 @@ pub fn host_fast_path(device: &Device) -> bool {
 
 /// Channel-wise max over each row's neighbours (shadow slots count as zero rows, as in the reference):
 /// x (N, C), neighbours (M, H) -> (M, C).
+/// On the device, in row chunks whose gathered (r, H, C) buffer stays within
+/// [`crate::kpconv::MAX_BUFFER_BYTES`].
 pub fn max_pool(x: Tensor<2>, neighbors: &cofinet::geometry::Neighbors, index: Tensor<2, Int>) -> Tensor<2> {
     use rayon::prelude::*;
     let device = x.device();
-    if !host_fast_path(&device) {
-        return gather_rows(x, index, 0.0).max_dim(1).squeeze_dim::<2>(1);
-    }
     let [_, c] = x.dims();
-    let host: Vec<f32> = x.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+    if !host_fast_path(&device) {
+        let [m, h] = index.dims();
+        let rows = crate::kpconv::device_rows(h * c);
+        let chunks = (0..m)
+            .step_by(rows)
+            .map(|start| {
+                let index = index.clone().slice([start..(start + rows).min(m), 0..h]);
+                gather_rows(x.clone(), index, 0.0).max_dim(1).squeeze_dim::<2>(1) // (r, C)
+            })
+            .collect();
+        return Tensor::cat(chunks, 0); // (M, C)
+    }
+    let host = crate::readback::to_host(x);
     let mut out = vec![f32::NEG_INFINITY; neighbors.rows * c];
     out.par_chunks_mut(c).enumerate().for_each(|(m, acc)| {
         for &j in neighbors.row(m) {

@@ -22,6 +22,7 @@ pub mod kpconv;
 pub mod layers;
 pub mod patches;
 pub mod pipeline;
+pub mod readback;
 pub mod registrar;
 pub mod sinkhorn;
 

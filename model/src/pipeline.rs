@@ -6,11 +6,16 @@ use crate::cofinet::CoFiNet;
 use crate::fine::{FineMatches, PatchPairs, extract};
 use crate::inputs::PyramidTensors;
 use crate::patches::{build_patches, point_to_node};
+use crate::readback::to_host;
 use burn::prelude::*;
 use cofinet::geometry::{Pyramid, PyramidSettings};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
+
+/// Most level-0 points (both clouds together) the device path takes: its full-size tensors are (N_0, C) with
+/// C <= 256 (everything wider is chunked), so each stays within [`crate::kpconv::MAX_BUFFER_BYTES`].
+pub const MAX_DEVICE_POINTS: usize = crate::kpconv::MAX_BUFFER_BYTES / (4 * 256);
 
 /// Test-time settings of the matcher (the paper's defaults).
 #[derive(Debug, Clone, PartialEq)]
@@ -87,8 +92,12 @@ fn us(t: Instant) -> u64 {
     t.elapsed().as_micros() as u64
 }
 
-fn host(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_into_vec_as::<f32>().unwrap_or_default()
+/// Microseconds since `t` once the device has finished the work queued so far: a GPU runs asynchronously,
+/// so without the wait a stage's time would be its launch time and the next stage would pay for it. An
+/// execution error is not lost by ignoring it here: it comes back at the next read.
+fn us_after(t: Instant, device: &Device) -> u64 {
+    let _ = device.sync();
+    us(t)
 }
 
 /// Runs CoFiNet on a src/tgt pair of (pre-voxelised) points.
@@ -113,17 +122,17 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     // Step 1: upload the pyramid once.
     let t = Instant::now();
     let p = PyramidTensors::upload(pyramid, device);
-    timings.upload_us = us(t);
+    timings.upload_us = us_after(t, device);
     // Step 2: encoder.
     let t = Instant::now();
     let enc = model.encode(&p);
-    timings.encoder_us = us(t);
+    timings.encoder_us = us_after(t, device);
     // Step 3: coarse attention and OT.
     let t = Instant::now();
     let nodes = pyramid.nodes();
     let [n, m] = nodes.lengths;
     let coarse_out = model.coarse(enc.nodes.clone(), n, settings.sinkhorn_iters);
-    let conf = host(coarse_out.log_ot.clone().exp());
+    let conf = to_host(coarse_out.log_ot.clone().exp()); // the one read of the coarse stage: tau_c runs on the host
     timings.coarse_us = us(t);
     // Step 4: tau_c with the tau_m floor.
     let t = Instant::now();
@@ -133,7 +142,7 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     let t = Instant::now();
     let dec = model.decode(&coarse_out, &enc.skips, &p);
     let dense = dec.levels.last().cloned().unwrap_or(enc.nodes);
-    timings.decoder_us = us(t);
+    timings.decoder_us = us_after(t, device);
     // Step 6: point-to-node grouping and patches of the selected pairs.
     let t = Instant::now();
     let level0 = &pyramid.levels[0];
@@ -150,7 +159,7 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
         FineMatches::default()
     } else {
         let local = model.local(dense, level0.lengths[0], &patches, settings.sinkhorn_iters);
-        let log_ot: Vec<f32> = local.log_ot.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        let log_ot = to_host(local.log_ot); // the one read of the fine stage
         timings.fine_us = us(t);
         let t = Instant::now();
         let fine = extract(&log_ot, &patches, &coarse.conf);

@@ -5,10 +5,13 @@
 use burn::prelude::*;
 use cofinet::geometry::{Level, Neighbors, Pyramid};
 use cofinet::io::{NpyArray, read_npz};
+use cofinet_model::backend::{DeviceChoice, select};
 use cofinet_model::checkpoint::load_pth;
 use cofinet_model::coarse::{CoarsePairs, select_pairs};
 use cofinet_model::fine::{PatchPairs, extract};
 use cofinet_model::inputs::PyramidTensors;
+use cofinet_model::layers::host_fast_path;
+use cofinet_model::readback::host_reads;
 use cofinet_model::{CoFiNet, ModelConfig};
 use std::collections::{BTreeMap, HashSet};
 use std::path::PathBuf;
@@ -20,17 +23,68 @@ fn reference_dir() -> PathBuf {
     PathBuf::from(env!("COFINET_SHARED_DIR")).join("reference/cofinet")
 }
 
-/// The parity arrays and the random-weight model, loaded once.
-fn fixture() -> &'static (Arrays, CoFiNet, Device) {
-    static F: OnceLock<(Arrays, CoFiNet, Device)> = OnceLock::new();
+/// The parity arrays, the random-weight model and the device it runs on.
+struct Fixture {
+    arrays: Arrays,
+    model: CoFiNet,
+    device: Device,
+    /// Factor on every tolerance: 1 on the CPU kernels, [`GPU_TOLERANCE`] on wgpu.
+    scale: f32,
+}
+
+/// The wgpu backend sums in a different order than the CPU kernels (tiled matmuls, tree reductions) and its
+/// exp / log / sqrt are the shader's, not libm's: each differs by a few float32 ulps per operation, and
+/// eight KPConv blocks, three attention steps and 100 Sinkhorn iterations compound them. Five times the
+/// CPU tolerances is still a hundred times below what a wrong index or a wrong weight gives.
+const GPU_TOLERANCE: f32 = 5.0;
+
+fn load_fixture(device: Device, scale: f32) -> Fixture {
+    let dir = reference_dir();
+    let arrays = read_npz(dir.join("parity_3dmatch.npz")).expect("../shared/reference/cofinet/parity_3dmatch.npz");
+    let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_random_seed0.pth"))
+        .expect("checkpoint");
+    Fixture { arrays, model, device, scale }
+}
+
+/// The CPU backend with its host kernels, loaded once.
+fn cpu() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| load_fixture(Device::flex(), 1.0))
+}
+
+/// The CPU backend through the device code path (autodiff disables the host kernels), loaded once.
+fn device_path_on_cpu() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| load_fixture(Device::flex().autodiff(), 1.0))
+}
+
+/// The wgpu backend on whatever adapter this machine has (lavapipe in CI), loaded once.
+fn gpu() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        let dir = reference_dir();
-        let arrays = read_npz(dir.join("parity_3dmatch.npz")).expect("../shared/reference/cofinet/parity_3dmatch.npz");
-        let device = Device::flex();
-        let model = load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_random_seed0.pth"))
-            .expect("checkpoint");
-        (arrays, model, device)
+        let selected = select(DeviceChoice::Gpu).expect("a GPU adapter (in CI: lavapipe, mesa-vulkan-drivers)");
+        eprintln!("parity on {}", selected.description);
+        load_fixture(selected.device, GPU_TOLERANCE)
     })
+}
+
+/// A stage check run on the CPU kernels (a plain test) and on wgpu (ignored: it needs an adapter; `.ci/run`
+/// installs lavapipe and runs `cargo test --workspace -- --ignored gpu_`).
+macro_rules! on_cpu_and_gpu {
+    ($check:ident: $cpu:ident, $gpu:ident) => {
+        #[test]
+        #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
+        fn $cpu() {
+            $check(cpu());
+        }
+
+        #[test]
+        #[cfg(shared_data)]
+        #[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+        fn $gpu() {
+            $check(gpu());
+        }
+    };
 }
 
 fn f32s(a: &Arrays, name: &str) -> (Vec<usize>, Vec<f32>) {
@@ -70,6 +124,13 @@ fn assert_close(name: &str, ours: &[f32], reference: &[f32], atol: f32, rtol: f3
     worst
 }
 
+impl Fixture {
+    /// [`assert_close`] with the tolerances scaled for this fixture's device.
+    fn close(&self, name: &str, ours: &[f32], reference: &[f32], atol: f32, rtol: f32) -> f32 {
+        assert_close(name, ours, reference, atol * self.scale, rtol * self.scale)
+    }
+}
+
 fn neighbors(a: &Arrays, name: &str, shadow: usize) -> Neighbors {
     let (shape, v) = i64s(a, name);
     Neighbors { rows: shape[0], cols: shape[1], data: v.iter().map(|&x| x as u32).collect(), shadow: shadow as u32 }
@@ -105,13 +166,13 @@ fn every_fourth_row(t: Tensor<2>) -> Vec<f32> {
     (0..n).step_by(4).flat_map(|i| v[i * c..(i + 1) * c].to_vec()).collect()
 }
 
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn encoder_blocks_and_bottleneck() {
-    let (a, model, device) = fixture();
+on_cpu_and_gpu!(check_encoder: encoder_blocks_and_bottleneck, gpu_encoder_blocks_and_bottleneck);
+
+fn check_encoder(f: &Fixture) {
+    let (a, model, device) = (&f.arrays, &f.model, &f.device);
     let p = PyramidTensors::upload(&reference_pyramid(a), device);
     let out = model.encode(&p);
-    assert_close(
+    f.close(
         "enc_block0_out_rows_step4",
         &every_fourth_row(out.blocks[0].clone()),
         &f32s(a, "enc_block0_out_rows_step4").1,
@@ -120,19 +181,19 @@ fn encoder_blocks_and_bottleneck() {
     );
     for b in 1..4 {
         let name = format!("enc_block{b}_out_rows_step4");
-        assert_close(&name, &every_fourth_row(out.blocks[b].clone()), &f32s(a, &name).1, 2e-4, 1e-4);
+        f.close(&name, &every_fourth_row(out.blocks[b].clone()), &f32s(a, &name).1, 2e-4, 1e-4);
     }
     for b in 4..8 {
         let name = format!("enc_block{b}_out");
-        assert_close(&name, &to_vec(out.blocks[b].clone()), &f32s(a, &name).1, 2e-4, 1e-4);
+        f.close(&name, &to_vec(out.blocks[b].clone()), &f32s(a, &name).1, 2e-4, 1e-4);
     }
-    assert_close("encoder_bottleneck_out", &to_vec(out.nodes), &f32s(a, "encoder_bottleneck_out").1, 2e-4, 1e-4);
+    f.close("encoder_bottleneck_out", &to_vec(out.nodes), &f32s(a, "encoder_bottleneck_out").1, 2e-4, 1e-4);
 }
 
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn coarse_attention_scores_and_sinkhorn() {
-    let (a, model, device) = fixture();
+on_cpu_and_gpu!(check_coarse: coarse_attention_scores_and_sinkhorn, gpu_coarse_attention_scores_and_sinkhorn);
+
+fn check_coarse(f: &Fixture) {
+    let (a, model, device) = (&f.arrays, &f.model, &f.device);
     let s: Tensor<2> = tensor(a, "coarse_src_feats_in", device);
     let t: Tensor<2> = tensor(a, "coarse_tgt_feats_in", device);
     let n_src = s.dims()[0];
@@ -141,23 +202,23 @@ fn coarse_attention_scores_and_sinkhorn() {
     for (i, step) in steps.iter().enumerate() {
         for (side, x) in [("src", &out.attention.src[i]), ("tgt", &out.attention.tgt[i])] {
             let name = format!("coarse_{side}_{step}");
-            assert_close(&name, &to_vec(x.clone()), &f32s(a, &name).1, 2e-4, 1e-4);
+            f.close(&name, &to_vec(x.clone()), &f32s(a, &name).1, 2e-4, 1e-4);
         }
     }
-    assert_close("coarse_scores_pre_ot", &to_vec(out.scores), &f32s(a, "coarse_scores_pre_ot").1, 2e-4, 1e-4);
-    assert_close("coarse_log_ot", &to_vec(out.log_ot.clone()), &f32s(a, "coarse_log_ot").1, 2e-4, 1e-5);
-    assert_close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(a, "coarse_conf_matrix").1, 1e-5, 1e-4);
+    f.close("coarse_scores_pre_ot", &to_vec(out.scores), &f32s(a, "coarse_scores_pre_ot").1, 2e-4, 1e-4);
+    f.close("coarse_log_ot", &to_vec(out.log_ot.clone()), &f32s(a, "coarse_log_ot").1, 2e-4, 1e-5);
+    f.close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(a, "coarse_conf_matrix").1, 1e-5, 1e-4);
 }
 
-/// The coarse stage with `weights_distinct_attention.pth` (q, k, v and merge of every attention module
-/// differ) against what the reference computes from it (`distinct_attention/parity_coarse.npz`): a
-/// projection loaded into the wrong place, or copies sharing one tensor, cannot pass.
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn coarse_attention_with_distinct_projections() {
+// The coarse stage with `weights_distinct_attention.pth` (q, k, v and merge of every attention module
+// differ) against what the reference computes from it (`distinct_attention/parity_coarse.npz`): a
+// projection loaded into the wrong place, or copies sharing one tensor, cannot pass.
+on_cpu_and_gpu!(check_distinct_projections: coarse_attention_with_distinct_projections, gpu_coarse_attention_with_distinct_projections);
+
+fn check_distinct_projections(f: &Fixture) {
     let dir = reference_dir().join("distinct_attention");
     let a = read_npz(dir.join("parity_coarse.npz")).expect("parity npz");
-    let device = Device::flex();
+    let device = f.device.clone();
     let model =
         load_pth(CoFiNet::new(&ModelConfig::default(), 0, &device), &dir.join("weights_distinct_attention.pth"))
             .expect("checkpoint");
@@ -169,18 +230,18 @@ fn coarse_attention_with_distinct_projections() {
     for (i, step) in steps.iter().enumerate() {
         for (side, x) in [("src", &out.attention.src[i]), ("tgt", &out.attention.tgt[i])] {
             let name = format!("coarse_{side}_{step}");
-            assert_close(&name, &to_vec(x.clone()), &f32s(&a, &name).1, 2e-4, 1e-4);
+            f.close(&name, &to_vec(x.clone()), &f32s(&a, &name).1, 2e-4, 1e-4);
         }
     }
-    assert_close("coarse_scores_pre_ot", &to_vec(out.scores), &f32s(&a, "coarse_scores_pre_ot").1, 2e-4, 1e-4);
-    assert_close("coarse_log_ot", &to_vec(out.log_ot.clone()), &f32s(&a, "coarse_log_ot").1, 2e-4, 1e-5);
-    assert_close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(&a, "coarse_conf_matrix").1, 1e-5, 1e-4);
+    f.close("coarse_scores_pre_ot", &to_vec(out.scores), &f32s(&a, "coarse_scores_pre_ot").1, 2e-4, 1e-4);
+    f.close("coarse_log_ot", &to_vec(out.log_ot.clone()), &f32s(&a, "coarse_log_ot").1, 2e-4, 1e-5);
+    f.close("coarse_conf_matrix", &to_vec(out.log_ot.exp()), &f32s(&a, "coarse_conf_matrix").1, 1e-5, 1e-4);
 }
 
 #[test]
 #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn coarse_selection_reproduces_tau_schedule() {
-    let (a, _, _) = fixture();
+    let a = &cpu().arrays;
     let (shape, conf) = f32s(a, "coarse_conf_matrix");
     let pairs = select_pairs(&conf, shape[0] - 1, shape[1] - 1, 0.2, 200, 0.001);
     let (_, corr) = i64s(a, "coarse_corr");
@@ -191,10 +252,10 @@ fn coarse_selection_reproduces_tau_schedule() {
     assert_close("coarse_corr_conf", &pairs.conf, &f32s(a, "coarse_corr_conf").1, 1e-5, 1e-4);
 }
 
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn decoder_dense_features() {
-    let (a, model, device) = fixture();
+on_cpu_and_gpu!(check_decoder: decoder_dense_features, gpu_decoder_dense_features);
+
+fn check_decoder(f: &Fixture) {
+    let (a, model, device) = (&f.arrays, &f.model, &f.device);
     let p = PyramidTensors::upload(&reference_pyramid(a), device);
     let enc = model.encode(&p);
     // Feed the reference's attended node features; the skips come from our encoder (checked above).
@@ -202,9 +263,9 @@ fn decoder_dense_features() {
     let t: Tensor<2> = tensor(a, "coarse_tgt_feats_out", device);
     let nodes = Tensor::cat(vec![s, t], 0);
     let dec = model.decoder.forward(nodes, &enc.skips, &p);
-    assert_close("dec_block1_out", &to_vec(dec.levels[0].clone()), &f32s(a, "dec_block1_out").1, 2e-4, 1e-4);
-    assert_close("dec_block3_out", &to_vec(dec.levels[1].clone()), &f32s(a, "dec_block3_out").1, 2e-4, 1e-4);
-    assert_close("decoder_out", &to_vec(dec.levels[2].clone()), &f32s(a, "decoder_out").1, 5e-5, 1e-4);
+    f.close("dec_block1_out", &to_vec(dec.levels[0].clone()), &f32s(a, "dec_block1_out").1, 2e-4, 1e-4);
+    f.close("dec_block3_out", &to_vec(dec.levels[1].clone()), &f32s(a, "dec_block3_out").1, 2e-4, 1e-4);
+    f.close("decoder_out", &to_vec(dec.levels[2].clone()), &f32s(a, "decoder_out").1, 5e-5, 1e-4);
 }
 
 fn reference_patches(a: &Arrays) -> PatchPairs {
@@ -221,10 +282,10 @@ fn reference_patches(a: &Arrays) -> PatchPairs {
     }
 }
 
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn local_attention_and_fine_sinkhorn() {
-    let (a, model, device) = fixture();
+on_cpu_and_gpu!(check_local: local_attention_and_fine_sinkhorn, gpu_local_attention_and_fine_sinkhorn);
+
+fn check_local(f: &Fixture) {
+    let (a, model, device) = (&f.arrays, &f.model, &f.device);
     let dense: Tensor<2> = tensor(a, "decoder_out", device);
     let n_src = i64s(a, "stack_lengths_l0").1[0] as usize;
     let patches = reference_patches(a);
@@ -233,7 +294,7 @@ fn local_attention_and_fine_sinkhorn() {
     for (i, step) in [(2, "after_attn"), (3, "out")] {
         for (side, x) in [("src", &out.attention.src[i]), ("tgt", &out.attention.tgt[i])] {
             let name = format!("local_{side}_feats_{step}");
-            assert_close(&name, &to_vec(x.clone().swap_dims(1, 2)), &f32s(a, &name).1, 2e-4, 1e-4);
+            f.close(&name, &to_vec(x.clone().swap_dims(1, 2)), &f32s(a, &name).1, 2e-4, 1e-4);
         }
     }
     // Log OT: compare finite, non-muted entries.
@@ -242,13 +303,13 @@ fn local_attention_and_fine_sinkhorn() {
     let keep: Vec<usize> = (0..reference.len()).filter(|&i| reference[i].is_finite() && reference[i] > -1e5).collect();
     let o: Vec<f32> = keep.iter().map(|&i| ours[i]).collect();
     let r: Vec<f32> = keep.iter().map(|&i| reference[i]).collect();
-    assert_close("local_log_ot", &o, &r, 2e-4, 1e-5);
+    f.close("local_log_ot", &o, &r, 2e-4, 1e-5);
 }
 
 #[test]
 #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn fine_extraction_matches_reference_set() {
-    let (a, _, _) = fixture();
+    let a = &cpu().arrays;
     let patches = reference_patches(a);
     let (_, log_ot) = f32s(a, "local_log_ot");
     let (_, coarse_conf) = f32s(a, "coarse_corr_conf");
@@ -265,7 +326,7 @@ fn fine_extraction_matches_reference_set() {
 #[test]
 #[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
 fn point_to_node_agrees_but_for_near_ties() {
-    let (a, _, _) = fixture();
+    let a = &cpu().arrays;
     let pyr = reference_pyramid(a);
     for (side, pts, nodes) in [
         ("src", pyr.levels[0].src_points(), pyr.levels[3].src_points()),
@@ -279,12 +340,13 @@ fn point_to_node_agrees_but_for_near_ties() {
     }
 }
 
-#[test]
-#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
-fn end_to_end_from_raw_points_overlaps_reference() {
-    let (a, model, device) = fixture();
+on_cpu_and_gpu!(check_end_to_end: end_to_end_from_raw_points_overlaps_reference, gpu_end_to_end_from_raw_points_overlaps_reference);
+
+fn check_end_to_end(f: &Fixture) {
+    let (a, model, device) = (&f.arrays, &f.model, &f.device);
     let pts = |name: &str| f32s(a, name).1.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<[f32; 3]>>();
     let (src, tgt) = (pts("input_src_points"), pts("input_tgt_points"));
+    let before = host_reads();
     let out = cofinet_model::pipeline::match_points(
         model,
         &src,
@@ -292,6 +354,11 @@ fn end_to_end_from_raw_points_overlaps_reference() {
         &cofinet_model::pipeline::MatchSettings::default(),
         device,
     );
+    let reads = host_reads() - before;
+    eprintln!("host reads in one forward on {device:?}: {reads}");
+    if !host_fast_path(device) {
+        assert_eq!(reads, 2, "the device path reads the host twice: coarse confidences (tau_c) and fine matrices");
+    }
     let (_, ids) = i64s(a, "fine_corr_point_ids");
     let (_, ref_conf) = f32s(a, "fine_corr_conf");
     let reference: HashSet<(i64, i64)> = ids.chunks_exact(2).map(|c| (c[0], c[1])).collect();
@@ -323,4 +390,18 @@ fn pearson(p: &[(f64, f64)]) -> f64 {
     let vx: f64 = p.iter().map(|(x, _)| (x - mx).powi(2)).sum();
     let vy: f64 = p.iter().map(|(_, y)| (y - my).powi(2)).sum();
     cov / (vx * vy).sqrt()
+}
+
+// The device code path (influences, gathers and both Sinkhorns as tensor operations, no host kernel) on the
+// CPU backend, in every test run: what wgpu runs, checked where no GPU is.
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
+fn device_path_encoder_on_the_cpu() {
+    check_encoder(device_path_on_cpu());
+}
+
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs the reference data in ../shared")]
+fn device_path_end_to_end_on_the_cpu_reads_the_host_twice() {
+    check_end_to_end(device_path_on_cpu());
 }

@@ -21,7 +21,8 @@ struct Args {
     /// Default preset: indoor_3dmatch or outdoor_kitti.
     #[arg(long)]
     preset: Option<String>,
-    /// Device of the model engine.
+    /// Device of the model engine: auto (default: a hardware GPU when built with the gpu feature, else the
+    /// CPU), cpu, or gpu (any wgpu adapter, software ones included; fails when there is none).
     #[arg(long)]
     device: Option<String>,
     /// Service name prefix (default: $COFINET_SERVICE_PREFIX or "cofinet").

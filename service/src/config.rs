@@ -62,7 +62,9 @@ pub struct Config {
     pub weights: Option<PathBuf>,
     /// Default preset (`indoor_3dmatch`, `indoor_light`, `outdoor_kitti`); the shipped weights use `indoor_light`.
     pub preset: String,
-    /// Device of the model engine (`cpu`, `wgpu`, `cuda`, ...).
+    /// Device of the model engine: `auto` (the default: a hardware GPU adapter when the binary has the `gpu`
+    /// feature and one exists, else the CPU; the log says which and why), `cpu`, or `gpu` (any wgpu adapter,
+    /// software ones such as lavapipe included; an error when there is none).
     pub device: String,
     /// Service name prefix; `None`: `$COFINET_SERVICE_PREFIX` or `cofinet`.
     pub service_prefix: Option<String>,
@@ -87,7 +89,7 @@ impl Default for Config {
             engine: "model".into(),
             weights: None,
             preset: "indoor_3dmatch".into(),
-            device: "cpu".into(),
+            device: "auto".into(),
             service_prefix: None,
             idle_timeout_s: 0,
             drain_timeout_s: 30,
@@ -125,6 +127,9 @@ impl Config {
         if cofinet_model::registrar::RegistrarSettings::preset(&self.preset).is_none() {
             return bad(format!("unknown preset {:?} (indoor_3dmatch, indoor_light, outdoor_kitti)", self.preset));
         }
+        if let Err(e) = self.device.parse::<cofinet_model::backend::DeviceChoice>() {
+            return bad(format!("device: {e}"));
+        }
         if self.housekeeping_ms == 0 {
             return bad("housekeeping_ms must be > 0".into());
         }
@@ -148,10 +153,32 @@ mod tests {
         assert!(c.validate().is_err());
     }
 
+    /// Every configuration the project ships parses and validates: the example file the images carry and the
+    /// one in the DaemonSet's ConfigMap. Neither names a weights file, so a first start uses the embedded
+    /// weights instead of exiting on a missing or empty volume.
     #[test]
-    fn example_config_parses() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/cofinet.toml");
-        let c = Config::from_file(&path).expect("deploy/cofinet.toml is valid");
+    fn every_shipped_config_parses_and_validates() {
+        let deploy = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy");
+        let c = Config::from_file(&deploy.join("cofinet.toml")).expect("deploy/cofinet.toml is valid");
         assert!(c.limits.max_clients >= 32);
+        assert_eq!((c.device.as_str(), c.weights.as_ref()), ("auto", None));
+        let yaml = std::fs::read_to_string(deploy.join("daemonset.yaml")).expect("deploy/daemonset.yaml");
+        let embedded = config_map_file(&yaml, "cofinet.toml").expect("the ConfigMap carries cofinet.toml");
+        let c: Config = toml::from_str(&embedded).expect("the ConfigMap's cofinet.toml parses");
+        c.validate().expect("the ConfigMap's cofinet.toml validates");
+        assert_eq!((c.device.as_str(), c.weights.as_ref()), ("auto", None));
+        let bad: Config = toml::from_str("device = \"tpu\"").expect("parses");
+        assert!(bad.validate().expect_err("unknown device").to_string().contains("tpu"));
+    }
+
+    /// The block literal `key: |` of a YAML ConfigMap, de-indented.
+    fn config_map_file(yaml: &str, key: &str) -> Option<String> {
+        let mut lines = yaml.lines().skip_while(|l| l.trim() != format!("{key}: |"));
+        let header = lines.next()?;
+        let indent = header.len() - header.trim_start().len();
+        let body: Vec<&str> =
+            lines.take_while(|l| l.trim().is_empty() || l.len() - l.trim_start().len() > indent).collect();
+        let strip = body.iter().filter(|l| !l.trim().is_empty()).map(|l| l.len() - l.trim_start().len()).min()?;
+        Some(body.iter().map(|l| l.get(strip..).unwrap_or("")).collect::<Vec<_>>().join("\n"))
     }
 }

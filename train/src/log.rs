@@ -4,7 +4,6 @@
 use crate::error::TrainError;
 use crate::trainer::StepReport;
 use crate::validate::EvalSummary;
-use cofinet_glyphs::{self as glyphs, Anchor};
 use plotters::prelude::*;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -80,6 +79,13 @@ pub fn read_losses(path: &Path) -> Result<Vec<(u64, f32)>, TrainError> {
         .collect())
 }
 
+/// The figures' font (DejaVu Sans Mono, its licence beside it), registered with plotters once.
+fn register_font() -> bool {
+    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let bytes = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
+    *FONT.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok())
+}
+
 /// Draws the loss curve (raw and a moving average over `window` steps) into a PNG with labelled axes:
 /// x from 0 to the last step, y from 0 to 1.05 x the largest loss.
 pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<(), TrainError> {
@@ -87,45 +93,58 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     if points.is_empty() {
         return Ok(());
     }
+    if !register_font() {
+        return Err(err(&"the embedded font does not parse"));
+    }
     let x_max = points.iter().map(|p| p.0).max().unwrap_or(1).max(1) as f64;
     let finite: Vec<f32> = points.iter().map(|p| p.1).filter(|v| v.is_finite()).collect();
     let y_max = finite.iter().copied().fold(0.0f32, f32::max).max(1e-3) as f64 * 1.05;
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
+    let w = window.max(1);
     let mut chart = ChartBuilder::on(&root)
-        .margin_top(44)
-        .margin_bottom(48)
-        .margin_left(72)
-        .margin_right(28)
+        .caption("Training loss", ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
         .build_cartesian_2d(0.0..x_max, 0.0..y_max)
         .map_err(|e| err(&e))?;
-    // Grid and axis numbers at round steps; the names and the title in the margins.
-    let (grey, ink) = (RGBColor(225, 225, 225), RGBColor(40, 40, 40));
-    let (xs, ys) = (glyphs::nice_step(x_max, 8), glyphs::nice_step(y_max, 6));
-    for x in glyphs::ticks(x_max, xs) {
-        chart.draw_series(LineSeries::new([(x, 0.0), (x, y_max)], grey)).map_err(|e| err(&e))?;
-        let (px, py) = chart.backend_coord(&(x, 0.0));
-        glyphs::draw(&root, &glyphs::tick_label(x, xs), (px, py + 8), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
-    }
-    for y in glyphs::ticks(y_max, ys) {
-        chart.draw_series(LineSeries::new([(0.0, y), (x_max, y)], grey)).map_err(|e| err(&e))?;
-        let (px, py) = chart.backend_coord(&(0.0, y));
-        glyphs::draw(&root, &glyphs::tick_label(y, ys), (px - 8, py - 7), 2, Anchor::Right, &ink)
-            .map_err(|e| err(&e))?;
-    }
-    glyphs::draw(&root, "STEP", (486, 540 - 18), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
-    glyphs::draw(&root, "LOSS", (8, 14), 2, Anchor::Left, &ink).map_err(|e| err(&e))?;
-    let title = format!("TRAINING LOSS - LIGHT: EACH STEP, DARK: MEAN OF {} STEPS", window.max(1));
-    glyphs::draw(&root, &title, (486, 14), 2, Anchor::Centre, &ink).map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("step")
+        .y_desc("loss")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let (light, dark) = (RGBColor(160, 190, 230), RGBColor(20, 60, 160));
     let raw = points.iter().map(|&(s, l)| (s as f64, l as f64));
-    chart.draw_series(LineSeries::new(raw, RGBColor(160, 190, 230))).map_err(|e| err(&e))?;
-    let w = window.max(1);
+    chart
+        .draw_series(LineSeries::new(raw, light))
+        .map_err(|e| err(&e))?
+        .label("each step")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 1), (x + 24, y + 1)], light.filled()));
     let avg = (0..points.len()).map(|i| {
         let lo = i.saturating_sub(w - 1);
         let s: f64 = points[lo..=i].iter().map(|p| p.1 as f64).sum();
         (points[i].0 as f64, s / (i - lo + 1) as f64)
     });
-    chart.draw_series(LineSeries::new(avg, RGBColor(20, 60, 160).stroke_width(2))).map_err(|e| err(&e))?;
+    chart
+        .draw_series(LineSeries::new(avg, dark.stroke_width(2)))
+        .map_err(|e| err(&e))?
+        .label(format!("mean of {w} steps"))
+        .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 24, y + 2)], dark.filled()));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }

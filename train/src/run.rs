@@ -9,6 +9,7 @@ use crate::memory::peak_rss_mib;
 use crate::trainer::Trainer;
 use crate::validate::{EvalSummary, evaluate, registrar_settings};
 use burn::module::Module;
+use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::Instant;
@@ -38,7 +39,9 @@ fn mean(v: &[f32]) -> f32 {
 
 /// Validates the current model on `pairs`.
 pub fn validate(trainer: &Trainer, pairs: &[TrainPair]) -> EvalSummary {
-    evaluate(trainer.model().valid(), registrar_settings(&trainer.cfg), pairs, |_| {}).1
+    // Validation runs the CPU kernels whatever device trains (the service's default path).
+    let model = trainer.model().valid().to_device(&Device::flex());
+    evaluate(model, registrar_settings(&trainer.cfg), pairs, |_| {}).1
 }
 
 /// Runs `trainer` until `cfg.steps`, writing everything into `out`.

@@ -96,6 +96,15 @@ impl Trainer {
         Self { cfg, model, optim, step, device: Device::flex().autodiff(), source }
     }
 
+    /// Moves the model to `device` (a non-autodiff device is wrapped in autodiff) and trains there from now
+    /// on; the optimiser's state follows its parameters at the next update.
+    pub fn on_device(mut self, device: &Device) -> Self {
+        let device = if device.is_autodiff() { device.clone() } else { device.clone().autodiff() };
+        self.model = self.model.to_device(&device);
+        self.device = device;
+        self
+    }
+
     /// The autodiff device.
     pub fn device(&self) -> &Device {
         &self.device

@@ -6,6 +6,7 @@
 
 pub mod metrics;
 pub mod recall;
+pub mod trajectory;
 
 pub use metrics::{
     INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio,

@@ -10,6 +10,7 @@
 //! - KITTI velodyne `.bin`: [`read_kitti_bin`], [`write_kitti_bin`].
 //! - NumPy `.npy` / `.npz`: [`read_npy`], [`write_npy`], [`read_npz`], [`read_npz_array`].
 //! - 3DMatch benchmark `gt.log` / `gt.info`: [`read_gt_log`], [`read_gt_info`].
+//! - Trajectories: KITTI odometry poses [`read_kitti_poses`], [`write_kitti_poses`]; TUM [`encode_tum_poses`].
 //!
 //! [`read_points`] picks a point reader from the file extension.
 
@@ -23,6 +24,7 @@ mod pair_list;
 mod pcd;
 mod pickle;
 mod ply;
+mod poses;
 mod pyliteral;
 mod threedmatch;
 
@@ -39,6 +41,7 @@ pub use pair_list::{ListedPair, read_pair_list};
 pub use pcd::{PcdEncoding, PcdField, PcdHeader, decode_pcd, encode_pcd, read_pcd, read_pcd_with_header, write_pcd};
 pub use pickle::{PyObject, decode_pickle, read_pickle, read_torch_pickle};
 pub use ply::{PlyFormat, decode_ply, encode_ply, read_ply, write_ply};
+pub use poses::{decode_kitti_poses, encode_kitti_poses, encode_tum_poses, read_kitti_poses, write_kitti_poses};
 pub use threedmatch::{
     GtInfoEntry, GtLogEntry, decode_gt_info, decode_gt_log, encode_gt_info, encode_gt_log, read_gt_info, read_gt_log,
     write_gt_info, write_gt_log,

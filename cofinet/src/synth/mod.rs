@@ -14,6 +14,7 @@ mod pose;
 mod primitives;
 mod room;
 mod scene;
+mod sequence;
 
 pub use camera::DepthCamera;
 pub use overlap::overlap_ratio;
@@ -22,6 +23,7 @@ pub use pose::{camera_pose, rigid_inverse, transform_points};
 pub use primitives::{Cylinder, OrientedBox, Plane, Primitive, Rect};
 pub use room::RoomSettings;
 pub use scene::Scene;
+pub use sequence::{Sequence, SequenceSettings, make_sequence};
 
 use rand::{Rng, RngExt};
 

@@ -113,28 +113,32 @@ pub struct SyntheticPair {
 
 /// A camera position with heading, pitch and roll (radians).
 #[derive(Clone, Copy, Debug)]
-struct Viewpoint {
-    pos: Point3<f64>,
-    yaw: f64,
-    pitch: f64,
-    roll: f64,
+pub(super) struct Viewpoint {
+    pub(super) pos: Point3<f64>,
+    pub(super) yaw: f64,
+    pub(super) pitch: f64,
+    pub(super) roll: f64,
 }
 
 impl Viewpoint {
     /// Sensor-to-world matrix.
-    fn pose(&self) -> Matrix4<f64> {
+    pub(super) fn pose(&self) -> Matrix4<f64> {
         camera_pose(self.pos, self.yaw, self.pitch, self.roll)
     }
 }
 
 /// Whether a camera may stand at `p`: inside the room, off the floor and ceiling, away from objects.
-fn is_free(scene: &Scene, (lo, hi): (Point3<f64>, Point3<f64>), p: &Point3<f64>) -> bool {
+pub(super) fn is_free(scene: &Scene, (lo, hi): (Point3<f64>, Point3<f64>), p: &Point3<f64>) -> bool {
     let inside = (0..3).all(|i| p[i] > lo[i] + CLEARANCE && p[i] < hi[i] - CLEARANCE);
     inside && p.z > lo.z + 0.5 && !scene.contains(p) && scene.surface_distance(p) >= CLEARANCE
 }
 
 /// Random free viewpoint looking roughly towards the room centre, slightly down.
-fn sample_viewpoint(scene: &Scene, bounds: (Point3<f64>, Point3<f64>), rng: &mut ChaCha8Rng) -> Result<Viewpoint> {
+pub(super) fn sample_viewpoint(
+    scene: &Scene,
+    bounds: (Point3<f64>, Point3<f64>),
+    rng: &mut ChaCha8Rng,
+) -> Result<Viewpoint> {
     let (lo, hi) = bounds;
     let mid = nalgebra::center(&lo, &hi);
     for _ in 0..VIEWPOINT_TRIES {

@@ -53,7 +53,7 @@ pub(crate) fn conv_host(
             .collect();
         // Step 2: kernel weights, (r, K * C) x (K * C, C_out), then the normaliser.
         let y = Tensor::<2>::from_data(TensorData::new(acc, [end - start, kc]), &device).matmul(weights.clone());
-        let y: Vec<f32> = y.into_data().try_into_vec_as::<f32>().unwrap_or_default();
+        let y = crate::readback::to_host(y);
         out.extend(y.chunks_exact(c_out).zip(&counts).flat_map(|(row, &n)| row.iter().map(move |v| v / n)));
     }
     Tensor::from_data(TensorData::new(out, [neighbors.rows, c_out]), &device)

@@ -25,8 +25,10 @@ pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
 use crate::checkpoint::load;
 use crate::cofinet::CoFiNet;
+use crate::kpconv::MAX_BUFFER_BYTES;
+use crate::layers::host_fast_path;
 pub use crate::pipeline::MatchOutput;
-use crate::pipeline::match_pyramid;
+use crate::pipeline::{MAX_DEVICE_POINTS, match_pyramid};
 use burn::prelude::*;
 use std::path::Path;
 use std::time::Instant;
@@ -104,6 +106,13 @@ impl Registrar {
     /// Stage 2, the device part: the network on a prepared pair.
     pub fn run_network(&self, prepared: &PreparedPair) -> Result<MatchOutput, RegistrarError> {
         let s = &self.settings;
+        let n0 = prepared.pyramid.levels.first().map_or(0, |l| l.points.len());
+        if n0 > MAX_DEVICE_POINTS && !host_fast_path(&self.device) {
+            return Err(RegistrarError::InvalidInput(format!(
+                "{n0} points at level 0 (both clouds) exceed the device path's {MAX_DEVICE_POINTS}: a (N, 256) float32 buffer must stay within {} MiB on the GPU; lower max_points",
+                MAX_BUFFER_BYTES >> 20
+            )));
+        }
         let mut out = match_pyramid(&self.model, &prepared.pyramid, &s.matcher, &self.device);
         out.timings.pyramid_us = prepared.pyramid_us;
         if out.nodes[0] < 3 || out.nodes[1] < 3 {

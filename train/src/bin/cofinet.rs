@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use cofinet_model::CoFiNet;
+use cofinet_model::backend::{BackendError, DeviceChoice, select};
 use cofinet_model::registrar::RegistrarSettings;
 use cofinet_train::augment::prepare_pair;
 use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
@@ -47,6 +48,29 @@ enum Command {
     /// Register a pairs folder and score a grid of confidence rules: precision and recall of "confident",
     /// and the rule with the best recall at the precision asked.
     Calibrate(CalibrateArgs),
+    /// Write a scan sequence with ground truth: the simulated depth camera walking through a procedural room,
+    /// one PLY a frame (frame_000000.ply, ...) and poses_gt.txt (KITTI format: the pose of each frame in the
+    /// frame of the first). Input for `cofinet-client odometry DIR --gt DIR/poses_gt.txt`.
+    SynthSequence(SynthSequenceArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SynthSequenceArgs {
+    /// Output folder (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames.
+    #[arg(long, default_value_t = 20)]
+    frames: usize,
+    /// Camera travel per frame, metres.
+    #[arg(long, default_value_t = 0.12)]
+    step: f64,
+    /// Largest heading change per frame, degrees.
+    #[arg(long, default_value_t = 6.0)]
+    turn_deg: f64,
+    /// Seed of the room and the walk.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -230,6 +254,10 @@ struct TrainArgs {
     /// then the flags apply. For a run that still has its checkpoints folder, --resume is exact; this is not.
     #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
+    /// Device to train on: cpu, gpu (any wgpu adapter, software ones included) or auto (a hardware GPU when
+    /// there is one, else the CPU). Validation always runs on the CPU.
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -412,7 +440,7 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
     let source = source_for(&spec, &cfg)?;
     eprintln!("data: {}", source.describe());
     let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
-    let mut trainer = match (&a.resume, &a.init) {
+    let trainer = match (&a.resume, &a.init) {
         (Some(p), _) => {
             let mut t = checkpoint::resume(p, source, a.steps)?;
             t.cfg.source = Some(spec);
@@ -421,6 +449,10 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
         (None, Some(w)) => checkpoint::warm_start(w, cfg, checkpoint::step_for_weights(w).unwrap_or(0), source)?,
         (None, None) => Trainer::new(cfg, source)?,
     };
+    let choice: DeviceChoice = a.device.parse().map_err(|e: BackendError| TrainError::Config(e.to_string()))?;
+    let selected = select(choice).map_err(|e| TrainError::Config(e.to_string()))?;
+    eprintln!("device: {}", selected.description);
+    let mut trainer = trainer.on_device(&selected.device);
     eprintln!(
         "training from step {} to {} (voxel {} m, <= {} points, corr_sel {}, k {})",
         trainer.step(),
@@ -607,6 +639,30 @@ fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
     Ok(())
 }
 
+fn synth_sequence(a: SynthSequenceArgs) -> Result<(), TrainError> {
+    use cofinet::synth::{SequenceSettings, make_sequence};
+    let settings =
+        SequenceSettings { frames: a.frames, step: a.step, turn_deg: a.turn_deg, ..SequenceSettings::default() };
+    let seq = make_sequence(a.seed, &settings).map_err(|e| TrainError::Config(format!("synth-sequence: {e}")))?;
+    std::fs::create_dir_all(&a.out).map_err(|e| TrainError::io(&a.out, e))?;
+    for (i, frame) in seq.frames.iter().enumerate() {
+        let path = a.out.join(format!("frame_{i:06}.ply"));
+        cofinet::io::write_ply(&path, frame, cofinet::io::PlyFormat::BinaryLittleEndian)
+            .map_err(|e| TrainError::io(&path, e))?;
+    }
+    let gt = a.out.join("poses_gt.txt");
+    cofinet::io::write_kitti_poses(&gt, &seq.poses).map_err(|e| TrainError::io(&gt, e))?;
+    let points: usize = seq.frames.iter().map(Vec::len).sum();
+    println!(
+        "{} frames ({} points on average) and {} written to {}",
+        seq.frames.len(),
+        points / seq.frames.len().max(1),
+        gt.display(),
+        a.out.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -616,6 +672,7 @@ fn main() -> ExitCode {
         Command::Plot(a) => plot(a),
         Command::Pairs(a) => pairs(a),
         Command::Calibrate(a) => calibrate(a),
+        Command::SynthSequence(a) => synth_sequence(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,93 @@
+//! Several registrations in flight: one client per worker thread, pairs of files handed out in order, each
+//! answer reported as it comes. The service queues what arrives while it is busy.
+
+use crate::{Client, ClientOptions, RegisterOptions, Registration};
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, mpsc};
+use std::time::Instant;
+
+/// One pair of files to register: `src` onto `tgt`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Job {
+    /// Source cloud.
+    pub src: PathBuf,
+    /// Target cloud.
+    pub tgt: PathBuf,
+}
+
+/// The answer to one [`Job`].
+#[derive(Debug, Clone)]
+pub struct Done {
+    /// Index of the job.
+    pub job: usize,
+    /// The service's answer, or why there was none (unreadable file, typed service error).
+    pub result: Result<Registration, String>,
+    /// Read-send-answer time, milliseconds.
+    pub latency_ms: f64,
+}
+
+impl Done {
+    /// Whether the service answered with a confident pose.
+    pub fn confident(&self) -> bool {
+        self.result.as_ref().is_ok_and(|r| r.confident)
+    }
+}
+
+/// Registers every job with `in_flight` clients at once; `on_done` sees each answer in completion order.
+/// Returns the answers in job order.
+pub fn register_all(
+    jobs: &[Job],
+    options: &ClientOptions,
+    register: &RegisterOptions,
+    in_flight: usize,
+    mut on_done: impl FnMut(&Done),
+) -> Result<Vec<Done>, String> {
+    let (tx, rx) = mpsc::channel::<usize>();
+    for i in 0..jobs.len() {
+        let _ = tx.send(i);
+    }
+    drop(tx);
+    let queue = Mutex::new(rx);
+    let (done_tx, done_rx) = mpsc::channel::<Done>();
+    let mut out: Vec<Option<Done>> = vec![None; jobs.len()];
+    std::thread::scope(|s| {
+        for _ in 0..in_flight.clamp(1, 64).min(jobs.len().max(1)) {
+            let (queue, done_tx) = (&queue, done_tx.clone());
+            // A client is not Send (iceoryx2 ports): each worker connects its own.
+            s.spawn(move || {
+                let mut client = Client::connect(options.clone()).map_err(|e| format!("connecting: {e}"));
+                while let Some(i) = queue.lock().ok().and_then(|rx| rx.recv().ok()) {
+                    let t = Instant::now();
+                    let result = match &mut client {
+                        Ok(c) => read_pair(&jobs[i].src, &jobs[i].tgt)
+                            .and_then(|(src, tgt)| c.register(&src, &tgt, register).map_err(|e| e.to_string())),
+                        Err(e) => Err(e.clone()),
+                    };
+                    if done_tx.send(Done { job: i, result, latency_ms: t.elapsed().as_secs_f64() * 1e3 }).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(done_tx);
+        for done in done_rx.iter() {
+            on_done(&done);
+            let i = done.job;
+            out[i] = Some(done);
+        }
+    });
+    Ok(out.into_iter().flatten().collect())
+}
+
+fn read_pair(src: &Path, tgt: &Path) -> Result<(Vec<[f32; 3]>, Vec<[f32; 3]>), String> {
+    let read = |p: &Path| cofinet::io::read_points(p).map_err(|e| format!("reading {}: {e}", p.display()));
+    Ok((read(src)?, read(tgt)?))
+}
+
+/// p50 and p99 of the latencies, milliseconds.
+pub fn p50_p99(done: &[Done]) -> (f64, f64) {
+    let mut v: Vec<f64> = done.iter().map(|d| d.latency_ms).collect();
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0);
+    (at(0.5), at(0.99))
+}

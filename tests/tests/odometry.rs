@@ -1,0 +1,52 @@
+//! `cofinet-client odometry` through the model service on a generated sequence with ground truth: the
+//! trajectory file has one KITTI pose per scan, every step is answered, and the ATE stays bounded.
+
+use cofinet::synth::{SequenceSettings, make_sequence};
+use cofinet_tests::{Env, Proc};
+use std::process::Stdio;
+use std::time::Duration;
+
+#[test]
+fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
+    let env = Env::new("odometry");
+    let frames = 6;
+    let seq = make_sequence(5, &SequenceSettings { frames, ..SequenceSettings::default() }).expect("sequence");
+    let dir = env.dir.join("sequence");
+    std::fs::create_dir_all(&dir).expect("dir");
+    // Names that sort wrongly as text (frame_9 after frame_10) check the natural order.
+    for (i, f) in seq.frames.iter().enumerate() {
+        cofinet::io::write_ply(dir.join(format!("frame_{i}.ply")), f, cofinet::io::PlyFormat::BinaryLittleEndian)
+            .expect("write frame");
+    }
+    let gt = env.dir.join("poses_gt.txt");
+    cofinet::io::write_kitti_poses(&gt, &seq.poses).expect("write gt");
+    let _service = env.start_service(&["--engine", "model"]);
+    let out = env.dir.join("poses.txt");
+    let mut p = Proc::new(
+        env.command("t-client")
+            .args(["--no-spawn", "--timeout", "120", "odometry"])
+            .arg(&dir)
+            .arg("--out")
+            .arg(&out)
+            .arg("--gt")
+            .arg(&gt)
+            .args(["--json", "--quiet"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start t-client"),
+    );
+    assert!(p.wait_exit(Duration::from_secs(300)).is_some(), "odometry hangs");
+    let (stdout, stderr) = p.output();
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"));
+    eprintln!("odometry: {v:#}");
+    assert_eq!(v["scans"], frames);
+    assert_eq!(v["steps"], frames - 1);
+    let poses = cofinet::io::read_kitti_poses(&out).expect("the pose file reads back");
+    assert_eq!(poses.len(), frames);
+    assert_eq!(poses[0], nalgebra::Matrix4::identity());
+    let csv = std::fs::read_to_string(env.dir.join("poses.txt.steps.csv")).expect("steps file");
+    assert_eq!(csv.lines().count(), frames, "a header and one line per step: {csv}");
+    let ate = v["ate_m"].as_f64().expect("ATE");
+    assert!(ate < 0.05, "ATE {ate} m over a {:.2} m walk", 0.12 * (frames - 1) as f64);
+}
