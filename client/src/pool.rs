@@ -79,7 +79,10 @@ pub fn register_all(
     Ok(out.into_iter().flatten().collect())
 }
 
-fn read_pair(src: &Path, tgt: &Path) -> Result<(Vec<[f32; 3]>, Vec<[f32; 3]>), String> {
+/// A source and a target cloud.
+type Clouds = (Vec<[f32; 3]>, Vec<[f32; 3]>);
+
+fn read_pair(src: &Path, tgt: &Path) -> Result<Clouds, String> {
     let read = |p: &Path| cofinet::io::read_points(p).map_err(|e| format!("reading {}: {e}", p.display()));
     Ok((read(src)?, read(tgt)?))
 }

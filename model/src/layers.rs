@@ -212,7 +212,7 @@ pub fn select_rows(x: Tensor<2>, index: Tensor<1, Int>) -> Tensor<2> {
     }
     let parts = (0..m)
         .step_by(SELECT_GRADIENT_MAX)
-        .map(|start| x.clone().select(0, index.clone().slice([start..(start + SELECT_GRADIENT_MAX).min(m)])))
+        .map(|start| x.clone().select(0, index.clone().slice(start..(start + SELECT_GRADIENT_MAX).min(m))))
         .collect();
     Tensor::cat(parts, 0) // (M, C)
 }

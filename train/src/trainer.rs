@@ -97,10 +97,11 @@ impl Trainer {
     }
 
     /// Moves the model to `device` (a non-autodiff device is wrapped in autodiff) and trains there from now
-    /// on; the optimiser's state follows its parameters at the next update.
+    /// on; the optimiser's state follows its parameters at the next update. `fork` makes the moved
+    /// parameters leaves of the new device's graph (a plain move would chain them to the old one).
     pub fn on_device(mut self, device: &Device) -> Self {
         let device = if device.is_autodiff() { device.clone() } else { device.clone().autodiff() };
-        self.model = self.model.to_device(&device);
+        self.model = self.model.fork(&device);
         self.device = device;
         self
     }

@@ -83,7 +83,9 @@ pub fn make_sequence(seed: u64, settings: &SequenceSettings) -> Result<Sequence>
         }
     }
     let first = rigid_inverse(&world[0]);
-    Ok(Sequence { frames, poses: world.iter().map(|w| first * w).collect() })
+    let mut poses: Vec<Matrix4<f64>> = world.iter().map(|w| first * w).collect();
+    poses[0] = Matrix4::identity(); // exactly, not up to rounding
+    Ok(Sequence { frames, poses })
 }
 
 #[cfg(test)]
