@@ -26,11 +26,11 @@ pub struct BatchPair {
 /// The pairs of `input` and the number of distinct fragments.
 pub fn read_pairs(input: &Path) -> Result<(Vec<BatchPair>, usize), String> {
     let pairs = if input.join("pairs.json").is_file() {
-        from_pairs_json(input)?
+        number_by_file(from_pairs_json(input)?)
     } else if input.join("gt.log").is_file() {
         from_gt_log(input)?
     } else if input.is_file() {
-        from_list(input)?
+        number_by_file(from_list(input)?)
     } else {
         return Err(format!(
             "{}: not a folder with pairs.json or gt.log, nor a list of `src tgt` lines",
@@ -40,15 +40,12 @@ pub fn read_pairs(input: &Path) -> Result<(Vec<BatchPair>, usize), String> {
     if pairs.is_empty() {
         return Err(format!("{}: no pairs", input.display()));
     }
-    Ok(number(pairs))
+    let fragments = pairs.iter().flat_map(|p| p.ids).max().map_or(0, |m| m + 1);
+    Ok((pairs, fragments))
 }
 
-/// Gives every distinct file an id in order of first appearance (3DMatch scenes keep their own).
-fn number(mut pairs: Vec<BatchPair>) -> (Vec<BatchPair>, usize) {
-    if pairs.iter().all(|p| p.ids != [usize::MAX; 2]) {
-        let n = pairs.iter().flat_map(|p| p.ids).max().map_or(0, |m| m + 1);
-        return (pairs, n);
-    }
+/// Gives every distinct file an id in order of first appearance (a 3DMatch scene has its own).
+fn number_by_file(mut pairs: Vec<BatchPair>) -> Vec<BatchPair> {
     let mut ids: BTreeMap<PathBuf, usize> = BTreeMap::new();
     let mut next = |p: &Path| {
         let n = ids.len();
@@ -57,8 +54,7 @@ fn number(mut pairs: Vec<BatchPair>) -> (Vec<BatchPair>, usize) {
     for p in &mut pairs {
         p.ids = [next(&p.job.tgt), next(&p.job.src)];
     }
-    let n = ids.len();
-    (pairs, n)
+    pairs
 }
 
 fn from_pairs_json(dir: &Path) -> Result<Vec<BatchPair>, String> {
@@ -79,7 +75,7 @@ fn from_pairs_json(dir: &Path) -> Result<Vec<BatchPair>, String> {
                     rows.iter().flat_map(|r| r.as_array().into_iter().flatten()).filter_map(|x| x.as_f64()).collect();
                 (m.len() == 16).then(|| Matrix4::from_fn(|i, j| m[i * 4 + j]))
             });
-            Ok(BatchPair { name, job: Job { src, tgt }, ids: [usize::MAX; 2], gt })
+            Ok(BatchPair { name, job: Job { src, tgt }, ids: [0; 2], gt })
         })
         .collect()
 }
@@ -110,7 +106,7 @@ fn from_list(path: &Path) -> Result<Vec<BatchPair>, String> {
             [src, tgt] => Ok(BatchPair {
                 name: format!("{src} -> {tgt}"),
                 job: Job { src: base.join(src), tgt: base.join(tgt) },
-                ids: [usize::MAX; 2],
+                ids: [0; 2],
                 gt: None,
             }),
             _ => Err(format!("{}: line {}: expected `SRC TGT`", path.display(), n + 1)),

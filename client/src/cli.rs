@@ -184,10 +184,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
         }
         Cmd::Batch { pairs, out, in_flight, preset, json, quiet } => {
-            let preset = match preset {
-                None => Preset::Default,
-                Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}")))?,
-            };
+            let preset = parse_preset(preset.as_deref())?;
             let opts = RegisterOptions { preset, ..RegisterOptions::default() };
             let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
             let (_, spawned) = connect_or_spawn(&options, args.no_spawn)?;
@@ -260,10 +257,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Odometry { input, out, format, gt, in_flight, preset, voxel, json, quiet } => {
-            let preset = match preset {
-                None => Preset::Default,
-                Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}")))?,
-            };
+            let preset = parse_preset(preset.as_deref())?;
             let opts = RegisterOptions { preset, voxel_size: *voxel, ..RegisterOptions::default() };
             let scans = crate::odometry::list_scans(input).map_err(Failure)?;
             let gt = gt
@@ -332,10 +326,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             save_aligned,
             correspondences,
         } => {
-            let preset = match preset {
-                None => Preset::Default,
-                Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}")))?,
-            };
+            let preset = parse_preset(preset.as_deref())?;
             let opts = RegisterOptions {
                 preset,
                 voxel_size: *voxel,
@@ -409,6 +400,14 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
 }
 
 /// Connects; if no service runs and spawning is allowed, starts one and says so on stderr.
+/// `--preset NAME`, or the service's default when absent.
+fn parse_preset(name: Option<&str>) -> Result<Preset, Failure> {
+    match name {
+        None => Ok(Preset::Default),
+        Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}"))),
+    }
+}
+
 /// A progress bar over `n` registrations with their rate (hidden with --quiet).
 fn progress(n: usize, quiet: bool) -> indicatif::ProgressBar {
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(n as u64) };

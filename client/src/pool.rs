@@ -3,7 +3,8 @@
 
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, mpsc};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
 use std::time::Instant;
 
 /// One pair of files to register: `src` onto `tgt`.
@@ -42,24 +43,21 @@ pub fn register_all(
     in_flight: usize,
     mut on_done: impl FnMut(&Done),
 ) -> Result<Vec<Done>, String> {
-    let (tx, rx) = mpsc::channel::<usize>();
-    for i in 0..jobs.len() {
-        let _ = tx.send(i);
-    }
-    drop(tx);
-    let queue = Mutex::new(rx);
+    let next = AtomicUsize::new(0);
     let (done_tx, done_rx) = mpsc::channel::<Done>();
     let mut out: Vec<Option<Done>> = vec![None; jobs.len()];
     std::thread::scope(|s| {
         for _ in 0..in_flight.clamp(1, 64).min(jobs.len().max(1)) {
-            let (queue, done_tx) = (&queue, done_tx.clone());
+            let (next, done_tx) = (&next, done_tx.clone());
             // A client is not Send (iceoryx2 ports): each worker connects its own.
             s.spawn(move || {
                 let mut client = Client::connect(options.clone()).map_err(|e| format!("connecting: {e}"));
-                while let Some(i) = queue.lock().ok().and_then(|rx| rx.recv().ok()) {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = jobs.get(i) else { return };
                     let t = Instant::now();
                     let result = match &mut client {
-                        Ok(c) => read_pair(&jobs[i].src, &jobs[i].tgt)
+                        Ok(c) => read_pair(&job.src, &job.tgt)
                             .and_then(|(src, tgt)| c.register(&src, &tgt, register).map_err(|e| e.to_string())),
                         Err(e) => Err(e.clone()),
                     };

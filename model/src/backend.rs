@@ -48,12 +48,13 @@ pub struct Selected {
     pub device: Device,
     /// e.g. "cpu (burn-flex, 2 threads)" or "gpu (wgpu/Vulkan, NVIDIA H100 80GB HBM3)".
     pub description: String,
+    gpu: bool,
 }
 
 impl Selected {
     /// Whether this is the wgpu backend.
     pub fn is_gpu(&self) -> bool {
-        self.description.starts_with("gpu")
+        self.gpu
     }
 }
 
@@ -86,7 +87,7 @@ pub fn select(choice: DeviceChoice) -> Result<Selected, BackendError> {
 
 fn cpu() -> Selected {
     let threads = rayon::current_num_threads();
-    Selected { device: Device::flex(), description: format!("cpu (burn-flex, {threads} threads)") }
+    Selected { device: Device::flex(), description: format!("cpu (burn-flex, {threads} threads)"), gpu: false }
 }
 
 /// A wgpu adapter and whether it is a software implementation.
@@ -109,7 +110,7 @@ fn gpu() -> Result<Gpu, BackendError> {
         let software = info.device_type == DeviceType::Cpu;
         let kind = if software { ", software" } else { "" };
         let description = format!("gpu (wgpu/{:?}, {}{kind})", info.backend, info.name);
-        Ok(Gpu { selected: Selected { device, description }, software })
+        Ok(Gpu { selected: Selected { device, description, gpu: true }, software })
     });
     outcome.clone().map_err(BackendError::NoAdapter)
 }

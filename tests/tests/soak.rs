@@ -96,7 +96,7 @@ fn producers_with_malformed_requests_and_killed_peers_lose_nothing() {
 }
 
 #[test]
-#[ignore = "long soak: 8 x 1,000 echo and 2 x 50 model requests; run with --ignored"]
+#[ignore = "long soak: 8 x 1,000 echo and 2 x 50 model requests; run with cargo test --workspace --test soak -- --ignored"]
 fn long_soak() {
     soak(8, 1000, 50);
 }
