@@ -1,8 +1,8 @@
-//! The e2e latency picture: one empirical CDF per run, axes, grid, labels and legend drawn by plotters with
-//! the font in `assets/fonts`.
+//! The e2e latency picture: one empirical CDF per run, in the project's chart frame ([`cofinet_figures`]).
 
 use crate::error::BenchError;
 use crate::latency::sorted;
+use cofinet_figures as figures;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -16,42 +16,20 @@ pub const COLOURS: [(&str, RGBColor); 6] = [
     ("black", RGBColor(0, 0, 0)),
 ];
 
-/// The figures' font (DejaVu Sans Mono, its licence beside it), registered with plotters once.
-fn register_font() -> Result<(), BenchError> {
-    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let bytes = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
-    let ok = *FONT.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok());
-    ok.then_some(()).ok_or_else(|| BenchError::Plot("the embedded font does not parse".into()))
-}
-
 /// Draws the CDFs of `runs` (latencies in ms) on a shared x axis from 0 to the largest latency, with a
 /// vertical grid line every `tick_ms`, and `labels[i]` in the legend.
 pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> Result<(), BenchError> {
     let err = |e: &dyn std::fmt::Display| BenchError::Plot(e.to_string());
-    register_font()?;
+    if !figures::register_font() {
+        return Err(BenchError::Plot("the embedded font does not parse".into()));
+    }
     let x_max = runs.iter().flatten().copied().fold(0.0, f64::max).max(1.0) * 1.05;
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Latency CDF of the Ok answers", ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..x_max, 0.0..1.0)
-        .map_err(|e| err(&e))?;
+    let mut chart =
+        figures::chart(&root, "Latency CDF of the Ok answers", 0.0..x_max, 0.0..1.0).map_err(|e| err(&e))?;
     let ticks = ((x_max / tick_ms.max(1e-9)).floor() as usize + 1).max(2);
-    chart
-        .configure_mesh()
-        .x_labels(ticks)
-        .y_labels(11)
-        .x_desc("latency (ms)")
-        .y_desc("fraction of requests")
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()
-        .map_err(|e| err(&e))?;
+    figures::mesh(&mut chart, ("latency (ms)", "fraction of requests"), ticks, 0).map_err(|e| err(&e))?;
     for ((run, label), (_, colour)) in runs.iter().zip(labels).zip(COLOURS.iter().cycle()) {
         let v = sorted(run);
         let n = v.len() as f64;
@@ -66,16 +44,9 @@ pub fn cdf(path: &Path, runs: &[Vec<f64>], labels: &[String], tick_ms: f64) -> R
             .draw_series(LineSeries::new(steps, colour.stroke_width(3)))
             .map_err(|e| err(&e))?
             .label(label.as_str())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 24, y + 2)], colour.filled()));
+            .legend(figures::swatch(colour, 4));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(|e| err(&e))?;
+    figures::legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }

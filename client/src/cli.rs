@@ -73,6 +73,10 @@ enum Cmd {
         /// Write the aligned source as binary PLY.
         #[arg(long, value_name = "OUT.ply")]
         save_aligned: Option<PathBuf>,
+        /// Draw the aligned pair as a PNG: views from above, the front and the side, source and target in
+        /// two colours.
+        #[arg(long, value_name = "OUT.png")]
+        png: Option<PathBuf>,
         /// Write the correspondences as CSV (src,tgt,confidence).
         #[arg(long, value_name = "OUT")]
         correspondences: Option<PathBuf>,
@@ -302,8 +306,10 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 println!("latency per step: p50 {p50:.0} ms, p99 {p99:.0} ms");
                 if let Some((ate, rpe)) = errors {
                     println!(
-                        "ATE {ate:.3} m; RPE per step {:.3} m, {:.2} deg",
-                        rpe.translation_rmse_m, rpe.rotation_mean_deg
+                        "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
+                        ate * 1e3,
+                        rpe.translation_rmse_m * 1e3,
+                        rpe.rotation_mean_deg
                     );
                 }
                 println!("poses: {}  steps: {}", out.display(), csv.display());
@@ -324,6 +330,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             keep_invalid,
             init,
             save_aligned,
+            png,
             correspondences,
         } => {
             let preset = parse_preset(preset.as_deref())?;
@@ -369,6 +376,9 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             }
             if let Some(out) = correspondences {
                 write_correspondences(out, &r)?;
+            }
+            if let Some(out) = png {
+                crate::picture::render_alignment(out, &r.apply(&src_pts), &tgt_pts).map_err(Failure)?;
             }
             let errors = gt.map(|gt| {
                 let est = nalgebra::Matrix4::from_fn(|row, col| r.transform[row][col]);

@@ -23,6 +23,8 @@ mod error;
 pub mod odometry;
 mod options;
 #[cfg(feature = "cli")]
+pub mod picture;
+#[cfg(feature = "cli")]
 pub mod pool;
 mod registration;
 pub mod spawn;

@@ -4,6 +4,7 @@
 use crate::error::TrainError;
 use crate::trainer::StepReport;
 use crate::validate::EvalSummary;
+use cofinet_figures as figures;
 use plotters::prelude::*;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -79,13 +80,6 @@ pub fn read_losses(path: &Path) -> Result<Vec<(u64, f32)>, TrainError> {
         .collect())
 }
 
-/// The figures' font (DejaVu Sans Mono, its licence beside it), registered with plotters once.
-fn register_font() -> bool {
-    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let bytes = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
-    *FONT.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok())
-}
-
 /// Draws the loss curve (raw and a moving average over `window` steps) into a PNG with labelled axes:
 /// x from 0 to the last step, y from 0 to 1.05 x the largest loss.
 pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<(), TrainError> {
@@ -93,7 +87,7 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     if points.is_empty() {
         return Ok(());
     }
-    if !register_font() {
+    if !figures::register_font() {
         return Err(err(&"the embedded font does not parse"));
     }
     let x_max = points.iter().map(|p| p.0).max().unwrap_or(1).max(1) as f64;
@@ -102,31 +96,15 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let w = window.max(1);
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Training loss", ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("step")
-        .y_desc("loss")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()
-        .map_err(|e| err(&e))?;
+    let mut chart = figures::chart(&root, "Training loss", 0.0..x_max, 0.0..y_max).map_err(|e| err(&e))?;
+    figures::mesh(&mut chart, ("step", "loss"), 10, 0).map_err(|e| err(&e))?;
     let (light, dark) = (RGBColor(160, 190, 230), RGBColor(20, 60, 160));
     let raw = points.iter().map(|&(s, l)| (s as f64, l as f64));
     chart
         .draw_series(LineSeries::new(raw, light))
         .map_err(|e| err(&e))?
         .label("each step")
-        .legend(move |(x, y)| Rectangle::new([(x, y - 1), (x + 24, y + 1)], light.filled()));
+        .legend(figures::swatch(light, 2));
     let avg = (0..points.len()).map(|i| {
         let lo = i.saturating_sub(w - 1);
         let s: f64 = points[lo..=i].iter().map(|p| p.1 as f64).sum();
@@ -136,15 +114,8 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
         .draw_series(LineSeries::new(avg, dark.stroke_width(2)))
         .map_err(|e| err(&e))?
         .label(format!("mean of {w} steps"))
-        .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 24, y + 2)], dark.filled()));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(|e| err(&e))?;
+        .legend(figures::swatch(dark, 4));
+    figures::legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
