@@ -50,7 +50,12 @@ enum Command {
     /// Per-stage times of one CoFiNet forward on the parity pair on --device, and peak memory.
     Network,
     /// Echo-engine round trips, 1 KB to 2.4 MB: iceoryx2 service against a Unix socket, same framing.
-    Transport,
+    Transport {
+        /// A Python with the package of python/ installed (`pip install ./python`): its client joins the
+        /// rounds as one more path, beside the Rust client, on the same service.
+        #[arg(long, value_name = "PYTHON")]
+        python: Option<PathBuf>,
+    },
     /// The model service under 1, 2, 4, 8 producer processes (closed loop), then an open loop.
     E2e {
         /// Open-loop rate, requests per second over all 8 producers (default: half the saturation throughput, the best closed-loop one).
@@ -105,7 +110,7 @@ fn main() {
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network => ("network", network::run(reps.min(3), &device)),
-        Command::Transport => ("transport", transport::run(cli.quick)),
+        Command::Transport { python } => ("transport", transport::run(cli.quick, python.as_deref())),
         Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate, &device)),
         Command::Peers { pairs_dir, python } => ("peers", peers::run(&pairs_dir, python, !cli.quick)),
         Command::Stages { requests } => {

@@ -1,6 +1,7 @@
 //! `transport`: round trips through the service's protocol with the model replaced by the echo engine,
 //! iceoryx2 (the server loop in a child process) against a Unix socket with the same framing (echo server
-//! in a child process), in a random order each round, isolated and back-to-back, in the same run.
+//! in a child process), in a random order each round, isolated and back-to-back, in the same run; with
+//! `--python`, the Python client (python/, on iceoryx2's own Python package) as one more path.
 
 use crate::child::{Namespace, Proc};
 use crate::error::{BenchError, client, io};
@@ -12,7 +13,9 @@ use cofinet_client::{Client, RegisterOptions};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
-use std::process::Stdio;
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// (label, points in both clouds together): 12 bytes per point.
@@ -56,10 +59,80 @@ fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
     (0..n).map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)]).collect()
 }
 
+/// The Python client in a child process (benches/python/transport_peer.py): it times its own
+/// `register()` calls, so the pipe to it is outside the measurement.
+struct PythonPeer {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+    clouds: [std::path::PathBuf; 2],
+}
+
+impl PythonPeer {
+    fn start(python: &Path, ns: &Namespace) -> Result<Self, BenchError> {
+        let mut child = Command::new(python)
+            .args(["-c", include_str!("../python/transport_peer.py")])
+            .env("COFINET_SERVICE_PREFIX", &ns.prefix)
+            .env("COFINET_IOX2_PREFIX", &ns.iox_prefix)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .map_err(io(format!("starting {}", python.display())))?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            return Err(BenchError::Child("the Python peer has no pipes".into()));
+        };
+        let tmp = std::env::temp_dir();
+        let clouds = ["src", "tgt"].map(|c| tmp.join(format!("cofinet-bench-{}-{c}.f32", ns.iox_prefix)));
+        Ok(Self { child, stdin, stdout: BufReader::new(stdout), clouds })
+    }
+
+    /// One command, one answer line.
+    fn ask(&mut self, command: &str) -> Result<String, BenchError> {
+        let gone = |e: std::io::Error| BenchError::Child(format!("the Python peer: {e}"));
+        writeln!(self.stdin, "{command}").map_err(gone)?;
+        let mut line = String::new();
+        if self.stdout.read_line(&mut line).map_err(gone)? == 0 {
+            return Err(BenchError::Child("the Python peer exited (see its traceback above)".into()));
+        }
+        Ok(line)
+    }
+
+    /// The clouds of the next requests.
+    fn load(&mut self, src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<(), BenchError> {
+        for (path, cloud) in self.clouds.iter().zip([src, tgt]) {
+            let bytes: Vec<u8> = cloud.as_flattened().iter().flat_map(|v| v.to_le_bytes()).collect();
+            std::fs::write(path, bytes).map_err(io(format!("writing {}", path.display())))?;
+        }
+        let command = format!("load {} {}", self.clouds[0].display(), self.clouds[1].display());
+        match self.ask(&command)?.trim() {
+            "ok" => Ok(()),
+            other => Err(BenchError::Child(format!("the Python peer answered {other:?} to load"))),
+        }
+    }
+
+    /// One register(): the round trip it measured, the server and engine microseconds, the translation.
+    fn register(&mut self) -> Result<(Duration, u64, u64, [f64; 3]), BenchError> {
+        let line = self.ask("go")?;
+        let bad = || BenchError::Child(format!("the Python peer answered {line:?}"));
+        let v: Vec<f64> = line.split_whitespace().map(str::parse).collect::<Result<_, _>>().map_err(|_| bad())?;
+        let [rtt, server, engine, x, y, z] = v[..] else { return Err(bad()) };
+        Ok((Duration::from_secs_f64(rtt / 1e6), server as u64, engine as u64, [x, y, z]))
+    }
+}
+
+impl Drop for PythonPeer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.clouds.iter().for_each(|c| drop(std::fs::remove_file(c)));
+    }
+}
+
 /// The transports, each alive for the whole run.
 struct Paths {
     iox: Client,
     uds: UdsClient,
+    python: Option<PythonPeer>,
     socket: std::path::PathBuf,
     _service: Proc,
     _uds_server: Proc,
@@ -71,7 +144,7 @@ impl Drop for Paths {
     }
 }
 
-fn start(ns: &Namespace) -> Result<Paths, BenchError> {
+fn start(ns: &Namespace, python: Option<&Path>) -> Result<Paths, BenchError> {
     let args: Vec<String> =
         ["--engine", "echo", "--queue-depth", "16", "--idle-timeout", "600"].map(String::from).to_vec();
     let service = ns.start_service(&args, Duration::from_secs(30))?;
@@ -82,7 +155,8 @@ fn start(ns: &Namespace) -> Result<Paths, BenchError> {
     let uds = UdsClient::connect(&socket, Duration::from_secs(10))?;
     let iox = Client::connect(ns.client_options(Duration::from_secs(10), 200_000))
         .map_err(client("connecting to the echo service"))?;
-    Ok(Paths { iox, uds, socket, _service: service, _uds_server: uds_server })
+    let python = python.map(|p| PythonPeer::start(p, ns)).transpose()?;
+    Ok(Paths { iox, uds, python, socket, _service: service, _uds_server: uds_server })
 }
 
 /// How long `f` takes.
@@ -118,8 +192,8 @@ const PACES: [&str; 2] = ["isolated", "back-to-back"];
 /// Pause before an isolated request: past the service's polling (spin_us 1000 by default).
 const PAUSE: Duration = Duration::from_millis(2);
 
-/// One request on path `k` (0 copy, 1 in place, 2 register_with, 3 socket); returns its answer's
-/// translation and records the sample.
+/// One request on path `k` (0 copy, 1 in place, 2 register_with, 3 socket, 4 Python); returns its
+/// answer's translation and records the sample.
 fn request(
     p: &mut Paths,
     k: usize,
@@ -130,6 +204,12 @@ fn request(
     let opts = RegisterOptions::default();
     // The in-place paths: the client's own writing of the points is timed apart (`filled`).
     let mut filled = Duration::ZERO;
+    if k == 4 {
+        let peer = p.python.as_mut().ok_or_else(|| BenchError::Child("no Python peer".into()))?;
+        let (rtt, service_us, engine_us, translation) = peer.register()?;
+        s.add(rtt, service_us, engine_us, Duration::ZERO);
+        return Ok(translation);
+    }
     let t = Instant::now();
     let (service_us, engine_us, translation) = match k {
         0 => {
@@ -165,22 +245,22 @@ fn request(
     Ok(translation)
 }
 
-/// One round on one pair: the four paths in an order drawn from `rng`, each once isolated and once
+/// One round on one pair: the paths in an order drawn from `rng`, each once isolated and once
 /// back-to-back; checks that all computed the same answer. `stall` gets the machine's [`stalls`] over a
 /// window as long as this round's isolated register_with round trip, at a moment drawn within it.
 fn round(
     p: &mut Paths,
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    s: &mut [[Samples; 2]; 4],
+    s: &mut [[Samples; 2]],
     stall: &mut Vec<[f64; 2]>,
     rng: &mut ChaCha8Rng,
 ) -> Result<(), BenchError> {
-    let mut order = [0usize, 1, 2, 3];
+    let mut order: Vec<usize> = (0..s.len()).collect();
     for i in (1..order.len()).rev() {
         order.swap(i, rng.random_range(0..=i));
     }
-    let mut answers = [[0.0f64; 3]; 4];
+    let mut answers = vec![[0.0f64; 3]; s.len()];
     for k in order {
         std::thread::sleep(PAUSE);
         answers[k] = request(p, k, src, tgt, &mut s[k][0])?;
@@ -202,15 +282,22 @@ fn round(
 }
 
 /// Runs the transport benchmark.
-pub fn run(quick: bool) -> Result<Report, BenchError> {
+pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
     let ns = Namespace::new("transport");
-    let mut paths = start(&ns)?;
-    let names = [
+    let mut paths = start(&ns, python)?;
+    let mut names = vec![
         "iceoryx2, register (copy into shm)",
         "iceoryx2, register_in_place (zeroed loan)",
         "iceoryx2, register_with (PointWriter, no zeroing)",
         "Unix socket, same framing",
     ];
+    if paths.python.is_some() {
+        names.push("iceoryx2, Python client register (numpy, copy into shm)");
+    }
+    let mut py = Table::new(
+        "Python client - Rust client register (copy), the same requests in the same rounds, microseconds",
+        &["payload", "pace", "Rust p50", "Python p50", "extra p50", "Rust p99", "Python p99", "extra p99"],
+    );
     let mut lat = Table::new(
         "round trip (client send to answer decoded), microseconds",
         &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "echo engine p50 us"],
@@ -234,16 +321,22 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
         let src = cloud(n / 2, 2 * i as u64);
         let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
-        let (mut s, mut stall): ([[Samples; 2]; 4], Vec<[f64; 2]>) = Default::default();
+        if let Some(peer) = paths.python.as_mut() {
+            peer.load(&src, &tgt)?;
+        }
+        let fresh = || -> (Vec<[Samples; 2]>, Vec<[f64; 2]>) {
+            (names.iter().map(|_| Default::default()).collect(), Vec::new())
+        };
+        let (mut s, mut stall) = fresh();
         let mut rng = ChaCha8Rng::seed_from_u64(i as u64);
         for _ in 0..10 {
             round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
         }
-        (s, stall) = Default::default();
+        (s, stall) = fresh();
         for _ in 0..reps(n, quick) {
             round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
         }
-        let mut p: [[Percentiles; 2]; 4] = Default::default();
+        let mut p: Vec<[Percentiles; 2]> = names.iter().map(|_| Default::default()).collect();
         for (k, name) in names.iter().enumerate() {
             for (m, pace) in PACES.iter().enumerate() {
                 let x = &s[k][m];
@@ -272,6 +365,21 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
             row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }
+        if p.len() > 4 {
+            for (m, pace) in PACES.iter().enumerate() {
+                let (rust, py_p) = (&p[0][m], &p[4][m]);
+                py.push(vec![
+                    json!(label),
+                    json!(pace),
+                    json!(rust.p50),
+                    json!(py_p.p50),
+                    json!(py_p.p50 - rust.p50),
+                    json!(rust.p99),
+                    json!(py_p.p99),
+                    json!(py_p.p99 - rust.p99),
+                ]);
+            }
+        }
         for (m, pace) in PACES.iter().enumerate() {
             ratio.push(vec![
                 json!(format!("{label}, {pace}")),
@@ -290,13 +398,17 @@ pub fn run(quick: bool) -> Result<Report, BenchError> {
         title: "transport: iceoryx2 service vs Unix socket, echo engine".into(),
         facts: vec![
             ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
-            ("rounds".into(), format!("each round runs the four paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
+            ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
             ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, check_cloud on the points in shared memory (no copy), the 3-thread pipeline (prepare, engine, finish) reading them there, its waker, the response loan, the reply event".into()),
             ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
+            ("Python side".into(), match python {
+                Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", p.display()),
+                None => "not run (--python PYTHON adds it)".into(),
+            }),
             ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),
         ],
         rows: Vec::new(),
-        tables: vec![lat, over, ratio],
+        tables: if py.rows.is_empty() { vec![lat, over, ratio] } else { vec![lat, over, ratio, py] },
     })
 }
 

@@ -70,7 +70,8 @@ enum Cmd {
         /// and returns whichever overlaps more; the output says which.
         #[arg(long, value_name = "T|FILE")]
         init: Option<String>,
-        /// Write the aligned source as binary PLY.
+        /// Write the aligned pair as one binary PLY, coloured as in --png: the source moved by the transform
+        /// in orange, the target in blue (MeshLab, CloudCompare and Open3D show the colours).
         #[arg(long, value_name = "OUT.ply")]
         save_aligned: Option<PathBuf>,
         /// Draw the aligned pair as a PNG: views from above, the front and the side, source and target in
@@ -371,7 +372,7 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             let r = client.register(&src_pts, &tgt_pts, &opts).map_err(|e| Failure::from(("registering", e)))?;
             let status = client.status().ok();
             if let Some(out) = save_aligned {
-                cofinet::io::write_ply(out, &r.apply(&src_pts), cofinet::io::PlyFormat::BinaryLittleEndian)
+                crate::picture::write_aligned_ply(out, &r.apply(&src_pts), &tgt_pts)
                     .map_err(|e| Failure(format!("writing {}: {e}", out.display())))?;
             }
             if let Some(out) = correspondences {

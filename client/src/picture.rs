@@ -1,5 +1,6 @@
-//! `register --png`: the aligned pair from above, the front and the side, source and target in two colours,
-//! in the project's chart frame ([`cofinet_figures`]).
+//! The pictures of an alignment: `register --png` (the aligned pair from above, the front and the side,
+//! source and target in two colours, in the project's chart frame, [`cofinet_figures`]) and
+//! `register --save-aligned` (the same pair as one coloured PLY for a 3D viewer).
 
 use cofinet_figures as figures;
 use plotters::prelude::*;
@@ -10,6 +11,16 @@ const MAX_DRAWN: usize = 30_000;
 /// Target and source colours.
 const TARGET: RGBColor = RGBColor(31, 119, 180);
 const SOURCE: RGBColor = RGBColor(255, 127, 14);
+
+/// Writes the aligned source (orange) and the target (blue) as one binary PLY with a colour per point.
+pub fn write_aligned_ply(path: &Path, aligned_src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<(), cofinet::io::IoError> {
+    let rgb = |c: RGBColor| [c.0, c.1, c.2];
+    let points: Vec<[f32; 3]> = aligned_src.iter().chain(tgt).copied().collect();
+    let colours: Vec<[u8; 3]> = std::iter::repeat_n(rgb(SOURCE), aligned_src.len())
+        .chain(std::iter::repeat_n(rgb(TARGET), tgt.len()))
+        .collect();
+    cofinet::io::write_coloured_ply(path, &points, &colours, cofinet::io::PlyFormat::BinaryLittleEndian)
+}
 
 /// Writes a PNG of `aligned_src` (the source moved by the estimated transform) over `tgt`: three views side
 /// by side (x-y from above, x-z from the front, y-z from the side), equal scales on both axes of a view.

@@ -5,6 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// A putative match: `src` indexes the request's source points, `tgt` its target points
 /// (both from 0, as sent).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cofinet::Correspondence")]
 #[repr(C)]
 pub struct Correspondence {
     /// Index into the source points.

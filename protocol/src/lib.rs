@@ -1,7 +1,7 @@
 //! Wire types shared by the cofinet service and its clients.
 //!
 //! One registration is one iceoryx2 request-response round trip on the service
-//! [`ServiceNames::register`] (`cofinet/register/v3` by default):
+//! [`ServiceNames::register`] (`cofinet/register/v4` by default):
 //!
 //! * request: a [`RequestHeader`] user header and an `[f32]` payload holding the `n_src` source points
 //!   followed by the `n_tgt` target points, `x y z` each (metres);
@@ -41,7 +41,56 @@ pub use timings::{STAGE_NAMES, StageTimings};
 /// Version of this wire format. A request with another version is answered with
 /// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, which also renames
 /// the services (`/v{PROTOCOL_VERSION}`).
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Floats per point in the request payload.
 pub const FLOATS_PER_POINT: usize = 3;
+
+/// The wire layout, pinned: the Python client (python/cofinet_client/_wire.py) mirrors these types with
+/// ctypes and its tests pin the same offsets, so a change here that is not made there fails a test.
+#[cfg(test)]
+mod layout {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    #[test]
+    fn wire_types_have_the_layout_the_python_client_mirrors() {
+        assert_eq!((size_of::<RequestHeader>(), align_of::<RequestHeader>()), (192, 16));
+        let r = [
+            offset_of!(RequestHeader, request_id),
+            offset_of!(RequestHeader, reply_to),
+            offset_of!(RequestHeader, n_src),
+            offset_of!(RequestHeader, preset),
+            offset_of!(RequestHeader, deadline_ms),
+            offset_of!(RequestHeader, guess),
+        ];
+        assert_eq!(r, [8, 16, 32, 40, 52, 56]);
+        assert_eq!((size_of::<ResponseHeader>(), align_of::<ResponseHeader>()), (760, 8));
+        let r = [
+            offset_of!(ResponseHeader, transform),
+            offset_of!(ResponseHeader, inliers),
+            offset_of!(ResponseHeader, flags),
+            offset_of!(ResponseHeader, timings),
+            offset_of!(ResponseHeader, queue_us),
+            offset_of!(ResponseHeader, message),
+            offset_of!(ResponseHeader, information),
+            offset_of!(ResponseHeader, dropped),
+        ];
+        assert_eq!(r, [16, 144, 164, 168, 256, 272, 464, 752]);
+        assert_eq!((size_of::<Correspondence>(), align_of::<Correspondence>()), (12, 4));
+        assert_eq!((size_of::<StatusRequest>(), align_of::<StatusRequest>()), (32, 16));
+        assert_eq!(offset_of!(StatusRequest, reply_to), 16);
+        assert_eq!((size_of::<StatusReport>(), align_of::<StatusReport>()), (616, 8));
+        let r = [
+            offset_of!(StatusReport, uptime_s),
+            offset_of!(StatusReport, engine),
+            offset_of!(StatusReport, device),
+            offset_of!(StatusReport, weights),
+            offset_of!(StatusReport, stages),
+            offset_of!(StatusReport, queue),
+            offset_of!(StatusReport, service),
+        ];
+        assert_eq!(r, [24, 56, 88, 152, 408, 584, 600]);
+        assert_eq!(size_of::<StageTimings>(), 8 * STAGE_NAMES.len());
+    }
+}

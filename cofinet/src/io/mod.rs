@@ -40,7 +40,7 @@ pub use npz::{read_npz, read_npz_array, write_npz};
 pub use pair_list::{ListedPair, read_pair_list};
 pub use pcd::{PcdEncoding, PcdField, PcdHeader, decode_pcd, encode_pcd, read_pcd, read_pcd_with_header, write_pcd};
 pub use pickle::{PyObject, decode_pickle, read_pickle, read_torch_pickle};
-pub use ply::{PlyFormat, decode_ply, encode_ply, read_ply, write_ply};
+pub use ply::{PlyFormat, decode_ply, encode_coloured_ply, encode_ply, read_ply, write_coloured_ply, write_ply};
 pub use poses::{decode_kitti_poses, encode_kitti_poses, encode_tum_poses, read_kitti_poses, write_kitti_poses};
 pub use threedmatch::{
     GtInfoEntry, GtLogEntry, decode_gt_info, decode_gt_log, encode_gt_info, encode_gt_log, read_gt_info, read_gt_log,

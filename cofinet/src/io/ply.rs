@@ -310,19 +310,44 @@ pub fn read_ply(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
 
 /// Encodes points as a PLY file with a single `vertex` element of `float x y z`.
 pub fn encode_ply(points: &[[f32; 3]], format: PlyFormat) -> Vec<u8> {
+    encode_vertices(points, None, format)
+}
+
+/// Encodes points with one colour each (`float x y z`, `uchar red green blue`): what viewers such as
+/// MeshLab, CloudCompare and Open3D show in colour. `colours` must be as long as `points`.
+pub fn encode_coloured_ply(points: &[[f32; 3]], colours: &[[u8; 3]], format: PlyFormat) -> Vec<u8> {
+    assert_eq!(points.len(), colours.len(), "one colour per point");
+    encode_vertices(points, Some(colours), format)
+}
+
+fn encode_vertices(points: &[[f32; 3]], colours: Option<&[[u8; 3]]>, format: PlyFormat) -> Vec<u8> {
+    let colour_properties = match colours {
+        Some(_) => "property uchar red\nproperty uchar green\nproperty uchar blue\n",
+        None => "",
+    };
     let mut out = format!(
         "ply\nformat {} 1.0\ncomment written by cofinet\nelement vertex {}\n\
-         property float x\nproperty float y\nproperty float z\nend_header\n",
+         property float x\nproperty float y\nproperty float z\n{colour_properties}end_header\n",
         format.keyword(),
         points.len()
     )
     .into_bytes();
-    for p in points {
+    for (i, p) in points.iter().enumerate() {
+        let colour = colours.map(|c| c[i]);
         match format {
             // Display prints the shortest text that parses back to the same f32.
-            PlyFormat::Ascii => out.extend_from_slice(format!("{} {} {}\n", p[0], p[1], p[2]).as_bytes()),
+            PlyFormat::Ascii => {
+                out.extend_from_slice(format!("{} {} {}", p[0], p[1], p[2]).as_bytes());
+                if let Some([r, g, b]) = colour {
+                    out.extend_from_slice(format!(" {r} {g} {b}").as_bytes());
+                }
+                out.push(b'\n');
+            }
             PlyFormat::BinaryLittleEndian => p.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes())),
             PlyFormat::BinaryBigEndian => p.iter().for_each(|v| out.extend_from_slice(&v.to_be_bytes())),
+        }
+        if let (Some(c), PlyFormat::BinaryLittleEndian | PlyFormat::BinaryBigEndian) = (colour, format) {
+            out.extend_from_slice(&c);
         }
     }
     out
@@ -331,6 +356,16 @@ pub fn encode_ply(points: &[[f32; 3]], format: PlyFormat) -> Vec<u8> {
 /// Writes points as a PLY file (`float x y z`) in the given format.
 pub fn write_ply(path: impl AsRef<Path>, points: &[[f32; 3]], format: PlyFormat) -> Result<(), IoError> {
     write_file(path.as_ref(), &encode_ply(points, format))
+}
+
+/// Writes coloured points as a PLY file (see [`encode_coloured_ply`]).
+pub fn write_coloured_ply(
+    path: impl AsRef<Path>,
+    points: &[[f32; 3]],
+    colours: &[[u8; 3]],
+    format: PlyFormat,
+) -> Result<(), IoError> {
+    write_file(path.as_ref(), &encode_coloured_ply(points, colours, format))
 }
 
 #[cfg(test)]
@@ -355,6 +390,27 @@ mod tests {
             let file = TempFile::new("ply-rt", "ply");
             write_ply(file.path(), &sample(), format).expect("write");
             assert_eq!(read_ply(file.path()).expect("read"), sample(), "{format:?}");
+        }
+    }
+
+    #[test]
+    fn coloured_points_read_back_and_keep_their_colours() {
+        let colours: Vec<[u8; 3]> = (0..sample().len() as u8).map(|i| [i, 100 + i, 255 - i]).collect();
+        for format in [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian] {
+            let bytes = encode_coloured_ply(&sample(), &colours, format);
+            assert_eq!(decode(&bytes).expect("read"), sample(), "{format:?}");
+            let body = &bytes[bytes.windows(11).position(|w| w == b"end_header\n").expect("header") + 11..];
+            match format {
+                PlyFormat::Ascii => {
+                    let last = std::str::from_utf8(body).expect("text").lines().nth(3).expect("4 rows");
+                    assert!(last.ends_with(" 3 103 252"), "{last}");
+                }
+                // Rows of 3 floats and 3 bytes.
+                _ => {
+                    assert_eq!(body.len(), sample().len() * 15);
+                    assert_eq!(&body[3 * 15 + 12..], &[3, 103, 252]);
+                }
+            }
         }
     }
 

@@ -1,0 +1,333 @@
+"""A connection to the cofinet registration service over iceoryx2 shared memory."""
+
+import ctypes as C
+import itertools
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import iceoryx2 as iox
+import numpy as np
+
+from . import _wire as w
+from .errors import (
+    ClientError,
+    Disconnected,
+    InputError,
+    ProtocolError,
+    Rejected,
+    ServiceNotRunning,
+    Timeout,
+)
+
+SERVICE_PREFIX_ENV = "COFINET_SERVICE_PREFIX"
+IOX2_PREFIX_ENV = "COFINET_IOX2_PREFIX"
+
+# iceoryx2's own messages (e.g. "No config file was loaded"): errors only, unless $IOX2_LOG_LEVEL says
+# otherwise.
+iox.set_log_level_from_env_or(iox.LogLevel.Error)
+
+# A dtype with the memory layout of `Correspondence`, for reading the response payload as one array.
+CORRESPONDENCE_DTYPE = np.dtype([("src", "<u4"), ("tgt", "<u4"), ("confidence", "<f4")])
+
+
+@dataclass
+class Registration:
+    """The service's answer to one registration."""
+
+    #: (4, 4) float64: maps source into target, ``tgt = transform @ [src, 1]``.
+    transform: np.ndarray
+    #: Whether the engine trusts the transform; if not, treat the registration as failed.
+    confident: bool
+    #: Engine confidence in [0, 1].
+    confidence: float
+    #: Inlier correspondences, inlier ratio and inlier RMSE (metres).
+    inliers: int
+    fitness: float
+    inlier_rmse: float
+    #: (6, 6) float64 information matrix over (rotation x, y, z; translation x, y, z), the convention of
+    #: Open3D's ``get_information_matrix_from_point_clouds``: what a pose-graph edge needs.
+    information: np.ndarray
+    #: Why not, when not confident.
+    doubt: Optional[str]
+    #: The transform is the request's guess refined by ICP (only with ``guess=``).
+    from_guess: bool
+    #: Source and target points the service dropped for a non-finite coordinate.
+    dropped: tuple
+    #: Microseconds per engine stage (``pyramid`` ... ``ransac``, ``total``), plus ``queue`` and ``service``.
+    timings: dict
+    #: Structured array with fields ``src``, ``tgt`` (indices as sent) and ``confidence``; empty unless
+    #: asked for with ``correspondences=True``.
+    correspondences: np.ndarray = field(repr=False)
+    request_id: int = 0
+
+
+@dataclass
+class Status:
+    """What the service reports about itself."""
+
+    ready: bool
+    pid: int
+    engine: str
+    device: str
+    weights: str
+    queue_depth: int
+    queue_capacity: int
+    max_points: int
+    uptime_s: float
+    requests_ok: int
+    requests_failed: int
+    requests_busy: int
+
+
+def _points(name: str, a) -> np.ndarray:
+    """`a` as a C-contiguous (N, 3) float32 array: no copy when it is one already."""
+    a = np.asarray(a)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise InputError(f"{name} must have shape (N, 3), not {a.shape}")
+    if a.shape[0] == 0:
+        raise InputError(f"{name} has no points")
+    if not np.issubdtype(a.dtype, np.number):
+        raise InputError(f"{name} must hold numbers, not {a.dtype}")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _rigid(guess) -> np.ndarray:
+    g = np.asarray(guess, dtype=np.float64)
+    if g.shape != (4, 4):
+        raise InputError(f"guess must be a (4, 4) matrix, not {g.shape}")
+    return g
+
+
+class Client:
+    """A connection to the registration service.
+
+    ``prefix`` is the service name prefix (default ``$COFINET_SERVICE_PREFIX`` or ``cofinet``),
+    ``iox_prefix`` the iceoryx2 file prefix (default ``$COFINET_IOX2_PREFIX`` or iceoryx2's own), ``timeout``
+    the longest wait for one answer in seconds. Raises :class:`ServiceNotRunning` when no service serves the
+    prefix. A client is not thread-safe: create one per thread.
+
+    >>> import numpy as np, cofinet_client
+    >>> with cofinet_client.Client() as c:                          # doctest: +SKIP
+    ...     r = c.register(src, tgt, icp=True)
+    ...     print(r.transform, r.confident)
+    """
+
+    def __init__(
+        self,
+        prefix: Optional[str] = None,
+        iox_prefix: Optional[str] = None,
+        timeout: float = 60.0,
+        initial_points: int = 65_536,
+    ):
+        self.prefix = prefix or os.environ.get(SERVICE_PREFIX_ENV) or "cofinet"
+        self.timeout = float(timeout)
+        names = {k: f"{self.prefix}/{k}/v{w.PROTOCOL_VERSION}" for k in ("register", "status", "wake", "reply")}
+        self.service = names["register"]
+        config = iox.config.global_config()
+        iox_prefix = iox_prefix or os.environ.get(IOX2_PREFIX_ENV)
+        if iox_prefix:
+            config.global_cfg.prefix = iox.FileName.new(iox_prefix)
+        self._node = (
+            iox.NodeBuilder.new()
+            .config(config)
+            .signal_handling_mode(iox.SignalHandlingMode.Disabled)
+            .create(iox.ServiceType.Ipc)
+        )
+        # A killed service leaves its resources behind; whoever comes first cleans them.
+        self._node.try_cleanup_dead_nodes()
+
+        def opened(what, build):
+            try:
+                return build(self._node.service_builder(iox.ServiceName.new(names[what])))
+            except (iox.RequestResponseOpenError, iox.EventOpenError) as e:
+                if "DoesNotExist" in repr(e) or "DoesNotExist" in str(e):
+                    raise ServiceNotRunning(self.service) from None
+                raise ClientError(f"opening {names[what]}: {e!r}") from e
+
+        register = opened(
+            "register",
+            lambda b: b.request_response(iox.Slice[C.c_float], iox.Slice[w.Correspondence])
+            .request_header(w.RequestHeader)
+            .response_header(w.ResponseHeader)
+            .open(),
+        )
+        status = opened("status", lambda b: b.request_response(w.StatusRequest, w.StatusReport).open())
+        self._wake = opened("wake", lambda b: b.event().open()).notifier_builder().create()
+        self._reply = opened("reply", lambda b: b.event().open()).listener_builder().create()
+        try:
+            self._register = (
+                register.client_builder()
+                .initial_max_slice_len(max(1, initial_points) * 2 * 3)
+                .allocation_strategy(iox.AllocationStrategy.PowerOfTwo)
+                .create()
+            )
+            self._status = status.client_builder().create()
+        except iox.ClientCreateError as e:
+            raise ClientError(f"creating a client of {self.service}: {e!r} (too many clients?)") from e
+        self._reply_to = w.split_u128(self._reply.id.value)
+        # Request ids: unique per process and client, readable in the service's logs.
+        start = (os.getpid() << 32) | (time.time_ns() & 0xFFFF_FFFF)
+        self._ids = itertools.count(start)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        """Releases the ports (also done when the client is garbage collected)."""
+        for port in ("_register", "_status", "_wake", "_reply"):
+            p = self.__dict__.pop(port, None)
+            if p is not None:
+                p.delete()
+        self.__dict__.pop("_node", None)
+
+    def register(
+        self,
+        src,
+        tgt,
+        *,
+        preset: str = "default",
+        voxel_size: Optional[float] = None,
+        samples: Optional[int] = None,
+        icp: Optional[bool] = None,
+        correspondences: bool = False,
+        keep_invalid: bool = False,
+        deadline: Optional[float] = None,
+        guess=None,
+    ) -> Registration:
+        """Registers ``src`` onto ``tgt``: (N, 3) and (M, 3) arrays in metres.
+
+        Each array is copied once, straight into the request's shared memory (no copy before that when it
+        is C-contiguous float32). Options as the CLI's: ``preset`` (``default``, ``indoor_3dmatch``,
+        ``outdoor_kitti``), ``voxel_size`` in metres, ``samples`` per cloud, ``icp`` (None: the preset's
+        choice), ``correspondences`` (return them), ``keep_invalid`` (answer InvalidInput on a non-finite
+        point instead of dropping it), ``deadline`` in seconds, ``guess`` a (4, 4) prior transform.
+        Raises :class:`Rejected` when the service refuses the request, :class:`Timeout`,
+        :class:`Disconnected`, :class:`InputError` before sending anything.
+        """
+        src = _points("src", src)
+        tgt = _points("tgt", tgt)
+        if preset not in w.PRESETS:
+            raise InputError(f"unknown preset {preset!r}: one of {', '.join(w.PRESETS)}")
+        flags = 0
+        if icp is True:
+            flags |= w.FLAG_ICP
+        elif icp is False:
+            flags |= w.FLAG_NO_ICP
+        if correspondences:
+            flags |= w.FLAG_CORRESPONDENCES
+        if keep_invalid:
+            flags |= w.FLAG_KEEP_INVALID
+        if voxel_size is not None and not (np.isfinite(voxel_size) and voxel_size > 0):
+            raise InputError(f"voxel_size {voxel_size} must be a positive number of metres")
+        if guess is not None:
+            guess = _rigid(guess)
+            flags |= w.FLAG_GUESS
+
+        floats = 3 * (len(src) + len(tgt))
+        request = self._register.loan_slice_uninit(floats)
+        h = request.user_header().contents
+        request_id = next(self._ids) & 0xFFFF_FFFF_FFFF_FFFF
+        h.version = w.PROTOCOL_VERSION
+        h.flags = flags
+        h.request_id = request_id
+        h.reply_to_lo, h.reply_to_hi = self._reply_to
+        h.n_src, h.n_tgt = len(src), len(tgt)
+        h.preset = w.PRESETS[preset]
+        h.voxel_size = voxel_size or 0.0
+        h.samples = samples or 0
+        h.deadline_ms = 0 if deadline is None else max(1, int(round(deadline * 1000)))
+        h.guess[:] = (guess if guess is not None else np.eye(4)).ravel().tolist()
+        payload = request.payload().data_ptr
+        C.memmove(payload, src.ctypes.data, src.nbytes)
+        C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
+        pending = request.assume_init().send()
+        self._wake.notify()
+        response = self._wait(pending)
+        return _decode(request_id, response)
+
+    def status(self) -> Status:
+        """The service's status (liveness: any answer; readiness: ``ready``)."""
+        q = w.StatusRequest(version=w.PROTOCOL_VERSION)
+        q.reply_to_lo, q.reply_to_hi = self._reply_to
+        pending = self._status.send_copy(q)
+        self._wake.notify()
+        r = self._wait(pending).payload().contents
+        return Status(
+            ready=bool(r.ready),
+            pid=r.pid,
+            engine=w._text(r.engine),
+            device=w._text(r.device),
+            weights=w._text(r.weights),
+            queue_depth=r.queue_depth,
+            queue_capacity=r.queue_capacity,
+            max_points=r.max_points,
+            uptime_s=r.uptime_s,
+            requests_ok=r.requests_ok,
+            requests_failed=r.requests_failed,
+            requests_busy=r.requests_busy,
+        )
+
+    def _wait(self, pending):
+        """The first response to `pending`, sleeping on the reply event between polls."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            # Read before the receive: an answer sent before the server let the request go is then
+            # already in the queue that receive reads.
+            connected = pending.is_connected
+            response = pending.receive()
+            if response is not None:
+                return response
+            if not connected:
+                raise Disconnected(self.service)
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise Timeout(self.service, self.timeout)
+            self._reply.timed_wait(iox.Duration.from_secs_f64(min(left, 0.1)))
+
+
+def _decode(request_id: int, response) -> Registration:
+    h = response.user_header().contents
+    if h.version != w.PROTOCOL_VERSION:
+        raise ProtocolError(f"service speaks protocol version {h.version}, this client {w.PROTOCOL_VERSION}")
+    if h.request_id != request_id:
+        raise ProtocolError(f"answer to request {h.request_id} while waiting for {request_id}")
+    if h.status != 0:
+        code = w.STATUS_NAMES.get(h.status)
+        if code is None:
+            raise ProtocolError(f"unknown status code {h.status}")
+        raise Rejected(code, w._text(h.message), request_id)
+    # The element count from iceoryx2's own response header: the Python package's `payload()` slice of a
+    # response counts bytes, not elements.
+    n = response.header.number_of_elements
+    if n != h.n_correspondences:
+        raise ProtocolError(f"{h.n_correspondences} correspondences announced, {n} sent")
+    if n:
+        raw = (C.c_uint8 * (n * CORRESPONDENCE_DTYPE.itemsize)).from_address(response.payload_ptr)
+        corr = np.frombuffer(raw, dtype=CORRESPONDENCE_DTYPE).copy()
+    else:
+        corr = np.zeros(0, dtype=CORRESPONDENCE_DTYPE)
+    confident = bool(h.flags & w.FLAG_CONFIDENT)
+    message = w._text(h.message)
+    timings = {name: getattr(h.timings, name) for name in w.STAGE_NAMES}
+    timings["queue"] = h.queue_us
+    timings["service"] = h.service_us
+    return Registration(
+        transform=np.array(h.transform[:], dtype=np.float64).reshape(4, 4),
+        confident=confident,
+        confidence=h.confidence,
+        inliers=h.inliers,
+        fitness=h.fitness,
+        inlier_rmse=h.inlier_rmse,
+        information=np.array(h.information[:], dtype=np.float64).reshape(6, 6),
+        doubt=message if (not confident and message) else None,
+        from_guess=bool(h.flags & w.FLAG_FROM_GUESS),
+        dropped=(h.dropped[0], h.dropped[1]),
+        timings=timings,
+        correspondences=corr,
+        request_id=request_id,
+    )

@@ -1,0 +1,175 @@
+"""The Python client against a running cofinet-service (the model engine on the CPU).
+
+Needs the binaries: COFINET_SERVICE_BIN (cofinet-service) and COFINET_BIN (cofinet, for a generated scan
+pair with ground truth), e.g. ``target/debug``. Without them the tests are skipped, and reported as such;
+with COFINET_REQUIRE_SERVICE=1 (set by .ci/run) a missing binary fails instead.
+"""
+
+import os
+import subprocess
+import tempfile
+import time
+import unittest
+from pathlib import Path
+
+import numpy as np
+
+import cofinet_client as cc
+
+SERVICE_BIN = os.environ.get("COFINET_SERVICE_BIN")
+COFINET_BIN = os.environ.get("COFINET_BIN")
+SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+
+
+def rre_rte(t, gt):
+    r = t[:3, :3].T @ gt[:3, :3]
+    angle = np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)))
+    return angle, float(np.linalg.norm(t[:3, 3] - gt[:3, 3]))
+
+
+def kitti_poses(path):
+    rows = np.loadtxt(path, ndmin=2)
+    return [np.vstack([r.reshape(3, 4), [0, 0, 0, 1]]) for r in rows]
+
+
+class Service(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        missing = [n for n, v in [("COFINET_SERVICE_BIN", SERVICE_BIN), ("COFINET_BIN", COFINET_BIN)] if not v]
+        if missing:
+            why = f"set {' and '.join(missing)} (the built binaries) to run the service tests"
+            if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
+                raise RuntimeError(why)
+            raise unittest.SkipTest(why)
+        cls.tmp = tempfile.TemporaryDirectory()
+        seq = Path(cls.tmp.name) / "seq"
+        subprocess.run([COFINET_BIN, "synth-sequence", "--out", str(seq), "--frames", "2"], check=True)
+        cls.frames = [cc.read_ply(seq / f"frame_{i:06}.ply") for i in range(2)]
+        cls.poses = kitti_poses(seq / "poses_gt.txt")
+        cls.prefix = f"pytest{os.getpid()}"
+        cls.env = dict(os.environ, COFINET_IOX2_PREFIX=f"pytest{os.getpid()}_")
+        os.environ["COFINET_IOX2_PREFIX"] = cls.env["COFINET_IOX2_PREFIX"]
+        cls.log = open(Path(cls.tmp.name) / "service.log", "w")
+        cls.service = subprocess.Popen(
+            [SERVICE_BIN, "--engine", "model", "--device", "cpu", "--prefix", cls.prefix, "--idle-timeout", "300"],
+            env=cls.env,
+            stdout=cls.log,
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                cls.client = cc.Client(prefix=cls.prefix, timeout=120)
+                if cls.client.status().ready:
+                    break
+            except cc.ServiceNotRunning:
+                pass
+            if cls.service.poll() is not None or time.monotonic() > deadline:
+                cls.tearDownClass()
+                raise RuntimeError(f"the service did not get ready: {Path(cls.log.name).read_text()}")
+            time.sleep(0.2)
+
+    @classmethod
+    def tearDownClass(cls):
+        client = getattr(cls, "client", None)
+        if client is not None:
+            client.close()
+        cls.service.terminate()
+        cls.service.wait(timeout=30)
+        cls.log.close()
+        cls.tmp.cleanup()
+
+    def test_status_names_the_engine(self):
+        s = self.client.status()
+        self.assertTrue(s.ready)
+        self.assertEqual(s.pid, self.service.pid)
+        self.assertEqual(s.engine, "model")
+        self.assertIn("cpu", s.device)
+
+    def test_registers_a_generated_pair_to_its_ground_truth(self):
+        src, tgt = self.frames[1], self.frames[0]
+        r = self.client.register(src, tgt, correspondences=True)
+        gt = np.linalg.inv(self.poses[0]) @ self.poses[1]
+        rre, rte = rre_rte(r.transform, gt)
+        self.assertTrue(r.confident, r.doubt)
+        self.assertLess(rre, 2.0)
+        self.assertLess(rte, 0.05)
+        self.assertEqual(r.transform.shape, (4, 4))
+        np.testing.assert_allclose(r.transform[3], [0, 0, 0, 1])
+        self.assertEqual(r.information.shape, (6, 6))
+        np.testing.assert_allclose(r.information, r.information.T)
+        self.assertGreater(np.linalg.eigvalsh(r.information).min(), 0)
+        c = r.correspondences
+        self.assertGreater(len(c), 0)
+        self.assertTrue((c["src"] < len(src)).all() and (c["tgt"] < len(tgt)).all())
+        self.assertTrue(((c["confidence"] >= 0) & (c["confidence"] <= 1)).all())
+        # The correspondences are true ones for the most part: under the ground truth most pairs lie within
+        # a few point spacings (frames of ~7,000 points), far more than when their targets are shuffled.
+        moved = src[c["src"]] @ gt[:3, :3].T + gt[:3, 3]
+        near = np.linalg.norm(moved - tgt[c["tgt"]], axis=1) < 0.2
+        shuffled = np.random.default_rng(0).permutation(c["tgt"])
+        by_chance = np.linalg.norm(moved - tgt[shuffled], axis=1) < 0.2
+        self.assertGreater(near.mean(), 0.5)
+        self.assertGreater(near.mean(), 5 * by_chance.mean())
+        self.assertGreater(r.timings["total"], 0)
+        self.assertGreater(r.timings["service"], r.timings["total"] - 1)
+
+    def test_the_module_level_register_and_a_float64_input(self):
+        src, tgt = self.frames[1].astype(np.float64), self.frames[0].tolist()
+        prefix = os.environ.get(cc._client.SERVICE_PREFIX_ENV)
+        os.environ[cc._client.SERVICE_PREFIX_ENV] = self.prefix
+        try:
+            r = cc.register(src, tgt)
+        finally:
+            if prefix is None:
+                os.environ.pop(cc._client.SERVICE_PREFIX_ENV)
+            else:
+                os.environ[cc._client.SERVICE_PREFIX_ENV] = prefix
+        self.assertTrue(r.confident, r.doubt)
+        self.assertEqual(len(r.correspondences), 0)
+
+    def test_bad_input_is_refused_before_sending(self):
+        ok = self.frames[0]
+        for src, why in [
+            (ok[:, :2], "shape"),
+            (np.zeros((0, 3)), "no points"),
+            (np.array([["a", "b", "c"]]), "numbers"),
+        ]:
+            with self.assertRaisesRegex(cc.InputError, why):
+                self.client.register(src, ok)
+        with self.assertRaisesRegex(cc.InputError, "preset"):
+            self.client.register(ok, ok, preset="lunar")
+        with self.assertRaisesRegex(cc.InputError, "guess"):
+            self.client.register(ok, ok, guess=np.eye(3))
+
+    def test_the_service_answers_invalid_input_with_its_reason(self):
+        bad = self.frames[0].copy()
+        bad[3] = np.nan
+        with self.assertRaises(cc.Rejected) as e:
+            self.client.register(bad, self.frames[1], keep_invalid=True)
+        self.assertEqual(e.exception.code, "invalid_input")
+        self.assertIn("non-finite", e.exception.message)
+        r = self.client.register(bad, self.frames[1])
+        self.assertEqual(r.dropped, (1, 0))
+
+    def test_no_service_on_another_prefix(self):
+        with self.assertRaises(cc.ServiceNotRunning):
+            cc.Client(prefix=f"{self.prefix}-nobody")
+
+    @unittest.skipUnless((SHARED / "pairs.json").exists(), "needs the real scan pairs in ../shared/data")
+    def test_registers_a_real_3dmatch_pair(self):
+        import json
+
+        pairs = {p["name"]: p for p in json.loads((SHARED / "pairs.json").read_text())}
+        p = pairs["3dmatch_redkitchen_005_to_004"]
+        src, tgt = cc.read_ply(SHARED / p["src"]), cc.read_ply(SHARED / p["tgt"])
+        self.assertEqual((len(src), len(tgt)), (p["n_src"], p["n_tgt"]))
+        r = self.client.register(src, tgt, preset="indoor_3dmatch")
+        rre, rte = rre_rte(r.transform, np.array(p["T_src_to_tgt"]))
+        self.assertTrue(r.confident, r.doubt)
+        self.assertLess(rre, 15.0)
+        self.assertLess(rte, 0.3)
+
+
+if __name__ == "__main__":
+    unittest.main()
