@@ -5,8 +5,8 @@ shared memory.
 >>> r = cofinet_client.register(src, tgt, icp=True)      # doctest: +SKIP
 >>> r.transform, r.confident, r.information               # doctest: +SKIP
 
-``register`` uses one :class:`Client` per thread, connected on first use; create a :class:`Client` for
-its own prefix or timeout.
+``register`` uses one :class:`Client` per thread, connected on first use (and again after a lost
+service); create a :class:`Client` for its own prefix or timeout.
 """
 
 import threading
@@ -26,11 +26,11 @@ from .ply import read_ply
 
 __all__ = [
     "CORRESPONDENCE_DTYPE",
+    "PROTOCOL_VERSION",
     "Client",
     "ClientError",
     "Disconnected",
     "InputError",
-    "PROTOCOL_VERSION",
     "ProtocolError",
     "Registration",
     "Rejected",
@@ -55,17 +55,9 @@ def _default() -> Client:
 def register(src, tgt, **options) -> Registration:
     """Registers ``src`` (N, 3) onto ``tgt`` (M, 3) with this thread's default client; see
     :meth:`Client.register` for the options."""
-    try:
-        return _default().register(src, tgt, **options)
-    except (Timeout, Disconnected):
-        _local.client = None  # the next call reconnects (a restarted service)
-        raise
+    return _default().register(src, tgt, **options)
 
 
 def status() -> Status:
     """The service's status, through this thread's default client."""
-    try:
-        return _default().status()
-    except (Timeout, Disconnected):
-        _local.client = None
-        raise
+    return _default().status()

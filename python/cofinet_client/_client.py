@@ -1,11 +1,12 @@
 """A connection to the cofinet registration service over iceoryx2 shared memory."""
 
+from __future__ import annotations
+
 import ctypes as C
 import itertools
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Optional
 
 import iceoryx2 as iox
 import numpy as np
@@ -50,7 +51,7 @@ class Registration:
     #: Open3D's ``get_information_matrix_from_point_clouds``: what a pose-graph edge needs.
     information: np.ndarray
     #: Why not, when not confident.
-    doubt: Optional[str]
+    doubt: str | None
     #: The transform is the request's guess refined by ICP (only with ``guess=``).
     from_guess: bool
     #: Source and target points the service dropped for a non-finite coordinate.
@@ -100,13 +101,68 @@ def _rigid(guess) -> np.ndarray:
     return g
 
 
+class _Connection:
+    """Ports on the service's four iceoryx2 services. Attribute order is release order: the node last."""
+
+    def __init__(self, names: dict, iox_prefix: str | None, initial_points: int):
+        config = iox.config.global_config()
+        if iox_prefix:
+            config.global_cfg.prefix = iox.FileName.new(iox_prefix)
+        self.node = (
+            iox.NodeBuilder.new()
+            .config(config)
+            .signal_handling_mode(iox.SignalHandlingMode.Disabled)
+            .create(iox.ServiceType.Ipc)
+        )
+        # A killed service leaves its resources behind; whoever comes first cleans them.
+        self.node.try_cleanup_dead_nodes()
+
+        def opened(what, build):
+            try:
+                return build(self.node.service_builder(iox.ServiceName.new(names[what])))
+            except (iox.RequestResponseOpenError, iox.EventOpenError) as e:
+                if "DoesNotExist" in repr(e) or "DoesNotExist" in str(e):
+                    raise ServiceNotRunning(names["register"]) from None
+                raise ClientError(f"opening {names[what]}: {e!r}") from e
+
+        register = opened(
+            "register",
+            lambda b: (
+                b.request_response(iox.Slice[C.c_float], iox.Slice[w.Correspondence])
+                .request_header(w.RequestHeader)
+                .response_header(w.ResponseHeader)
+                .open()
+            ),
+        )
+        status = opened("status", lambda b: b.request_response(w.StatusRequest, w.StatusReport).open())
+        self.wake = opened("wake", lambda b: b.event().open()).notifier_builder().create()
+        self.reply = opened("reply", lambda b: b.event().open()).listener_builder().create()
+        try:
+            self.register = (
+                register.client_builder()
+                .initial_max_slice_len(max(1, initial_points) * 2 * 3)
+                .allocation_strategy(iox.AllocationStrategy.PowerOfTwo)
+                .create()
+            )
+            self.status = status.client_builder().create()
+        except iox.ClientCreateError as e:
+            raise ClientError(f"creating a client of {names['register']}: {e!r} (too many clients?)") from e
+        #: The id the service notifies when it answers us, as the two halves of the u128.
+        self.reply_to = w.split_u128(self.reply.id.value)
+
+    def close(self) -> None:
+        for port in (self.register, self.status, self.wake, self.reply):
+            port.delete()
+
+
 class Client:
     """A connection to the registration service.
 
     ``prefix`` is the service name prefix (default ``$COFINET_SERVICE_PREFIX`` or ``cofinet``),
     ``iox_prefix`` the iceoryx2 file prefix (default ``$COFINET_IOX2_PREFIX`` or iceoryx2's own), ``timeout``
     the longest wait for one answer in seconds. Raises :class:`ServiceNotRunning` when no service serves the
-    prefix. A client is not thread-safe: create one per thread.
+    prefix. After a timeout or a lost service the next call reconnects, so a client survives a service
+    restart. A client is not thread-safe: create one per thread.
 
     >>> import numpy as np, cofinet_client
     >>> with cofinet_client.Client() as c:                          # doctest: +SKIP
@@ -116,57 +172,18 @@ class Client:
 
     def __init__(
         self,
-        prefix: Optional[str] = None,
-        iox_prefix: Optional[str] = None,
+        prefix: str | None = None,
+        iox_prefix: str | None = None,
         timeout: float = 60.0,
         initial_points: int = 65_536,
     ):
         self.prefix = prefix or os.environ.get(SERVICE_PREFIX_ENV) or "cofinet"
         self.timeout = float(timeout)
-        names = {k: f"{self.prefix}/{k}/v{w.PROTOCOL_VERSION}" for k in ("register", "status", "wake", "reply")}
-        self.service = names["register"]
-        config = iox.config.global_config()
-        iox_prefix = iox_prefix or os.environ.get(IOX2_PREFIX_ENV)
-        if iox_prefix:
-            config.global_cfg.prefix = iox.FileName.new(iox_prefix)
-        self._node = (
-            iox.NodeBuilder.new()
-            .config(config)
-            .signal_handling_mode(iox.SignalHandlingMode.Disabled)
-            .create(iox.ServiceType.Ipc)
-        )
-        # A killed service leaves its resources behind; whoever comes first cleans them.
-        self._node.try_cleanup_dead_nodes()
-
-        def opened(what, build):
-            try:
-                return build(self._node.service_builder(iox.ServiceName.new(names[what])))
-            except (iox.RequestResponseOpenError, iox.EventOpenError) as e:
-                if "DoesNotExist" in repr(e) or "DoesNotExist" in str(e):
-                    raise ServiceNotRunning(self.service) from None
-                raise ClientError(f"opening {names[what]}: {e!r}") from e
-
-        register = opened(
-            "register",
-            lambda b: b.request_response(iox.Slice[C.c_float], iox.Slice[w.Correspondence])
-            .request_header(w.RequestHeader)
-            .response_header(w.ResponseHeader)
-            .open(),
-        )
-        status = opened("status", lambda b: b.request_response(w.StatusRequest, w.StatusReport).open())
-        self._wake = opened("wake", lambda b: b.event().open()).notifier_builder().create()
-        self._reply = opened("reply", lambda b: b.event().open()).listener_builder().create()
-        try:
-            self._register = (
-                register.client_builder()
-                .initial_max_slice_len(max(1, initial_points) * 2 * 3)
-                .allocation_strategy(iox.AllocationStrategy.PowerOfTwo)
-                .create()
-            )
-            self._status = status.client_builder().create()
-        except iox.ClientCreateError as e:
-            raise ClientError(f"creating a client of {self.service}: {e!r} (too many clients?)") from e
-        self._reply_to = w.split_u128(self._reply.id.value)
+        self._names = {k: f"{self.prefix}/{k}/v{w.PROTOCOL_VERSION}" for k in ("register", "status", "wake", "reply")}
+        self.service = self._names["register"]
+        self._iox_prefix = iox_prefix or os.environ.get(IOX2_PREFIX_ENV)
+        self._initial_points = initial_points
+        self._conn: _Connection | None = _Connection(self._names, self._iox_prefix, initial_points)
         # Request ids: unique per process and client, readable in the service's logs.
         start = (os.getpid() << 32) | (time.time_ns() & 0xFFFF_FFFF)
         self._ids = itertools.count(start)
@@ -179,11 +196,14 @@ class Client:
 
     def close(self) -> None:
         """Releases the ports (also done when the client is garbage collected)."""
-        for port in ("_register", "_status", "_wake", "_reply"):
-            p = self.__dict__.pop(port, None)
-            if p is not None:
-                p.delete()
-        self.__dict__.pop("_node", None)
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    def _connection(self) -> _Connection:
+        if self._conn is None:
+            self._conn = _Connection(self._names, self._iox_prefix, self._initial_points)
+        return self._conn
 
     def register(
         self,
@@ -191,12 +211,12 @@ class Client:
         tgt,
         *,
         preset: str = "default",
-        voxel_size: Optional[float] = None,
-        samples: Optional[int] = None,
-        icp: Optional[bool] = None,
+        voxel_size: float | None = None,
+        samples: int | None = None,
+        icp: bool | None = None,
         correspondences: bool = False,
         keep_invalid: bool = False,
-        deadline: Optional[float] = None,
+        deadline: float | None = None,
         guess=None,
     ) -> Registration:
         """Registers ``src`` onto ``tgt``: (N, 3) and (M, 3) arrays in metres.
@@ -228,35 +248,36 @@ class Client:
             guess = _rigid(guess)
             flags |= w.FLAG_GUESS
 
+        conn = self._connection()
         floats = 3 * (len(src) + len(tgt))
-        request = self._register.loan_slice_uninit(floats)
+        request = conn.register.loan_slice_uninit(floats)
         h = request.user_header().contents
         request_id = next(self._ids) & 0xFFFF_FFFF_FFFF_FFFF
         h.version = w.PROTOCOL_VERSION
         h.flags = flags
         h.request_id = request_id
-        h.reply_to_lo, h.reply_to_hi = self._reply_to
+        h.reply_to_lo, h.reply_to_hi = conn.reply_to
         h.n_src, h.n_tgt = len(src), len(tgt)
         h.preset = w.PRESETS[preset]
         h.voxel_size = voxel_size or 0.0
         h.samples = samples or 0
-        h.deadline_ms = 0 if deadline is None else max(1, int(round(deadline * 1000)))
+        h.deadline_ms = 0 if deadline is None else max(1, round(deadline * 1000))
         h.guess[:] = (guess if guess is not None else np.eye(4)).ravel().tolist()
         payload = request.payload().data_ptr
         C.memmove(payload, src.ctypes.data, src.nbytes)
         C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
         pending = request.assume_init().send()
-        self._wake.notify()
-        response = self._wait(pending)
-        return _decode(request_id, response)
+        conn.wake.notify()
+        return _decode(request_id, self._wait(conn, pending))
 
     def status(self) -> Status:
         """The service's status (liveness: any answer; readiness: ``ready``)."""
+        conn = self._connection()
         q = w.StatusRequest(version=w.PROTOCOL_VERSION)
-        q.reply_to_lo, q.reply_to_hi = self._reply_to
-        pending = self._status.send_copy(q)
-        self._wake.notify()
-        r = self._wait(pending).payload().contents
+        q.reply_to_lo, q.reply_to_hi = conn.reply_to
+        pending = conn.status.send_copy(q)
+        conn.wake.notify()
+        r = self._wait(conn, pending).payload().contents
         return Status(
             ready=bool(r.ready),
             pid=r.pid,
@@ -272,8 +293,9 @@ class Client:
             requests_busy=r.requests_busy,
         )
 
-    def _wait(self, pending):
-        """The first response to `pending`, sleeping on the reply event between polls."""
+    def _wait(self, conn: _Connection, pending):
+        """The first response to `pending`, sleeping on the reply event between polls. On a timeout or a
+        lost service the connection is dropped: the next call reconnects."""
         deadline = time.monotonic() + self.timeout
         while True:
             # Read before the receive: an answer sent before the server let the request go is then
@@ -283,11 +305,13 @@ class Client:
             if response is not None:
                 return response
             if not connected:
+                self._conn = None  # released with the last reference to its pending request
                 raise Disconnected(self.service)
             left = deadline - time.monotonic()
             if left <= 0:
+                self._conn = None
                 raise Timeout(self.service, self.timeout)
-            self._reply.timed_wait(iox.Duration.from_secs_f64(min(left, 0.1)))
+            conn.reply.timed_wait(iox.Duration.from_secs_f64(min(left, 0.1)))
 
 
 def _decode(request_id: int, response) -> Registration:

@@ -43,13 +43,15 @@ class Service(unittest.TestCase):
             raise unittest.SkipTest(why)
         cls.tmp = tempfile.TemporaryDirectory()
         seq = Path(cls.tmp.name) / "seq"
-        subprocess.run([COFINET_BIN, "synth-sequence", "--out", str(seq), "--frames", "2"], check=True)
+        subprocess.run(
+            [COFINET_BIN, "synth-sequence", "--out", str(seq), "--frames", "2"], check=True, capture_output=True
+        )
         cls.frames = [cc.read_ply(seq / f"frame_{i:06}.ply") for i in range(2)]
         cls.poses = kitti_poses(seq / "poses_gt.txt")
         cls.prefix = f"pytest{os.getpid()}"
         cls.env = dict(os.environ, COFINET_IOX2_PREFIX=f"pytest{os.getpid()}_")
         os.environ["COFINET_IOX2_PREFIX"] = cls.env["COFINET_IOX2_PREFIX"]
-        cls.log = open(Path(cls.tmp.name) / "service.log", "w")
+        cls.log = open(Path(cls.tmp.name) / "service.log", "w")  # noqa: SIM115 (open while the service runs)
         cls.service = subprocess.Popen(
             [SERVICE_BIN, "--engine", "model", "--device", "cpu", "--prefix", cls.prefix, "--idle-timeout", "300"],
             env=cls.env,
@@ -169,6 +171,67 @@ class Service(unittest.TestCase):
         self.assertTrue(r.confident, r.doubt)
         self.assertLess(rre, 15.0)
         self.assertLess(rte, 0.3)
+
+
+def start_service(prefix, env, *flags):
+    """A service (`flags` after the prefix) and a client of it, once it is ready."""
+    service = subprocess.Popen(
+        [SERVICE_BIN, "--prefix", prefix, "--idle-timeout", "300", *flags],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and service.poll() is None:
+        try:
+            client = cc.Client(prefix=prefix, iox_prefix=env["COFINET_IOX2_PREFIX"], timeout=0.8)
+            if client.status().ready:
+                return service, client
+        except (cc.ServiceNotRunning, cc.Timeout):
+            time.sleep(0.1)
+    service.kill()
+    raise RuntimeError(f"the service {flags} did not get ready")
+
+
+class ServiceRestart(unittest.TestCase):
+    """The service SIGKILLed and started again: a clear error within the timeout, then the same client
+    works against the new service (the echo engine: the transform is the centroid shift)."""
+
+    def setUp(self):
+        if not SERVICE_BIN:
+            if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
+                raise RuntimeError("set COFINET_SERVICE_BIN")
+            self.skipTest("set COFINET_SERVICE_BIN (the built binary) to run the service tests")
+
+    def test_a_killed_service_gives_a_clear_error_and_a_restarted_one_answers(self):
+        prefix = f"pyrestart{os.getpid()}"
+        env = dict(os.environ, COFINET_IOX2_PREFIX=f"pyrestart{os.getpid()}_")
+        src = np.random.default_rng(1).uniform(-1, 1, (30, 3)).astype(np.float32)
+        tgt = src + np.float32(0.25)
+        first, client = start_service(prefix, env, "--engine", "echo")
+        self.assertAlmostEqual(client.register(src, tgt).transform[0, 3], 0.25, places=5)
+        first.kill()
+        first.wait()
+        t = time.monotonic()
+        with self.assertRaises((cc.Timeout, cc.Disconnected, cc.ServiceNotRunning)) as e:
+            client.register(src, tgt)
+        self.assertLess(time.monotonic() - t, 0.8 + 0.5)
+        self.assertIn(f"{prefix}/register/v{cc.PROTOCOL_VERSION}", str(e.exception))
+        second, _ = start_service(prefix, env, "--engine", "echo")
+        try:
+            deadline = time.monotonic() + 10
+            while True:
+                try:
+                    r = client.register(src, tgt)
+                    break
+                except cc.ClientError:
+                    self.assertLess(time.monotonic(), deadline)
+                    time.sleep(0.1)
+            self.assertAlmostEqual(r.transform[0, 3], 0.25, places=5)
+            self.assertTrue(client.status().ready)
+        finally:
+            second.terminate()
+            second.wait(timeout=30)
 
 
 if __name__ == "__main__":

@@ -48,9 +48,8 @@ class Layout(unittest.TestCase):
 
 class Ply(unittest.TestCase):
     def write(self, body: bytes) -> str:
-        f = tempfile.NamedTemporaryFile(suffix=".ply", delete=False)
-        f.write(body)
-        f.close()
+        with tempfile.NamedTemporaryFile(suffix=".ply", delete=False) as f:
+            f.write(body)
         self.addCleanup(os.unlink, f.name)
         return f.name
 
@@ -66,16 +65,21 @@ class Ply(unittest.TestCase):
         self.assertEqual(p.dtype, np.float32)
 
     def test_ascii(self):
-        body = b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n" \
+        body = (
+            b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
             b"property float z\nend_header\n1 2 3\n4 5 6\n"
+        )
         np.testing.assert_array_equal(read_ply(self.write(body)), [[1, 2, 3], [4, 5, 6]])
 
     def test_refuses_what_it_cannot_read(self):
         for body, why in [
             (b"PLY\n", "not a PLY"),
             (b"ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n", "'y'"),
-            (b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-             b"property float z\nend_header\n" + b"\0" * 12, "1 of 2"),
+            (
+                b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                b"property float z\nend_header\n" + b"\0" * 12,
+                "1 of 2",
+            ),
         ]:
             with self.assertRaisesRegex(ValueError, why):
                 read_ply(self.write(body))
