@@ -124,7 +124,9 @@ impl Drop for PythonPeer {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
-        self.clouds.iter().for_each(|c| drop(std::fs::remove_file(c)));
+        for cloud in &self.clouds {
+            let _ = std::fs::remove_file(cloud);
+        }
     }
 }
 

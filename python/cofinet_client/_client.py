@@ -244,13 +244,23 @@ class Client:
             flags |= w.FLAG_KEEP_INVALID
         if voxel_size is not None and not (np.isfinite(voxel_size) and voxel_size > 0):
             raise InputError(f"voxel_size {voxel_size} must be a positive number of metres")
+        if samples is not None and not (isinstance(samples, (int, np.integer)) and 0 < samples < 2**32):
+            raise InputError(f"samples {samples!r} must be a positive integer")
+        if deadline is not None and not (np.isfinite(deadline) and 0 < deadline < 2**32 / 1000):
+            raise InputError(f"deadline {deadline!r} must be a positive number of seconds")
+        for name, cloud in (("src", src), ("tgt", tgt)):
+            if len(cloud) >= 2**32:
+                raise InputError(f"{name} has {len(cloud)} points, more than a request can carry")
         if guess is not None:
             guess = _rigid(guess)
             flags |= w.FLAG_GUESS
 
         conn = self._connection()
         floats = 3 * (len(src) + len(tgt))
-        request = conn.register.loan_slice_uninit(floats)
+        try:
+            request = conn.register.loan_slice_uninit(floats)
+        except iox.LoanError as e:
+            raise ClientError(f"loaning {floats * 4} bytes of shared memory for the request: {e!r}") from e
         h = request.user_header().contents
         request_id = next(self._ids) & 0xFFFF_FFFF_FFFF_FFFF
         h.version = w.PROTOCOL_VERSION
@@ -266,8 +276,7 @@ class Client:
         payload = request.payload().data_ptr
         C.memmove(payload, src.ctypes.data, src.nbytes)
         C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
-        pending = request.assume_init().send()
-        conn.wake.notify()
+        pending = self._send(request.assume_init().send, conn)
         return _decode(request_id, self._wait(conn, pending))
 
     def status(self) -> Status:
@@ -275,8 +284,7 @@ class Client:
         conn = self._connection()
         q = w.StatusRequest(version=w.PROTOCOL_VERSION)
         q.reply_to_lo, q.reply_to_hi = conn.reply_to
-        pending = conn.status.send_copy(q)
-        conn.wake.notify()
+        pending = self._send(lambda: conn.status.send_copy(q), conn)
         r = self._wait(conn, pending).payload().contents
         return Status(
             ready=bool(r.ready),
@@ -292,6 +300,16 @@ class Client:
             requests_failed=r.requests_failed,
             requests_busy=r.requests_busy,
         )
+
+    def _send(self, send, conn: _Connection):
+        """Sends (`send()`) and wakes the service; a failed send drops the connection."""
+        try:
+            pending = send()
+        except (iox.RequestSendError, iox.SendError) as e:
+            self._conn = None
+            raise ClientError(f"sending the request to {self.service}: {e!r}") from e
+        conn.wake.notify()
+        return pending
 
     def _wait(self, conn: _Connection, pending):
         """The first response to `pending`, sleeping on the reply event between polls. On a timeout or a

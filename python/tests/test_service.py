@@ -143,6 +143,14 @@ class Service(unittest.TestCase):
             self.client.register(ok, ok, preset="lunar")
         with self.assertRaisesRegex(cc.InputError, "guess"):
             self.client.register(ok, ok, guess=np.eye(3))
+        for options, why in [
+            ({"samples": -1}, "samples"),
+            ({"samples": 2.5}, "samples"),
+            ({"deadline": 0}, "deadline"),
+            ({"voxel_size": float("nan")}, "voxel_size"),
+        ]:
+            with self.assertRaisesRegex(cc.InputError, why):
+                self.client.register(ok, ok, **options)
 
     def test_the_service_answers_invalid_input_with_its_reason(self):
         bad = self.frames[0].copy()
