@@ -15,14 +15,25 @@ use std::collections::HashMap;
 use std::time::Duration;
 
 /// Producer counts of the closed loop.
-const PRODUCERS: [usize; 4] = [1, 2, 4, 8];
+pub const PRODUCERS: [usize; 4] = [1, 2, 4, 8];
 /// Producers (and clients per producer) of the open loop.
 const OPEN_PRODUCERS: usize = 8;
 const OPEN_THREADS: usize = 1;
 
-/// Runs the e2e benchmark; `rate` (requests/s over the fleet) defaults to half the saturation throughput
-/// (the best closed-loop throughput).
-pub fn run(quick: bool, rate: Option<f64>, device: &str) -> Result<Report, BenchError> {
+/// Which loops `e2e` runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct E2ePlan {
+    /// Producer counts of the closed loop, in order.
+    pub producers: Vec<usize>,
+    /// Requests per producer of each closed loop (default: 10, or 2 with --quick and 3 for one producer).
+    pub requests: Option<usize>,
+    /// Open-loop rate, requests/s over the fleet (default: half the saturation throughput, the best
+    /// closed-loop one); 0 skips the open loop.
+    pub rate: Option<f64>,
+}
+
+/// Runs the e2e benchmark.
+pub fn run(quick: bool, plan: &E2ePlan, device: &str) -> Result<Report, BenchError> {
     let (specs, origin) = stream_pairs()?;
     let ns = Namespace::new("e2e");
     let args: Vec<String> = ["--engine", "model", "--queue-depth", "16", "--idle-timeout", "900", "--device", device]
@@ -36,16 +47,18 @@ pub fn run(quick: bool, rate: Option<f64>, device: &str) -> Result<Report, Bench
 
     let per = if quick { 2 } else { 10 };
     let mut runs: Vec<(String, FleetResult)> = Vec::new();
-    for p in PRODUCERS {
-        let requests = if quick && p == 1 { 3 } else { per };
+    for &p in &plan.producers {
+        let requests = plan.requests.unwrap_or(if quick && p == 1 { 3 } else { per });
         let r = fleet::run(&ns, FleetPlan { producers: p, requests, rate: 0.0, threads: 1 })?;
         runs.push(("closed".into(), r));
     }
     let saturation = runs.iter().map(|(_, r)| r.throughput()).fold(0.0, f64::max);
-    let rate = rate.unwrap_or(0.5 * saturation).max(0.01);
-    let open =
-        FleetPlan { producers: OPEN_PRODUCERS, requests: if quick { 3 } else { 15 }, rate, threads: OPEN_THREADS };
-    runs.push((format!("open, {rate:.2} req/s"), fleet::run(&ns, open)?));
+    let rate = plan.rate.unwrap_or(0.5 * saturation);
+    if rate > 0.0 {
+        let requests = if quick { 3 } else { 15 };
+        let open = FleetPlan { producers: OPEN_PRODUCERS, requests, rate, threads: OPEN_THREADS };
+        runs.push((format!("open, {rate:.2} req/s"), fleet::run(&ns, open)?));
+    }
     let status = c.status().map_err(client("asking the service's status"))?;
 
     let mut table = Table::new(
@@ -106,7 +119,11 @@ pub fn run(quick: bool, rate: Option<f64>, device: &str) -> Result<Report, Bench
         ("service".into(), format!("{} on {}, {}; queue depth 16; the server loop in a child of this binary", status.engine, status.device, status.weights)),
         ("warm-up".into(), format!("one request before the runs ({}, {:.0} ms)", warm.name, first.service_us as f64 / 1e3)),
         ("service's own count".into(), format!("{} ok, {} failed ({} busy) of {sent} sent", status.requests_ok, status.requests_failed, status.requests_busy)),
-        ("mode".into(), if quick { "--quick: 2-3 requests per producer (percentiles of so few are rough)".into() } else { "full: 10 requests per producer".to_string() }),
+        ("mode".into(), match (plan.requests, quick) {
+            (Some(n), _) => format!("--requests {n}: {n} request(s) per producer"),
+            (None, true) => "--quick: 2-3 requests per producer (percentiles of so few are rough)".into(),
+            (None, false) => "full: 10 requests per producer".into(),
+        }),
     ];
     if !failures.is_empty() {
         facts.push(("producer failures".into(), failures.join("; ")));

@@ -58,9 +58,15 @@ enum Command {
     },
     /// The model service under 1, 2, 4, 8 producer processes (closed loop), then an open loop.
     E2e {
-        /// Open-loop rate, requests per second over all 8 producers (default: half the saturation throughput, the best closed-loop one).
+        /// Open-loop rate, requests per second over all 8 producers (default: half the saturation throughput, the best closed-loop one); 0 skips the open loop.
         #[arg(long)]
         rate: Option<f64>,
+        /// Producer counts of the closed loop, comma-separated (a short run on a slow device: --producers 1).
+        #[arg(long, value_delimiter = ',', default_values_t = e2e::PRODUCERS)]
+        producers: Vec<usize>,
+        /// Requests per producer of each closed loop (default 10; --quick: 2, and 3 for one producer).
+        #[arg(long)]
+        requests: Option<usize>,
     },
     /// Per-stage medians of real requests from the response timings, and the transport on top.
     Stages {
@@ -111,7 +117,9 @@ fn main() {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network => ("network", network::run(reps.min(3), &device)),
         Command::Transport { python } => ("transport", transport::run(cli.quick, python.as_deref())),
-        Command::E2e { rate } => ("e2e", e2e::run(cli.quick, rate, &device)),
+        Command::E2e { rate, producers, requests } => {
+            ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, &device))
+        }
         Command::Peers { pairs_dir, python } => ("peers", peers::run(&pairs_dir, python, !cli.quick)),
         Command::Stages { requests } => {
             ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }), &device))
