@@ -116,7 +116,9 @@ fn main() {
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network => ("network", network::run(reps.min(3), &device)),
-        Command::Transport { python } => ("transport", transport::run(cli.quick, python.as_deref())),
+        // With the Python client the rounds differ (five paths): its results sit beside the four-path ones.
+        Command::Transport { python: Some(python) } => ("transport-python", transport::run(cli.quick, Some(&python))),
+        Command::Transport { python: None } => ("transport", transport::run(cli.quick, None)),
         Command::E2e { rate, producers, requests } => {
             ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, &device))
         }

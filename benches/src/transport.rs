@@ -397,7 +397,10 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
     lat.caption = Some(CAPTION.into());
     over.caption = Some(OVERHEAD.into());
     Ok(Report {
-        title: "transport: iceoryx2 service vs Unix socket, echo engine".into(),
+        title: match python {
+            Some(_) => "transport: iceoryx2 service (Rust and Python clients) vs Unix socket, echo engine".into(),
+            None => "transport: iceoryx2 service vs Unix socket, echo engine".into(),
+        },
         facts: vec![
             ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
             ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),

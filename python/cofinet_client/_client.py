@@ -82,6 +82,9 @@ class Status:
     requests_busy: int
 
 
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
 def _points(name: str, a) -> np.ndarray:
     """`a` as a C-contiguous (N, 3) float32 array: no copy when it is one already."""
     a = np.asarray(a)
@@ -160,7 +163,10 @@ class Client:
 
     ``prefix`` is the service name prefix (default ``$COFINET_SERVICE_PREFIX`` or ``cofinet``),
     ``iox_prefix`` the iceoryx2 file prefix (default ``$COFINET_IOX2_PREFIX`` or iceoryx2's own), ``timeout``
-    the longest wait for one answer in seconds. Raises :class:`ServiceNotRunning` when no service serves the
+    the longest wait for one answer in seconds. ``spin``: as the Rust client's ``ClientOptions::spin``, poll
+    for the answer for up to this long plus twice the last round trip (at most four times this) before
+    sleeping on the reply event, while the last round trip was shorter than four times this (fast answers
+    skip a wake-up; a CPU model's answers do not spin); 0 always sleeps. Raises :class:`ServiceNotRunning` when no service serves the
     prefix. After a timeout or a lost service the next call reconnects, so a client survives a service
     restart. A client is not thread-safe: create one per thread.
 
@@ -176,9 +182,12 @@ class Client:
         iox_prefix: str | None = None,
         timeout: float = 60.0,
         initial_points: int = 65_536,
+        spin: float = 0.002,
     ):
         self.prefix = prefix or os.environ.get(SERVICE_PREFIX_ENV) or "cofinet"
         self.timeout = float(timeout)
+        self.spin = min(float(spin), self.timeout)
+        self._last_round_trip: float | None = None
         self._names = {k: f"{self.prefix}/{k}/v{w.PROTOCOL_VERSION}" for k in ("register", "status", "wake", "reply")}
         self.service = self._names["register"]
         self._iox_prefix = iox_prefix or os.environ.get(IOX2_PREFIX_ENV)
@@ -272,7 +281,7 @@ class Client:
         h.voxel_size = voxel_size or 0.0
         h.samples = samples or 0
         h.deadline_ms = 0 if deadline is None else max(1, round(deadline * 1000))
-        h.guess[:] = (guess if guess is not None else np.eye(4)).ravel().tolist()
+        h.guess[:] = _IDENTITY if guess is None else guess.ravel().tolist()
         payload = request.payload().data_ptr
         C.memmove(payload, src.ctypes.data, src.nbytes)
         C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
@@ -312,24 +321,36 @@ class Client:
         return pending
 
     def _wait(self, conn: _Connection, pending):
-        """The first response to `pending`, sleeping on the reply event between polls. On a timeout or a
-        lost service the connection is dropped: the next call reconnects."""
-        deadline = time.monotonic() + self.timeout
+        """The first response to `pending`: polled within the spin window, then sleeping on the reply event
+        between polls. On a timeout or a lost service the connection is dropped: the next call reconnects."""
+        sent = time.monotonic()
+        deadline = sent + self.timeout
+        last, spin = self._last_round_trip, self.spin
+        if last is None:
+            window = spin
+        elif last < 4 * spin:
+            window = min(spin + 2 * last, 4 * spin)
+        else:
+            window = 0.0
         while True:
             # Read before the receive: an answer sent before the server let the request go is then
             # already in the queue that receive reads.
             connected = pending.is_connected
             response = pending.receive()
             if response is not None:
+                self._last_round_trip = time.monotonic() - sent
                 return response
+            now = time.monotonic()
+            if now - sent < window:
+                os.sched_yield()  # the core goes to the service when it needs it
+                continue
             if not connected:
                 self._conn = None  # released with the last reference to its pending request
                 raise Disconnected(self.service)
-            left = deadline - time.monotonic()
-            if left <= 0:
+            if now >= deadline:
                 self._conn = None
                 raise Timeout(self.service, self.timeout)
-            conn.reply.timed_wait(iox.Duration.from_secs_f64(min(left, 0.1)))
+            conn.reply.timed_wait(iox.Duration.from_secs_f64(min(deadline - now, 0.1)))
 
 
 def _decode(request_id: int, response) -> Registration:
