@@ -102,16 +102,24 @@ pub fn run(quick: bool, plan: &E2ePlan, device: &str) -> Result<Report, BenchErr
     let sent: usize = runs.iter().map(|(_, r)| r.expected()).sum::<usize>() + 1;
     let x_max = curves.iter().flatten().copied().fold(0.0, f64::max);
     let tick = tick_ms(x_max);
-    let png = results_dir().join("e2e_cdf.png");
+    // The CPU's picture is e2e_cdf.png; another device's sits beside it, as its tables do.
+    let png_name = if device == "cpu" { "e2e_cdf.png".to_string() } else { format!("e2e-{device}_cdf.png") };
+    let png = results_dir().join(&png_name);
     std::fs::create_dir_all(results_dir()).map_err(crate::error::io("creating benches/results"))?;
     let labels: Vec<String> = runs.iter().map(|(m, r)| format!("{m}, {} producer(s)", r.plan.producers)).collect();
     plot::cdf(&png, &curves, &labels, tick)?;
     let legend: Vec<String> =
         labels.iter().zip(COLOURS.iter().cycle()).map(|(l, (c, _))| format!("{c}: {l}")).collect();
     table.caption = Some(format!(
-        "![latency CDF](e2e_cdf.png)\n\nCDF of the Ok latencies (x: 0 to {:.0} ms, grid every {tick:.0} ms; y: 0 to 1, grid at 0.5, 0.9, 0.99). Lines: {}. Closed loop: each producer sends its next request when the answer to the previous one came. Open loop: {OPEN_PRODUCERS} producers with {OPEN_THREADS} clients each send at fixed times; latency is counted from the scheduled time. Lost: no answer (timeout, disconnect, producer failure).",
+        "![latency CDF]({png_name})\n\nCDF of the Ok latencies (x: 0 to {:.0} ms, grid every {tick:.0} ms; y: 0 to 1, grid at 0.5, 0.9, 0.99). Lines: {}. Closed loop: each producer sends its next request when the answer to the previous one came.{} Lost: no answer (timeout, disconnect, producer failure).",
         x_max * 1.05,
-        legend.join("; ")
+        legend.join("; "),
+        match rate > 0.0 {
+            true => format!(
+                " Open loop: {OPEN_PRODUCERS} producers with {OPEN_THREADS} clients each send at fixed times; latency is counted from the scheduled time."
+            ),
+            false => " No open loop (--rate 0).".to_string(),
+        }
     ));
     let mut facts = vec![
         ("input".into(), origin),
