@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes as C
 import itertools
 import os
@@ -92,20 +93,32 @@ def _points(name: str, a) -> np.ndarray:
         raise InputError(f"{name} must have shape (N, 3), not {a.shape}")
     if a.shape[0] == 0:
         raise InputError(f"{name} has no points")
-    if not np.issubdtype(a.dtype, np.number):
-        raise InputError(f"{name} must hold numbers, not {a.dtype}")
+    if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
+        raise InputError(f"{name} must hold real numbers, not {a.dtype}")
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
 def _rigid(guess) -> np.ndarray:
+    """`guess` as a (4, 4) float64 rigid transform, checked as the service checks it (protocol's
+    `check_rigid`): finite, last row (0, 0, 0, 1), an orthonormal rotation block (within 1e-3), no
+    reflection."""
     g = np.asarray(guess, dtype=np.float64)
     if g.shape != (4, 4):
         raise InputError(f"guess must be a (4, 4) matrix, not {g.shape}")
+    if not np.isfinite(g).all():
+        raise InputError("guess has a non-finite entry")
+    if not (g[3] == [0.0, 0.0, 0.0, 1.0]).all():
+        raise InputError(f"guess: the last row is {g[3].tolist()}, not [0, 0, 0, 1]")
+    r = g[:3, :3]
+    if np.abs(r.T @ r - np.eye(3)).max() > 1e-3:
+        raise InputError("guess: the rotation block is not orthonormal")
+    if np.linalg.det(r) < 0:
+        raise InputError("guess: the rotation block is a reflection (determinant -1)")
     return g
 
 
 class _Connection:
-    """Ports on the service's four iceoryx2 services. Attribute order is release order: the node last."""
+    """Ports on the service's four iceoryx2 services, and their node."""
 
     def __init__(self, names: dict, iox_prefix: str | None, initial_points: int):
         config = iox.config.global_config()
@@ -251,9 +264,13 @@ class Client:
             flags |= w.FLAG_CORRESPONDENCES
         if keep_invalid:
             flags |= w.FLAG_KEEP_INVALID
-        if voxel_size is not None and not (np.isfinite(voxel_size) and voxel_size > 0):
-            raise InputError(f"voxel_size {voxel_size} must be a positive number of metres")
-        if samples is not None and not (isinstance(samples, (int, np.integer)) and 0 < samples < 2**32):
+        if voxel_size is not None:
+            with np.errstate(over="ignore"):
+                v32 = np.float32(voxel_size)  # as sent: beyond f32 is inf, below its range 0
+            if not (np.isfinite(v32) and v32 > 0):
+                raise InputError(f"voxel_size {voxel_size} must be a positive number of metres")
+        integral = isinstance(samples, (int, np.integer)) and not isinstance(samples, (bool, np.bool_))
+        if samples is not None and not (integral and 0 < samples < 2**32):
             raise InputError(f"samples {samples!r} must be a positive integer")
         if deadline is not None and not (np.isfinite(deadline) and 0 < deadline < 2**32 / 1000):
             raise InputError(f"deadline {deadline!r} must be a positive number of seconds")
@@ -280,13 +297,13 @@ class Client:
         h.preset = w.PRESETS[preset]
         h.voxel_size = voxel_size or 0.0
         h.samples = samples or 0
-        h.deadline_ms = 0 if deadline is None else max(1, round(deadline * 1000))
+        h.deadline_ms = 0 if deadline is None else min(2**32 - 1, max(1, int(deadline * 1000)))
         h.guess[:] = _IDENTITY if guess is None else guess.ravel().tolist()
         payload = request.payload().data_ptr
         C.memmove(payload, src.ctypes.data, src.nbytes)
         C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
         pending = self._send(request.assume_init().send, conn)
-        return _decode(request_id, self._wait(conn, pending))
+        return _decode(request_id, self._wait(conn, pending, self.service, timed=True))
 
     def status(self) -> Status:
         """The service's status (liveness: any answer; readiness: ``ready``)."""
@@ -294,7 +311,7 @@ class Client:
         q = w.StatusRequest(version=w.PROTOCOL_VERSION)
         q.reply_to_lo, q.reply_to_hi = conn.reply_to
         pending = self._send(lambda: conn.status.send_copy(q), conn)
-        r = self._wait(conn, pending).payload().contents
+        r = self._wait(conn, pending, self._names["status"], timed=False).payload().contents
         return Status(
             ready=bool(r.ready),
             pid=r.pid,
@@ -314,15 +331,21 @@ class Client:
         """Sends (`send()`) and wakes the service; a failed send drops the connection."""
         try:
             pending = send()
+        except iox.LoanError as e:
+            raise ClientError(f"loaning shared memory for the request: {e!r}") from e
         except (iox.RequestSendError, iox.SendError) as e:
             self._conn = None
             raise ClientError(f"sending the request to {self.service}: {e!r}") from e
-        conn.wake.notify()
+        # As the Rust client: the request is sent; a failed wake-up is not reported as a failed send.
+        with contextlib.suppress(iox.NotifierNotifyError):
+            conn.wake.notify()
         return pending
 
-    def _wait(self, conn: _Connection, pending):
+    def _wait(self, conn: _Connection, pending, service: str, timed: bool):
         """The first response to `pending`: polled within the spin window, then sleeping on the reply event
-        between polls. On a timeout or a lost service the connection is dropped: the next call reconnects."""
+        between polls. On a timeout or a lost service the connection is dropped: the next call reconnects.
+        `service` names the service in errors; `timed`: the round trip sets the next spin window (the
+        registrations' do, the status queries' do not)."""
         sent = time.monotonic()
         deadline = sent + self.timeout
         last, spin = self._last_round_trip, self.spin
@@ -336,9 +359,14 @@ class Client:
             # Read before the receive: an answer sent before the server let the request go is then
             # already in the queue that receive reads.
             connected = pending.is_connected
-            response = pending.receive()
+            try:
+                response = pending.receive()
+            except iox.ReceiveError as e:
+                self._conn = None
+                raise ClientError(f"receiving the answer of {service}: {e!r}") from e
             if response is not None:
-                self._last_round_trip = time.monotonic() - sent
+                if timed:
+                    self._last_round_trip = time.monotonic() - sent
                 return response
             now = time.monotonic()
             if now - sent < window:
@@ -346,11 +374,13 @@ class Client:
                 continue
             if not connected:
                 self._conn = None  # released with the last reference to its pending request
-                raise Disconnected(self.service)
+                raise Disconnected(service)
             if now >= deadline:
                 self._conn = None
-                raise Timeout(self.service, self.timeout)
-            conn.reply.timed_wait(iox.Duration.from_secs_f64(min(deadline - now, 0.1)))
+                raise Timeout(service, self.timeout)
+            # Interrupted (a signal): poll again.
+            with contextlib.suppress(iox.ListenerWaitError):
+                conn.reply.timed_wait(iox.Duration.from_secs_f64(min(deadline - now, 0.1)))
 
 
 def _decode(request_id: int, response) -> Registration:
@@ -363,7 +393,7 @@ def _decode(request_id: int, response) -> Registration:
         code = w.STATUS_NAMES.get(h.status)
         if code is None:
             raise ProtocolError(f"unknown status code {h.status}")
-        raise Rejected(code, w._text(h.message), request_id)
+        raise Rejected(code, w._text(h.message) or w.STATUS_MESSAGES[h.status], request_id)
     # The element count from iceoryx2's own response header: the Python package's `payload()` slice of a
     # response counts bytes, not elements.
     n = response.header.number_of_elements

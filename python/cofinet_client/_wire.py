@@ -1,6 +1,7 @@
 """The service's wire types as ctypes structures, field for field the `#[repr(C)]` types of the Rust crate
 `cofinet-protocol` (protocol/src/*.rs). iceoryx2 refuses to connect when a type's name, size or alignment
-differs from the service's, and the tests pin every field offset, so a drift shows at once."""
+differs from the service's, and the tests pin the field offsets (every one here, the landmarks on the Rust
+side), so a drift shows at once."""
 
 import ctypes as C
 
@@ -30,6 +31,17 @@ STATUS_NAMES = {
     6: "internal",
 }
 
+# What each code means when the service sent no message (protocol/src/status_code.rs).
+STATUS_MESSAGES = {
+    0: "ok",
+    1: "the request failed validation",
+    2: "the clouds have more points than the service accepts",
+    3: "the service's queue is full, retry later",
+    4: "the request's deadline passed before it could be processed",
+    5: "client and service speak different protocol versions",
+    6: "the registration engine failed",
+}
+
 STAGE_NAMES = (
     "pyramid",
     "upload",
@@ -48,6 +60,11 @@ STAGE_NAMES = (
 # u64 halves (little-endian) and a zero-length array of long double (16-byte aligned there) gives the
 # structure its alignment.
 _ALIGN16 = C.c_longdouble * 0
+if C.alignment(_ALIGN16) != 16:
+    raise ImportError(
+        "cofinet_client needs a platform where ctypes' long double is 16-byte aligned (x86_64 or aarch64 "
+        f"Linux) to lay out the u128 fields of the wire types; here it is {C.alignment(_ALIGN16)}"
+    )
 
 
 def _text(raw: bytes) -> str:

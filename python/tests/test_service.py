@@ -132,10 +132,12 @@ class Service(unittest.TestCase):
 
     def test_bad_input_is_refused_before_sending(self):
         ok = self.frames[0]
+        before = self.client.status()
         for src, why in [
             (ok[:, :2], "shape"),
             (np.zeros((0, 3)), "no points"),
-            (np.array([["a", "b", "c"]]), "numbers"),
+            (np.array([["a", "b", "c"]]), "real numbers"),
+            (np.zeros((4, 3), dtype=complex), "real numbers"),
         ]:
             with self.assertRaisesRegex(cc.InputError, why):
                 self.client.register(src, ok)
@@ -146,11 +148,19 @@ class Service(unittest.TestCase):
         for options, why in [
             ({"samples": -1}, "samples"),
             ({"samples": 2.5}, "samples"),
+            ({"samples": True}, "samples"),
+            ({"voxel_size": 1e39}, "voxel_size"),
+            ({"guess": np.diag([1.0, 1.0, -1.0, 1.0])}, "reflection"),
+            ({"guess": np.diag([1.1, 1.0, 1.0, 1.0])}, "orthonormal"),
+            ({"guess": np.full((4, 4), np.nan)}, "non-finite"),
             ({"deadline": 0}, "deadline"),
             ({"voxel_size": float("nan")}, "voxel_size"),
         ]:
             with self.assertRaisesRegex(cc.InputError, why):
                 self.client.register(ok, ok, **options)
+        after = self.client.status()
+        counts = [(x.requests_ok, x.requests_failed) for x in (before, after)]
+        self.assertEqual(counts[0], counts[1], "nothing of the above reached the service")
 
     def test_the_service_answers_invalid_input_with_its_reason(self):
         bad = self.frames[0].copy()

@@ -17,23 +17,35 @@ def offsets(t, names):
 
 
 class Layout(unittest.TestCase):
+    """Every field's offset, as the Rust compiler lays out the `#[repr(C)]` types (the landmarks are pinned
+    beside them too, protocol/src/lib.rs)."""
+
+    def assert_layout(self, t, size, align, fields):
+        self.assertEqual((C.sizeof(t), C.alignment(t)), (size, align))
+        self.assertEqual({n: getattr(t, n).offset for n, *_ in t._fields_ if n != "_align"}, fields)
+
     def test_request_header(self):
-        self.assertEqual((C.sizeof(w.RequestHeader), C.alignment(w.RequestHeader)), (192, 16))
-        names = ["request_id", "reply_to_lo", "n_src", "preset", "deadline_ms", "guess"]
-        self.assertEqual(offsets(w.RequestHeader, names), [8, 16, 32, 40, 52, 56])
+        fields = {"version": 0, "flags": 4, "request_id": 8, "reply_to_lo": 16, "reply_to_hi": 24, "n_src": 32}
+        fields |= {"n_tgt": 36, "preset": 40, "voxel_size": 44, "samples": 48, "deadline_ms": 52, "guess": 56}
+        self.assert_layout(w.RequestHeader, 192, 16, fields)
 
     def test_response_header(self):
-        self.assertEqual((C.sizeof(w.ResponseHeader), C.alignment(w.ResponseHeader)), (760, 8))
-        names = ["transform", "inliers", "flags", "timings", "queue_us", "message", "information", "dropped"]
-        self.assertEqual(offsets(w.ResponseHeader, names), [16, 144, 164, 168, 256, 272, 464, 752])
+        fields = {"version": 0, "status": 4, "request_id": 8, "transform": 16, "inliers": 144}
+        fields |= {"n_correspondences": 148, "fitness": 152, "inlier_rmse": 156, "confidence": 160, "flags": 164}
+        fields |= {"timings": 168, "queue_us": 256, "service_us": 264, "message": 272, "information": 464}
+        self.assert_layout(w.ResponseHeader, 760, 8, fields | {"dropped": 752})
+        timings = {name: 8 * i for i, name in enumerate(w.STAGE_NAMES)}
+        self.assert_layout(w.StageTimings, 88, 8, timings)
 
     def test_status_and_correspondence(self):
-        self.assertEqual((C.sizeof(w.Correspondence), C.alignment(w.Correspondence)), (12, 4))
-        self.assertEqual((C.sizeof(w.StatusRequest), C.alignment(w.StatusRequest)), (32, 16))
-        self.assertEqual(w.StatusRequest.reply_to_lo.offset, 16)
-        self.assertEqual((C.sizeof(w.StatusReport), C.alignment(w.StatusReport)), (616, 8))
-        names = ["uptime_s", "engine", "device", "weights", "stages", "queue", "service"]
-        self.assertEqual(offsets(w.StatusReport, names), [24, 56, 88, 152, 408, 584, 600])
+        self.assert_layout(w.Correspondence, 12, 4, {"src": 0, "tgt": 4, "confidence": 8})
+        fields = {"version": 0, "reserved": 4, "_pad": 8, "reply_to_lo": 16, "reply_to_hi": 24}
+        self.assert_layout(w.StatusRequest, 32, 16, fields)
+        fields = {"version": 0, "ready": 4, "pid": 8, "queue_depth": 12, "queue_capacity": 16, "max_points": 20}
+        fields |= {"uptime_s": 24, "requests_ok": 32, "requests_failed": 40, "requests_busy": 48, "engine": 56}
+        fields |= {"device": 88, "weights": 152, "stages": 408, "queue": 584, "service": 600}
+        self.assert_layout(w.StatusReport, 616, 8, fields)
+        self.assert_layout(w.StageStats, 16, 8, {"p50_us": 0, "p99_us": 8})
 
     def test_u128_halves_are_little_endian(self):
         h = w.RequestHeader()
