@@ -5,8 +5,10 @@ pair with ground truth), e.g. ``target/debug``. Without them the tests are skipp
 with COFINET_REQUIRE_SERVICE=1 (set by .ci/run) a missing binary fails instead.
 """
 
+import json
 import os
 import subprocess
+import sys
 import tempfile
 import time
 import unittest
@@ -172,14 +174,39 @@ class Service(unittest.TestCase):
         r = self.client.register(bad, self.frames[1])
         self.assertEqual(r.dropped, (1, 0))
 
+    def test_the_example_script_registers_the_pair(self):
+        example = Path(__file__).resolve().parents[1] / "examples" / "register_pair.py"
+        seq = Path(self.tmp.name) / "seq"
+        frames = [str(seq / "frame_000001.ply"), str(seq / "frame_000000.ply")]
+        run = subprocess.run(
+            [sys.executable, str(example), *frames, "--prefix", self.prefix, "--json"],
+            check=False,
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        self.assertEqual(run.returncode, 0, run.stderr)
+        out = json.loads(run.stdout)
+        rre, rte = rre_rte(np.array(out["transform"]), np.linalg.inv(self.poses[0]) @ self.poses[1])
+        self.assertTrue(out["confident"] and rre < 2.0 and rte < 0.05, out)
+        missing = subprocess.run(
+            [sys.executable, str(example), "nowhere.ply", "nowhere.ply", "--prefix", self.prefix],
+            check=False,
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        self.assertEqual(missing.returncode, 2)
+        self.assertIn("nowhere.ply", missing.stderr)
+
     def test_no_service_on_another_prefix(self):
         with self.assertRaises(cc.ServiceNotRunning):
             cc.Client(prefix=f"{self.prefix}-nobody")
 
     @unittest.skipUnless((SHARED / "pairs.json").exists(), "needs the real scan pairs in ../shared/data")
     def test_registers_a_real_3dmatch_pair(self):
-        import json
-
         pairs = {p["name"]: p for p in json.loads((SHARED / "pairs.json").read_text())}
         p = pairs["3dmatch_redkitchen_005_to_004"]
         src, tgt = cc.read_ply(SHARED / p["src"]), cc.read_ply(SHARED / p["tgt"])
