@@ -390,10 +390,10 @@ def _decode(request_id: int, response) -> Registration:
     if h.request_id != request_id:
         raise ProtocolError(f"answer to request {h.request_id} while waiting for {request_id}")
     if h.status != 0:
-        code = w.STATUS_NAMES.get(h.status)
-        if code is None:
+        if h.status not in w.STATUS:
             raise ProtocolError(f"unknown status code {h.status}")
-        raise Rejected(code, w._text(h.message) or w.STATUS_MESSAGES[h.status], request_id)
+        code, meaning = w.STATUS[h.status]
+        raise Rejected(code, w._text(h.message) or meaning, request_id)
     # The element count from iceoryx2's own response header: the Python package's `payload()` slice of a
     # response counts bytes, not elements.
     n = response.header.number_of_elements

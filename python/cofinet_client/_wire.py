@@ -21,25 +21,15 @@ FLAG_FROM_GUESS = 1 << 1
 
 PRESETS = {"default": 0, "indoor_3dmatch": 1, "outdoor_kitti": 2}
 
-STATUS_NAMES = {
-    0: "ok",
-    1: "invalid_input",
-    2: "too_large",
-    3: "busy",
-    4: "deadline_exceeded",
-    5: "version_mismatch",
-    6: "internal",
-}
-
-# What each code means when the service sent no message (protocol/src/status_code.rs).
-STATUS_MESSAGES = {
-    0: "ok",
-    1: "the request failed validation",
-    2: "the clouds have more points than the service accepts",
-    3: "the service's queue is full, retry later",
-    4: "the request's deadline passed before it could be processed",
-    5: "client and service speak different protocol versions",
-    6: "the registration engine failed",
+# Status codes: (name, what it means when the service sent no message), protocol/src/status_code.rs.
+STATUS = {
+    0: ("ok", "ok"),
+    1: ("invalid_input", "the request failed validation"),
+    2: ("too_large", "the clouds have more points than the service accepts"),
+    3: ("busy", "the service's queue is full, retry later"),
+    4: ("deadline_exceeded", "the request's deadline passed before it could be processed"),
+    5: ("version_mismatch", "client and service speak different protocol versions"),
+    6: ("internal", "the registration engine failed"),
 }
 
 STAGE_NAMES = (
