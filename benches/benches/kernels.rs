@@ -1,14 +1,16 @@
 //! criterion micro-benchmarks of the hot kernels, on the CPU backend (burn-flex, inference path):
 //! pyramid, one KPConv layer, coarse attention, fine Sinkhorn on (n_patches, 65, 65), RANSAC on 5000
-//! correspondences (our early-exit default next to the plain Open3D-style 50k-hypothesis run).
+//! correspondences (our early-exit default next to the plain Open3D-style 50k-hypothesis run), the clique
+//! estimator on 5,000 and 10,000 correspondences, FPFH and mutual matching of a room scan.
 //!
 //! `cargo bench -p cofinet-benches --bench kernels` (the parity pair from ../shared when present, else a
 //! synthetic room pair; seeded random weights, which time the same as trained ones).
 
 use burn::prelude::*;
+use cofinet::features::{GeometricSettings, estimate_normals, fpfh, mutual_matches};
 use cofinet::geometry::{Pyramid, PyramidSettings};
-use cofinet::registration::{RansacSettings, ransac};
-use cofinet_benches::data::{parity_pair, ransac_correspondences};
+use cofinet::registration::{CliqueSettings, RansacSettings, clique_pose, ransac};
+use cofinet_benches::data::{correspondences, parity_pair, ransac_correspondences};
 use cofinet_model::attention::self_cross_self;
 use cofinet_model::host::sinkhorn::fine_log_ot_host;
 use cofinet_model::inputs::PyramidTensors;
@@ -99,9 +101,40 @@ fn kernels(c: &mut Criterion) {
     group.finish();
 }
 
+/// The pose estimators and the geometric descriptors: no input data needed (synthetic correspondences; the
+/// parity pair's target for the descriptors when present).
+fn geometric(c: &mut Criterion) {
+    // The clique estimator at the shipped preset's noise bound (0.1 m): half inliers (a good learned set),
+    // 5 % (FPFH on a low-overlap pair), and 10,000 at 5 %.
+    let settings = CliqueSettings::with_noise_bound(0.1);
+    for (n, every) in [(5000, 2), (5000, 20), (10_000, 20)] {
+        let (cs, ct) = correspondences(n, every, 11);
+        c.bench_function(&format!("clique estimator, {n} correspondences, 1 in {every} inliers"), |b| {
+            b.iter(|| black_box(clique_pose(&cs, &ct, &settings)))
+        });
+    }
+    if let Ok(pair) = parity_pair() {
+        let cloud = cofinet::geometry::grid_subsample(&pair.tgt, 0.05);
+        let s = GeometricSettings::for_voxel(0.05);
+        let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(&cloud).expect("tree");
+        let normals = estimate_normals(&cloud, &tree, s.normal_radius, s.normal_max_nn, s.viewpoint);
+        c.bench_function(&format!("normals + FPFH ({} points at 5 cm)", cloud.len()), |b| {
+            b.iter(|| {
+                let n = estimate_normals(&cloud, &tree, s.normal_radius, s.normal_max_nn, s.viewpoint);
+                black_box(fpfh(&cloud, &n, &tree, s.feature_radius, s.feature_max_nn))
+            })
+        });
+        let f = fpfh(&cloud, &normals, &tree, s.feature_radius, s.feature_max_nn);
+        let shifted: Vec<_> = f.iter().rev().copied().collect();
+        c.bench_function(&format!("mutual matches ({} x {} descriptors)", f.len(), f.len()), |b| {
+            b.iter(|| black_box(mutual_matches(&f, &shifted)))
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4)).sample_size(20);
-    targets = kernels
+    targets = kernels, geometric
 }
 criterion_main!(benches);

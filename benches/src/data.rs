@@ -127,14 +127,20 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
 
 /// 5000 correspondences: half true (1 cm noise) under a random rigid motion, half random pairs.
 pub fn ransac_correspondences() -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    correspondences(5000, 2, 7)
+}
+
+/// `n` correspondences in a room-sized box, one in `every` an inlier of a random pose (1 cm noise), the rest
+/// uniform.
+pub fn correspondences(n: usize, every: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let t = random_rigid(&mut rng, 1.0);
-    let src: Vec<[f32; 3]> = (0..5000)
+    let src: Vec<[f32; 3]> = (0..n)
         .map(|_| [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(0.0..3.0)])
         .collect();
     let mut tgt = apply_all(&t, &src);
     for (i, p) in tgt.iter_mut().enumerate() {
-        if i % 2 == 1 {
+        if i % every != 0 {
             *p = [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-1.0..4.0)];
         } else {
             for v in p.iter_mut() {

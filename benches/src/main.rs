@@ -74,16 +74,20 @@ enum Command {
         #[arg(long)]
         requests: Option<usize>,
     },
-    /// Every pair of PAIRS_DIR (a pairs.json folder, e.g. ../shared/data) through the service and through
-    /// Open3D's FPFH + RANSAC (100,000 iterations at 0.999, and 4,000,000 at 0.9999 unless --quick), side
-    /// by side: registration recall, RRE, RTE, seconds per pair.
+    /// Every pair of PAIRS_DIR (a pairs.json folder, e.g. ../shared/data) through the service, KISS-Matcher
+    /// and Open3D's FPFH + RANSAC (100,000 iterations at 0.999, and 4,000,000 at 0.9999 unless --quick),
+    /// side by side: registration recall, confidence, RRE, RTE, compute and wall seconds per pair; then the
+    /// service's ablation (RANSAC and cliques on learned, geometric and both correspondences).
     Peers {
         /// Folder with pairs.json (name, src, tgt, T_src_to_tgt, kind).
         pairs_dir: PathBuf,
-        /// A Python with open3d (default: $COFINET_OPEN3D_PYTHON, else a virtual environment under
-        /// ~/.cache/cofinet/open3d-venv, created with pip when missing).
+        /// A Python with open3d and kiss-matcher (default: $COFINET_OPEN3D_PYTHON, else a virtual environment
+        /// under ~/.cache/cofinet/peers-venv, created with pip when missing).
         #[arg(long)]
         python: Option<PathBuf>,
+        /// Save as results/peers-NAME.* (e.g. for another pair set) instead of results/peers.*.
+        #[arg(long)]
+        name: Option<String>,
     },
     /// (internal) The service's server loop, for transport/e2e/stages.
     #[command(hide = true)]
@@ -113,6 +117,7 @@ fn main() {
     let cli = Cli::parse();
     let reps = if cli.quick { 3 } else { 7 };
     let device = cli.device.to_ascii_lowercase();
+    let mut save_as: Option<String> = None;
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network => ("network", network::run(reps.min(3), &device)),
@@ -122,7 +127,10 @@ fn main() {
         Command::E2e { rate, producers, requests } => {
             ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, &device))
         }
-        Command::Peers { pairs_dir, python } => ("peers", peers::run(&pairs_dir, python, !cli.quick)),
+        Command::Peers { pairs_dir, python, name } => {
+            save_as = name.map(|n| format!("peers-{n}"));
+            ("peers", peers::run(&pairs_dir, python, !cli.quick))
+        }
         Command::Stages { requests } => {
             ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }), &device))
         }
@@ -134,6 +142,7 @@ fn main() {
     };
     // Results of another device sit beside the CPU's instead of replacing them.
     let name = match name {
+        _ if save_as.is_some() => save_as.unwrap_or_default(),
         "network" | "e2e" | "stages" if device != "cpu" => format!("{name}-{device}"),
         _ => name.to_string(),
     };

@@ -1,32 +1,34 @@
-//! Same-run peers: every pair of a pairs folder registered by our service and by Open3D's FPFH + RANSAC
-//! (the tutorial's global registration), one pair after the other in the same run, scored alike.
+//! Same-run peers: every pair of a pairs folder registered by our service, by Open3D's FPFH + RANSAC (the
+//! tutorial's global registration) and by KISS-Matcher (Faster-PFH, k-core pruning, GNC-TLS), one pair after
+//! the other in the same run, scored alike; then the service's pose-stage ablation (RANSAC and cliques on
+//! learned, geometric and both correspondences) on the same pairs.
 
 use crate::child::Namespace;
 use crate::error::{BenchError, client, io};
 use crate::report::Report;
 use crate::table::Table;
-use cofinet::eval::{rre_deg, rte};
-use cofinet_client::{Client, RegisterOptions};
-use nalgebra::{Matrix4, Point3};
+use cofinet::eval::{PairKind, rre_deg, rte};
+use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
+use nalgebra::Matrix4;
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Open3D's side: reads one job per stdin line (`{"src", "tgt", "voxel", "iterations", "confidence"}`),
-/// answers one line each (`{"transform", "seconds"}`); `seconds` runs from the clouds in memory to the
-/// RANSAC result (voxel grid, normals, FPFH, RANSAC), as our round trip does.
-const OPEN3D_SCRIPT: &str = r#"
+/// The Python peers: one job per stdin line (`{"method": "open3d" | "kiss", "src", "tgt", "voxel", "scale",
+/// "iterations", "confidence"}`), one answer line each (`{"transform", "seconds"}`). `seconds` runs from
+/// the clouds in memory to the pose (Open3D: voxel grid, normals, FPFH, RANSAC; KISS-Matcher: its whole
+/// `estimate`), as the service's own time does; file reading is outside it.
+const PEER_SCRIPT: &str = r#"
 import json, sys, time
 import numpy as np
 import open3d as o3d
+import kiss_matcher
 reg = o3d.pipelines.registration
-for line in sys.stdin:
-    job = json.loads(line)
-    src, tgt = o3d.io.read_point_cloud(job["src"]), o3d.io.read_point_cloud(job["tgt"])
+o3d.utility.random.seed(0)
+def open3d(job, src, tgt):
     v = job["voxel"]
-    t = time.perf_counter()
     def features(pc):
         down = pc.voxel_down_sample(v)
         down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * v, max_nn=30))
@@ -37,13 +39,29 @@ for line in sys.stdin:
         s, d, fs, fd, True, 1.5 * v, reg.TransformationEstimationPointToPoint(False), 3,
         [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(1.5 * v)],
         reg.RANSACConvergenceCriteria(job["iterations"], job["confidence"]))
-    print(json.dumps({"transform": np.asarray(r.transformation).tolist(), "seconds": time.perf_counter() - t}), flush=True)
+    return np.asarray(r.transformation)
+def kiss(job, src, tgt):
+    k = job["scale"]
+    a = (np.asarray(src.points) * k).astype(np.float32)
+    b = (np.asarray(tgt.points) * k).astype(np.float32)
+    m = kiss_matcher.KISSMatcher(kiss_matcher.KISSMatcherConfig(job["voxel"]))
+    sol = m.estimate(a, b)
+    t = np.eye(4)
+    t[:3, :3] = np.asarray(sol.rotation)
+    t[:3, 3] = np.asarray(sol.translation).ravel() / k
+    return t
+for line in sys.stdin:
+    job = json.loads(line)
+    src, tgt = o3d.io.read_point_cloud(job["src"]), o3d.io.read_point_cloud(job["tgt"])
+    t = time.perf_counter()
+    pose = open3d(job, src, tgt) if job["method"] == "open3d" else kiss(job, src, tgt)
+    print(json.dumps({"transform": pose.tolist(), "seconds": time.perf_counter() - t}), flush=True)
 "#;
 
 /// A pair of the folder.
 struct Entry {
     name: String,
-    kind: String,
+    kind: PairKind,
     src: PathBuf,
     tgt: PathBuf,
     gt: Matrix4<f64>,
@@ -55,50 +73,31 @@ struct Outcome {
     rre: f64,
     rte: f64,
     registered: bool,
-    seconds: f64,
+    /// The service's confidence flag (the peers have none).
+    confident: Option<bool>,
+    /// From the clouds in memory to the pose (the service's own time for the service).
+    compute_s: f64,
+    /// As the bench saw it: the client's round trip, the Python peer's job from request to answer line.
+    wall_s: f64,
 }
 
-/// The tutorial's voxel by scene size, metres: 3DMatch-like rooms, the 15 cm bunny, LiDAR.
-fn voxel_for(kind: &str) -> f64 {
+/// Open3D's tutorial voxel by kind: 5 cm rooms, 5 mm for the 15 cm bunny, 30 cm LiDAR.
+fn open3d_voxel(kind: PairKind) -> f64 {
     match kind {
-        "object-scan" => 0.005,
-        "outdoor-lidar" => 0.3,
-        _ => 0.05,
+        PairKind::Object => 0.005,
+        PairKind::Lidar => 0.3,
+        PairKind::Indoor => 0.05,
     }
 }
 
-/// Whether a pose counts as registered: 3DMatch's RMSE of the source under the estimate against the truth
-/// under 0.2 m (indoor), RRE < 15 deg and RTE < 2 cm (object scans), KITTI's RRE < 5 deg and RTE < 2 m.
-fn criterion(kind: &str) -> &'static str {
+/// KISS-Matcher's voxel and the factor the clouds are scaled by first (it refuses voxels under about 1 cm:
+/// object scans are registered ten times larger at 5 cm, the translation scaled back).
+fn kiss_voxel(kind: PairKind) -> (f64, f64) {
     match kind {
-        "object-scan" => "RRE < 15 deg, RTE < 0.02 m",
-        "outdoor-lidar" => "RRE < 5 deg, RTE < 2 m",
-        _ => "RMSE < 0.2 m",
+        PairKind::Object => (0.05, 10.0),
+        PairKind::Lidar => (0.3, 1.0),
+        PairKind::Indoor => (0.05, 1.0),
     }
-}
-
-fn outcome(e: &Entry, src: &[[f32; 3]], est: &Matrix4<f64>, seconds: f64) -> Outcome {
-    let (rre, rte) = (rre_deg(est, &e.gt), rte(est, &e.gt));
-    let registered = match e.kind.as_str() {
-        "object-scan" => rre < 15.0 && rte < 0.02,
-        "outdoor-lidar" => rre < 5.0 && rte < 2.0,
-        _ => rmse(src, est, &e.gt) < 0.2,
-    };
-    Outcome { rre, rte, registered, seconds }
-}
-
-/// RMS distance of (at most 10,000 of) the source points between the estimate and the truth.
-fn rmse(src: &[[f32; 3]], est: &Matrix4<f64>, gt: &Matrix4<f64>) -> f64 {
-    let step = (src.len() / 10_000).max(1);
-    let d: Vec<f64> = src
-        .iter()
-        .step_by(step)
-        .map(|p| {
-            let p = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-            (est.transform_point(&p) - gt.transform_point(&p)).norm_squared()
-        })
-        .collect();
-    (d.iter().sum::<f64>() / d.len().max(1) as f64).sqrt()
 }
 
 fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
@@ -114,7 +113,7 @@ fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
                 .map_err(|_| bad("a 4x4 T_src_to_tgt"))?;
         out.push(Entry {
             name: s("name")?.to_owned(),
-            kind: e.get("kind").and_then(Value::as_str).unwrap_or("indoor-rgbd").to_owned(),
+            kind: PairKind::from_name(e.get("kind").and_then(Value::as_str).unwrap_or("indoor-rgbd")),
             src: dir.join(s("src")?),
             tgt: dir.join(s("tgt")?),
             gt: Matrix4::from_fn(|r, c| rows[r][c]),
@@ -123,39 +122,60 @@ fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
     Ok(out)
 }
 
-/// A Python with Open3D: `--python`, else `$COFINET_OPEN3D_PYTHON`, else a virtual environment under
-/// `~/.cache/cofinet/open3d-venv`, created (`python3 -m venv`, `pip install open3d`) when missing.
-fn open3d_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
+/// A Python with Open3D and KISS-Matcher: `--python`, else `$COFINET_OPEN3D_PYTHON`, else a virtual
+/// environment under `~/.cache/cofinet/peers-venv`, created (`python3 -m venv`, `pip install open3d
+/// kiss-matcher`) when missing.
+fn peers_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
     if let Some(p) = given.or_else(|| std::env::var_os("COFINET_OPEN3D_PYTHON").map(PathBuf::from)) {
         return Ok(p);
     }
     let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
-    let venv = home.join(".cache/cofinet/open3d-venv");
+    let venv = home.join(".cache/cofinet/peers-venv");
     let python = venv.join("bin/python");
-    let has_open3d = |p: &Path| Command::new(p).args(["-c", "import open3d"]).status().is_ok_and(|s| s.success());
-    if python.is_file() && has_open3d(&python) {
+    let ready =
+        |p: &Path| Command::new(p).args(["-c", "import open3d, kiss_matcher"]).status().is_ok_and(|s| s.success());
+    if python.is_file() && ready(&python) {
         return Ok(python);
     }
-    eprintln!("peers: creating {} with open3d (once; several hundred MB)", venv.display());
+    eprintln!("peers: creating {} with open3d and kiss-matcher (once; several hundred MB)", venv.display());
     let run = |c: &mut Command, what: &str| -> Result<(), BenchError> {
         let s = c.status().map_err(io(what.to_owned()))?;
         s.success().then_some(()).ok_or_else(|| BenchError::Child(format!("{what} failed ({s})")))
     };
     run(Command::new("python3").arg("-m").arg("venv").arg(&venv), "python3 -m venv")?;
-    run(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "open3d"]), "pip install open3d")?;
+    run(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "open3d", "kiss-matcher"]), "pip install")?;
     Ok(python)
 }
 
-/// Open3D's registration process, kept for the whole run (one import).
-struct Open3d {
+/// The versions of the peers, as the Python reports them.
+fn peer_versions(python: &Path) -> String {
+    let script = "import sys, open3d, kiss_matcher; print(f'Python {sys.version.split()[0]}, Open3D {open3d.__version__}, kiss-matcher {kiss_matcher.__version__}')";
+    Command::new(python)
+        .args(["-c", script])
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_else(|| "unknown versions".into())
+}
+
+/// The Python peers' process, kept for the whole run (one import).
+struct Peers {
     child: std::process::Child,
     out: BufReader<std::process::ChildStdout>,
 }
 
-impl Open3d {
+/// A Python peer's configuration.
+#[derive(Clone, Copy)]
+enum Peer {
+    Open3d { iterations: u64, confidence: f64 },
+    Kiss,
+}
+
+impl Peers {
     fn start(python: &Path) -> Result<Self, BenchError> {
         let mut child = Command::new(python)
-            .args(["-c", OPEN3D_SCRIPT])
+            .args(["-c", PEER_SCRIPT])
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
@@ -164,127 +184,276 @@ impl Open3d {
         Ok(Self { child, out })
     }
 
-    /// Registers one pair; the transform and Open3D's own seconds.
-    fn register(&mut self, e: &Entry, iterations: u64, confidence: f64) -> Result<(Matrix4<f64>, f64), BenchError> {
-        let job = json!({"src": e.src, "tgt": e.tgt, "voxel": voxel_for(&e.kind), "iterations": iterations, "confidence": confidence});
+    /// Registers one pair; the transform, the peer's own seconds and the job's wall seconds.
+    fn register(&mut self, e: &Entry, peer: Peer) -> Result<(Matrix4<f64>, f64, f64), BenchError> {
+        let job = match peer {
+            Peer::Open3d { iterations, confidence } => json!({"method": "open3d", "src": e.src, "tgt": e.tgt,
+                "voxel": open3d_voxel(e.kind), "iterations": iterations, "confidence": confidence}),
+            Peer::Kiss => {
+                let (voxel, scale) = kiss_voxel(e.kind);
+                json!({"method": "kiss", "src": e.src, "tgt": e.tgt, "voxel": voxel, "scale": scale})
+            }
+        };
+        let t = Instant::now();
         let stdin = self.child.stdin.as_mut().ok_or_else(|| BenchError::Child("no stdin".into()))?;
-        writeln!(stdin, "{job}").map_err(io("writing to open3d"))?;
+        writeln!(stdin, "{job}").map_err(io("writing to the Python peers"))?;
         let mut line = String::new();
-        self.out.read_line(&mut line).map_err(io("reading from open3d"))?;
+        self.out.read_line(&mut line).map_err(io("reading from the Python peers"))?;
+        let wall = t.elapsed().as_secs_f64();
         let v: Value = serde_json::from_str(&line)
-            .map_err(|e2| BenchError::Child(format!("open3d on {}: {e2}: {line:?}", e.name)))?;
+            .map_err(|e2| BenchError::Child(format!("peer on {}: {e2}: {line:?}", e.name)))?;
         let rows: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone())
-            .map_err(|_| BenchError::Child(format!("open3d on {}: no transform", e.name)))?;
-        Ok((Matrix4::from_fn(|r, c| rows[r][c]), v["seconds"].as_f64().unwrap_or(f64::NAN)))
+            .map_err(|_| BenchError::Child(format!("peer on {}: no transform", e.name)))?;
+        Ok((Matrix4::from_fn(|r, c| rows[r][c]), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
     }
 }
 
-impl Drop for Open3d {
+impl Drop for Peers {
     fn drop(&mut self) {
         drop(self.child.stdin.take());
         let _ = self.child.wait();
     }
 }
 
-/// Registers every pair of `dir` with the service (shipped weights, its default preset) and with Open3D
-/// (100,000 iterations at 0.999; with `strong`, also 4,000,000 at 0.9999), one pair at a time.
+/// A method of the comparison.
+enum Method {
+    /// The service with these options.
+    Service(RegisterOptions),
+    /// A Python peer.
+    Python(Peer),
+}
+
+fn outcome(e: &Entry, src: &[[f32; 3]], est: &Matrix4<f64>, compute_s: f64, wall_s: f64) -> Outcome {
+    let registered = e.kind.registered(src, est, &e.gt);
+    Outcome { rre: rre_deg(est, &e.gt), rte: rte(est, &e.gt), registered, confident: None, compute_s, wall_s }
+}
+
+/// The service's pose-stage variants: each estimator on each correspondence source.
+fn ablation_variants() -> Vec<(String, RegisterOptions)> {
+    let mut out = Vec::new();
+    for estimator in [Estimator::Ransac, Estimator::Clique] {
+        for matches in [MatchSource::Learned, MatchSource::Geometric, MatchSource::Both] {
+            let name = format!("{} on {}", estimator.name(), matches.name());
+            out.push((name, RegisterOptions { estimator, matches, ..RegisterOptions::default() }));
+        }
+    }
+    out
+}
+
+/// Registers every pair of `dir` with the service (shipped weights, its default preset), Open3D (100,000
+/// iterations at 0.999; with `strong`, also 4,000,000 at 0.9999) and KISS-Matcher, one pair at a time; then
+/// the service's ablation variants.
 pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, BenchError> {
     let entries = read_pairs(dir)?;
-    let python = open3d_python(python)?;
-    let mut open3d = Open3d::start(&python)?;
+    let python = peers_python(python)?;
+    let versions = peer_versions(&python);
+    let mut peers = Peers::start(&python)?;
     let ns = Namespace::new("peers");
     let args: Vec<String> = ["--engine", "model", "--idle-timeout", "900"].map(String::from).to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
     let mut c = Client::connect(ns.client_options(Duration::from_secs(300), 320_000))
         .map_err(client("connecting to the model service"))?;
-    let mut methods = vec![("cofinet-rs service", 0u64, 0.0), ("Open3D FPFH + RANSAC 100k / 0.999", 100_000, 0.999)];
+    let mut methods: Vec<(String, Method)> = vec![
+        ("cofinet-rs service".into(), Method::Service(RegisterOptions::default())),
+        ("KISS-Matcher".into(), Method::Python(Peer::Kiss)),
+        (
+            "Open3D FPFH + RANSAC 100k / 0.999".into(),
+            Method::Python(Peer::Open3d { iterations: 100_000, confidence: 0.999 }),
+        ),
+    ];
     if strong {
-        methods.push(("Open3D FPFH + RANSAC 4M / 0.9999", 4_000_000, 0.9999));
+        methods.push((
+            "Open3D FPFH + RANSAC 4M / 0.9999".into(),
+            Method::Python(Peer::Open3d { iterations: 4_000_000, confidence: 0.9999 }),
+        ));
     }
-    let mut per_pair = Table::new("per pair: RRE deg / RTE m / registered / seconds", &["pair", "kind"]);
-    for (m, _, _) in &methods {
-        per_pair.columns.push((*m).to_owned());
+    let peer_count = methods.len();
+    for (name, opts) in ablation_variants() {
+        methods.push((format!("service: {name}"), Method::Service(opts)));
     }
     let mut results: Vec<Vec<Outcome>> = vec![Vec::new(); methods.len()];
     for (i, e) in entries.iter().enumerate() {
         eprintln!("peers: {}/{} {}", i + 1, entries.len(), e.name);
-        let src =
-            cofinet::io::read_points(&e.src).map_err(|x| BenchError::Data(format!("{}: {x}", e.src.display())))?;
-        let tgt =
-            cofinet::io::read_points(&e.tgt).map_err(|x| BenchError::Data(format!("{}: {x}", e.tgt.display())))?;
-        let mut row = vec![json!(e.name), json!(e.kind)];
-        for (k, (_, iterations, confidence)) in methods.iter().enumerate() {
-            let o = if k == 0 {
-                let t = Instant::now();
-                let r = c
-                    .register(&src, &tgt, &RegisterOptions::default())
-                    .map_err(client(format!("registering {}", e.name)))?;
-                outcome(e, &src, &Matrix4::from_fn(|a, b| r.transform[a][b]), t.elapsed().as_secs_f64())
-            } else {
-                let (est, seconds) = open3d.register(e, *iterations, *confidence)?;
-                outcome(e, &src, &est, seconds)
+        let read =
+            |p: &Path| cofinet::io::read_points(p).map_err(|x| BenchError::Data(format!("{}: {x}", p.display())));
+        let (src, tgt) = (read(&e.src)?, read(&e.tgt)?);
+        for (k, (name, method)) in methods.iter().enumerate() {
+            let o = match method {
+                Method::Service(opts) => {
+                    let t = Instant::now();
+                    let r = c.register(&src, &tgt, opts).map_err(client(format!("{name} on {}", e.name)))?;
+                    let wall = t.elapsed().as_secs_f64();
+                    let est = Matrix4::from_fn(|a, b| r.transform[a][b]);
+                    Outcome { confident: Some(r.confident), ..outcome(e, &src, &est, r.service_us as f64 / 1e6, wall) }
+                }
+                Method::Python(peer) => {
+                    let (est, seconds, wall) = peers.register(e, *peer)?;
+                    outcome(e, &src, &est, seconds, wall)
+                }
             };
-            row.push(json!(format!(
-                "{:.2} / {:.3} / {} / {:.2}",
-                o.rre,
-                o.rte,
-                if o.registered { "yes" } else { "no" },
-                o.seconds
-            )));
             results[k].push(o);
         }
-        per_pair.push(row);
     }
-    // The summary: per kind and method, registered pairs, median RRE / RTE of the registered ones, seconds.
-    let mut kinds: Vec<&str> = entries.iter().map(|e| e.kind.as_str()).collect();
-    kinds.dedup();
-    kinds.sort_unstable();
-    kinds.dedup();
-    let mut summary = Table::new(
-        "registration recall, side by side",
-        &["kind", "criterion", "method", "registered", "median RRE deg", "median RTE m", "median s / pair"],
-    );
-    for kind in &kinds {
-        for (k, (m, _, _)) in methods.iter().enumerate() {
-            let of_kind: Vec<Outcome> =
-                entries.iter().zip(&results[k]).filter(|(e, _)| e.kind == *kind).map(|(_, o)| *o).collect();
-            let ok: Vec<Outcome> = of_kind.iter().filter(|o| o.registered).copied().collect();
-            summary.push(vec![
-                json!(kind),
-                json!(criterion(kind)),
-                json!(m),
-                json!(format!("{} of {}", ok.len(), of_kind.len())),
-                json!(median(ok.iter().map(|o| o.rre).collect()).map(|v| format!("{v:.2}"))),
-                json!(median(ok.iter().map(|o| o.rte).collect()).map(|v| format!("{v:.3}"))),
-                json!(median(of_kind.iter().map(|o| o.seconds).collect()).map(|v| format!("{v:.2}"))),
-            ]);
-        }
-    }
-    summary.caption = Some(
-        "Every pair through both, one after the other, in this run. Seconds: our client's round trip (the \
-         service's whole pipeline); Open3D's from the clouds in memory to the RANSAC pose (voxel grid, normals \
-         at 2 voxels, FPFH at 5 voxels, mutual-filtered RANSAC at 1.5 voxels with edge-length and distance \
-         checks). Voxel by scene size: 0.05 m rooms, 0.005 m objects, 0.3 m LiDAR."
-            .into(),
-    );
+    let names: Vec<&str> = methods.iter().map(|(n, _)| n.as_str()).collect();
+    let mut tables = vec![summary(&entries, &names[..peer_count], &results[..peer_count])];
+    tables.push(ablation(&entries, &names[peer_count..], &results[peer_count..]));
+    tables.push(per_pair(&entries, &names[..peer_count], &results[..peer_count]));
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
     Ok(Report {
-        title: "peers: cofinet-rs and Open3D FPFH + RANSAC on the same pairs, same run".into(),
+        title: "peers: cofinet-rs, KISS-Matcher and Open3D FPFH + RANSAC on the same pairs, same run".into(),
         facts: vec![
             ("pairs".into(), format!("{} pairs of {}", entries.len(), dir.display())),
             ("machine".into(), format!("{threads} hardware threads; the service on the CPU backend")),
-            (
-                "service".into(),
-                "model engine, shipped weights, its default preset (indoor_light: RANSAC then ICP)".into(),
-            ),
-            ("open3d".into(), format!("{} (its own thread pool)", python.display())),
+            ("service".into(), "model engine, shipped weights, its default preset (indoor_light)".into()),
+            ("peers".into(), format!("{versions}, in one Python process (their own thread pools)")),
         ],
         rows: Vec::new(),
-        tables: vec![summary, per_pair],
+        tables,
     })
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
     (!v.is_empty()).then(|| v[v.len() / 2])
+}
+
+fn kinds_of(entries: &[Entry]) -> Vec<PairKind> {
+    let mut kinds: Vec<PairKind> = entries.iter().map(|e| e.kind).collect();
+    kinds.sort_unstable();
+    kinds.dedup();
+    kinds
+}
+
+fn seconds(v: Option<f64>) -> Value {
+    json!(v.map(|s| format!("{s:.2}")))
+}
+
+/// Per kind and method (and all kinds): registered, confident right / wrong, median errors of the
+/// registered ones, median compute and wall seconds.
+fn summary(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Table {
+    let mut t = Table::new(
+        "registration recall, side by side",
+        &[
+            "kind",
+            "criterion",
+            "method",
+            "registered",
+            "confident right / wrong",
+            "median RRE deg",
+            "median RTE m",
+            "median compute s",
+            "median wall s",
+        ],
+    );
+    let mut groups: Vec<(String, &str, Vec<usize>)> = kinds_of(entries)
+        .into_iter()
+        .map(|k| {
+            let idx = (0..entries.len()).filter(|&i| entries[i].kind == k).collect();
+            (k.name().to_owned(), k.criterion(), idx)
+        })
+        .collect();
+    groups.push(("all".into(), "by kind", (0..entries.len()).collect()));
+    for (kind, criterion, idx) in &groups {
+        for (name, res) in names.iter().zip(results) {
+            let of: Vec<Outcome> = idx.iter().map(|&i| res[i]).collect();
+            let ok: Vec<Outcome> = of.iter().filter(|o| o.registered).copied().collect();
+            let confident = match of.iter().any(|o| o.confident.is_some()) {
+                true => {
+                    let right = of.iter().filter(|o| o.confident == Some(true) && o.registered).count();
+                    let wrong = of.iter().filter(|o| o.confident == Some(true) && !o.registered).count();
+                    json!(format!("{right} / {wrong}"))
+                }
+                false => json!("-"),
+            };
+            t.push(vec![
+                json!(kind),
+                json!(criterion),
+                json!(name),
+                json!(format!("{} of {}", ok.len(), of.len())),
+                confident,
+                json!(median(ok.iter().map(|o| o.rre).collect()).map(|v| format!("{v:.2}"))),
+                json!(median(ok.iter().map(|o| o.rte).collect()).map(|v| format!("{v:.3}"))),
+                seconds(median(of.iter().map(|o| o.compute_s).collect())),
+                seconds(median(of.iter().map(|o| o.wall_s).collect())),
+            ]);
+        }
+    }
+    let service = median(results[0].iter().map(|o| o.wall_s).collect());
+    let kiss = names
+        .iter()
+        .position(|n| *n == "KISS-Matcher")
+        .and_then(|k| median(results[k].iter().map(|o| o.compute_s).collect()));
+    let ratio = match (service, kiss) {
+        (Some(s), Some(k)) if k > 0.0 => format!(
+            " In this run the service's median request-to-answer time over all pairs is {:.2}x KISS-Matcher's median compute time.",
+            s / k
+        ),
+        _ => String::new(),
+    };
+    t.caption = Some(format!(
+        "Every pair through every method, one after the other, in this run. Compute: from the clouds in \
+         memory to the pose (the service's own time from receipt to answer; Open3D: voxel grid, normals at 2 \
+         voxels, FPFH at 5 voxels, mutual-filtered RANSAC at 1.5 voxels with edge-length and distance checks, \
+         seeded; KISS-Matcher: its estimate with its defaults). Wall: the client's round trip for the service, \
+         the job from request to answer (file reading included) for the Python peers. Voxels by kind: Open3D \
+         0.05 m rooms, 0.005 m objects, 0.3 m LiDAR; KISS-Matcher 0.05 m rooms, objects scaled x10 at 0.05 m, \
+         0.3 m LiDAR. Confident: the service's flag on registered (right) and unregistered (wrong) pairs.{ratio}"
+    ));
+    t
+}
+
+/// The service's variants per kind: registered, confident right / wrong, median compute seconds.
+fn ablation(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Table {
+    let kinds = kinds_of(entries);
+    let mut cols: Vec<String> = vec!["variant".into()];
+    cols.extend(kinds.iter().map(|k| k.name().to_owned()));
+    cols.extend(["all".into(), "confident right / wrong".into(), "median compute s".into()]);
+    let refs: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let mut t = Table::new("ablation: the service's pose stage, estimator x correspondences", &refs);
+    for (name, res) in names.iter().zip(results) {
+        let mut row = vec![json!(name.trim_start_matches("service: "))];
+        for k in &kinds {
+            let of: Vec<&Outcome> = entries.iter().zip(res).filter(|(e, _)| e.kind == *k).map(|(_, o)| o).collect();
+            row.push(json!(format!("{} of {}", of.iter().filter(|o| o.registered).count(), of.len())));
+        }
+        let right = res.iter().filter(|o| o.confident == Some(true) && o.registered).count();
+        let wrong = res.iter().filter(|o| o.confident == Some(true) && !o.registered).count();
+        row.push(json!(format!("{} of {}", res.iter().filter(|o| o.registered).count(), res.len())));
+        row.push(json!(format!("{right} / {wrong}")));
+        row.push(seconds(median(res.iter().map(|o| o.compute_s).collect())));
+        t.push(row);
+    }
+    t.caption = Some(
+        "The same service and pairs, each request with an explicit estimator (at the preset's inlier distance) \
+         and correspondence source; ICP, the competition of candidates on overlap and the confidence rule as \
+         the preset has them."
+            .into(),
+    );
+    t
+}
+
+/// Per pair: RRE deg / RTE m / registered / compute seconds for each method.
+fn per_pair(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Table {
+    let mut cols = vec!["pair", "kind"];
+    cols.extend_from_slice(names);
+    let mut t = Table::new("per pair: RRE deg / RTE m / registered / compute s", &cols);
+    for (i, e) in entries.iter().enumerate() {
+        let mut row = vec![json!(e.name), json!(e.kind.name())];
+        for res in results {
+            let o = res[i];
+            let flag = match o.confident {
+                Some(true) => ", confident",
+                _ => "",
+            };
+            row.push(json!(format!(
+                "{:.2} / {:.3} / {}{flag} / {:.2}",
+                o.rre,
+                o.rte,
+                if o.registered { "yes" } else { "no" },
+                o.compute_s
+            )));
+        }
+        t.push(row);
+    }
+    t
 }

@@ -1,7 +1,10 @@
 //! The `cofinet-client` command line (in the library so that test crates can build the same binary).
 
 use crate::spawn::{AUTO_IDLE_TIMEOUT_S, spawn_service};
-use crate::{Client, ClientError, ClientOptions, Preset, RegisterOptions, Registration, ServiceStatus};
+use crate::{
+    Client, ClientError, ClientOptions, Estimator, MatchSource, PoseSource, Preset, RegisterOptions, Registration,
+    ServiceStatus,
+};
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -50,14 +53,23 @@ enum Cmd {
         /// Input voxel size in metres.
         #[arg(long)]
         voxel: Option<f32>,
-        /// Correspondences sampled for RANSAC.
+        /// Learned correspondences sampled for the estimator.
         #[arg(long)]
         samples: Option<u32>,
-        /// Refine the RANSAC pose by point-to-plane ICP (the shipped weights' preset does by default; the
+        /// Which correspondences feed the pose estimator: learned (the network's), geometric (FPFH) or both,
+        /// whose poses compete on overlap (default: the service's preset; the shipped one uses both).
+        #[arg(long, value_parser = ["learned", "geometric", "both"])]
+        matches: Option<String>,
+        /// The pose estimator: ransac, or clique (cliques of the pairwise-consistency graph), at the preset's
+        /// inlier distance (default: the preset's; the shipped one uses cliques).
+        #[arg(long, value_parser = ["ransac", "clique"])]
+        estimator: Option<String>,
+        /// Refine the estimated pose by point-to-plane ICP (the shipped weights' preset does by default; the
         /// reference presets do not).
         #[arg(long, conflicts_with = "no_icp")]
         icp: bool,
-        /// Return the RANSAC pose unrefined (the paper's protocol).
+        /// Return the estimated pose unrefined (the paper's protocol). The confidence rule still checks the
+        /// pose's overlap with the target.
         #[arg(long)]
         no_icp: bool,
         /// Refuse clouds with NaN or infinite points instead of dropping those points (the default drops
@@ -66,8 +78,8 @@ enum Cmd {
         keep_invalid: bool,
         /// An initial estimate of the transform (e.g. a motion prediction): 16 numbers (a 4x4 matrix,
         /// row-major) or 12 (its first three rows, as a KITTI pose line), comma- or space-separated, or the
-        /// path of a text file holding them. The service refines it by ICP beside the learned matcher's pose
-        /// and returns whichever overlaps more; the output says which.
+        /// path of a text file holding them. The service refines it by ICP beside the estimated poses and
+        /// returns whichever overlaps more; the output says which.
         #[arg(long, value_name = "T|FILE")]
         init: Option<String>,
         /// Write the aligned pair as one binary PLY, coloured as in --png: the source moved by the transform
@@ -326,6 +338,8 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             preset,
             voxel,
             samples,
+            matches,
+            estimator,
             icp,
             no_icp,
             keep_invalid,
@@ -339,6 +353,8 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
                 preset,
                 voxel_size: *voxel,
                 samples: *samples,
+                matches: matches.as_deref().and_then(MatchSource::from_name).unwrap_or_default(),
+                estimator: estimator.as_deref().and_then(Estimator::from_name).unwrap_or_default(),
                 icp: if *no_icp {
                     Some(false)
                 } else if *icp {
@@ -487,7 +503,8 @@ fn registration_json(r: &Registration) -> Value {
         "doubt": r.doubt,
         "information": r.information,
         "dropped": { "src": r.dropped[0], "tgt": r.dropped[1] },
-        "pose_source": if r.from_guess { "guess" } else { "matcher" },
+        "pose_source": r.pose_source.map(PoseSource::name),
+        "clique": r.clique,
         "correspondences": r.correspondences.len(),
         "timings_us": timings,
     })
@@ -509,8 +526,15 @@ fn print_registration(r: &Registration, status: Option<&ServiceStatus>) {
     if let Some(d) = &r.doubt {
         println!("{d}");
     }
-    if r.from_guess {
-        println!("pose from the initial guess refined by ICP (it overlapped more than the matcher's pose)");
+    match r.pose_source {
+        Some(PoseSource::Guess) => {
+            println!("pose from the initial guess refined by ICP (it overlapped more than the estimated poses)")
+        }
+        Some(p) if r.clique > 0 => {
+            println!("pose from {} correspondences, a consistency clique of {}", p.name(), r.clique)
+        }
+        Some(p) => println!("pose from {} correspondences", p.name()),
+        None => {}
     }
     if r.dropped != [0, 0] {
         println!("dropped {} src / {} tgt points with a non-finite coordinate", r.dropped[0], r.dropped[1]);

@@ -32,7 +32,9 @@ mod status;
 mod writer;
 
 pub use client::Client;
-pub use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings, StatusCode};
+pub use cofinet_protocol::{
+    Correspondence, Estimator, MatchSource, PoseSource, Preset, RegisterOptions, StageTimings, StatusCode,
+};
 pub use error::ClientError;
 pub use options::ClientOptions;
 pub use registration::Registration;

@@ -1,6 +1,6 @@
 //! A successful registration as the client sees it.
 
-use cofinet_protocol::{Correspondence, ResponseFlags, ResponseHeader, StageTimings};
+use cofinet_protocol::{Correspondence, PoseSource, ResponseFlags, ResponseHeader, StageTimings};
 
 /// The service's answer to a registration.
 #[derive(Debug, Clone, PartialEq)]
@@ -9,17 +9,18 @@ pub struct Registration {
     pub request_id: u64,
     /// Maps source into target: `tgt = T * src`.
     pub transform: [[f64; 4]; 4],
-    /// Inlier correspondences.
+    /// Correspondences that fed the estimator and agree with the transform.
     pub inliers: u32,
-    /// Inlier ratio.
+    /// The verified overlap: the fraction of the (prepared) source within the refinement distance of the
+    /// target under the transform.
     pub fitness: f32,
-    /// Inlier RMSE (metres).
+    /// RMS residual (metres): ICP's when it ran, else the estimator's.
     pub inlier_rmse: f32,
-    /// Engine confidence in [0, 1].
+    /// `inliers` over the correspondences that fed the estimator, in [0, 1].
     pub confidence: f32,
     /// Whether the engine trusts the transform; if not, treat the registration as failed.
     pub confident: bool,
-    /// Why not, when not confident (e.g. "not registered: no RANSAC hypothesis passed its checks").
+    /// Why not, when not confident (e.g. "not registered: no pose hypothesis passed the estimator's checks").
     pub doubt: Option<String>,
     /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres, in the
     /// convention of Open3D's `get_information_matrix_from_point_clouds` and the 3DMatch `gt.info`: what a
@@ -27,9 +28,12 @@ pub struct Registration {
     pub information: [[f64; 6]; 6],
     /// Source and target points the service dropped for a non-finite coordinate.
     pub dropped: [u32; 2],
-    /// The transform is the request's guess refined by ICP: it fitted the clouds better than the learned
-    /// matcher's pose (only with `RegisterOptions::guess`).
-    pub from_guess: bool,
+    /// Which candidate the transform is: the estimator's pose on learned, geometric or both correspondences,
+    /// or the request's guess refined by ICP (only with `RegisterOptions::guess`); `None` for a value this
+    /// client does not know.
+    pub pose_source: Option<PoseSource>,
+    /// Size of the consistency clique the pose was fitted on (the clique estimator), else 0.
+    pub clique: u32,
     /// Engine stages (microseconds).
     pub timings: StageTimings,
     /// Queue wait in the service (microseconds).
@@ -54,7 +58,8 @@ impl Registration {
                 .then(|| h.message.as_str().to_owned()),
             information: std::array::from_fn(|i| std::array::from_fn(|j| h.information[i * 6 + j])),
             dropped: h.dropped,
-            from_guess: h.has(ResponseFlags::FROM_GUESS),
+            pose_source: h.pose_source(),
+            clique: h.clique,
             timings: h.timings,
             queue_us: h.queue_us,
             service_us: h.service_us,

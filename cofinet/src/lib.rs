@@ -4,7 +4,8 @@
 //!
 //! - [`io`]: point clouds in and out (PLY, PCD, KITTI `.bin`, `.npy`/`.npz`) and 3DMatch benchmark files.
 //! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, SE(3) helpers.
-//! - [`registration`]: Kabsch/SVD and RANSAC on correspondences.
+//! - [`features`]: normals and FPFH descriptors, mutual matches in feature space.
+//! - [`registration`]: Kabsch/SVD, RANSAC and consistency-graph cliques on correspondences, ICP.
 //! - [`eval`]: Inlier Ratio, Feature Matching Recall, Registration Recall, RRE, RTE.
 //! - [`synth`]: procedural indoor scenes and a simulated depth camera with exact ground truth.
 //!
@@ -12,6 +13,7 @@
 //! target (`tgt = T * src`).
 
 pub mod eval;
+pub mod features;
 pub mod geometry;
 pub mod io;
 pub mod registration;

@@ -130,11 +130,11 @@ fn lidar_scans_are_scaled_to_the_outdoor_voxel() {
     assert!(message(r.register(&mm, &grow(1000.0, &pair.tgt)).expect_err("mm")).contains("millimetres"));
 }
 
-/// The shipped preset refines RANSAC's pose by point-to-plane ICP: on a synthetic room pair the shipped
-/// weights register, the refined pose is at least as close to the truth as RANSAC's, and only the refined
-/// registration reports a refinement.
+/// The shipped preset refines its estimator's pose by point-to-plane ICP: on a synthetic room pair the
+/// shipped weights register, the refined pose is at least as close to the truth as the unrefined one, and
+/// only the refined registration reports a refinement.
 #[test]
-fn icp_refines_the_ransac_pose_with_the_shipped_preset() {
+fn icp_refines_the_estimated_pose_with_the_shipped_preset() {
     let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
     let device = Device::flex();
     let refined = RegistrarSettings::indoor_light();
@@ -220,13 +220,13 @@ fn an_initial_guess_competes_with_the_matcher_on_overlap() {
     assert_eq!(reg.pose_source, PoseSource::Guess, "RRE {rre} deg, RTE {rte} m");
     assert!(reg.refinement.is_some_and(|r| r.iterations >= 1), "{:?}", reg.refinement);
     assert!(rre < 1.0 && rte < 0.02, "refined guess off by {rre:.2} deg, {rte:.3} m");
-    // The same without a guess: the matcher's pose, marked as such.
-    assert_eq!(untrained.register(&pair.src, &pair.tgt).expect("registration").pose_source, PoseSource::Matcher);
-    // Shipped weights and a guess 60 degrees off: the matcher's pose wins and is right.
+    // The same without a guess: the learned matcher's pose (the only source of this preset), marked as such.
+    assert_eq!(untrained.register(&pair.src, &pair.tgt).expect("registration").pose_source, PoseSource::Learned);
+    // Shipped weights and a guess 60 degrees off: an estimated pose wins and is right.
     let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");
     let trained = Registrar::new(RegistrarSettings::indoor_light(), &weights, &Device::flex()).expect("weights");
     let reg = trained.register_from(&pair.src, &pair.tgt, &nudge(60.0, 0.5)).expect("registration");
     let (rre, rte) = pose_error(&reg.transform, &pair.gt);
-    assert_eq!(reg.pose_source, PoseSource::Matcher, "RRE {rre} deg, RTE {rte} m");
-    assert!(rre < 2.0 && rte < 0.05, "matcher pose off by {rre:.2} deg, {rte:.3} m");
+    assert_ne!(reg.pose_source, PoseSource::Guess, "RRE {rre} deg, RTE {rte} m");
+    assert!(rre < 2.0 && rte < 0.05, "estimated pose off by {rre:.2} deg, {rte:.3} m");
 }

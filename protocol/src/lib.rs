@@ -1,7 +1,7 @@
 //! Wire types shared by the cofinet service and its clients.
 //!
 //! One registration is one iceoryx2 request-response round trip on the service
-//! [`ServiceNames::register`] (`cofinet/register/v4` by default):
+//! [`ServiceNames::register`] (`cofinet/register/v5` by default):
 //!
 //! * request: a [`RequestHeader`] user header and an `[f32]` payload holding the `n_src` source points
 //!   followed by the `n_tgt` target points, `x y z` each (metres);
@@ -15,10 +15,13 @@
 //! Transforms are 4x4 row-major and map source into target: `tgt = T * src`.
 
 mod correspondence;
+mod estimator;
 mod fixed_text;
 mod iox;
+mod match_source;
 mod names;
 mod options;
+mod pose_source;
 mod preset;
 mod request;
 mod response;
@@ -27,10 +30,13 @@ mod status_report;
 mod timings;
 
 pub use correspondence::Correspondence;
+pub use estimator::Estimator;
 pub use fixed_text::FixedText;
 pub use iox::{IOX2_PREFIX_ENV, iox_config};
+pub use match_source::MatchSource;
 pub use names::{NameError, SERVICE_PREFIX_ENV, ServiceNames};
 pub use options::{RegisterOptions, check_rigid};
+pub use pose_source::PoseSource;
 pub use preset::Preset;
 pub use request::{RequestFlags, RequestHeader};
 pub use response::{IDENTITY, ResponseFlags, ResponseHeader};
@@ -41,7 +47,7 @@ pub use timings::{STAGE_NAMES, StageTimings};
 /// Version of this wire format. A request with another version is answered with
 /// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, which also renames
 /// the services (`/v{PROTOCOL_VERSION}`).
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Floats per point in the request payload.
 pub const FLOATS_PER_POINT: usize = 3;
@@ -62,10 +68,12 @@ mod layout {
             offset_of!(RequestHeader, n_src),
             offset_of!(RequestHeader, preset),
             offset_of!(RequestHeader, deadline_ms),
+            offset_of!(RequestHeader, matches),
+            offset_of!(RequestHeader, estimator),
             offset_of!(RequestHeader, guess),
         ];
-        assert_eq!(r, [8, 16, 32, 40, 52, 56]);
-        assert_eq!((size_of::<ResponseHeader>(), align_of::<ResponseHeader>()), (760, 8));
+        assert_eq!(r, [8, 16, 32, 40, 52, 56, 60, 64]);
+        assert_eq!((size_of::<ResponseHeader>(), align_of::<ResponseHeader>()), (768, 8));
         let r = [
             offset_of!(ResponseHeader, transform),
             offset_of!(ResponseHeader, inliers),
@@ -75,8 +83,10 @@ mod layout {
             offset_of!(ResponseHeader, message),
             offset_of!(ResponseHeader, information),
             offset_of!(ResponseHeader, dropped),
+            offset_of!(ResponseHeader, pose_source),
+            offset_of!(ResponseHeader, clique),
         ];
-        assert_eq!(r, [16, 144, 164, 168, 256, 272, 464, 752]);
+        assert_eq!(r, [16, 144, 164, 168, 256, 272, 464, 752, 760, 764]);
         assert_eq!((size_of::<Correspondence>(), align_of::<Correspondence>()), (12, 4));
         assert_eq!((size_of::<StatusRequest>(), align_of::<StatusRequest>()), (32, 16));
         assert_eq!(offset_of!(StatusRequest, reply_to), 16);

@@ -21,8 +21,8 @@ pub struct NameError {
 /// ```
 /// use cofinet_protocol::ServiceNames;
 /// let n = ServiceNames::new("cofinet");
-/// assert_eq!(n.register, "cofinet/register/v4");
-/// assert_eq!(n.status, "cofinet/status/v4");
+/// assert_eq!(n.register, "cofinet/register/v5");
+/// assert_eq!(n.status, "cofinet/status/v5");
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {

@@ -1,13 +1,21 @@
 //! Registration options, decoded from and encoded into a [`RequestHeader`].
 
-use crate::{Preset, RequestFlags, RequestHeader};
+use crate::{Estimator, MatchSource, Preset, RequestFlags, RequestHeader};
 use std::time::Duration;
 
 /// What a client may ask for per request. Zero / `None` fields keep the service's defaults.
 ///
 /// ```
 /// use cofinet_protocol::{RegisterOptions, RequestHeader, Preset};
-/// let opts = RegisterOptions { icp: Some(true), samples: Some(2000), preset: Preset::OutdoorKitti, ..Default::default() };
+/// use cofinet_protocol::{Estimator, MatchSource};
+/// let opts = RegisterOptions {
+///     icp: Some(true),
+///     samples: Some(2000),
+///     preset: Preset::OutdoorKitti,
+///     matches: MatchSource::Geometric,
+///     estimator: Estimator::Ransac,
+///     ..Default::default()
+/// };
 /// let mut h = RequestHeader::new(1, 10, 10);
 /// opts.encode(&mut h);
 /// assert_eq!(RegisterOptions::decode(&h), Ok(opts));
@@ -18,8 +26,12 @@ pub struct RegisterOptions {
     pub preset: Preset,
     /// Input voxel size in metres.
     pub voxel_size: Option<f32>,
-    /// Correspondences sampled for RANSAC.
+    /// Learned correspondences sampled for the estimator.
     pub samples: Option<u32>,
+    /// Which correspondences feed the estimator.
+    pub matches: MatchSource,
+    /// The pose estimator.
+    pub estimator: Estimator,
     /// ICP refinement after RANSAC: `Some(true)` always, `Some(false)` never, `None` as the service's preset
     /// does (the shipped `indoor_light` refines; the reference presets `indoor_3dmatch`/`outdoor_kitti` do not).
     pub icp: Option<bool>,
@@ -31,7 +43,7 @@ pub struct RegisterOptions {
     /// Budget from receipt by the service (millisecond resolution).
     pub deadline: Option<Duration>,
     /// An initial estimate of the transform, 4x4 row-major (source into target, metres): refined by ICP
-    /// beside the learned matcher's pose, and the better fit is returned. Must be rigid.
+    /// beside the estimated poses, and the better fit is returned. Must be rigid.
     pub guess: Option<[f64; 16]>,
 }
 
@@ -41,6 +53,8 @@ impl Default for RegisterOptions {
             preset: Preset::Default,
             voxel_size: None,
             samples: None,
+            matches: MatchSource::Default,
+            estimator: Estimator::Default,
             icp: None,
             return_correspondences: false,
             drop_invalid: true,
@@ -68,6 +82,8 @@ impl RegisterOptions {
         header.preset = self.preset as u32;
         header.voxel_size = self.voxel_size.unwrap_or(0.0);
         header.samples = self.samples.unwrap_or(0);
+        header.matches = self.matches as u32;
+        header.estimator = self.estimator as u32;
         header.deadline_ms =
             self.deadline.map(|d| u32::try_from(d.as_millis().max(1)).unwrap_or(u32::MAX)).unwrap_or(0);
         if let Some(g) = self.guess {
@@ -93,6 +109,10 @@ impl RegisterOptions {
             (false, false) => None,
         };
         let preset = Preset::from_wire(header.preset).ok_or_else(|| format!("unknown preset {}", header.preset))?;
+        let matches =
+            MatchSource::from_wire(header.matches).ok_or_else(|| format!("unknown match source {}", header.matches))?;
+        let estimator =
+            Estimator::from_wire(header.estimator).ok_or_else(|| format!("unknown estimator {}", header.estimator))?;
         let voxel_size = match header.voxel_size {
             0.0 => None,
             v if v.is_finite() && v > 0.0 => Some(v),
@@ -102,6 +122,8 @@ impl RegisterOptions {
             preset,
             voxel_size,
             samples: (header.samples != 0).then_some(header.samples),
+            matches,
+            estimator,
             icp,
             return_correspondences: header.has(RequestFlags::CORRESPONDENCES),
             drop_invalid: !header.has(RequestFlags::KEEP_INVALID),

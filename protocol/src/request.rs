@@ -1,6 +1,6 @@
 //! The request's user header.
 
-use crate::{FLOATS_PER_POINT, PROTOCOL_VERSION, Preset};
+use crate::{Estimator, FLOATS_PER_POINT, MatchSource, PROTOCOL_VERSION, Preset};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bits of [`RequestHeader::flags`].
@@ -18,8 +18,8 @@ impl RequestFlags {
     /// as for organised depth-camera clouds, whose invalid pixels are NaN).
     pub const KEEP_INVALID: u32 = 1 << 3;
     /// [`RequestHeader::guess`] holds an initial estimate of the transform (e.g. the odometry's motion
-    /// prediction). The service refines it by ICP beside the learned matcher's pose and returns whichever
-    /// fits the clouds better (`ResponseFlags::FROM_GUESS` says when it was the guess).
+    /// prediction). The service refines it by ICP beside the estimated poses and returns whichever fits the
+    /// clouds better (`ResponseHeader::pose_source` says when it was the guess).
     pub const GUESS: u32 = 1 << 4;
 }
 
@@ -53,11 +53,15 @@ pub struct RequestHeader {
     pub preset: u32,
     /// Input voxel size in metres; 0 keeps the preset's.
     pub voxel_size: f32,
-    /// Correspondences sampled for RANSAC; 0 keeps the preset's.
+    /// Learned correspondences sampled for the estimator; 0 keeps the preset's.
     pub samples: u32,
     /// Time budget in milliseconds from the moment the service receives the request; 0: none. A request
     /// still queued when it runs out is answered with `DeadlineExceeded` without running the engine.
     pub deadline_ms: u32,
+    /// [`MatchSource`] as `u32`: which correspondences feed the estimator; 0 keeps the preset's.
+    pub matches: u32,
+    /// [`Estimator`] as `u32`; 0 keeps the preset's.
+    pub estimator: u32,
     /// 4x4 row-major rigid transform, source into target (metres), read when [`RequestFlags::GUESS`] is set.
     pub guess: [f64; 16],
 }
@@ -76,6 +80,8 @@ impl RequestHeader {
             voxel_size: 0.0,
             samples: 0,
             deadline_ms: 0,
+            matches: MatchSource::Default as u32,
+            estimator: Estimator::Default as u32,
             guess: crate::IDENTITY,
         }
     }

@@ -1,6 +1,6 @@
 //! The response's user header.
 
-use crate::{FixedText, StageTimings, StatusCode};
+use crate::{FixedText, PoseSource, StageTimings, StatusCode};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bits of [`ResponseHeader::flags`].
@@ -11,9 +11,6 @@ impl ResponseFlags {
     /// The engine trusts the transform (enough inliers, fitness above its threshold). Without it the
     /// transform is a best effort: treat it as a failed registration.
     pub const CONFIDENT: u32 = 1;
-    /// The transform is the request's guess refined by ICP: it fitted the clouds better than the learned
-    /// matcher's pose.
-    pub const FROM_GUESS: u32 = 1 << 1;
 }
 
 /// Header of one response. The `[Correspondence]` payload holds `n_correspondences` entries.
@@ -29,15 +26,17 @@ pub struct ResponseHeader {
     pub request_id: u64,
     /// 4x4 row-major, maps source into target. Identity unless `status` is Ok.
     pub transform: [f64; 16],
-    /// Inlier correspondences under `transform`.
+    /// Correspondences that fed the estimator and agree with `transform` (within its inlier distance).
     pub inliers: u32,
     /// Correspondences in the payload.
     pub n_correspondences: u32,
-    /// Inlier ratio of the correspondences.
+    /// The verified overlap: the fraction of the prepared source within the refinement distance of the
+    /// target under `transform` (ICP's fitness when ICP refined it).
     pub fitness: f32,
-    /// RMSE of the inliers in metres.
+    /// RMS residual in metres: ICP's over the overlapping points when it ran, else the estimator's over its
+    /// inliers.
     pub inlier_rmse: f32,
-    /// Engine confidence in [0, 1].
+    /// `inliers` over the correspondences that fed the estimator, in [0, 1].
     pub confidence: f32,
     /// [`ResponseFlags`] bits.
     pub flags: u32,
@@ -56,6 +55,10 @@ pub struct ResponseHeader {
     pub information: [f64; 36],
     /// Points dropped from the source and the target for a non-finite coordinate.
     pub dropped: [u32; 2],
+    /// [`PoseSource`] as `u32`: which candidate the transform is.
+    pub pose_source: u32,
+    /// Size of the consistency clique the pose was fitted on (the clique estimator), else 0.
+    pub clique: u32,
 }
 
 /// The 4x4 identity, row-major.
@@ -89,6 +92,11 @@ impl ResponseHeader {
     pub fn has(&self, flag: u32) -> bool {
         self.flags & flag != 0
     }
+
+    /// The decoded pose source; `None` for a value this client does not know.
+    pub fn pose_source(&self) -> Option<PoseSource> {
+        PoseSource::from_wire(self.pose_source)
+    }
 }
 
 impl Default for ResponseHeader {
@@ -110,6 +118,8 @@ impl Default for ResponseHeader {
             message: FixedText::default(),
             information: [0.0; 36],
             dropped: [0, 0],
+            pose_source: PoseSource::Learned as u32,
+            clique: 0,
         }
     }
 }

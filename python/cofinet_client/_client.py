@@ -42,9 +42,10 @@ class Registration:
     transform: np.ndarray
     #: Whether the engine trusts the transform; if not, treat the registration as failed.
     confident: bool
-    #: Engine confidence in [0, 1].
+    #: The fraction of the correspondences that fed the estimator which agree with the transform.
     confidence: float
-    #: Inlier correspondences, inlier ratio and inlier RMSE (metres).
+    #: Those correspondences (a count), the verified overlap (the fraction of the prepared source within the
+    #: refinement distance of the target) and the RMS residual (metres).
     inliers: int
     fitness: float
     inlier_rmse: float
@@ -53,8 +54,11 @@ class Registration:
     information: np.ndarray
     #: Why not, when not confident.
     doubt: str | None
-    #: The transform is the request's guess refined by ICP (only with ``guess=``).
-    from_guess: bool
+    #: Which candidate the transform is: ``learned``, ``geometric``, ``both`` (the estimator's pose on those
+    #: correspondences) or ``guess`` (the request's guess refined by ICP, only with ``guess=``).
+    pose_source: str
+    #: Size of the consistency clique the pose was fitted on (the clique estimator), else 0.
+    clique: int
     #: Source and target points the service dropped for a non-finite coordinate.
     dropped: tuple
     #: Microseconds per engine stage (``pyramid`` ... ``ransac``, ``total``), plus ``queue`` and ``service``.
@@ -235,6 +239,8 @@ class Client:
         preset: str = "default",
         voxel_size: float | None = None,
         samples: int | None = None,
+        matches: str = "default",
+        estimator: str = "default",
         icp: bool | None = None,
         correspondences: bool = False,
         keep_invalid: bool = False,
@@ -245,8 +251,9 @@ class Client:
 
         Each array is copied once, straight into the request's shared memory (no copy before that when it
         is C-contiguous float32). Options as the CLI's: ``preset`` (``default``, ``indoor_3dmatch``,
-        ``outdoor_kitti``), ``voxel_size`` in metres, ``samples`` per cloud, ``icp`` (None: the preset's
-        choice), ``correspondences`` (return them), ``keep_invalid`` (answer InvalidInput on a non-finite
+        ``outdoor_kitti``), ``voxel_size`` in metres, ``samples`` learned correspondences for the estimator,
+        ``matches`` (``default``, ``learned``, ``geometric`` or ``both``), ``estimator`` (``default``,
+        ``ransac`` or ``clique``), ``icp`` (None: the preset's choice), ``correspondences`` (return them), ``keep_invalid`` (answer InvalidInput on a non-finite
         point instead of dropping it), ``deadline`` in seconds, ``guess`` a (4, 4) prior transform.
         Raises :class:`Rejected` when the service refuses the request, :class:`Timeout`,
         :class:`Disconnected`, :class:`InputError` before sending anything.
@@ -255,6 +262,10 @@ class Client:
         tgt = _points("tgt", tgt)
         if preset not in w.PRESETS:
             raise InputError(f"unknown preset {preset!r}: one of {', '.join(w.PRESETS)}")
+        if matches not in w.MATCH_SOURCES:
+            raise InputError(f"unknown matches {matches!r}: one of {', '.join(w.MATCH_SOURCES)}")
+        if estimator not in w.ESTIMATORS:
+            raise InputError(f"unknown estimator {estimator!r}: one of {', '.join(w.ESTIMATORS)}")
         flags = 0
         if icp is True:
             flags |= w.FLAG_ICP
@@ -297,6 +308,8 @@ class Client:
         h.preset = w.PRESETS[preset]
         h.voxel_size = voxel_size or 0.0
         h.samples = samples or 0
+        h.matches = w.MATCH_SOURCES[matches]
+        h.estimator = w.ESTIMATORS[estimator]
         h.deadline_ms = 0 if deadline is None else min(2**32 - 1, max(1, int(deadline * 1000)))
         h.guess[:] = _IDENTITY if guess is None else guess.ravel().tolist()
         payload = request.payload().data_ptr
@@ -418,7 +431,8 @@ def _decode(request_id: int, response) -> Registration:
         inlier_rmse=h.inlier_rmse,
         information=np.array(h.information[:], dtype=np.float64).reshape(6, 6),
         doubt=message if (not confident and message) else None,
-        from_guess=bool(h.flags & w.FLAG_FROM_GUESS),
+        pose_source=w.POSE_SOURCES.get(h.pose_source, f"unknown ({h.pose_source})"),
+        clique=h.clique,
         dropped=(h.dropped[0], h.dropped[1]),
         timings=timings,
         correspondences=corr,

@@ -6,7 +6,7 @@ side), so a drift shows at once."""
 import ctypes as C
 
 #: Version of the wire format; the services are named `<prefix>/<what>/v<PROTOCOL_VERSION>`.
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 
 # Request flags (protocol/src/request.rs).
 FLAG_ICP = 1
@@ -17,9 +17,12 @@ FLAG_GUESS = 1 << 4
 
 # Response flags (protocol/src/response.rs).
 FLAG_CONFIDENT = 1
-FLAG_FROM_GUESS = 1 << 1
 
 PRESETS = {"default": 0, "indoor_3dmatch": 1, "outdoor_kitti": 2}
+# protocol/src/match_source.rs, estimator.rs and pose_source.rs.
+MATCH_SOURCES = {"default": 0, "learned": 1, "geometric": 2, "both": 3}
+ESTIMATORS = {"default": 0, "ransac": 1, "clique": 2}
+POSE_SOURCES = {0: "learned", 1: "geometric", 2: "both", 3: "guess"}
 
 # Status codes: (name, what it means when the service sent no message), protocol/src/status_code.rs.
 STATUS = {
@@ -81,6 +84,8 @@ class RequestHeader(C.Structure):
         ("voxel_size", C.c_float),
         ("samples", C.c_uint32),
         ("deadline_ms", C.c_uint32),
+        ("matches", C.c_uint32),
+        ("estimator", C.c_uint32),
         ("guess", C.c_double * 16),
     ]
 
@@ -115,6 +120,8 @@ class ResponseHeader(C.Structure):
         ("message", C.c_uint8 * 192),
         ("information", C.c_double * 36),
         ("dropped", C.c_uint32 * 2),
+        ("pose_source", C.c_uint32),
+        ("clique", C.c_uint32),
     ]
 
     @staticmethod

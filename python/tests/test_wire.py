@@ -26,14 +26,16 @@ class Layout(unittest.TestCase):
 
     def test_request_header(self):
         fields = {"version": 0, "flags": 4, "request_id": 8, "reply_to_lo": 16, "reply_to_hi": 24, "n_src": 32}
-        fields |= {"n_tgt": 36, "preset": 40, "voxel_size": 44, "samples": 48, "deadline_ms": 52, "guess": 56}
+        fields |= {"n_tgt": 36, "preset": 40, "voxel_size": 44, "samples": 48, "deadline_ms": 52, "matches": 56}
+        fields |= {"estimator": 60, "guess": 64}
         self.assert_layout(w.RequestHeader, 192, 16, fields)
 
     def test_response_header(self):
         fields = {"version": 0, "status": 4, "request_id": 8, "transform": 16, "inliers": 144}
         fields |= {"n_correspondences": 148, "fitness": 152, "inlier_rmse": 156, "confidence": 160, "flags": 164}
         fields |= {"timings": 168, "queue_us": 256, "service_us": 264, "message": 272, "information": 464}
-        self.assert_layout(w.ResponseHeader, 760, 8, fields | {"dropped": 752})
+        fields |= {"dropped": 752, "pose_source": 760, "clique": 764}
+        self.assert_layout(w.ResponseHeader, 768, 8, fields)
         timings = {name: 8 * i for i, name in enumerate(w.STAGE_NAMES)}
         self.assert_layout(w.StageTimings, 88, 8, timings)
 

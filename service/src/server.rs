@@ -530,14 +530,15 @@ fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u
         fitness: out.fitness,
         inlier_rmse: out.inlier_rmse,
         confidence: out.confidence,
-        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 }
-            | if out.from_guess { ResponseFlags::FROM_GUESS } else { 0 },
+        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 },
         timings: out.timings,
         queue_us,
         service_us,
         message: FixedText::new(out.doubt.as_deref().unwrap_or("")),
         information: std::array::from_fn(|k| out.information[k / 6][k % 6]),
         dropped: out.dropped,
+        pose_source: out.pose_source as u32,
+        clique: out.clique,
         ..ResponseHeader::default()
     }
 }

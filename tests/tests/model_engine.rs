@@ -47,9 +47,11 @@ fn four_client_processes_match_the_in_process_registrar() {
             .fold(0.0, f64::max);
         assert!(worst < 1e-9, "seed {seed}: service and library disagree by {worst}: {got:?} vs {}", want.transform);
         assert_eq!(v["service"]["engine"], "model");
-        // The preset refines by ICP: the answer's inliers are the refined pose's point inliers.
-        let inliers = want.refinement.map_or(want.inliers, |r| r.inliers);
-        assert_eq!(v["inliers"].as_u64(), Some(inliers as u64), "seed {seed}: inliers");
+        // The answer's inliers: the correspondences that agree with the returned pose, as the library counts
+        // them; its fitness the verified overlap.
+        assert_eq!(v["inliers"].as_u64(), Some(want.support.inliers as u64), "seed {seed}: inliers");
+        let fitness = v["fitness"].as_f64().unwrap_or(f64::NAN);
+        assert!((fitness - want.support.fitness).abs() < 1e-6, "seed {seed}: fitness {fitness}");
         assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
         // The pose-graph edge: the 6x6 information matrix (translation block: the overlapping points).
         let info: [[f64; 6]; 6] = serde_json::from_value(v["information"].clone()).expect("6x6 information matrix");

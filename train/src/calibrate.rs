@@ -18,8 +18,8 @@ pub struct Scored {
     pub min_inliers: usize,
     /// Minimum inlier fraction.
     pub min_inlier_fraction: f64,
-    /// Minimum ICP fitness.
-    pub min_icp_fitness: f64,
+    /// Minimum verified overlap (fitness).
+    pub min_fitness: f64,
     /// Pairs the rule flags confident.
     pub flagged: usize,
     /// Flagged pairs that are registered.
@@ -44,7 +44,7 @@ impl Scored {
         ConfidenceRule {
             min_inliers: self.min_inliers,
             min_inlier_fraction: self.min_inlier_fraction,
-            min_icp_fitness: self.min_icp_fitness,
+            min_fitness: self.min_fitness,
         }
     }
 }
@@ -54,7 +54,8 @@ fn support(p: &PairResult) -> Option<Support> {
     p.error.is_none().then_some(Support {
         inliers: p.inliers,
         inlier_fraction: p.inlier_fraction,
-        icp_fitness: p.icp_fitness,
+        clique: p.clique,
+        fitness: p.fitness,
     })
 }
 
@@ -65,7 +66,7 @@ pub fn score(rule: &ConfidenceRule, pairs: &[PairResult]) -> Scored {
     Scored {
         min_inliers: rule.min_inliers,
         min_inlier_fraction: rule.min_inlier_fraction,
-        min_icp_fitness: rule.min_icp_fitness,
+        min_fitness: rule.min_fitness,
         flagged: flags.iter().filter(|f| f.0).count(),
         right: flags.iter().filter(|f| f.0 && f.1).count(),
         registered: flags.iter().filter(|f| f.1).count(),
@@ -80,8 +81,8 @@ pub fn sweep(pairs: &[PairResult]) -> Vec<Scored> {
     let mut out = Vec::with_capacity(INLIERS.len() * FRACTIONS.len() * FITNESS.len());
     for min_inliers in INLIERS {
         for min_inlier_fraction in FRACTIONS {
-            for min_icp_fitness in FITNESS {
-                out.push(score(&ConfidenceRule { min_inliers, min_inlier_fraction, min_icp_fitness }, pairs));
+            for min_fitness in FITNESS {
+                out.push(score(&ConfidenceRule { min_inliers, min_inlier_fraction, min_fitness }, pairs));
             }
         }
     }
@@ -91,7 +92,7 @@ pub fn sweep(pairs: &[PairResult]) -> Vec<Scored> {
 /// The rule with the highest recall among those with precision >= `precision` (ties: the higher
 /// precision, then the loosest thresholds, so the rule is no stricter than the data asks).
 pub fn choose(scored: &[Scored], precision: f64) -> Option<Scored> {
-    let key = |s: &Scored| (s.min_inliers, (s.min_inlier_fraction * 1e6) as u64, (s.min_icp_fitness * 1e6) as u64);
+    let key = |s: &Scored| (s.min_inliers, (s.min_inlier_fraction * 1e6) as u64, (s.min_fitness * 1e6) as u64);
     scored.iter().filter(|s| s.precision() >= precision && s.flagged > 0).copied().max_by(|a, b| {
         a.recall().total_cmp(&b.recall()).then(a.precision().total_cmp(&b.precision())).then(key(b).cmp(&key(a)))
     })
@@ -148,7 +149,9 @@ mod tests {
             confident: false,
             inliers,
             inlier_fraction: fraction,
-            icp_fitness: Some(icp),
+            clique: None,
+            fitness: icp,
+            pose_source: String::new(),
             secs: 0.0,
             error: None,
         }
@@ -166,7 +169,7 @@ mod tests {
         ];
         let best = choose(&sweep(&pairs), 1.0).expect("a rule");
         assert_eq!((best.right, best.flagged, best.registered), (3, 3, 3));
-        assert!(best.min_icp_fitness > 0.2 && best.min_icp_fitness <= 0.3, "{best:?}");
+        assert!(best.min_fitness > 0.2 && best.min_fitness <= 0.3, "{best:?}");
         // The loosest such rule: no inlier or fraction threshold is needed.
         assert_eq!((best.min_inliers, best.min_inlier_fraction), (0, 0.0));
         let s = score(&best.rule(), &pairs);
@@ -174,7 +177,7 @@ mod tests {
         // A pair without a pose is never flagged.
         let none = PairResult { error: Some("not registered".into()), ..pair(false, 0, 0.0, 0.0) };
         assert_eq!(
-            score(&ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_icp_fitness: 0.0 }, &[none]).flagged,
+            score(&ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_fitness: 0.0 }, &[none]).flagged,
             0
         );
     }

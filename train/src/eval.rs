@@ -8,7 +8,7 @@ use burn::prelude::*;
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet_model::CoFiNet;
 use cofinet_model::checkpoint::load;
-use cofinet_model::registrar::{RegistrarSettings, scene_scale};
+use cofinet_model::registrar::{PoseEstimator, RegistrarSettings, scene_scale};
 use serde::Serialize;
 use std::path::Path;
 
@@ -51,7 +51,7 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
         }
         None => RegistrarSettings::indoor_3dmatch(),
     };
-    if let (Some(n), Some(r)) = (ransac_iters, s.ransac.as_mut()) {
+    if let (Some(n), PoseEstimator::Ransac(r)) = (ransac_iters, &mut s.estimator) {
         r.max_iterations = n;
     }
     s
@@ -172,7 +172,8 @@ mod tests {
         let s = settings_for(&weights, None);
         let service = RegistrarSettings::indoor_light();
         assert_eq!((s.preset, s.voxel_size, s.max_points), (service.preset, service.voxel_size, service.max_points));
-        assert_eq!((&s.icp, &s.ransac, &s.matcher), (&service.icp, &service.ransac, &service.matcher));
+        assert_eq!((&s.icp, &s.estimator, &s.matcher), (&service.icp, &service.estimator, &service.matcher));
+        assert_eq!(s.matches, service.matches);
         assert!(s.return_correspondences, "the metrics need the correspondences");
         // Weights without a JSON (e.g. an official .pth) get the 3DMatch preset.
         assert_eq!(settings_for(Path::new("best_3dmatch.pth"), None).preset, "indoor_3dmatch");

@@ -7,6 +7,7 @@
 //! pair -> voxelise, cap, augment -> pyramid -> GT correspondences -> W' (coarse weights) -> sampled node
 //! pairs -> patches -> B~ (fine targets) -> forward -> L = L_c + lambda L_f -> Adam.
 
+pub mod ablation;
 pub mod augment;
 pub mod calibrate;
 pub mod checkpoint;

@@ -11,7 +11,7 @@ use cofinet::eval::{
 use cofinet::registration::RansacSettings;
 use cofinet_model::CoFiNet;
 use cofinet_model::pipeline::MatchSettings;
-use cofinet_model::registrar::{Registrar, RegistrarSettings};
+use cofinet_model::registrar::{PoseEstimator, Registrar, RegistrarSettings};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -34,12 +34,16 @@ pub struct PairResult {
     pub correspondences: usize,
     /// The registrar's verdict: whether it trusts its pose.
     pub confident: bool,
-    /// RANSAC inliers among the sampled correspondences.
+    /// Correspondences that fed the estimator within its inlier distance of the pose.
     pub inliers: usize,
-    /// `inliers` / sampled correspondences.
+    /// `inliers` / those correspondences.
     pub inlier_fraction: f64,
-    /// ICP fitness, when ICP ran.
-    pub icp_fitness: Option<f64>,
+    /// Size of the consistency clique the pose was fitted on (clique estimator).
+    pub clique: Option<usize>,
+    /// Verified overlap of the pose (ICP's fitness when ICP ran).
+    pub fitness: f64,
+    /// Which candidate won (`learned`, `geometric`, `both`, `guess`).
+    pub pose_source: String,
     /// Wall time, seconds.
     pub secs: f64,
     /// Why registration failed, if it did.
@@ -96,7 +100,7 @@ pub fn registrar_settings(cfg: &TrainConfig) -> RegistrarSettings {
         matcher,
         voxel_size: cfg.voxel,
         max_points: cfg.max_points,
-        ransac: Some(ransac),
+        estimator: PoseEstimator::Ransac(ransac),
         return_correspondences: true,
         ..RegistrarSettings::default()
     }
@@ -116,7 +120,9 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         confident: false,
         inliers: 0,
         inlier_fraction: 0.0,
-        icp_fitness: None,
+        clique: None,
+        fitness: 0.0,
+        pose_source: String::new(),
         secs: t.elapsed().as_secs_f64(),
         error: Some(e),
     };
@@ -137,9 +143,11 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         registered: rmse <= th.rmse,
         correspondences: corr.len(),
         confident: reg.confident(),
-        inliers: reg.inliers,
-        inlier_fraction: reg.fitness,
-        icp_fitness: reg.refinement.map(|r| r.fitness),
+        inliers: reg.support.inliers,
+        inlier_fraction: reg.support.inlier_fraction,
+        clique: reg.support.clique,
+        fitness: reg.support.fitness,
+        pose_source: reg.pose_source.name().into(),
         secs: t.elapsed().as_secs_f64(),
         error: reg.verdict.doubt().filter(|d| !d.has_pose()).map(ToString::to_string),
     }

@@ -4,10 +4,12 @@
 //!
 //! Transforms map source into target: `tgt = T * src`.
 
+pub mod criterion;
 pub mod metrics;
 pub mod recall;
 pub mod trajectory;
 
+pub use criterion::PairKind;
 pub use metrics::{
     INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio,
     registration_success, registration_success_cofinet_script, rmse_3dmatch, rmse_on_points, rre_deg, rte,

@@ -52,69 +52,121 @@ pub struct IcpResult {
     pub iterations: usize,
 }
 
-/// Refines `initial` by ICP of `src` onto `tgt`.
+/// A target cloud prepared once for any number of ICP runs and overlap checks against it: its k-d tree and,
+/// for point-to-plane, its normals.
+pub struct IcpTarget<'a> {
+    points: &'a [[f32; 3]],
+    tree: ImmutableKdTree<f32, 3>,
+    normals: Option<Vec<Vector3<f64>>>,
+}
+
+impl<'a> IcpTarget<'a> {
+    /// The tree of `tgt` and, for [`IcpMetric::PointToPlane`], its normals.
+    ///
+    /// # Errors
+    /// [`RegistrationError::TooFewCorrespondences`] under 3 points, [`RegistrationError::Degenerate`] when no
+    /// tree can be built.
+    pub fn new(tgt: &'a [[f32; 3]], metric: IcpMetric) -> Result<Self, RegistrationError> {
+        if tgt.len() < 3 {
+            return Err(RegistrationError::TooFewCorrespondences { found: tgt.len(), required: 3 });
+        }
+        let tree = ImmutableKdTree::new_from_slice(tgt).map_err(|_| RegistrationError::Degenerate)?;
+        let normals = match metric {
+            IcpMetric::PointToPlane => Some(normals(tgt, &tree)),
+            IcpMetric::PointToPoint => None,
+        };
+        Ok(Self { points: tgt, tree, normals })
+    }
+
+    /// Source points with a target point within `distance` under `transform`.
+    pub fn overlap(&self, src: &[[f32; 3]], transform: &Matrix4<f64>, distance: f32) -> usize {
+        let r2 = distance * distance;
+        src.par_iter()
+            .filter(|p| {
+                self.tree.query(&apply(transform, **p)).nearest_one::<SquaredEuclidean<f32>>().execute().distance <= r2
+            })
+            .count()
+    }
+
+    /// Refines `initial` by ICP of `src` onto this target (its metric: point-to-plane when it has normals).
+    ///
+    /// # Errors
+    /// [`RegistrationError::TooFewCorrespondences`] when `src` has under 3 points.
+    pub fn align(
+        &self,
+        src: &[[f32; 3]],
+        initial: &Matrix4<f64>,
+        settings: &IcpSettings,
+    ) -> Result<IcpResult, RegistrationError> {
+        if src.len() < 3 {
+            return Err(RegistrationError::TooFewCorrespondences { found: src.len(), required: 3 });
+        }
+        let (tgt, tree) = (self.points, &self.tree);
+        let r2 = settings.max_correspondence_distance * settings.max_correspondence_distance;
+        let normals = match settings.metric {
+            IcpMetric::PointToPlane => self.normals.as_ref(),
+            IcpMetric::PointToPoint => None,
+        };
+        let mut t = *initial;
+        let mut iterations = 0;
+        // Nearest target of every moved source point within the distance: (src index, tgt index, d^2).
+        let matches = |t: &Matrix4<f64>| -> Vec<(usize, usize, f32)> {
+            src.par_iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    let nn = tree.query(&apply(t, *p)).nearest_one::<SquaredEuclidean<f32>>().execute();
+                    (nn.distance < r2).then_some((i, nn.item as usize, nn.distance))
+                })
+                .collect()
+        };
+        for _ in 0..settings.max_iterations {
+            // Step 1: correspondences under the current pose.
+            let m = matches(&t);
+            if m.len() < 3 {
+                break;
+            }
+            // Step 2: the best rigid motion for these pairs.
+            let next = match normals {
+                Some(n) => match plane_step(src, tgt, n, &m, &t) {
+                    Some(next) => next,
+                    None => break,
+                },
+                None => {
+                    let a: Vec<[f32; 3]> = m.iter().map(|&(i, _, _)| src[i]).collect();
+                    let b: Vec<[f32; 3]> = m.iter().map(|&(_, j, _)| tgt[j]).collect();
+                    kabsch(&a, &b, None)?
+                }
+            };
+            iterations += 1;
+            let change = (next - t).abs().sum();
+            t = next;
+            if change < settings.tolerance {
+                break;
+            }
+        }
+        let m = matches(&t);
+        let rmse = if m.is_empty() { 0.0 } else { (m.iter().map(|x| x.2 as f64).sum::<f64>() / m.len() as f64).sqrt() };
+        Ok(IcpResult {
+            transform: t,
+            inliers: m.len(),
+            fitness: m.len() as f64 / src.len() as f64,
+            inlier_rmse: rmse,
+            iterations,
+        })
+    }
+}
+
+/// Refines `initial` by ICP of `src` onto `tgt` (one run; [`IcpTarget`] prepares a target for several).
 pub fn icp(
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
     initial: &Matrix4<f64>,
     settings: &IcpSettings,
 ) -> Result<IcpResult, RegistrationError> {
-    if src.len() < 3 || tgt.len() < 3 {
+    if src.len() < 3 {
         return Err(RegistrationError::TooFewCorrespondences { found: src.len().min(tgt.len()), required: 3 });
     }
-    let tree: ImmutableKdTree<f32, 3> =
-        ImmutableKdTree::new_from_slice(tgt).map_err(|_| RegistrationError::Degenerate)?;
-    let r2 = settings.max_correspondence_distance * settings.max_correspondence_distance;
-    let normals = match settings.metric {
-        IcpMetric::PointToPlane => Some(normals(tgt, &tree)),
-        IcpMetric::PointToPoint => None,
-    };
-    let mut t = *initial;
-    let mut iterations = 0;
-    // Nearest target of every moved source point within the distance: (src index, tgt index, d^2).
-    let matches = |t: &Matrix4<f64>| -> Vec<(usize, usize, f32)> {
-        src.par_iter()
-            .enumerate()
-            .filter_map(|(i, p)| {
-                let nn = tree.query(&apply(t, *p)).nearest_one::<SquaredEuclidean<f32>>().execute();
-                (nn.distance < r2).then_some((i, nn.item as usize, nn.distance))
-            })
-            .collect()
-    };
-    for _ in 0..settings.max_iterations {
-        // Step 1: correspondences under the current pose.
-        let m = matches(&t);
-        if m.len() < 3 {
-            break;
-        }
-        // Step 2: the best rigid motion for these pairs.
-        let next = match &normals {
-            Some(n) => match plane_step(src, tgt, n, &m, &t) {
-                Some(next) => next,
-                None => break,
-            },
-            None => {
-                let a: Vec<[f32; 3]> = m.iter().map(|&(i, _, _)| src[i]).collect();
-                let b: Vec<[f32; 3]> = m.iter().map(|&(_, j, _)| tgt[j]).collect();
-                kabsch(&a, &b, None)?
-            }
-        };
-        iterations += 1;
-        let change = (next - t).abs().sum();
-        t = next;
-        if change < settings.tolerance {
-            break;
-        }
-    }
-    let m = matches(&t);
-    let rmse = if m.is_empty() { 0.0 } else { (m.iter().map(|x| x.2 as f64).sum::<f64>() / m.len() as f64).sqrt() };
-    Ok(IcpResult {
-        transform: t,
-        inliers: m.len(),
-        fitness: m.len() as f64 / src.len() as f64,
-        inlier_rmse: rmse,
-        iterations,
-    })
+    IcpTarget::new(tgt, settings.metric)?.align(src, initial, settings)
 }
 
 /// Unit normal of every target point: the least-variance direction of it and its 9 nearest neighbours.

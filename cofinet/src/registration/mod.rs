@@ -1,15 +1,19 @@
-//! Pose estimation from putative correspondences: weighted Kabsch fit,
-//! deterministic parallel RANSAC, and confidence-weighted correspondence sampling.
+//! Pose estimation from putative correspondences: weighted Kabsch fit, deterministic parallel RANSAC,
+//! cliques of the pairwise-consistency graph, ICP, and confidence-weighted correspondence sampling.
 //!
 //! Transforms map source into target: `tgt = T * src`.
 
+pub mod clique;
+pub mod consistency;
 pub mod icp;
 pub mod kabsch;
 pub mod ransac;
 pub mod sampling;
 mod scoring;
 
-pub use icp::{IcpMetric, IcpResult, IcpSettings, icp};
+pub use clique::{CliqueResult, CliqueSettings, Hypothesis, clique_pose};
+pub use consistency::ConsistencyGraph;
+pub use icp::{IcpMetric, IcpResult, IcpSettings, IcpTarget, icp};
 pub use kabsch::kabsch;
 pub use ransac::{RansacResult, RansacSettings, ransac};
 pub use sampling::weighted_sample_without_replacement;

@@ -20,7 +20,9 @@ mod verdict;
 pub use error::RegistrarError;
 pub use prepare::PreparedPair;
 pub use result::{Correspondence, PoseSource, Refinement, Registration, Timings};
-pub use settings::{LIDAR_ABOVE_M, LIDAR_BELOW_M, OBJECT_BELOW_M, RegistrarSettings, scene_scale};
+pub use settings::{
+    LIDAR_ABOVE_M, LIDAR_BELOW_M, MatchSource, OBJECT_BELOW_M, PoseEstimator, RegistrarSettings, scene_scale,
+};
 pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
 use crate::checkpoint::load;

@@ -1,38 +1,67 @@
-//! Stage 3, on the CPU after the device: N correspondences sampled by c_global, RANSAC (or Kabsch/SVD on
-//! all of them), optional point-to-plane ICP, and the verdict of the confidence rule. A pair whose
+//! Stage 3, on the CPU after the device: the correspondences that feed the estimator (N learned ones sampled
+//! by c_global, the geometric ones of the prepared pair, or both), a pose from each set (RANSAC, consistency
+//! cliques or Kabsch), every candidate refined by point-to-plane ICP, the one with the larger verified
+//! overlap kept, the verdict of the confidence rule and the information matrix. A pair whose
 //! correspondences admit no pose comes back not confident, with the identity and the reason.
 
 use super::error::RegistrarError;
 use super::prepare::PreparedPair;
 use super::result::{Correspondence, PoseSource, Refinement, Registration, Timings};
-use super::settings::RegistrarSettings;
+use super::settings::{MatchSource, PoseEstimator, RegistrarSettings};
 use super::verdict::{Doubt, Support, Verdict};
 use crate::pipeline::{MatchOutput, StageTimings};
-use cofinet::registration::{IcpResult, RansacSettings, icp, kabsch, ransac, weighted_sample_without_replacement};
+use cofinet::registration::{
+    IcpMetric, IcpResult, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
+    weighted_sample_without_replacement,
+};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix4, Matrix6, Point3, Vector6};
 use std::time::Instant;
 
-/// RANSAC's (or Kabsch's) pose on the sampled correspondences, prepared units.
-struct Estimate {
-    transform: Matrix4<f64>,
-    inliers: usize,
-    inlier_rmse: f64,
+/// One set of correspondences (prepared points, paired by index) and where it comes from.
+struct MatchSet {
+    source: PoseSource,
+    src: Vec<[f32; 3]>,
+    tgt: Vec<[f32; 3]>,
+    /// Per correspondence: c_global for learned ones, 1 for geometric ones (Kabsch's weights).
+    weight: Vec<f32>,
 }
 
-/// A pose that may be returned, with what supports it (prepared units).
+/// A pose fitted to one set (prepared units), before refinement.
+struct Estimate {
+    transform: Matrix4<f64>,
+    inlier_rmse: f64,
+    /// The consistency clique it was fitted on (clique estimator).
+    clique: Option<usize>,
+}
+
+/// Source points ICP aligns at most (a regular subsample; the verification uses every point).
+const ICP_POINTS: usize = 6000;
+
+/// A pose that may be returned, refined, with the overlap that verifies it (prepared units).
 struct Candidate {
     transform: Matrix4<f64>,
     refined: Option<IcpResult>,
-    support: Support,
-    /// RMS residual of the supporting correspondences.
     inlier_rmse: f64,
+    clique: Option<usize>,
     source: PoseSource,
+    /// Prepared source points within the ICP distance of the target under `transform`.
+    overlap: usize,
+    /// Correspondences (of all that fed the estimators) within the estimator's inlier distance.
+    agree: usize,
+}
+
+impl Candidate {
+    /// The joint evidence for the pose: its overlap with the target times the correspondences that agree.
+    fn evidence(&self) -> f64 {
+        self.overlap as f64 * self.agree as f64
+    }
 }
 
 impl RegistrarSettings {
-    /// The CPU part after the device: confidence-weighted sampling of N correspondences, the pose and its
-    /// verdict. Errors only for failures that are not about the pair (invalid settings, non-finite values).
+    /// The CPU part after the device: the correspondence sets, a pose from each, refinement, the verified
+    /// choice and its verdict. Errors only for failures that are not about the pair (invalid settings,
+    /// non-finite values).
     pub fn estimate_pose(
         &self,
         prepared: &PreparedPair,
@@ -41,78 +70,152 @@ impl RegistrarSettings {
         let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
         let t = Instant::now();
         let fine = &matches.fine;
-        // Step 1: N correspondences by c_global, then the robust pose.
-        let pick = weighted_sample_without_replacement(&fine.conf, self.samples, self.seed);
-        let cs: Vec<[f32; 3]> = pick.iter().map(|&i| src_pts[fine.src[i]]).collect();
-        let ct: Vec<[f32; 3]> = pick.iter().map(|&i| tgt_pts[fine.tgt[i]]).collect();
-        let estimate = match &self.ransac {
-            Some(r) => ransac(&cs, &ct, &RansacSettings { seed: self.seed, ..r.clone() }).map(|res| Estimate {
-                transform: res.transform,
-                inliers: res.inlier_count,
-                inlier_rmse: res.inlier_rmse,
-            }),
-            None => {
-                let w: Vec<f32> = pick.iter().map(|&i| fine.conf[i]).collect();
-                kabsch(&cs, &ct, Some(&w)).map(|transform| Estimate { transform, inliers: cs.len(), inlier_rmse: 0.0 })
+        // Step 1: the correspondence sets: N learned ones by c_global, the geometric ones, and their union.
+        let mut sets: Vec<MatchSet> = Vec::with_capacity(3);
+        if self.matches != MatchSource::Geometric {
+            let pick = weighted_sample_without_replacement(&fine.conf, self.samples, self.seed);
+            sets.push(MatchSet {
+                source: PoseSource::Learned,
+                src: pick.iter().map(|&i| src_pts[fine.src[i]]).collect(),
+                tgt: pick.iter().map(|&i| tgt_pts[fine.tgt[i]]).collect(),
+                weight: pick.iter().map(|&i| fine.conf[i]).collect(),
+            });
+        }
+        if self.matches != MatchSource::Learned {
+            let g = &prepared.geometric;
+            sets.push(MatchSet {
+                source: PoseSource::Geometric,
+                src: g.iter().map(|m| src_pts[m.src]).collect(),
+                tgt: g.iter().map(|m| tgt_pts[m.tgt]).collect(),
+                weight: vec![1.0; g.len()],
+            });
+        }
+        if sets.len() == 2 && sets.iter().all(|s| !s.src.is_empty()) {
+            let both = MatchSet {
+                source: PoseSource::Both,
+                src: sets.iter().flat_map(|s| s.src.iter().copied()).collect(),
+                tgt: sets.iter().flat_map(|s| s.tgt.iter().copied()).collect(),
+                weight: sets.iter().flat_map(|s| s.weight.iter().copied()).collect(),
+            };
+            sets.push(both);
+        }
+        // Every correspondence once (the union, or the one set), for the support of the chosen pose.
+        let all = sets.last().filter(|s| s.source == PoseSource::Both).or(sets.first());
+        // Step 2: a pose from each set; a set that admits none says why.
+        let mut estimates: Vec<(PoseSource, Estimate)> = Vec::new();
+        let mut doubt: Option<Doubt> = None;
+        for set in &sets {
+            match self.estimate(set) {
+                Ok(e) => estimates.push((set.source, e)),
+                Err(e) => match Doubt::from_estimator(&e) {
+                    Some(d) => doubt = doubt.or(Some(d)),
+                    None => return Err(RegistrarError::Pose(e)),
+                },
             }
-        };
-        let estimate = match estimate {
-            Ok(e) => Ok(e),
-            Err(e) => Err(Doubt::from_estimator(&e).ok_or(e)),
-        };
-        // Step 2: ICP on the prepared clouds from the pose; one that cannot run leaves the pose unrefined.
-        let fraction = |inliers: usize| if cs.is_empty() { 0.0 } else { inliers as f64 / cs.len() as f64 };
-        let matcher = match estimate {
-            Ok(e) => {
-                let refined = self.icp.as_ref().and_then(|s| icp(src_pts, tgt_pts, &e.transform, s).ok());
-                let support = Support {
-                    inliers: e.inliers,
-                    inlier_fraction: fraction(e.inliers),
-                    icp_fitness: refined.as_ref().map(|r| r.fitness),
-                };
-                let transform = refined.as_ref().map_or(e.transform, |r| r.transform);
-                Ok(Candidate { transform, refined, support, inlier_rmse: e.inlier_rmse, source: PoseSource::Matcher })
+        }
+        let t_est = t.elapsed();
+        // A pose another candidate already holds goes (the union often gives the pose of one of its parts).
+        let tolerance = self.estimator.inlier_distance().unwrap_or(self.voxel_size as f64);
+        let mut distinct: Vec<(PoseSource, Estimate)> = Vec::with_capacity(estimates.len());
+        for (source, e) in estimates {
+            if distinct.iter().all(|(_, d)| !same_pose(&d.transform, &e.transform, tolerance)) {
+                distinct.push((source, e));
             }
-            Err(Ok(doubt)) => Err(doubt),
-            Err(Err(e)) => return Err(RegistrarError::Pose(e)),
-        };
-        // Step 3: with a guess, the guess refined by ICP competes with the matcher's pose on overlap.
+        }
+        // Step 3: each candidate (and the guess) refined by ICP on a subsample of the source, then verified on
+        // all of it: its overlap with the target at the ICP distance (the default ICP's when the preset has
+        // none, so that fitness means the same either way) and the correspondences it agrees with.
         let distance = self.refinement_distance();
-        let chosen = match (matcher, prepared.guess) {
-            (m, None) => m,
-            (m, Some(guess)) => {
-                let g = self.refine_guess(src_pts, tgt_pts, &guess, &cs, &ct, fraction);
-                // Both candidates scored against one tree of the target.
-                let tree = ImmutableKdTree::<f32, 3>::new_from_slice(tgt_pts).ok();
-                let score = |t: &Matrix4<f64>| tree.as_ref().map_or(0, |tree| overlap(src_pts, tree, t, distance));
-                match m {
-                    Ok(m) if score(&m.transform) >= score(&g.transform) => Ok(m),
-                    _ => Ok(g),
-                }
-            }
+        let icp_settings = self.icp.clone().unwrap_or_else(|| self.default_icp());
+        let verify_at = icp_settings.max_correspondence_distance;
+        let metric =
+            if self.icp.is_some() || prepared.guess.is_some() { icp_settings.metric } else { IcpMetric::PointToPoint };
+        let target = IcpTarget::new(tgt_pts, metric).map_err(RegistrarError::Pose)?;
+        let t_target = t.elapsed();
+        let step = src_pts.len().div_ceil(ICP_POINTS).max(1);
+        let icp_src: Vec<[f32; 3]> = src_pts.iter().step_by(step).copied().collect();
+        let within = self.estimator.inlier_distance().unwrap_or(distance);
+        let refine = |initial: &Matrix4<f64>, always: bool| -> Option<IcpResult> {
+            (self.icp.is_some() || always).then(|| target.align(&icp_src, initial, &icp_settings).ok()).flatten()
         };
-        let (transform, refinement, verdict, inliers, inlier_rmse, pose_source) = match chosen {
-            Ok(c) => {
+        let verified = |initial: Matrix4<f64>, refined: Option<IcpResult>, e: (f64, Option<usize>), source| {
+            let transform = refined.as_ref().map_or(initial, |r| r.transform);
+            let overlap = target.overlap(src_pts, &transform, verify_at);
+            let agree = all.map_or(0, |s| count_within(&s.src, &s.tgt, &transform, within));
+            Candidate { transform, refined, inlier_rmse: e.0, clique: e.1, source, overlap, agree }
+        };
+        let mut candidates: Vec<Candidate> = distinct
+            .iter()
+            .map(|(source, e)| verified(e.transform, refine(&e.transform, false), (e.inlier_rmse, e.clique), *source))
+            .collect();
+        if let Some(guess) = prepared.guess {
+            // The guess is refined whatever the preset says: it is a prediction, not a fit.
+            candidates.push(verified(guess, refine(&guess, true), (0.0, None), PoseSource::Guess));
+        }
+        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
+            let its: Vec<usize> = candidates.iter().map(|c| c.refined.as_ref().map_or(0, |r| r.iterations)).collect();
+            eprintln!("TIME est {t_est:?} target {t_target:?} icp {:?} iterations {its:?}", t.elapsed());
+        }
+        if std::env::var_os("COFINET_DEBUG_POSE").is_some() {
+            for (k, c) in candidates.iter().enumerate() {
+                let per: Vec<usize> = sets.iter().map(|s| count_within(&s.src, &s.tgt, &c.transform, within)).collect();
+                let t: Vec<f64> = (0..16).map(|k| c.transform[(k / 4, k % 4)]).collect();
+                let lens: Vec<usize> = sets.iter().map(|s| s.src.len()).collect();
+                let rank = 0 * k;
+                eprintln!(
+                    "DBG {{\"source\":\"{:?}\",\"rank\":{rank},\"overlap\":{},\"n_src\":{},\"clique\":{:?},\"inliers\":{:?},\"lens\":{:?},\"scale\":{},\"t\":{:?},\"est\":\"{}\",\"matches\":\"{:?}\"}}",
+                    c.source,
+                    c.overlap,
+                    src_pts.len(),
+                    c.clique.unwrap_or(0),
+                    per,
+                    lens,
+                    prepared.scale,
+                    t,
+                    self.estimator.name(),
+                    self.matches
+                );
+            }
+        }
+        // Step 4: the most joint evidence wins: overlap times agreeing correspondences (ties: the earlier).
+        let chosen = candidates.into_iter().reduce(|a, b| if b.evidence() > a.evidence() { b } else { a });
+        let (transform, refinement, verdict, support, inlier_rmse, pose_source) = match chosen {
+            Some(c) => {
                 let scale = prepared.scale as f64;
+                let fitness = c.overlap as f64 / src_pts.len().max(1) as f64;
                 let refinement = c.refined.as_ref().map(|r| Refinement {
-                    inliers: r.inliers,
-                    fitness: r.fitness,
+                    inliers: c.overlap,
+                    fitness,
                     inlier_rmse: r.inlier_rmse / scale,
                     iterations: r.iterations,
                 });
-                let verdict = self.confidence.judge(&c.support);
-                (c.transform, refinement, verdict, c.support.inliers, c.inlier_rmse, c.source)
+                // `fitness` is the verified overlap whether ICP ran or not: refinement turned off cannot
+                // make a pose confident.
+                let total = all.map_or(0, |s| s.src.len());
+                let support = Support {
+                    inliers: c.agree,
+                    inlier_fraction: if total == 0 { 0.0 } else { c.agree as f64 / total as f64 },
+                    clique: c.clique,
+                    fitness,
+                };
+                (c.transform, refinement, self.confidence.judge(&support), Some(support), c.inlier_rmse, c.source)
             }
-            Err(doubt) => (Matrix4::identity(), None, Verdict::NotConfident(doubt), 0, 0.0, PoseSource::Matcher),
+            None => {
+                let found = sets.iter().map(|s| s.src.len()).max().unwrap_or(0);
+                let d = doubt.unwrap_or(Doubt::TooFewCorrespondences { found, required: 3 });
+                (Matrix4::identity(), None, Verdict::NotConfident(d), None, 0.0, PoseSource::default())
+            }
         };
-        // Step 4: the information matrix of the pose, within the refinement distance.
-        let information = if verdict.doubt().is_some_and(|d| !d.has_pose()) {
-            Matrix6::zeros()
-        } else {
-            information_matrix(src_pts, tgt_pts, &transform, distance, prepared.scale as f64)
+        // Step 5: the information matrix of the pose, within the refinement distance.
+        let information = match support {
+            Some(_) => information_matrix(src_pts, tgt_pts, &transform, distance, prepared.scale as f64),
+            None => Matrix6::zeros(),
         };
+        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
+            eprintln!("TIME total {:?}", t.elapsed());
+        }
         let pose_us = t.elapsed().as_micros() as u64;
-        // Step 5: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
+        // Step 6: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
         let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);
         let correspondences = self.return_correspondences.then(|| {
             (0..fine.len())
@@ -124,80 +227,76 @@ impl RegistrarSettings {
                 .collect()
         });
         let network = StageTimings { pyramid_us: prepared.pyramid_us, ..matches.timings };
-        let total_us = prepared.prepare_us + prepared.pyramid_us + pose_us + network_us(&matches.timings);
+        let total_us =
+            prepared.prepare_us + prepared.pyramid_us + prepared.features_us + pose_us + network_us(&matches.timings);
+        let support = support.unwrap_or(Support { inliers: 0, inlier_fraction: 0.0, clique: None, fitness: 0.0 });
         Ok(Registration {
             transform,
-            inliers,
-            fitness: if cs.is_empty() { 0.0 } else { inliers as f64 / cs.len() as f64 },
+            inliers: support.inliers,
+            fitness: support.inlier_fraction,
             inlier_rmse,
             refinement,
             num_correspondences: fine.len(),
+            geometric_matches: prepared.geometric.len(),
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],
+            support,
             verdict,
             information,
             dropped: prepared.dropped,
             pose_source,
-            timings: Timings { prepare_us: prepared.prepare_us, network, pose_us, total_us },
+            timings: Timings {
+                prepare_us: prepared.prepare_us,
+                features_us: prepared.features_us,
+                network,
+                pose_us,
+                total_us,
+            },
         })
     }
 }
 
 impl RegistrarSettings {
-    /// The distance within which a point pair counts as overlapping: ICP's, else RANSAC's, else the voxel.
+    /// The distance within which a point pair counts as overlapping: ICP's, else the estimator's, else the
+    /// voxel.
     fn refinement_distance(&self) -> f64 {
         self.icp
             .as_ref()
             .map(|s| s.max_correspondence_distance as f64)
-            .or(self.ransac.as_ref().map(|r| r.max_correspondence_distance))
+            .or(self.estimator.inlier_distance())
             .unwrap_or(self.voxel_size as f64)
     }
 
-    /// The guess refined by ICP (the preset's, else the default at the voxel size), supported by the
-    /// sampled correspondences it agrees with.
-    fn refine_guess(
-        &self,
-        src: &[[f32; 3]],
-        tgt: &[[f32; 3]],
-        guess: &Matrix4<f64>,
-        cs: &[[f32; 3]],
-        ct: &[[f32; 3]],
-        fraction: impl Fn(usize) -> f64,
-    ) -> Candidate {
-        let settings = self.icp.clone().unwrap_or_else(|| self.default_icp());
-        let refined = icp(src, tgt, guess, &settings).ok();
-        let transform = refined.as_ref().map_or(*guess, |r| r.transform);
-        let within = self.ransac.as_ref().map_or(self.voxel_size as f64, |r| r.max_correspondence_distance);
-        let residuals: Vec<f64> = cs
-            .iter()
-            .zip(ct)
-            .map(|(s, t)| {
-                let moved = transform.transform_point(&Point3::new(s[0] as f64, s[1] as f64, s[2] as f64));
-                (moved - Point3::new(t[0] as f64, t[1] as f64, t[2] as f64)).norm()
-            })
-            .filter(|d| *d <= within)
-            .collect();
-        let inliers = residuals.len();
-        let inlier_rmse = match inliers {
-            0 => 0.0,
-            n => (residuals.iter().map(|d| d * d).sum::<f64>() / n as f64).sqrt(),
-        };
-        let support =
-            Support { inliers, inlier_fraction: fraction(inliers), icp_fitness: refined.as_ref().map(|r| r.fitness) };
-        Candidate { transform, refined, support, inlier_rmse, source: PoseSource::Guess }
+    /// The estimator's pose on one set. (The clique estimator's alternatives are not candidates: on the pairs
+    /// measured they added no registration the best poses missed, and wrong ones won more often.)
+    fn estimate(&self, set: &MatchSet) -> Result<Estimate, RegistrationError> {
+        match &self.estimator {
+            PoseEstimator::Ransac(r) => ransac(&set.src, &set.tgt, &RansacSettings { seed: self.seed, ..r.clone() })
+                .map(|res| Estimate { transform: res.transform, inlier_rmse: res.inlier_rmse, clique: None }),
+            PoseEstimator::Clique(c) => clique_pose(&set.src, &set.tgt, c).map(|res| Estimate {
+                transform: res.transform,
+                inlier_rmse: res.inlier_rmse,
+                clique: Some(res.clique),
+            }),
+            PoseEstimator::Kabsch => kabsch(&set.src, &set.tgt, Some(&set.weight)).map(|transform| Estimate {
+                transform,
+                inlier_rmse: 0.0,
+                clique: None,
+            }),
+        }
     }
 }
 
-/// Source points (prepared) with a target point within `distance` under `transform`.
-fn overlap(src: &[[f32; 3]], tree: &ImmutableKdTree<f32, 3>, transform: &Matrix4<f64>, distance: f64) -> usize {
-    let r2 = (distance * distance) as f32;
-    src.iter()
-        .filter(|p| {
-            let m = transform.transform_point(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64));
-            let nn = tree.query(&[m.x as f32, m.y as f32, m.z as f32]).nearest_one::<SquaredEuclidean<f32>>().execute();
-            nn.distance <= r2
-        })
-        .count()
+/// Whether two poses move a point at 1 m from the origin less than `tol` apart (rotation and translation).
+fn same_pose(a: &Matrix4<f64>, b: &Matrix4<f64>, tol: f64) -> bool {
+    let d = a - b;
+    d.fixed_view::<3, 3>(0, 0).norm() + d.fixed_view::<3, 1>(0, 3).norm() < tol
+}
+
+/// Correspondences within `distance` of each other under `t`.
+fn count_within(src: &[[f32; 3]], tgt: &[[f32; 3]], t: &Matrix4<f64>, distance: f64) -> usize {
+    let p = |v: &[f32; 3]| Point3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    src.iter().zip(tgt).filter(|(s, q)| (t.transform_point(&p(s)) - p(q)).norm() <= distance).count()
 }
 
 /// Sum over the source points with a target point within `distance` under `transform` (prepared units) of

@@ -1,9 +1,10 @@
 //! Stage 1, on the CPU before the device: the clouds brought to the scale the network knows, checked,
-//! voxelised, capped, and the KPConv pyramid built. The [`PreparedPair`] is a value to keep: the network
-//! and the pose stages take it.
+//! voxelised, capped, the KPConv pyramid built and, when the preset uses them, the geometric (FPFH)
+//! correspondences found. The [`PreparedPair`] is a value to keep: the network and the pose stages take it.
 
 use super::error::RegistrarError;
-use super::settings::{RegistrarSettings, scene_scale};
+use super::settings::{MatchSource, RegistrarSettings, scene_scale};
+use cofinet::features::{FeatureMatch, geometric_correspondences};
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{Pyramid, grid_subsample, voxel};
 use nalgebra::Matrix4;
@@ -36,6 +37,11 @@ pub struct PreparedPair {
     pub dropped: [usize; 2],
     /// An initial estimate of the transform in the prepared units (see [`Self::with_guess`]).
     pub guess: Option<Matrix4<f64>>,
+    /// FPFH correspondences between the kept points (indices into `src` / `tgt`); empty unless the preset's
+    /// matches are geometric or both.
+    pub geometric: Vec<FeatureMatch>,
+    /// Time of the descriptors and their matching.
+    pub features_us: u64,
 }
 
 impl PreparedPair {
@@ -86,8 +92,23 @@ impl RegistrarSettings {
         let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
         let (src_idx, tgt_idx) = (to_input_indices(src_idx, src_map), to_input_indices(tgt_idx, tgt_map));
         let prepare_us = t.elapsed().as_micros() as u64;
+        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
+            eprintln!("TIME prepare {:?} points {} {}", t.elapsed(), src_pts.len(), tgt_pts.len());
+        }
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
+        let pyramid_us = t.elapsed().as_micros() as u64;
+        // Step 3: geometric correspondences, when the preset uses them.
+        let t = Instant::now();
+        let geometric = match self.matches {
+            MatchSource::Learned => Vec::new(),
+            MatchSource::Geometric | MatchSource::Both => {
+                geometric_correspondences(&src_pts, &tgt_pts, &self.geometric)
+            }
+        };
+        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
+            eprintln!("TIME pyramid {pyramid_us} us features {:?} matches {}", t.elapsed(), geometric.len());
+        }
         Ok(PreparedPair {
             src_idx,
             src: src_pts,
@@ -95,10 +116,12 @@ impl RegistrarSettings {
             tgt: tgt_pts,
             pyramid,
             prepare_us,
-            pyramid_us: t.elapsed().as_micros() as u64,
+            pyramid_us,
             scale,
             dropped,
             guess: None,
+            geometric,
+            features_us: t.elapsed().as_micros() as u64,
         })
     }
 }

@@ -1,6 +1,6 @@
 //! What a registration returns: the pose with its support, the verdict, the correspondences and timings.
 
-use super::verdict::Verdict;
+use super::verdict::{Support, Verdict};
 use crate::pipeline::StageTimings;
 use nalgebra::{Matrix4, Matrix6};
 
@@ -20,9 +20,11 @@ pub struct Correspondence {
 pub struct Timings {
     /// Validation, voxelisation and capping.
     pub prepare_us: u64,
+    /// Geometric descriptors and their matching (zero when the preset uses learned matches only).
+    pub features_us: u64,
     /// The network stages.
     pub network: StageTimings,
-    /// Sampling and RANSAC (or Kabsch).
+    /// Sampling, the estimator on each correspondence set, ICP and the verdict.
     pub pose_us: u64,
     /// Everything.
     pub total_us: u64,
@@ -33,9 +35,10 @@ pub struct Timings {
 pub struct Registration {
     /// Maps src into tgt: tgt = T * src.
     pub transform: Matrix4<f64>,
-    /// Inlier correspondences under `transform` (of the sampled ones).
+    /// Correspondences that fed the estimator (sampled learned ones, geometric ones, or both) within its
+    /// inlier distance under `transform`.
     pub inliers: usize,
-    /// Inliers / sampled correspondences.
+    /// `inliers` / those correspondences.
     pub fitness: f64,
     /// RMS residual of the inliers in metres.
     pub inlier_rmse: f64,
@@ -43,10 +46,14 @@ pub struct Registration {
     pub refinement: Option<Refinement>,
     /// All correspondences the network found (before sampling).
     pub num_correspondences: usize,
-    /// The correspondences, when asked for.
+    /// Geometric (FPFH) correspondences found, when the preset uses them.
+    pub geometric_matches: usize,
+    /// The network's correspondences, when asked for.
     pub correspondences: Option<Vec<Correspondence>>,
     /// Points per cloud that entered the network.
     pub points_used: [usize; 2],
+    /// What supports the pose, as the confidence rule saw it.
+    pub support: Support,
     /// Whether to trust the pose, and why not.
     pub verdict: Verdict,
     /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres: the
@@ -62,14 +69,31 @@ pub struct Registration {
     pub timings: Timings,
 }
 
-/// Which candidate pose a registration returns.
+/// Which candidate pose a registration returns: the estimator's on which correspondences, or the guess
+/// (each refined by ICP when it runs; the largest verified overlap wins).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PoseSource {
-    /// The learned matcher's correspondences (RANSAC or Kabsch, then ICP when it runs).
+    /// The network's correspondences.
     #[default]
-    Matcher,
-    /// The caller's initial guess refined by ICP: it fitted the clouds better than the matcher's pose.
+    Learned,
+    /// The geometric (FPFH) correspondences.
+    Geometric,
+    /// The union of both.
+    Both,
+    /// The caller's initial guess refined by ICP.
     Guess,
+}
+
+impl PoseSource {
+    /// `learned`, `geometric`, `both` or `guess`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Learned => "learned",
+            Self::Geometric => "geometric",
+            Self::Both => "both",
+            Self::Guess => "guess",
+        }
+    }
 }
 
 impl Registration {

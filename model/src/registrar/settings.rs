@@ -1,11 +1,77 @@
 //! What shapes a registration: the network's architecture and matcher settings, the input voxel and cap,
-//! RANSAC and ICP, the confidence rule, and the scene-scale rules; one preset per kind of data.
+//! which correspondences feed which pose estimator, ICP, the confidence rule, and the scene-scale rules; one
+//! preset per kind of data.
 
 use super::verdict::ConfidenceRule;
 use crate::config::ModelConfig;
 use crate::pipeline::MatchSettings;
+use cofinet::features::GeometricSettings;
 use cofinet::geometry::PyramidSettings;
-use cofinet::registration::{IcpSettings, RansacSettings};
+use cofinet::registration::{CliqueSettings, IcpSettings, RansacSettings};
+
+/// Which correspondences feed the pose estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MatchSource {
+    /// The network's (c_global-weighted sample of the fine matches): the paper's protocol.
+    #[default]
+    Learned,
+    /// FPFH descriptors of the prepared clouds, mutual nearest neighbours in feature space.
+    Geometric,
+    /// Both: the estimator runs on the learned, the geometric and the union, and the candidates compete.
+    Both,
+}
+
+impl MatchSource {
+    /// Parses `learned`, `geometric` or `both`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "learned" => Some(Self::Learned),
+            "geometric" => Some(Self::Geometric),
+            "both" => Some(Self::Both),
+            _ => None,
+        }
+    }
+
+    /// `learned`, `geometric` or `both`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Learned => "learned",
+            Self::Geometric => "geometric",
+            Self::Both => "both",
+        }
+    }
+}
+
+/// How a pose is fitted to correspondences.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoseEstimator {
+    /// Least squares on all of them, weighted by confidence (no outlier handling).
+    Kabsch,
+    /// RANSAC over samples of three or four.
+    Ransac(RansacSettings),
+    /// Cliques of the pairwise-consistency graph ([`cofinet::registration::clique_pose`]).
+    Clique(CliqueSettings),
+}
+
+impl PoseEstimator {
+    /// The distance within which a correspondence supports a pose (prepared units).
+    pub fn inlier_distance(&self) -> Option<f64> {
+        match self {
+            Self::Kabsch => None,
+            Self::Ransac(r) => Some(r.max_correspondence_distance),
+            Self::Clique(c) => Some(c.noise_bound),
+        }
+    }
+
+    /// `kabsch`, `ransac` or `clique`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Kabsch => "kabsch",
+            Self::Ransac(_) => "ransac",
+            Self::Clique(_) => "clique",
+        }
+    }
+}
 
 /// Everything that shapes a registration, with the paper's defaults per preset.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,10 +86,14 @@ pub struct RegistrarSettings {
     pub voxel_size: f32,
     /// At most this many points per cloud after voxelisation (a seeded random subset beyond).
     pub max_points: usize,
-    /// Correspondences sampled by confidence for RANSAC (the benchmark's N).
+    /// Learned correspondences sampled by c_global for the estimator (the benchmark's N).
     pub samples: usize,
-    /// Robust pose estimation; `None` fits Kabsch/SVD on all correspondences weighted by c_global.
-    pub ransac: Option<RansacSettings>,
+    /// Which correspondences feed the estimator.
+    pub matches: MatchSource,
+    /// The FPFH radii for geometric correspondences (prepared units).
+    pub geometric: GeometricSettings,
+    /// The pose from correspondences.
+    pub estimator: PoseEstimator,
     /// ICP refinement of the pose on the prepared clouds (voxelised, capped; prepared units, so object and
     /// LiDAR scans use the same distances); `None` returns the RANSAC pose as it is.
     pub icp: Option<IcpSettings>,
@@ -68,7 +138,9 @@ impl RegistrarSettings {
             voxel_size: 0.025,
             max_points: 30_000,
             samples: 5000,
-            ransac: Some(RansacSettings::default()),
+            matches: MatchSource::Learned,
+            geometric: GeometricSettings::for_voxel(0.025),
+            estimator: PoseEstimator::Ransac(RansacSettings::default()),
             icp: None,
             confidence: ConfidenceRule::default(),
             drop_invalid: true,
@@ -81,18 +153,13 @@ impl RegistrarSettings {
     }
 
     /// Indoor fragments at 5 cm voxels: the resolution the project's own weights are trained at (a network
-    /// trained on 2 CPU cores); RANSAC threshold two voxels, then point-to-plane ICP within one voxel, the
-    /// spacing of the voxelised clouds (on the 21 pairs of `../shared/data` it cut the mean rotation error of
-    /// the registered indoor pairs from 2.4 to about 1 degree and brought the ETH LiDAR pair from 6 to 0.1
-    /// degrees; two voxels did less on every kind; the reference presets leave it off, as the paper's protocol does).
+    /// trained on 2 CPU cores). Learned and FPFH correspondences both feed the clique estimator (noise bound
+    /// two voxels); each candidate is refined by point-to-plane ICP within one voxel, the spacing of the
+    /// voxelised clouds, and the one with the larger overlap is kept (the reference presets leave ICP off,
+    /// as the paper's protocol does).
     pub fn indoor_light() -> Self {
         let dl = 0.05;
         let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
-        let ransac = RansacSettings {
-            max_correspondence_distance: 2.0 * dl as f64,
-            distance_check: Some(2.0 * dl as f64),
-            ..RansacSettings::default()
-        };
         Self {
             preset: "indoor_light",
             model: ModelConfig { first_subsampling_dl: dl, ..ModelConfig::default() },
@@ -100,7 +167,9 @@ impl RegistrarSettings {
             voxel_size: dl,
             max_points: 10_000,
             samples: 5000,
-            ransac: Some(ransac),
+            matches: MatchSource::Both,
+            geometric: GeometricSettings::for_voxel(dl),
+            estimator: PoseEstimator::Clique(CliqueSettings::with_noise_bound(2.0 * dl as f64)),
             icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
             confidence: ConfidenceRule::INDOOR_LIGHT,
             drop_invalid: true,
@@ -127,7 +196,9 @@ impl RegistrarSettings {
             voxel_size: 0.3,
             max_points: 30_000,
             samples: 5000,
-            ransac: Some(RansacSettings::kitti()),
+            matches: MatchSource::Learned,
+            geometric: GeometricSettings::for_voxel(0.3),
+            estimator: PoseEstimator::Ransac(RansacSettings::kitti()),
             icp: None,
             confidence: ConfidenceRule::default(),
             drop_invalid: true,
@@ -161,6 +232,29 @@ impl RegistrarSettings {
     /// The refinement used when a request asks for ICP and the preset has none: point-to-plane within one voxel.
     pub fn default_icp(&self) -> IcpSettings {
         IcpSettings { max_correspondence_distance: self.voxel_size, ..IcpSettings::default() }
+    }
+
+    /// RANSAC (3-point samples, edge-length and distance checks, early exit) at the preset's inlier distance
+    /// (two voxels where the estimator has none).
+    pub fn ransac_estimator(&self) -> PoseEstimator {
+        let d = self.estimator.inlier_distance().unwrap_or(2.0 * self.voxel_size as f64);
+        match &self.estimator {
+            PoseEstimator::Ransac(r) => PoseEstimator::Ransac(r.clone()),
+            _ => PoseEstimator::Ransac(RansacSettings {
+                max_correspondence_distance: d,
+                distance_check: Some(d),
+                ..RansacSettings::default()
+            }),
+        }
+    }
+
+    /// The clique estimator at the preset's inlier distance (two voxels where the estimator has none).
+    pub fn clique_estimator(&self) -> PoseEstimator {
+        let d = self.estimator.inlier_distance().unwrap_or(2.0 * self.voxel_size as f64);
+        match &self.estimator {
+            PoseEstimator::Clique(c) => PoseEstimator::Clique(c.clone()),
+            _ => PoseEstimator::Clique(CliqueSettings::with_noise_bound(d)),
+        }
     }
 }
 

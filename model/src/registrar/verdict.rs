@@ -4,49 +4,51 @@
 
 use cofinet::registration::RegistrationError;
 
-/// When a pose counts as confident. Every check must hold; the numbers are calibrated on held-in pairs
-/// (`cofinet calibrate`, see `weights/README.md`).
+/// When a pose counts as confident. Every check must hold, whether ICP ran or not; the numbers are
+/// calibrated on held-in pairs (`cofinet calibrate`, see `weights/README.md`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfidenceRule {
-    /// At least this many of the sampled correspondences agree with the pose (RANSAC inliers).
+    /// At least this many of the correspondences that fed the estimator agree with the pose.
     pub min_inliers: usize,
-    /// At least this fraction of the sampled correspondences agree with the pose.
+    /// At least this fraction of them agree with the pose.
     pub min_inlier_fraction: f64,
-    /// When ICP refined the pose: at least this fraction of the prepared source points has a target
-    /// point within the ICP distance (the overlap the pose implies).
-    pub min_icp_fitness: f64,
+    /// At least this fraction of the prepared source points has a target point within the refinement
+    /// distance under the pose (the overlap the pose implies; ICP's fitness when ICP refined it).
+    pub min_fitness: f64,
 }
 
 impl ConfidenceRule {
-    /// The rule of the `indoor_light` preset (the shipped weights, RANSAC then ICP within one voxel),
-    /// chosen by `cofinet calibrate` at precision 0.95 on held-in pairs of the training sources: a pose
-    /// refined by ICP must overlap (fitness 0.15) and have RANSAC support.
-    pub const INDOOR_LIGHT: Self = Self { min_inliers: 20, min_inlier_fraction: 0.0, min_icp_fitness: 0.15 };
+    /// The rule of the `indoor_light` preset (the shipped weights, learned and geometric correspondences,
+    /// cliques, ICP within one voxel), chosen by `cofinet calibrate` on held-in pairs (`weights/README.md`).
+    pub const INDOOR_LIGHT: Self = Self { min_inliers: 20, min_inlier_fraction: 0.0, min_fitness: 0.15 };
 }
 
 impl Default for ConfidenceRule {
     /// The rule of the reference presets (no ICP, so support by correspondences only); not calibrated.
     fn default() -> Self {
-        Self { min_inliers: 20, min_inlier_fraction: 0.05, min_icp_fitness: 0.0 }
+        Self { min_inliers: 20, min_inlier_fraction: 0.05, min_fitness: 0.0 }
     }
 }
 
 /// The support a pose has, as the rule sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Support {
-    /// RANSAC inliers among the sampled correspondences.
+    /// Correspondences that fed the estimator within its inlier distance of the pose.
     pub inliers: usize,
-    /// `inliers` / sampled correspondences.
+    /// `inliers` / those correspondences.
     pub inlier_fraction: f64,
-    /// ICP fitness, when ICP ran.
-    pub icp_fitness: Option<f64>,
+    /// Size of the consistency clique the pose was fitted on (the clique estimator; `None` otherwise).
+    pub clique: Option<usize>,
+    /// Fraction of the prepared source points within the refinement distance of the target under the pose
+    /// (measured whether or not ICP ran).
+    pub fitness: f64,
 }
 
 impl ConfidenceRule {
     /// The verdict on a pose with this support.
     pub fn judge(&self, s: &Support) -> Verdict {
-        let icp_low = s.icp_fitness.is_some_and(|f| f < self.min_icp_fitness);
-        if s.inliers < self.min_inliers || s.inlier_fraction < self.min_inlier_fraction || icp_low {
+        if s.inliers < self.min_inliers || s.inlier_fraction < self.min_inlier_fraction || s.fitness < self.min_fitness
+        {
             Verdict::NotConfident(Doubt::WeakSupport { support: *s, rule: *self })
         } else {
             Verdict::Confident
@@ -64,7 +66,7 @@ pub enum Doubt {
         /// Correspondences the estimator needs.
         required: usize,
     },
-    /// RANSAC found no hypothesis that passed its checks; no pose (the transform is the identity).
+    /// The estimator found no hypothesis that passed its checks; no pose (the transform is the identity).
     NoHypothesis,
     /// The correspondences are degenerate (collinear or coincident); no pose (the transform is the identity).
     Degenerate,
@@ -103,18 +105,14 @@ impl std::fmt::Display for Doubt {
             Doubt::TooFewCorrespondences { found, required } => {
                 write!(f, "not registered: {found} correspondences, a pose needs {required}")
             }
-            Doubt::NoHypothesis => write!(f, "not registered: no RANSAC hypothesis passed its checks"),
+            Doubt::NoHypothesis => write!(f, "not registered: no pose hypothesis passed the estimator's checks"),
             Doubt::Degenerate => write!(f, "not registered: the correspondences are degenerate"),
             Doubt::WeakSupport { support: s, rule: r } => {
                 write!(
                     f,
-                    "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3})",
-                    s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction
-                )?;
-                match s.icp_fitness {
-                    Some(fit) => write!(f, ", ICP fitness {fit:.3} (>= {:.3})", r.min_icp_fitness),
-                    None => Ok(()),
-                }
+                    "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3}), overlap {:.3} (>= {:.3})",
+                    s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction, s.fitness, r.min_fitness
+                )
             }
         }
     }
@@ -148,16 +146,15 @@ impl Verdict {
 mod tests {
     use super::*;
 
-    fn support(inliers: usize, inlier_fraction: f64, icp_fitness: Option<f64>) -> Support {
-        Support { inliers, inlier_fraction, icp_fitness }
+    fn support(inliers: usize, inlier_fraction: f64, fitness: f64) -> Support {
+        Support { inliers, inlier_fraction, clique: None, fitness }
     }
 
     #[test]
     fn every_check_of_the_rule_must_hold() {
-        let rule = ConfidenceRule { min_inliers: 30, min_inlier_fraction: 0.1, min_icp_fitness: 0.2 };
-        assert!(rule.judge(&support(40, 0.2, Some(0.3))).is_confident());
-        assert!(rule.judge(&support(40, 0.2, None)).is_confident(), "no ICP: the ICP check does not apply");
-        for weak in [support(29, 0.2, Some(0.3)), support(40, 0.09, Some(0.3)), support(40, 0.2, Some(0.19))] {
+        let rule = ConfidenceRule { min_inliers: 30, min_inlier_fraction: 0.1, min_fitness: 0.2 };
+        assert!(rule.judge(&support(40, 0.2, 0.3)).is_confident());
+        for weak in [support(29, 0.2, 0.3), support(40, 0.09, 0.3), support(40, 0.2, 0.19)] {
             let v = rule.judge(&weak);
             assert!(!v.is_confident(), "{weak:?}");
             assert!(v.doubt().is_some_and(Doubt::has_pose));
@@ -169,7 +166,7 @@ mod tests {
     fn estimator_failures_that_mean_not_registered_become_doubts() {
         let d = Doubt::from_estimator(&RegistrationError::NoValidHypothesis).expect("doubt");
         assert!(!d.has_pose());
-        assert!(d.to_string().contains("no RANSAC hypothesis"));
+        assert!(d.to_string().contains("no pose hypothesis"));
         assert!(Doubt::from_estimator(&RegistrationError::TooFewCorrespondences { found: 2, required: 3 }).is_some());
         assert!(Doubt::from_estimator(&RegistrationError::NonFinite).is_none(), "a bug, not an answer");
     }

@@ -80,7 +80,8 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
         doubt: None,
         information: Default::default(),
         dropped: [src.1, tgt.1],
-        from_guess: false,
+        pose_source: Default::default(),
+        clique: 0,
         timings: Default::default(),
         correspondences,
     }

@@ -4,8 +4,10 @@
 use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
 use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::registrar::{MatchOutput, PoseSource, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
-use cofinet_protocol::{Correspondence, Preset, RegisterOptions, StageTimings};
+use cofinet_model::registrar::{
+    MatchOutput, MatchSource, PoseSource, PreparedPair, Registrar, RegistrarError, RegistrarSettings,
+};
+use cofinet_protocol::{Correspondence, Estimator, Preset, RegisterOptions, StageTimings};
 use nalgebra::Matrix4;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -101,6 +103,17 @@ impl ModelStages {
         if let Some(n) = options.samples.filter(|n| *n > 0) {
             s.samples = n as usize;
         }
+        match options.matches {
+            cofinet_protocol::MatchSource::Default => {}
+            cofinet_protocol::MatchSource::Learned => s.matches = MatchSource::Learned,
+            cofinet_protocol::MatchSource::Geometric => s.matches = MatchSource::Geometric,
+            cofinet_protocol::MatchSource::Both => s.matches = MatchSource::Both,
+        }
+        match options.estimator {
+            Estimator::Default => {}
+            Estimator::Ransac => s.estimator = s.ransac_estimator(),
+            Estimator::Clique => s.estimator = s.clique_estimator(),
+        }
         match options.icp {
             Some(true) if s.icp.is_none() => s.icp = Some(s.default_icp()),
             Some(false) => s.icp = None,
@@ -134,23 +147,25 @@ impl CpuStages for ModelStages {
             EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id))
         })?;
         let t = std::time::Instant::now();
-        // RANSAC, then ICP when the preset or the request asks for it.
+        // The estimator on each correspondence set, then ICP when the preset or the request asks for it.
         let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
         let transform = reg.transform;
-        let (inliers, fitness, rmse) = match reg.refinement {
-            Some(r) => (r.inliers as u32, r.fitness as f32, r.inlier_rmse as f32),
-            None => (reg.inliers as u32, reg.fitness as f32, reg.inlier_rmse as f32),
-        };
         output.transform = std::array::from_fn(|i| std::array::from_fn(|j| transform[(i, j)]));
-        output.inliers = inliers;
-        output.fitness = fitness;
-        output.inlier_rmse = rmse;
-        output.confidence = reg.fitness as f32;
+        output.inliers = reg.support.inliers as u32;
+        output.fitness = reg.support.fitness as f32;
+        output.inlier_rmse = reg.refinement.map_or(reg.inlier_rmse, |r| r.inlier_rmse) as f32;
+        output.confidence = reg.support.inlier_fraction as f32;
+        output.clique = reg.support.clique.map_or(0, |c| u32::try_from(c).unwrap_or(u32::MAX));
         output.confident = reg.confident();
         output.doubt = reg.verdict.doubt().map(ToString::to_string);
         output.information = std::array::from_fn(|i| std::array::from_fn(|j| reg.information[(i, j)]));
         output.dropped = reg.dropped.map(|n| u32::try_from(n).unwrap_or(u32::MAX));
-        output.from_guess = reg.pose_source == PoseSource::Guess;
+        output.pose_source = match reg.pose_source {
+            PoseSource::Learned => cofinet_protocol::PoseSource::Learned,
+            PoseSource::Geometric => cofinet_protocol::PoseSource::Geometric,
+            PoseSource::Both => cofinet_protocol::PoseSource::Both,
+            PoseSource::Guess => cofinet_protocol::PoseSource::Guess,
+        };
         tracing::debug!(
             job = input.job_id,
             request = input.request_id,
@@ -188,7 +203,7 @@ impl Engine for ModelEngine {
         tracing::debug!(job = input.job_id, request = input.request_id, correspondences = m.fine.len(), "network done");
         let t = &m.timings;
         let timings = StageTimings {
-            pyramid: prepared.prepare_us + prepared.pyramid_us,
+            pyramid: prepared.prepare_us + prepared.pyramid_us + prepared.features_us,
             upload: t.upload_us,
             encoder: t.encoder_us,
             coarse: t.coarse_us,

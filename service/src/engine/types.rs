@@ -1,7 +1,7 @@
 //! What goes into and out of an engine.
 
 use cofinet_model::registrar::{MatchOutput, PreparedPair};
-use cofinet_protocol::{Correspondence, RegisterOptions, StageTimings};
+use cofinet_protocol::{Correspondence, PoseSource, RegisterOptions, StageTimings};
 
 /// One validated registration request: both clouds have >= 3 finite points, are not degenerate and
 /// are within the service's limits.
@@ -55,8 +55,10 @@ pub struct RegisterOutput {
     pub information: [[f64; 6]; 6],
     /// Source and target points dropped for a non-finite coordinate.
     pub dropped: [u32; 2],
-    /// The transform is the request's guess refined by ICP (it fitted better than the matcher's pose).
-    pub from_guess: bool,
+    /// Which candidate the transform is.
+    pub pose_source: PoseSource,
+    /// Size of the consistency clique the pose was fitted on (0: another estimator).
+    pub clique: u32,
     /// Per-stage wall times (the pipeline sets `total`).
     pub timings: StageTimings,
     /// Correspondences, returned when the request asked for them.

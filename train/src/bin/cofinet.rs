@@ -1,9 +1,10 @@
 //! `cofinet train` and `cofinet eval`.
 
 use clap::{Parser, Subcommand};
+use cofinet::eval::PairKind;
 use cofinet_model::CoFiNet;
 use cofinet_model::backend::{BackendError, DeviceChoice, select};
-use cofinet_model::registrar::RegistrarSettings;
+use cofinet_model::registrar::{MatchSource, PoseEstimator, RegistrarSettings};
 use cofinet_train::augment::prepare_pair;
 use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
 use cofinet_train::data::{
@@ -302,6 +303,17 @@ struct EvalArgs {
     /// Score the RANSAC poses unrefined (the paper's protocol), even with a preset that refines.
     #[arg(long)]
     no_icp: bool,
+    /// Which correspondences feed the pose estimator: learned, geometric (FPFH) or both (default: the preset's).
+    #[arg(long, value_parser = ["learned", "geometric", "both"])]
+    matches: Option<String>,
+    /// The pose estimator: ransac or clique (consistency-graph cliques), at the preset's inlier distance
+    /// (default: the preset's).
+    #[arg(long, value_parser = ["ransac", "clique"])]
+    estimator: Option<String>,
+    /// Run every estimator on every correspondence source (RANSAC and cliques on learned, geometric and
+    /// both) on the same network output per pair, and print one table per variant and kind, then per pair.
+    #[arg(long, conflicts_with_all = ["matches", "estimator"])]
+    ablation: bool,
     /// Scale both clouds (and the ground-truth translation) by this factor first, e.g. 15 for the 15 cm
     /// Stanford bunny at room scale.
     #[arg(long, default_value_t = 1.0)]
@@ -490,7 +502,7 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
         })?;
         // The metrics need the correspondences; RANSAC iterations as asked.
         p.return_correspondences = true;
-        if let (Some(n), Some(r)) = (a.ransac_iters, p.ransac.as_mut()) {
+        if let (Some(n), PoseEstimator::Ransac(r)) = (a.ransac_iters, &mut p.estimator) {
             r.max_iterations = n;
         }
         settings = p;
@@ -503,6 +515,14 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     }
     if a.no_icp {
         settings.icp = None;
+    }
+    if let Some(m) = a.matches.as_deref().and_then(MatchSource::from_name) {
+        settings.matches = m;
+    }
+    match a.estimator.as_deref() {
+        Some("ransac") => settings.estimator = settings.ransac_estimator(),
+        Some("clique") => settings.estimator = settings.clique_estimator(),
+        _ => {}
     }
     let (model, mut pairs) = load_inputs(&a.weights, &a.pairs, a.info.as_deref(), &a.kinds, &settings, a.scale)?;
     if let Some(clouds) = &a.clouds {
@@ -522,6 +542,28 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
         }
     }
     let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(pairs.len() as u64) };
+    if a.ablation {
+        let kinds: Vec<PairKind> = match a.info {
+            Some(_) => vec![PairKind::Indoor; pairs.len()],
+            None => {
+                let entries = read_entries(&a.pairs, &a.kinds)?;
+                let kind_of =
+                    |name: &str| entries.iter().find(|e| e.name == name).map(|e| PairKind::from_name(&e.kind));
+                pairs.iter().map(|p| kind_of(&p.name).unwrap_or(PairKind::Indoor)).collect()
+            }
+        };
+        let results = cofinet_train::ablation::run(model, &settings, &pairs, &kinds, |name| {
+            bar.set_message(name.to_owned());
+            bar.inc(1);
+        });
+        bar.finish_and_clear();
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&results).map_err(|e| TrainError::Config(e.to_string()))?);
+        } else {
+            print!("{}", cofinet_train::ablation::format_tables(&results));
+        }
+        return Ok(());
+    }
     let report = run_eval(&a.weights, model, settings, &pairs, |r| {
         bar.set_message(r.name.clone());
         bar.inc(1);
@@ -620,10 +662,10 @@ fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
     print!("{}", format_table(&report));
     let line = |name: &str, s: &cofinet_train::calibrate::Scored| {
         println!(
-            "{name:<9} inliers >= {:<4} fraction >= {:<5} ICP fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
+            "{name:<9} inliers >= {:<4} fraction >= {:<5} fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
             s.min_inliers,
             s.min_inlier_fraction,
-            s.min_icp_fitness,
+            s.min_fitness,
             s.flagged,
             s.right,
             s.registered,

@@ -1,0 +1,117 @@
+//! The clique estimator on synthetic correspondences.
+
+use super::*;
+use crate::geometry::se3::{apply, random_rigid, rotation, rotation_angle_deg, translation};
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// `n` correspondences of which `inliers` map through a random pose with noise of about `noise` metres; the
+/// rest are uniform in a 3 m box.
+fn scene(n: usize, inliers: usize, noise: f32, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let gt = random_rigid(&mut rng, 1.0);
+    let point = |rng: &mut ChaCha8Rng| -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0f32..3.0)) };
+    let (mut src, mut tgt) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        let s = point(&mut rng);
+        let q = if i < inliers {
+            let p = apply(&gt, s);
+            std::array::from_fn(|k| p[k] + rng.random_range(-noise..noise))
+        } else {
+            point(&mut rng)
+        };
+        src.push(s);
+        tgt.push(q);
+    }
+    (src, tgt, gt)
+}
+
+fn errors(t: &Matrix4<f64>, gt: &Matrix4<f64>) -> (f64, f64) {
+    (rotation_angle_deg(&rotation(t), &rotation(gt)), (translation(t) - translation(gt)).norm())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// 95 % outliers: 100 inliers among 2,000 correspondences, any pose.
+    #[test]
+    fn recovers_a_known_pose_with_95_percent_outliers(seed in 0u64..1_000_000) {
+        let (src, tgt, gt) = scene(2000, 100, 0.01, seed);
+        let r = clique_pose(&src, &tgt, &CliqueSettings::with_noise_bound(0.05)).expect("pose");
+        let (rot, t) = errors(&r.transform, &gt);
+        prop_assert!(rot < 1.0 && t < 0.02, "rot {} deg, t {} m", rot, t);
+        // Inliers: the true ones (all within 0.05 m) and at most a few outliers by chance.
+        prop_assert!(r.inliers.iter().filter(|&&i| i < 100).count() >= 95, "{:?}", r.inliers.len());
+        prop_assert!(r.inliers.len() <= 110);
+        prop_assert!(r.clique >= 50, "clique {}", r.clique);
+    }
+}
+
+/// 99 % outliers at 10,000 correspondences, where RANSAC's expected sample count is in the millions.
+#[test]
+fn recovers_a_pose_from_one_percent_inliers() {
+    let (src, tgt, gt) = scene(10_000, 100, 0.01, 7);
+    let r = clique_pose(&src, &tgt, &CliqueSettings::with_noise_bound(0.05)).expect("pose");
+    let (rot, t) = errors(&r.transform, &gt);
+    assert!(rot < 1.0 && t < 0.02, "rot {rot} deg, t {t} m");
+}
+
+/// Collinear correspondences determine no rotation about their line: refused, not a made-up pose.
+#[test]
+fn refuses_a_collinear_set() {
+    let src: Vec<[f32; 3]> = (0..200).map(|i| [i as f32 * 0.01, 0.0, 0.0]).collect();
+    let tgt: Vec<[f32; 3]> = src.iter().map(|p| [p[0] + 0.5, 1.0, 2.0]).collect();
+    assert_eq!(clique_pose(&src, &tgt, &CliqueSettings::default()), Err(RegistrationError::Degenerate));
+}
+
+#[test]
+fn refuses_bad_input() {
+    let (src, tgt, _) = scene(50, 20, 0.01, 1);
+    let s = CliqueSettings::default();
+    assert!(matches!(clique_pose(&src[..2], &tgt[..2], &s), Err(RegistrationError::TooFewCorrespondences { .. })));
+    assert!(matches!(clique_pose(&src, &tgt[..10], &s), Err(RegistrationError::LengthMismatch { .. })));
+    let mut nan = src.clone();
+    nan[3][1] = f32::NAN;
+    assert_eq!(clique_pose(&nan, &tgt, &s), Err(RegistrationError::NonFinite));
+    let bad = CliqueSettings { noise_bound: 0.0, ..s.clone() };
+    assert!(matches!(clique_pose(&src, &tgt, &bad), Err(RegistrationError::InvalidSettings(_))));
+    // No three consistent correspondences: no hypothesis.
+    let scattered: Vec<[f32; 3]> =
+        (0..20).map(|i| [(i * i) as f32, (i * 7 % 5) as f32 * 3.0, i as f32 * 11.0]).collect();
+    let other: Vec<[f32; 3]> = (0..20).map(|i| [i as f32 * 13.0, (i * i * i) as f32, (i % 3) as f32 * 17.0]).collect();
+    let tight = CliqueSettings::with_noise_bound(1e-4);
+    assert_eq!(clique_pose(&scattered, &other, &tight), Err(RegistrationError::NoValidHypothesis));
+}
+
+#[test]
+fn deterministic_and_independent_of_the_thread_count() -> Result<(), Box<dyn std::error::Error>> {
+    let (src, tgt, _) = scene(3000, 200, 0.01, 3);
+    let s = CliqueSettings::with_noise_bound(0.05);
+    let many = clique_pose(&src, &tgt, &s)?;
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?.install(|| clique_pose(&src, &tgt, &s))?;
+    assert_eq!(many, one);
+    assert_eq!(many, clique_pose(&src, &tgt, &s)?);
+    Ok(())
+}
+
+/// The alternatives are distinct poses: two rigid motions in one set (two objects), each found.
+#[test]
+fn alternatives_hold_a_second_motion() {
+    let (mut src, mut tgt, gt) = scene(1000, 300, 0.005, 11);
+    let (s2, t2, gt2) = scene(1000, 150, 0.005, 12);
+    src.extend(&s2[..150]);
+    tgt.extend(&t2[..150]);
+    let r = clique_pose(&src, &tgt, &CliqueSettings { hypotheses: 3, ..CliqueSettings::with_noise_bound(0.03) })
+        .expect("pose");
+    let (rot, t) = errors(&r.transform, &gt);
+    assert!(rot < 1.0 && t < 0.02, "best: rot {rot} deg, t {t} m");
+    assert!(r.alternatives.iter().all(|h| !same_pose(&h.transform, &r.transform, 0.03)), "distinct from the best");
+    assert!(
+        r.alternatives.iter().any(|h| {
+            let (rot, t) = errors(&h.transform, &gt2);
+            rot < 1.0 && t < 0.02
+        }),
+        "the second motion is among the alternatives"
+    );
+}
