@@ -230,3 +230,68 @@ fn an_initial_guess_competes_with_the_matcher_on_overlap() {
     assert_ne!(reg.pose_source, PoseSource::Guess, "RRE {rre} deg, RTE {rte} m");
     assert!(rre < 2.0 && rte < 0.05, "estimated pose off by {rre:.2} deg, {rte:.3} m");
 }
+
+/// Geometric correspondences register a pair the untrained network cannot: with learned matches alone the
+/// pose is wrong; with FPFH matches it is right, and with both the geometric candidate wins on evidence and
+/// says so.
+#[test]
+fn geometric_matches_register_where_the_learned_ones_fail() {
+    use cofinet_model::registrar::{MatchSource, PoseSource};
+    let pair = make_pair(3, &PairSettings::default()).expect("synthetic pair");
+    let untrained = small_registrar();
+    let with = |matches: MatchSource| {
+        let base = untrained.settings().clone();
+        let settings =
+            RegistrarSettings { matches, estimator: base.clique_estimator(), icp: Some(base.default_icp()), ..base };
+        let r = Registrar::from_model(CoFiNet::new(&settings.model, 0, &Device::flex()), settings, &Device::flex());
+        r.register(&pair.src, &pair.tgt).expect("registration")
+    };
+    let learned = with(MatchSource::Learned);
+    let (rre, _) = pose_error(&learned.transform, &pair.gt);
+    assert!(rre > 10.0, "an untrained network should not register this pair ({rre} deg)");
+    assert!(!learned.confident(), "{:?}", learned.verdict);
+    for matches in [MatchSource::Geometric, MatchSource::Both] {
+        let reg = with(matches);
+        let (rre, rte) = pose_error(&reg.transform, &pair.gt);
+        assert!(rre < 2.0 && rte < 0.05, "{matches:?}: {rre} deg, {rte} m");
+        assert_eq!(reg.pose_source, PoseSource::Geometric, "{matches:?}");
+        assert!(reg.geometric_matches > 100 && reg.support.clique.is_some_and(|c| c >= 3), "{:?}", reg.support);
+    }
+}
+
+/// Turning refinement off does not make a pose confident: the overlap the rule checks is measured whether
+/// ICP ran or not (a rule asking for an overlap no pose of this pair reaches flags nothing, ICP or not), and
+/// an untrained network's unrefined RANSAC pose is not confident under the shipped rule.
+#[test]
+fn a_pose_without_icp_is_still_checked_for_overlap() {
+    use cofinet_model::registrar::{ConfidenceRule, MatchSource};
+    let pair = make_pair(8, &PairSettings::default()).expect("synthetic pair");
+    let base = small_registrar().settings().clone();
+    let demanding = ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_clique: 0, min_fitness: 0.99 };
+    for (icp, confidence) in
+        [(None, demanding), (Some(base.default_icp()), demanding), (None, ConfidenceRule::INDOOR_LIGHT)]
+    {
+        let settings = RegistrarSettings {
+            matches: MatchSource::Learned,
+            estimator: base.ransac_estimator(),
+            icp: icp.clone(),
+            confidence,
+            ..base.clone()
+        };
+        let r = Registrar::from_model(CoFiNet::new(&settings.model, 0, &Device::flex()), settings, &Device::flex());
+        let reg = r.register(&pair.src, &pair.tgt).expect("registration");
+        assert_eq!(reg.refinement.is_some(), icp.is_some());
+        // The overlap, measured here from the returned pose, is what the rule saw.
+        let prepared = r.prepare(&pair.src, &pair.tgt).expect("prepare");
+        let moved = cofinet::geometry::se3::apply_all(&reg.transform, &prepared.src);
+        let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(&prepared.tgt).expect("tree");
+        let d2 = (base.voxel_size * base.voxel_size) as f32;
+        let near = moved
+            .iter()
+            .filter(|p| tree.query(p).nearest_one::<kiddo::SquaredEuclidean<f32>>().execute().distance <= d2)
+            .count();
+        let overlap = near as f64 / prepared.src.len() as f64;
+        assert!((reg.support.fitness - overlap).abs() < 0.02, "{} vs {overlap}", reg.support.fitness);
+        assert!(!reg.confident(), "ICP {:?}, {confidence:?}: {:?}", icp.is_some(), reg.support);
+    }
+}

@@ -81,10 +81,6 @@ pub fn run(
     let registrar = Registrar::from_model(model, prepare_with.clone(), &device);
     let mut out = Vec::new();
     for (pair, kind) in pairs.iter().zip(kinds) {
-        if std::env::var_os("COFINET_DEBUG_POSE").is_some() {
-            let g: Vec<f64> = (0..16).map(|k| pair.gt[(k / 4, k % 4)]).collect();
-            eprintln!("PAIR {{\"name\":\"{}\",\"kind\":\"{}\",\"gt\":{g:?}}}", pair.name, kind.name());
-        }
         let failed = |v: &Variant, e: String| AblationResult {
             pair: pair.name.clone(),
             kind: kind.name().into(),

@@ -18,6 +18,8 @@ pub struct Scored {
     pub min_inliers: usize,
     /// Minimum inlier fraction.
     pub min_inlier_fraction: f64,
+    /// Minimum clique size.
+    pub min_clique: usize,
     /// Minimum verified overlap (fitness).
     pub min_fitness: f64,
     /// Pairs the rule flags confident.
@@ -44,6 +46,7 @@ impl Scored {
         ConfidenceRule {
             min_inliers: self.min_inliers,
             min_inlier_fraction: self.min_inlier_fraction,
+            min_clique: self.min_clique,
             min_fitness: self.min_fitness,
         }
     }
@@ -66,6 +69,7 @@ pub fn score(rule: &ConfidenceRule, pairs: &[PairResult]) -> Scored {
     Scored {
         min_inliers: rule.min_inliers,
         min_inlier_fraction: rule.min_inlier_fraction,
+        min_clique: rule.min_clique,
         min_fitness: rule.min_fitness,
         flagged: flags.iter().filter(|f| f.0).count(),
         right: flags.iter().filter(|f| f.0 && f.1).count(),
@@ -76,13 +80,17 @@ pub fn score(rule: &ConfidenceRule, pairs: &[PairResult]) -> Scored {
 /// Every rule of the grid, scored.
 pub fn sweep(pairs: &[PairResult]) -> Vec<Scored> {
     const INLIERS: [usize; 12] = [0, 10, 20, 30, 40, 50, 60, 80, 100, 150, 200, 300];
-    const FRACTIONS: [f64; 9] = [0.0, 0.02, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3, 0.4];
-    const FITNESS: [f64; 11] = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6];
-    let mut out = Vec::with_capacity(INLIERS.len() * FRACTIONS.len() * FITNESS.len());
+    const FRACTIONS: [f64; 10] = [0.0, 0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3];
+    const CLIQUES: [usize; 7] = [0, 5, 10, 15, 20, 25, 30];
+    const FITNESS: [f64; 13] = [0.0, 0.05, 0.1, 0.12, 0.14, 0.16, 0.18, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5];
+    let mut out = Vec::with_capacity(INLIERS.len() * FRACTIONS.len() * CLIQUES.len() * FITNESS.len());
     for min_inliers in INLIERS {
         for min_inlier_fraction in FRACTIONS {
-            for min_fitness in FITNESS {
-                out.push(score(&ConfidenceRule { min_inliers, min_inlier_fraction, min_fitness }, pairs));
+            for min_clique in CLIQUES {
+                for min_fitness in FITNESS {
+                    let rule = ConfidenceRule { min_inliers, min_inlier_fraction, min_clique, min_fitness };
+                    out.push(score(&rule, pairs));
+                }
             }
         }
     }
@@ -90,11 +98,13 @@ pub fn sweep(pairs: &[PairResult]) -> Vec<Scored> {
 }
 
 /// The rule with the highest recall among those with precision >= `precision` (ties: the higher
-/// precision, then the loosest thresholds, so the rule is no stricter than the data asks).
+/// precision, then the strictest thresholds: a threshold these pairs cannot tell apart costs nothing
+/// measured and still guards pairs unlike them).
 pub fn choose(scored: &[Scored], precision: f64) -> Option<Scored> {
-    let key = |s: &Scored| (s.min_inliers, (s.min_inlier_fraction * 1e6) as u64, (s.min_fitness * 1e6) as u64);
+    let key =
+        |s: &Scored| (s.min_inliers, (s.min_inlier_fraction * 1e6) as u64, s.min_clique, (s.min_fitness * 1e6) as u64);
     scored.iter().filter(|s| s.precision() >= precision && s.flagged > 0).copied().max_by(|a, b| {
-        a.recall().total_cmp(&b.recall()).then(a.precision().total_cmp(&b.precision())).then(key(b).cmp(&key(a)))
+        a.recall().total_cmp(&b.recall()).then(a.precision().total_cmp(&b.precision())).then(key(a).cmp(&key(b)))
     })
 }
 
@@ -170,14 +180,18 @@ mod tests {
         let best = choose(&sweep(&pairs), 1.0).expect("a rule");
         assert_eq!((best.right, best.flagged, best.registered), (3, 3, 3));
         assert!(best.min_fitness > 0.2 && best.min_fitness <= 0.3, "{best:?}");
-        // The loosest such rule: no inlier or fraction threshold is needed.
-        assert_eq!((best.min_inliers, best.min_inlier_fraction), (0, 0.0));
+        // The strictest of the rules that do as well: the inlier threshold as high as the right pairs allow.
+        assert_eq!(best.min_inliers, 20, "{best:?}");
         let s = score(&best.rule(), &pairs);
         assert_eq!((s.precision(), s.recall()), (1.0, 1.0));
         // A pair without a pose is never flagged.
         let none = PairResult { error: Some("not registered".into()), ..pair(false, 0, 0.0, 0.0) };
         assert_eq!(
-            score(&ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_fitness: 0.0 }, &[none]).flagged,
+            score(
+                &ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_clique: 0, min_fitness: 0.0 },
+                &[none]
+            )
+            .flagged,
             0
         );
     }

@@ -109,23 +109,47 @@ pub fn fpfh(
 
 /// The three angles `(alpha, phi, theta)` of a pair; `None` when the line between the points is parallel to
 /// the source normal or the points coincide (no frame).
+#[inline]
 fn pair_features(pi: Vector3<f32>, ni: Vector3<f32>, pj: Vector3<f32>, nj: Vector3<f32>) -> Option<[f32; 3]> {
     let d = pj - pi;
-    let len = d.norm();
-    if len <= 0.0 {
+    let len2 = d.dot(&d);
+    if len2 <= 0.0 {
         return None;
     }
-    let d = d / len;
+    let d = d / len2.sqrt();
     // The source is the point whose normal is closer to the line.
     let (u, nt, d) = if ni.dot(&d).abs() >= nj.dot(&d).abs() { (ni, nj, d) } else { (nj, ni, -d) };
     let v = u.cross(&d);
-    let vn = v.norm();
-    if vn < 1e-6 {
+    let vn2 = v.dot(&v);
+    if vn2 < 1e-12 {
         return None;
     }
-    let v = v / vn;
+    let v = v / vn2.sqrt();
     let w = u.cross(&v);
-    Some([v.dot(&nt), u.dot(&d), w.dot(&nt).atan2(u.dot(&nt))])
+    Some([v.dot(&nt), u.dot(&d), atan2(w.dot(&nt), u.dot(&nt))])
+}
+
+/// `atan2(y, x)` within about 1e-5 rad (a minimax polynomial for atan on [0, 1] and the octant
+/// symmetries): the angle only picks one of 11 bins.
+#[inline]
+fn atan2(y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ax >= ay { (ay, ax) } else { (ax, ay) };
+    if den == 0.0 {
+        return 0.0;
+    }
+    let z = num / den;
+    let z2 = z * z;
+    // atan(z) on [0, 1].
+    let mut a = ((((0.0208351 * z2 - 0.085133) * z2 + 0.180141) * z2 - 0.3302995) * z2 + 0.999866) * z;
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    if y < 0.0 { -a } else { a }
 }
 
 /// The bin of `x` in `BINS` equal bins over [lo, hi].
@@ -209,5 +233,17 @@ mod tests {
         // The line along the source normal: no frame.
         assert!(pair_features(Vector3::zeros(), n, Vector3::new(0.0, 0.0, 1.0), n).is_none());
         assert_eq!((bin(-1.0, -1.0, 1.0), bin(1.0, -1.0, 1.0), bin(0.0, -1.0, 1.0)), (0, 10, 5));
+    }
+
+    #[test]
+    fn fast_atan2_is_within_its_bound() {
+        for k in 0..10_000 {
+            let a = k as f32 * 0.000_628_3 - std::f32::consts::PI;
+            for r in [0.01f32, 1.0, 100.0] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                assert!((atan2(y, x) - y.atan2(x)).abs() < 2e-5, "{a} {r}: {} vs {}", atan2(y, x), y.atan2(x));
+            }
+        }
+        assert_eq!(atan2(0.0, 0.0), 0.0);
     }
 }

@@ -61,12 +61,6 @@ pub fn geometric_correspondences(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &Geometr
         let normals = estimate_normals(points, &tree, s.normal_radius, s.normal_max_nn, s.viewpoint);
         fpfh(points, &normals, &tree, s.feature_radius, s.feature_max_nn)
     };
-    let t = std::time::Instant::now();
     let (fs, ft) = rayon::join(|| describe(src), || describe(tgt));
-    let t1 = t.elapsed();
-    let m = mutual_matches(&fs, &ft);
-    if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-        eprintln!("TIME fpfh {t1:?} matching {:?}", t.elapsed() - t1);
-    }
-    m
+    mutual_matches(&fs, &ft)
 }

@@ -3,7 +3,6 @@
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
-use std::num::NonZeroUsize;
 
 /// The unit normal of every point: the eigenvector of the smallest eigenvalue of the covariance of its
 /// neighbours within `radius` (at most `max_nn`, the nearest), turned to face `viewpoint`. A point with fewer
@@ -15,12 +14,23 @@ pub fn estimate_normals(
     max_nn: usize,
     viewpoint: [f32; 3],
 ) -> Vec<[f32; 3]> {
-    let k = NonZeroUsize::new(max_nn.max(3)).unwrap_or(NonZeroUsize::MIN);
     let r2 = radius * radius;
     points
         .par_iter()
         .map(|p| {
-            let nn = tree.query(p).nearest_n::<SquaredEuclidean<f32>>(k).within::<SquaredEuclidean<f32>>(r2).execute();
+            // All within the radius (unsorted: faster), then the nearest `max_nn` of them.
+            let mut nn: Vec<(f32, u32)> = tree
+                .query(p)
+                .within::<SquaredEuclidean<f32>>(r2)
+                .unsorted()
+                .execute()
+                .iter()
+                .map(|h| (h.distance, h.item as u32))
+                .collect();
+            if nn.len() > max_nn.max(3) {
+                nn.select_nth_unstable_by(max_nn.max(3), |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                nn.truncate(max_nn.max(3));
+            }
             if nn.len() < 3 {
                 return [0.0; 3];
             }
@@ -29,9 +39,9 @@ pub fn estimate_normals(
                 let v = points[i as usize];
                 Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)
             };
-            let mean = nn.iter().map(|h| q(h.item)).sum::<Vector3<f64>>() / nn.len() as f64;
+            let mean = nn.iter().map(|h| q(h.1)).sum::<Vector3<f64>>() / nn.len() as f64;
             let cov = nn.iter().fold(Matrix3::zeros(), |c, h| {
-                let d = q(h.item) - mean;
+                let d = q(h.1) - mean;
                 c + d * d.transpose()
             });
             let eig = cov.symmetric_eigen();

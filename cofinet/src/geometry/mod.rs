@@ -7,4 +7,4 @@ pub mod voxel;
 
 pub use neighbors::{Neighbors, SupportIndex, batch_radius_neighbors};
 pub use pyramid::{Level, Pyramid, PyramidSettings};
-pub use voxel::{bounds, grid_subsample, voxel_filter, voxel_filter_indices};
+pub use voxel::{bounds, grid_subsample, grid_subsample_with_first, voxel_filter, voxel_filter_indices};

@@ -78,6 +78,38 @@ pub fn grid_subsample(points: &[[f32; 3]], dl: f32) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// [`grid_subsample`] and [`voxel_filter_indices`] in one pass: the barycentre of every occupied cell and the
+/// index of the first input point in it, cells in the order first met.
+pub fn grid_subsample_with_first(points: &[[f32; 3]], dl: f32) -> (Vec<[f32; 3]>, Vec<usize>) {
+    if points.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let keys = cell_keys(points, dl);
+    let mut slot_of: HashMap<u64, usize> = HashMap::with_capacity(points.len() / 4 + 1);
+    let (mut sums, mut counts, mut first): (Vec<[f32; 3]>, Vec<u32>, Vec<usize>) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, (p, k)) in points.iter().zip(&keys).enumerate() {
+        let slot = *slot_of.entry(*k).or_insert_with(|| {
+            sums.push([0.0; 3]);
+            counts.push(0);
+            first.push(i);
+            sums.len() - 1
+        });
+        for a in 0..3 {
+            sums[slot][a] += p[a];
+        }
+        counts[slot] += 1;
+    }
+    let centres = sums
+        .iter()
+        .zip(&counts)
+        .map(|(s, &c)| {
+            let w = (1.0f64 / c as f64) as f32;
+            s.map(|v| v * w)
+        })
+        .collect();
+    (centres, first)
+}
+
 /// One-point-per-cell voxel filter with cell size `voxel` (metres): keeps, for every occupied cell, the first
 /// input point that falls in it, so output points are real measurements. Returns the kept indices in input
 /// order.
@@ -98,6 +130,15 @@ pub fn voxel_filter(points: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_pass_equals_the_two() {
+        let pts: Vec<[f32; 3]> =
+            (0..2000).map(|i| [(i as f32 * 0.37).sin(), (i as f32 * 0.13).cos(), (i % 17) as f32 * 0.05]).collect();
+        let (centres, first) = grid_subsample_with_first(&pts, 0.1);
+        assert_eq!(centres, grid_subsample(&pts, 0.1));
+        assert_eq!(first, voxel_filter_indices(&pts, 0.1));
+    }
 
     #[test]
     fn barycentre_of_each_cell() {

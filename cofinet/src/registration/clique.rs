@@ -132,17 +132,14 @@ pub fn clique_pose(
         return Err(RegistrationError::NonFinite);
     }
     let n = src.len();
-    let t0 = std::time::Instant::now();
     // Step 1: the graph and every node's degree.
     let graph = ConsistencyGraph::new(src, tgt, s.pair_bound as f32);
     let degree: Vec<usize> = (0..n).into_par_iter().map(|i| graph.degree(i)).collect();
     let edges = degree.iter().sum::<usize>() / 2;
-    let t_graph = t0.elapsed();
     // Step 2: seeds. Every node's triangles estimated from a sample of its neighbours over a sample of the
     // columns, the `candidates` with the most estimated again on all columns, and ranked. (Degree alone does
     // not rank inliers first: an inlier whose target lies where few outliers do has few chance edges.)
     let approx = graph.sampled_triangles(SAMPLED_NEIGHBOURS, &degree);
-    let t_approx = t0.elapsed();
     let mut ranked: Vec<usize> = (0..n).filter(|&i| degree[i] >= 2).collect();
     ranked.sort_by(|&a, &b| approx[b].total_cmp(&approx[a]).then(a.cmp(&b)));
     let rest = ranked.split_off(s.candidates.min(ranked.len()));
@@ -151,7 +148,6 @@ pub fn clique_pose(
     seeds.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     // Past the candidates, the first estimate's order (seeds of other motions, once the leaders are covered).
     seeds.extend(rest.into_iter().map(|i| (i, approx[i])));
-    let t_seeds = t0.elapsed();
     // Step 3: a greedy maximal clique from each seed; step 4: its fit, scored over all correspondences. A
     // seed that is an inlier of an earlier hypothesis would fit the same pose again: skipped, so that the
     // seeds reach other motions (batches of seeds run in parallel; the order is fixed, so is the result).
@@ -183,13 +179,6 @@ pub fn clique_pose(
             }
         }
         fitted.extend(results);
-    }
-    if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-        eprintln!(
-            "CLIQUE n {n} edges {edges} graph {t_graph:?} approx {t_approx:?} seeds {t_seeds:?} fitted {} at {:?}",
-            fitted.len(),
-            t0.elapsed()
-        );
     }
     let mut hypotheses: Vec<Hypothesis> = Vec::with_capacity(fitted.len());
     let mut degenerate = false;

@@ -101,10 +101,18 @@ impl RegistrarSettings {
         }
         // Every correspondence once (the union, or the one set), for the support of the chosen pose.
         let all = sets.last().filter(|s| s.source == PoseSource::Both).or(sets.first());
-        // Step 2: a pose from each set; a set that admits none says why.
+        // Step 2: a pose from each set; a set that admits none says why. When the learned and the geometric
+        // poses agree, the union would give that pose again: it is not estimated.
+        let tolerance = self.estimator.inlier_distance().unwrap_or(self.voxel_size as f64);
         let mut estimates: Vec<(PoseSource, Estimate)> = Vec::new();
         let mut doubt: Option<Doubt> = None;
         for set in &sets {
+            let agreed = |e: &[(PoseSource, Estimate)]| {
+                e.len() == 2 && same_pose(&e[0].1.transform, &e[1].1.transform, tolerance)
+            };
+            if set.source == PoseSource::Both && agreed(&estimates) {
+                continue;
+            }
             match self.estimate(set) {
                 Ok(e) => estimates.push((set.source, e)),
                 Err(e) => match Doubt::from_estimator(&e) {
@@ -113,9 +121,7 @@ impl RegistrarSettings {
                 },
             }
         }
-        let t_est = t.elapsed();
         // A pose another candidate already holds goes (the union often gives the pose of one of its parts).
-        let tolerance = self.estimator.inlier_distance().unwrap_or(self.voxel_size as f64);
         let mut distinct: Vec<(PoseSource, Estimate)> = Vec::with_capacity(estimates.len());
         for (source, e) in estimates {
             if distinct.iter().all(|(_, d)| !same_pose(&d.transform, &e.transform, tolerance)) {
@@ -131,7 +137,6 @@ impl RegistrarSettings {
         let metric =
             if self.icp.is_some() || prepared.guess.is_some() { icp_settings.metric } else { IcpMetric::PointToPoint };
         let target = IcpTarget::new(tgt_pts, metric).map_err(RegistrarError::Pose)?;
-        let t_target = t.elapsed();
         let step = src_pts.len().div_ceil(ICP_POINTS).max(1);
         let icp_src: Vec<[f32; 3]> = src_pts.iter().step_by(step).copied().collect();
         let within = self.estimator.inlier_distance().unwrap_or(distance);
@@ -151,31 +156,6 @@ impl RegistrarSettings {
         if let Some(guess) = prepared.guess {
             // The guess is refined whatever the preset says: it is a prediction, not a fit.
             candidates.push(verified(guess, refine(&guess, true), (0.0, None), PoseSource::Guess));
-        }
-        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-            let its: Vec<usize> = candidates.iter().map(|c| c.refined.as_ref().map_or(0, |r| r.iterations)).collect();
-            eprintln!("TIME est {t_est:?} target {t_target:?} icp {:?} iterations {its:?}", t.elapsed());
-        }
-        if std::env::var_os("COFINET_DEBUG_POSE").is_some() {
-            for (k, c) in candidates.iter().enumerate() {
-                let per: Vec<usize> = sets.iter().map(|s| count_within(&s.src, &s.tgt, &c.transform, within)).collect();
-                let t: Vec<f64> = (0..16).map(|k| c.transform[(k / 4, k % 4)]).collect();
-                let lens: Vec<usize> = sets.iter().map(|s| s.src.len()).collect();
-                let rank = 0 * k;
-                eprintln!(
-                    "DBG {{\"source\":\"{:?}\",\"rank\":{rank},\"overlap\":{},\"n_src\":{},\"clique\":{:?},\"inliers\":{:?},\"lens\":{:?},\"scale\":{},\"t\":{:?},\"est\":\"{}\",\"matches\":\"{:?}\"}}",
-                    c.source,
-                    c.overlap,
-                    src_pts.len(),
-                    c.clique.unwrap_or(0),
-                    per,
-                    lens,
-                    prepared.scale,
-                    t,
-                    self.estimator.name(),
-                    self.matches
-                );
-            }
         }
         // Step 4: the most joint evidence wins: overlap times agreeing correspondences (ties: the earlier).
         let chosen = candidates.into_iter().reduce(|a, b| if b.evidence() > a.evidence() { b } else { a });
@@ -211,9 +191,6 @@ impl RegistrarSettings {
             Some(_) => information_matrix(src_pts, tgt_pts, &transform, distance, prepared.scale as f64),
             None => Matrix6::zeros(),
         };
-        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-            eprintln!("TIME total {:?}", t.elapsed());
-        }
         let pose_us = t.elapsed().as_micros() as u64;
         // Step 6: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
         let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);

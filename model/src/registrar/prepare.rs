@@ -6,7 +6,7 @@ use super::error::RegistrarError;
 use super::settings::{MatchSource, RegistrarSettings, scene_scale};
 use cofinet::features::{FeatureMatch, geometric_correspondences};
 use cofinet::geometry::se3::{scale_points, scale_translation};
-use cofinet::geometry::{Pyramid, grid_subsample, voxel};
+use cofinet::geometry::{Pyramid, grid_subsample_with_first, voxel};
 use nalgebra::Matrix4;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -92,9 +92,6 @@ impl RegistrarSettings {
         let (tgt_idx, tgt_pts) = prepare("tgt", &tgt, tgt_diag * scale, self, self.seed.wrapping_add(1))?;
         let (src_idx, tgt_idx) = (to_input_indices(src_idx, src_map), to_input_indices(tgt_idx, tgt_map));
         let prepare_us = t.elapsed().as_micros() as u64;
-        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-            eprintln!("TIME prepare {:?} points {} {}", t.elapsed(), src_pts.len(), tgt_pts.len());
-        }
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
         let pyramid_us = t.elapsed().as_micros() as u64;
@@ -106,9 +103,6 @@ impl RegistrarSettings {
                 geometric_correspondences(&src_pts, &tgt_pts, &self.geometric)
             }
         };
-        if std::env::var_os("COFINET_DEBUG_TIME").is_some() {
-            eprintln!("TIME pyramid {pyramid_us} us features {:?} matches {}", t.elapsed(), geometric.len());
-        }
         Ok(PreparedPair {
             src_idx,
             src: src_pts,
@@ -154,29 +148,6 @@ fn to_input_indices(idx: Vec<usize>, map: Option<Vec<usize>>) -> Vec<usize> {
     }
 }
 
-/// Median distance to the nearest other point over a deterministic subset of up to 2000 points.
-fn median_spacing(points: &[[f32; 3]]) -> f32 {
-    let Ok(tree) = kiddo_tree(points) else { return 0.0 };
-    let step = (points.len() / 2000).max(1);
-    let mut d: Vec<f32> = points
-        .iter()
-        .step_by(step)
-        .map(|p| {
-            let nn = tree
-                .query(p)
-                .nearest_n::<kiddo::SquaredEuclidean<f32>>(std::num::NonZero::<usize>::MIN.saturating_add(1))
-                .execute();
-            nn.get(1).map(|h| h.distance.sqrt()).unwrap_or(0.0)
-        })
-        .collect();
-    d.sort_by(f32::total_cmp);
-    d.get(d.len() / 2).copied().unwrap_or(0.0)
-}
-
-fn kiddo_tree(points: &[[f32; 3]]) -> Result<kiddo::ImmutableKdTree<f32, 3>, String> {
-    kiddo::ImmutableKdTree::new_from_slice(points).map_err(|e| format!("{e:?}"))
-}
-
 /// Checks a cloud of finite points, voxelises it when denser than the preset's voxel and caps it. Returns the kept points and,
 /// for each, its index in the input (for voxelised clouds: the first input point of its cell).
 fn prepare(
@@ -207,14 +178,11 @@ fn prepare(
             s.preset
         ));
     }
-    // Step 3: voxelise clouds denser than the voxel (pre-voxelised fragments pass through unchanged).
-    let (mut idx, mut pts): (Vec<usize>, Vec<[f32; 3]>) = if median_spacing(points) < 0.7 * v {
-        let kept = grid_subsample(points, v);
-        let first = cofinet::geometry::voxel_filter_indices(points, v);
-        (first, kept)
-    } else {
-        ((0..points.len()).collect(), points.to_vec())
-    };
+    // Step 3: voxelise clouds denser than the voxel: those whose grid keeps at most half the points (a
+    // surface sampled about 0.7 voxels apart or closer); pre-voxelised fragments pass through unchanged.
+    let (kept, first) = grid_subsample_with_first(points, v);
+    let (mut idx, mut pts): (Vec<usize>, Vec<[f32; 3]>) =
+        if 2 * kept.len() <= points.len() { (first, kept) } else { ((0..points.len()).collect(), points.to_vec()) };
     // Step 4: deterministic cap.
     if pts.len() > s.max_points {
         let mut order: Vec<usize> = (0..pts.len()).collect();

@@ -170,7 +170,12 @@ impl RegistrarSettings {
             matches: MatchSource::Both,
             geometric: GeometricSettings::for_voxel(dl),
             estimator: PoseEstimator::Clique(CliqueSettings::with_noise_bound(2.0 * dl as f64)),
-            icp: Some(IcpSettings { max_correspondence_distance: dl, ..IcpSettings::default() }),
+            icp: Some(IcpSettings {
+                max_correspondence_distance: dl,
+                max_iterations: 20,
+                tolerance: 1e-4,
+                ..IcpSettings::default()
+            }),
             confidence: ConfidenceRule::INDOOR_LIGHT,
             drop_invalid: true,
             return_correspondences: false,

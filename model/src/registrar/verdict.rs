@@ -12,6 +12,9 @@ pub struct ConfidenceRule {
     pub min_inliers: usize,
     /// At least this fraction of them agree with the pose.
     pub min_inlier_fraction: f64,
+    /// With the clique estimator: the pose was fitted on a consistency clique of at least this many
+    /// correspondences (other estimators report none, and the check does not apply to them).
+    pub min_clique: usize,
     /// At least this fraction of the prepared source points has a target point within the refinement
     /// distance under the pose (the overlap the pose implies; ICP's fitness when ICP refined it).
     pub min_fitness: f64,
@@ -20,13 +23,14 @@ pub struct ConfidenceRule {
 impl ConfidenceRule {
     /// The rule of the `indoor_light` preset (the shipped weights, learned and geometric correspondences,
     /// cliques, ICP within one voxel), chosen by `cofinet calibrate` on held-in pairs (`weights/README.md`).
-    pub const INDOOR_LIGHT: Self = Self { min_inliers: 20, min_inlier_fraction: 0.0, min_fitness: 0.15 };
+    pub const INDOOR_LIGHT: Self =
+        Self { min_inliers: 30, min_inlier_fraction: 0.01, min_clique: 20, min_fitness: 0.14 };
 }
 
 impl Default for ConfidenceRule {
     /// The rule of the reference presets (no ICP, so support by correspondences only); not calibrated.
     fn default() -> Self {
-        Self { min_inliers: 20, min_inlier_fraction: 0.05, min_fitness: 0.0 }
+        Self { min_inliers: 20, min_inlier_fraction: 0.05, min_clique: 0, min_fitness: 0.0 }
     }
 }
 
@@ -47,7 +51,11 @@ pub struct Support {
 impl ConfidenceRule {
     /// The verdict on a pose with this support.
     pub fn judge(&self, s: &Support) -> Verdict {
-        if s.inliers < self.min_inliers || s.inlier_fraction < self.min_inlier_fraction || s.fitness < self.min_fitness
+        let small_clique = s.clique.is_some_and(|c| c < self.min_clique);
+        if s.inliers < self.min_inliers
+            || s.inlier_fraction < self.min_inlier_fraction
+            || small_clique
+            || s.fitness < self.min_fitness
         {
             Verdict::NotConfident(Doubt::WeakSupport { support: *s, rule: *self })
         } else {
@@ -112,7 +120,11 @@ impl std::fmt::Display for Doubt {
                     f,
                     "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3}), overlap {:.3} (>= {:.3})",
                     s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction, s.fitness, r.min_fitness
-                )
+                )?;
+                match s.clique {
+                    Some(c) => write!(f, ", clique {c} (>= {})", r.min_clique),
+                    None => Ok(()),
+                }
             }
         }
     }
@@ -152,9 +164,11 @@ mod tests {
 
     #[test]
     fn every_check_of_the_rule_must_hold() {
-        let rule = ConfidenceRule { min_inliers: 30, min_inlier_fraction: 0.1, min_fitness: 0.2 };
-        assert!(rule.judge(&support(40, 0.2, 0.3)).is_confident());
-        for weak in [support(29, 0.2, 0.3), support(40, 0.09, 0.3), support(40, 0.2, 0.19)] {
+        let rule = ConfidenceRule { min_inliers: 30, min_inlier_fraction: 0.1, min_clique: 12, min_fitness: 0.2 };
+        assert!(rule.judge(&support(40, 0.2, 0.3)).is_confident(), "no clique: the clique check does not apply");
+        let clique = |c: usize| Support { clique: Some(c), ..support(40, 0.2, 0.3) };
+        assert!(rule.judge(&clique(12)).is_confident());
+        for weak in [support(29, 0.2, 0.3), support(40, 0.09, 0.3), support(40, 0.2, 0.19), clique(11)] {
             let v = rule.judge(&weak);
             assert!(!v.is_confident(), "{weak:?}");
             assert!(v.doubt().is_some_and(Doubt::has_pose));

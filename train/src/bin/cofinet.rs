@@ -662,9 +662,10 @@ fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
     print!("{}", format_table(&report));
     let line = |name: &str, s: &cofinet_train::calibrate::Scored| {
         println!(
-            "{name:<9} inliers >= {:<4} fraction >= {:<5} fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
+            "{name:<9} inliers >= {:<4} fraction >= {:<5} clique >= {:<3} fitness >= {:<5}  flagged {:>3}, right {:>3}, registered {:>3}  precision {:.3} recall {:.3}",
             s.min_inliers,
             s.min_inlier_fraction,
+            s.min_clique,
             s.min_fitness,
             s.flagged,
             s.right,

@@ -115,3 +115,18 @@ fn alternatives_hold_a_second_motion() {
         "the second motion is among the alternatives"
     );
 }
+
+/// The pruning is what finds the pose: with a pair bound that keeps every edge (no correspondence pruned),
+/// the scene of the 95 % outlier test is not recovered.
+#[test]
+fn without_pruning_the_outliers_win() {
+    let (src, tgt, gt) = scene(2000, 100, 0.01, 5);
+    let pruned = clique_pose(&src, &tgt, &CliqueSettings::with_noise_bound(0.05)).expect("pose");
+    let (rot, t) = errors(&pruned.transform, &gt);
+    assert!(rot < 1.0 && t < 0.02, "pruned: rot {rot} deg, t {t} m");
+    let everything = CliqueSettings { pair_bound: 1e9, ..CliqueSettings::with_noise_bound(0.05) };
+    let unpruned = clique_pose(&src, &tgt, &everything).expect("pose");
+    assert_eq!(unpruned.clique, 2000, "every correspondence in one clique");
+    let (rot, t) = errors(&unpruned.transform, &gt);
+    assert!(rot > 10.0 || t > 0.3, "unpruned: rot {rot} deg, t {t} m");
+}
