@@ -12,6 +12,7 @@ mod network;
 mod peers;
 mod plot;
 mod producer;
+mod python;
 mod report;
 mod serve;
 mod stages;

@@ -147,18 +147,6 @@ fn peers_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
     Ok(python)
 }
 
-/// The versions of the peers, as the Python reports them.
-fn peer_versions(python: &Path) -> String {
-    let script = "import sys, open3d, kiss_matcher; print(f'Python {sys.version.split()[0]}, Open3D {open3d.__version__}, kiss-matcher {kiss_matcher.__version__}')";
-    Command::new(python)
-        .args(["-c", script])
-        .output()
-        .ok()
-        .and_then(|o| String::from_utf8(o.stdout).ok())
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_else(|| "unknown versions".into())
-}
-
 /// The Python peers' process, kept for the whole run (one import).
 struct Peers {
     child: std::process::Child,
@@ -246,7 +234,7 @@ fn ablation_variants() -> Vec<(String, RegisterOptions)> {
 pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, BenchError> {
     let entries = read_pairs(dir)?;
     let python = peers_python(python)?;
-    let versions = peer_versions(&python);
+    let versions = crate::python::versions(&python, &[("open3d", "Open3D"), ("kiss_matcher", "kiss-matcher")]);
     let mut peers = Peers::start(&python)?;
     let ns = Namespace::new("peers");
     let args: Vec<String> = ["--engine", "model", "--idle-timeout", "900"].map(String::from).to_vec();

@@ -404,10 +404,10 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
         facts: vec![
             ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
             ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
-            ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, check_cloud on the points in shared memory (no copy), the 3-thread pipeline (prepare, engine, finish) reading them there, its waker, the response loan, the reply event".into()),
+            ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, the 3-thread pipeline (prepare: one copy out of shared memory through the kernel and check_cloud on it; engine; finish), its waker, the response loan, the reply event".into()),
             ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
             ("Python side".into(), match python {
-                Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", p.display()),
+                Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", crate::python::versions(p, &[("numpy", "numpy")])),
                 None => "not run (--python PYTHON adds it)".into(),
             }),
             ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),

@@ -191,7 +191,8 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
     };
     match &args.command {
         Cmd::Status { json } => {
-            let mut client = Client::connect(options).map_err(|e| Failure::from(("connecting", e)))?;
+            // A probe: no register slot, so it answers however many producers are connected.
+            let mut client = Client::probe(options).map_err(|e| Failure::from(("connecting", e)))?;
             let s = client.status().map_err(|e| Failure::from(("status", e)))?;
             if *json {
                 println!("{}", status_json(&s, client.names().register.as_str()));
@@ -500,6 +501,7 @@ fn registration_json(r: &Registration) -> Value {
         "inlier_rmse": r.inlier_rmse,
         "confidence": r.confidence,
         "confident": r.confident,
+        "late": r.late,
         "doubt": r.doubt,
         "information": r.information,
         "dropped": { "src": r.dropped[0], "tgt": r.dropped[1] },

@@ -1,6 +1,6 @@
 //! The client.
 
-use crate::connection::Connection;
+use crate::connection::{Connection, Ports};
 use crate::error::ipc;
 use crate::{ClientError, ClientOptions, PointWriter, Registration, ServiceStatus};
 use cofinet_protocol::{
@@ -46,8 +46,18 @@ impl Client {
     /// Connects; [`ClientError::NotRunning`] when no service serves the prefix.
     pub fn connect(options: ClientOptions) -> Result<Self, ClientError> {
         let names = ServiceNames::resolve(options.prefix.as_deref());
-        let conn = Connection::open(&names, &options)?;
+        let conn = Connection::open(&names, &options, Ports::Register)?;
         // Request ids: unique per process and client, readable in the service's logs.
+        let next_request_id = (u64::from(std::process::id()) << 32) | u64::from(rand_start());
+        Ok(Self { names, options, conn: Some(conn), next_request_id, last_round_trip: None })
+    }
+
+    /// A client for status queries alone ([`Client::status`]): it holds none of the service's
+    /// `max_clients` register slots, so a health probe answers however many producers are connected. A
+    /// registration through it first reconnects with every port.
+    pub fn probe(options: ClientOptions) -> Result<Self, ClientError> {
+        let names = ServiceNames::resolve(options.prefix.as_deref());
+        let conn = Connection::open(&names, &options, Ports::StatusOnly)?;
         let next_request_id = (u64::from(std::process::id()) << 32) | u64::from(rand_start());
         Ok(Self { names, options, conn: Some(conn), next_request_id, last_round_trip: None })
     }
@@ -83,7 +93,7 @@ impl Client {
         let header = self.header(n_src, n_tgt, options)?;
         let conn = self.connection()?;
         let floats = n_src.saturating_add(n_tgt).saturating_mul(FLOATS_PER_POINT);
-        let mut request = conn.register.loan_slice_uninit(floats).map_err(ipc("loaning the request"))?;
+        let mut request = conn.register()?.loan_slice_uninit(floats).map_err(ipc("loaning the request"))?;
         *request.user_header_mut() = header;
         let mut writer = PointWriter::new(request.payload_mut());
         fill(&mut writer);
@@ -137,7 +147,7 @@ impl Client {
         let header = self.header(n_src, n_tgt, options)?;
         let conn = self.connection()?;
         let mut request =
-            conn.register.loan_slice((n_src + n_tgt) * FLOATS_PER_POINT).map_err(ipc("loaning the request"))?;
+            conn.register()?.loan_slice((n_src + n_tgt) * FLOATS_PER_POINT).map_err(ipc("loaning the request"))?;
         *request.user_header_mut() = header;
         let (points, _) = request.payload_mut().as_chunks_mut::<FLOATS_PER_POINT>();
         let (src, tgt) = points.split_at_mut(n_src);
@@ -159,7 +169,7 @@ impl Client {
         let timeout = self.options.timeout;
         let service = self.names.status.clone();
         let sent = {
-            let conn = self.connection()?;
+            let conn = self.any_connection()?;
             conn.status.send_copy(StatusRequest::new(conn.reply_to())).inspect(|_| {
                 let _ = conn.wake.notify();
             })
@@ -200,7 +210,7 @@ impl Client {
         coordinate: impl FnMut(usize) -> f32,
     ) -> Result<Registration, ClientError> {
         let conn = self.connection()?;
-        let mut request = conn.register.loan_slice_uninit(len).map_err(ipc("loaning the request"))?;
+        let mut request = conn.register()?.loan_slice_uninit(len).map_err(ipc("loaning the request"))?;
         *request.user_header_mut() = header;
         let request = request.write_from_fn(coordinate);
         let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
@@ -239,6 +249,13 @@ impl Client {
             // Read before the receive, as in `status`: no answer can slip in between the two.
             let connected = pending.is_connected();
             match pending.receive() {
+                // An answer meant for an earlier client of this port's slot (one that left with a
+                // request in flight): not ours, dropped; ours follows on the same channel.
+                Ok(Some(r))
+                    if r.user_header().version == PROTOCOL_VERSION && r.user_header().request_id != request_id =>
+                {
+                    continue;
+                }
                 Ok(Some(r)) => {
                     self.last_round_trip = Some(sent.elapsed());
                     return decode(request_id, r.user_header(), r.payload());
@@ -272,9 +289,19 @@ impl Client {
         true
     }
 
-    fn connection(&mut self) -> Result<&Connection, ClientError> {
+    /// The connection as it is, or a status-only one when there is none.
+    fn any_connection(&mut self) -> Result<&Connection, ClientError> {
         if self.conn.is_none() {
-            self.conn = Some(Connection::open(&self.names, &self.options)?);
+            self.conn = Some(Connection::open(&self.names, &self.options, Ports::StatusOnly)?);
+        }
+        self.conn.as_ref().ok_or_else(|| ClientError::NotRunning { service: self.names.register.clone() })
+    }
+
+    /// The connection, opened with every port when there is none or only a status one.
+    fn connection(&mut self) -> Result<&Connection, ClientError> {
+        if self.conn.as_ref().is_none_or(|c| c.register.is_none()) {
+            self.conn = None;
+            self.conn = Some(Connection::open(&self.names, &self.options, Ports::Register)?);
         }
         self.conn.as_ref().ok_or_else(|| ClientError::NotRunning { service: self.names.register.clone() })
     }

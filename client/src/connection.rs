@@ -15,9 +15,20 @@ use iceoryx2::service::port_factory::client::ClientCreateError;
 pub(crate) type RegClient = IoxClient<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
 pub(crate) type StatusClient = IoxClient<ipc::Service, StatusRequest, (), StatusReport, ()>;
 
+/// Which ports a connection opens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Ports {
+    /// Every port: registrations and status queries.
+    Register,
+    /// Status queries alone: no register client, so a probe needs none of the `max_clients` slots that
+    /// registering clients hold (the service reserves a few status slots for probes).
+    StatusOnly,
+}
+
 /// Ports on the four services. Field order is drop order: the node goes last.
 pub(crate) struct Connection {
-    pub register: RegClient,
+    /// `None` for a [`Ports::StatusOnly`] connection.
+    pub register: Option<RegClient>,
     pub status: StatusClient,
     pub wake: Notifier<ipc::Service>,
     pub reply: Listener<ipc::Service>,
@@ -29,7 +40,7 @@ fn not_running(names: &ServiceNames) -> ClientError {
 }
 
 impl Connection {
-    pub fn open(names: &ServiceNames, options: &ClientOptions) -> Result<Self, ClientError> {
+    pub fn open(names: &ServiceNames, options: &ClientOptions, ports: Ports) -> Result<Self, ClientError> {
         let node = NodeBuilder::new()
             .config(&iox_config(options.iox_prefix.as_deref())?)
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -72,13 +83,19 @@ impl Connection {
             e => ipc("creating the register client")(e),
         };
         let initial = options.initial_points.max(1).saturating_mul(2 * cofinet_protocol::FLOATS_PER_POINT);
+        let register = match ports {
+            Ports::Register => Some(
+                register
+                    .client_builder()
+                    .initial_max_slice_len(initial)
+                    .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                    .create()
+                    .map_err(too_many)?,
+            ),
+            Ports::StatusOnly => None,
+        };
         Ok(Self {
-            register: register
-                .client_builder()
-                .initial_max_slice_len(initial)
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-                .map_err(too_many)?,
+            register,
             status: status.client_builder().create().map_err(|e| match e {
                 ClientCreateError::ExceedsMaxSupportedClients => {
                     ClientError::TooManyClients { service: names.register.clone(), max }
@@ -89,6 +106,12 @@ impl Connection {
             reply: reply.listener_builder().create().map_err(ipc("creating the reply listener"))?,
             _node: node,
         })
+    }
+
+    /// The register client (a [`Ports::StatusOnly`] connection has none; [`crate::Client`] reopens
+    /// with every port before it registers).
+    pub fn register(&self) -> Result<&RegClient, ClientError> {
+        self.register.as_ref().ok_or_else(|| ClientError::Protocol("a status-only connection cannot register".into()))
     }
 
     /// The id the service notifies when it answers us.

@@ -20,6 +20,8 @@ pub struct Registration {
     pub confidence: f32,
     /// Whether the engine trusts the transform; if not, treat the registration as failed.
     pub confident: bool,
+    /// Answered after the request's deadline (the engine had started in time and finished late).
+    pub late: bool,
     /// Why not, when not confident (e.g. "not registered: no pose hypothesis passed the estimator's checks").
     pub doubt: Option<String>,
     /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres, in the
@@ -54,6 +56,7 @@ impl Registration {
             inlier_rmse: h.inlier_rmse,
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
+            late: h.has(ResponseFlags::LATE),
             doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty())
                 .then(|| h.message.as_str().to_owned()),
             information: std::array::from_fn(|i| std::array::from_fn(|j| h.information[i * 6 + j])),

@@ -285,7 +285,7 @@ fn a_pose_without_icp_is_still_checked_for_overlap() {
         let prepared = r.prepare(&pair.src, &pair.tgt).expect("prepare");
         let moved = cofinet::geometry::se3::apply_all(&reg.transform, &prepared.src);
         let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(&prepared.tgt).expect("tree");
-        let d2 = (base.voxel_size * base.voxel_size) as f32;
+        let d2 = base.voxel_size * base.voxel_size;
         let near = moved
             .iter()
             .filter(|p| tree.query(p).nearest_one::<kiddo::SquaredEuclidean<f32>>().execute().distance <= d2)

@@ -35,7 +35,7 @@ pub use fixed_text::FixedText;
 pub use iox::{IOX2_PREFIX_ENV, iox_config};
 pub use match_source::MatchSource;
 pub use names::{NameError, SERVICE_PREFIX_ENV, ServiceNames};
-pub use options::{RegisterOptions, check_rigid};
+pub use options::{MAX_SAMPLES, RegisterOptions, check_rigid};
 pub use pose_source::PoseSource;
 pub use preset::Preset;
 pub use request::{RequestFlags, RequestHeader};

@@ -3,6 +3,9 @@
 use crate::{Estimator, MatchSource, Preset, RequestFlags, RequestHeader};
 use std::time::Duration;
 
+/// The most learned correspondences a request may ask the estimator to sample (the paper samples 5,000).
+pub const MAX_SAMPLES: u32 = 20_000;
+
 /// What a client may ask for per request. Zero / `None` fields keep the service's defaults.
 ///
 /// ```
@@ -113,6 +116,9 @@ impl RegisterOptions {
             MatchSource::from_wire(header.matches).ok_or_else(|| format!("unknown match source {}", header.matches))?;
         let estimator =
             Estimator::from_wire(header.estimator).ok_or_else(|| format!("unknown estimator {}", header.estimator))?;
+        if header.samples > MAX_SAMPLES {
+            return Err(format!("samples = {} is more than the {MAX_SAMPLES} a request may ask for", header.samples));
+        }
         let voxel_size = match header.voxel_size {
             0.0 => None,
             v if v.is_finite() && v > 0.0 => Some(v),
@@ -168,6 +174,15 @@ mod tests {
     use super::*;
 
     /// The three ICP choices survive the wire; the contradictory pair of bits and unknown bits are refused.
+    #[test]
+    fn samples_are_bounded() {
+        let mut h = RequestHeader::new(1, 3, 3);
+        h.samples = MAX_SAMPLES;
+        assert_eq!(RegisterOptions::decode(&h).map(|o| o.samples), Ok(Some(MAX_SAMPLES)));
+        h.samples = MAX_SAMPLES + 1;
+        assert!(RegisterOptions::decode(&h).is_err_and(|e| e.contains("samples")));
+    }
+
     #[test]
     fn icp_choice_round_trips_and_contradictions_are_refused() {
         for icp in [None, Some(true), Some(false)] {

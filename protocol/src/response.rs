@@ -11,6 +11,9 @@ impl ResponseFlags {
     /// The engine trusts the transform (enough inliers, fitness above its threshold). Without it the
     /// transform is a best effort: treat it as a failed registration.
     pub const CONFIDENT: u32 = 1;
+    /// The answer came after the request's deadline: the engine had started on it in time and was not
+    /// interrupted. The pose is as good as any other.
+    pub const LATE: u32 = 2;
 }
 
 /// Header of one response. The `[Correspondence]` payload holds `n_correspondences` entries.

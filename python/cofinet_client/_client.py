@@ -54,6 +54,8 @@ class Registration:
     information: np.ndarray
     #: Why not, when not confident.
     doubt: str | None
+    #: Answered after the request's ``deadline`` (the engine had started in time and finished late).
+    late: bool
     #: Which candidate the transform is: ``learned``, ``geometric``, ``both`` (the estimator's pose on those
     #: correspondences) or ``guess`` (the request's guess refined by ICP, only with ``guess=``).
     pose_source: str
@@ -250,11 +252,11 @@ class Client:
         """Registers ``src`` onto ``tgt``: (N, 3) and (M, 3) arrays in metres.
 
         Each array is copied once, straight into the request's shared memory (no copy before that when it
-        is C-contiguous float32). Options as the CLI's: ``preset`` (``default``, ``indoor_3dmatch``,
-        ``outdoor_kitti``), ``voxel_size`` in metres, ``samples`` learned correspondences for the estimator,
+        is C-contiguous float32). Options as the CLI's: ``preset`` (``default``, ``indoor_light``,
+        ``indoor_3dmatch``, ``outdoor_kitti``; a service answers only its own), ``voxel_size`` in metres, ``samples`` learned correspondences for the estimator,
         ``matches`` (``default``, ``learned``, ``geometric`` or ``both``), ``estimator`` (``default``,
-        ``ransac`` or ``clique``), ``icp`` (None: the preset's choice), ``correspondences`` (return them), ``keep_invalid`` (answer InvalidInput on a non-finite
-        point instead of dropping it), ``deadline`` in seconds, ``guess`` a (4, 4) prior transform.
+        ``ransac`` or ``clique``), ``icp`` (None: the preset's choice), ``correspondences`` (return them),
+        ``keep_invalid`` (answer InvalidInput on a non-finite point instead of dropping it), ``deadline`` in seconds, ``guess`` a (4, 4) prior transform.
         Raises :class:`Rejected` when the service refuses the request, :class:`Timeout`,
         :class:`Disconnected`, :class:`InputError` before sending anything.
         """
@@ -324,8 +326,10 @@ class Client:
         q = w.StatusRequest(version=w.PROTOCOL_VERSION)
         q.reply_to_lo, q.reply_to_hi = conn.reply_to
         pending = self._send(lambda: conn.status.send_copy(q), conn)
-        r = self._wait(conn, pending, self._names["status"], timed=False).payload().contents
-        return Status(
+        # The response owns the memory its payload's fields are read from: kept until they are copied out.
+        response = self._wait(conn, pending, self._names["status"], timed=False)
+        r = response.payload().contents
+        status = Status(
             ready=bool(r.ready),
             pid=r.pid,
             engine=w._text(r.engine),
@@ -339,6 +343,8 @@ class Client:
             requests_failed=r.requests_failed,
             requests_busy=r.requests_busy,
         )
+        del r, response
+        return status
 
     def _send(self, send, conn: _Connection):
         """Sends (`send()`) and wakes the service; a failed send drops the connection."""
@@ -425,6 +431,7 @@ def _decode(request_id: int, response) -> Registration:
     return Registration(
         transform=np.array(h.transform[:], dtype=np.float64).reshape(4, 4),
         confident=confident,
+        late=bool(h.flags & w.FLAG_LATE),
         confidence=h.confidence,
         inliers=h.inliers,
         fitness=h.fitness,

@@ -23,7 +23,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("src")
     parser.add_argument("tgt")
-    parser.add_argument("--preset", default="default", choices=["default", "indoor_3dmatch", "outdoor_kitti"])
+    parser.add_argument(
+        "--preset", default="default", choices=["default", "indoor_light", "indoor_3dmatch", "outdoor_kitti"]
+    )
     parser.add_argument("--icp", action=argparse.BooleanOptionalAction, default=None, help="refine by ICP")
     parser.add_argument("--prefix", help="service name prefix (default: $COFINET_SERVICE_PREFIX or cofinet)")
     parser.add_argument("--json", action="store_true", help="one JSON document on stdout")

@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import unittest
 from pathlib import Path
@@ -90,6 +91,35 @@ class Service(unittest.TestCase):
         self.assertEqual(s.engine, "model")
         self.assertIn("cpu", s.device)
 
+    def test_status_is_read_whole_while_another_client_registers(self):
+        other = cc.Client(prefix=self.prefix, timeout=120)
+        done, answered, errors = threading.Event(), [], []
+
+        def register():
+            try:
+                while not done.is_set():
+                    answered.append(other.register(self.frames[1], self.frames[0]).confident)
+            except Exception as e:  # noqa: BLE001 (reported by the assertion below)
+                errors.append(e)
+
+        worker = threading.Thread(target=register)
+        worker.start()
+        try:
+            deadline = time.monotonic() + 120
+            queries = 0
+            while (len(answered) < 3 or queries < 20) and not errors and time.monotonic() < deadline:
+                s = self.client.status()
+                queries += 1
+                self.assertEqual((s.pid, s.engine, s.ready), (self.service.pid, "model", True))
+                self.assertIn("cpu", s.device)
+                self.assertLessEqual(s.queue_depth, s.queue_capacity)
+        finally:
+            done.set()
+            worker.join()
+            other.close()
+        self.assertEqual(errors, [])
+        self.assertGreaterEqual(len(answered), 3)
+
     def test_registers_a_generated_pair_to_its_ground_truth(self):
         src, tgt = self.frames[1], self.frames[0]
         r = self.client.register(src, tgt, correspondences=True)
@@ -117,6 +147,23 @@ class Service(unittest.TestCase):
         self.assertGreater(near.mean(), 5 * by_chance.mean())
         self.assertGreater(r.timings["total"], 0)
         self.assertGreater(r.timings["service"], r.timings["total"] - 1)
+
+    def test_matches_and_estimator_are_chosen_per_request(self):
+        src, tgt = self.frames[1], self.frames[0]
+        gt = np.linalg.inv(self.poses[0]) @ self.poses[1]
+        for matches, estimator in [("learned", "ransac"), ("geometric", "clique"), ("geometric", "ransac")]:
+            r = self.client.register(src, tgt, matches=matches, estimator=estimator)
+            rre, rte = rre_rte(r.transform, gt)
+            # One source of matches: the pose comes from it (the guess is the only other candidate).
+            self.assertEqual(r.pose_source, matches, (matches, estimator))
+            self.assertLess(rre, 2.0, (matches, estimator))
+            self.assertLess(rte, 0.05, (matches, estimator))
+        self.assertEqual(self.client.register(src, tgt, estimator="ransac").clique, 0)
+        self.assertGreater(self.client.register(src, tgt, estimator="clique").clique, 0)
+        with self.assertRaisesRegex(cc.InputError, "matches"):
+            self.client.register(src, tgt, matches="all")
+        with self.assertRaisesRegex(cc.InputError, "estimator"):
+            self.client.register(src, tgt, estimator="teaser")
 
     def test_the_module_level_register_and_a_float64_input(self):
         src, tgt = self.frames[1].astype(np.float64), self.frames[0].tolist()
@@ -211,7 +258,7 @@ class Service(unittest.TestCase):
         p = pairs["3dmatch_redkitchen_005_to_004"]
         src, tgt = cc.read_ply(SHARED / p["src"]), cc.read_ply(SHARED / p["tgt"])
         self.assertEqual((len(src), len(tgt)), (p["n_src"], p["n_tgt"]))
-        r = self.client.register(src, tgt, preset="indoor_3dmatch")
+        r = self.client.register(src, tgt, preset="indoor_light")
         rre, rte = rre_rte(r.transform, np.array(p["T_src_to_tgt"]))
         self.assertTrue(r.confident, r.doubt)
         self.assertLess(rre, 15.0)

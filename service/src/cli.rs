@@ -71,7 +71,7 @@ impl Args {
             c.weights = Some(v.clone());
         }
         if let Some(v) = &self.preset {
-            c.preset = v.clone();
+            c.preset = Some(v.clone());
         }
         if let Some(v) = &self.device {
             c.device = v.clone();
@@ -108,12 +108,30 @@ impl Args {
     }
 }
 
+/// Exit status of a service whose serving loop panicked (EX_SOFTWARE): a supervisor restarts it.
+pub const PANIC_EXIT: i32 = 70;
+
+/// A panic on the main thread (the serving loop, iceoryx2's `fatal_panic!` included) ends the process with
+/// [`PANIC_EXIT`] instead of leaving the pipeline threads alive and nobody answering. Panics on the
+/// pipeline's threads are caught there and answered as errors.
+fn exit_on_main_thread_panic() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default(info);
+        if std::thread::current().name() == Some("main") {
+            tracing::error!("the serving loop panicked: exiting with status {PANIC_EXIT}");
+            std::process::exit(PANIC_EXIT);
+        }
+    }));
+}
+
 /// Parses the arguments, sets up logging and serves; the exit code says how it ended.
 pub fn main() -> ExitCode {
     let filter = tracing_subscriber::EnvFilter::try_from_env("COFINET_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    exit_on_main_thread_panic();
 
     let args = Args::parse();
     let config = match args.config() {

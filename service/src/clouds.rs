@@ -1,8 +1,10 @@
 //! The two point clouds of a job: owned, or a view of the shared memory the client wrote them into. The
 //! server thread never reads the points; the pipeline's first stage copies them out of shared memory once
-//! ([`Clouds::into_owned`]) and every check and stage reads that copy, so a client writing its request
-//! after sending it cannot change what was checked.
+//! ([`Clouds::into_owned`], through the kernel, so that a length running past the client's memory is an
+//! error and not a fault) and every check and stage reads that copy, so a client writing its request after
+//! sending it cannot change what was checked.
 
+use crate::shared_read::{Unreadable, copy_points};
 use std::fmt;
 
 /// A job's source and target points.
@@ -20,11 +22,21 @@ pub enum Clouds {
 
 impl Clouds {
     /// The points in memory of the service's own: shared clouds are copied (one copy per cloud), owned
-    /// ones returned as they are.
-    pub fn into_owned(self) -> Self {
+    /// ones returned as they are; [`Unreadable`] when the shared range is not all readable memory.
+    pub(crate) fn into_owned(self) -> Result<Self, Unreadable> {
         match self {
-            Clouds::Shared(s) => Clouds::Owned { src: s.src().to_vec(), tgt: s.tgt().to_vec() },
-            owned => owned,
+            Clouds::Shared(s) => {
+                Ok(Clouds::Owned { src: copy_points(s.src, s.n_src)?, tgt: copy_points(s.tgt, s.n_tgt)? })
+            }
+            owned => Ok(owned),
+        }
+    }
+
+    /// The number of source and target points (shared ones not read).
+    pub fn counts(&self) -> (usize, usize) {
+        match self {
+            Clouds::Owned { src, tgt } => (src.len(), tgt.len()),
+            Clouds::Shared(s) => (s.n_src, s.n_tgt),
         }
     }
 
@@ -48,7 +60,8 @@ impl Clouds {
 impl fmt::Debug for Clouds {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let kind = if matches!(self, Clouds::Owned { .. }) { "owned" } else { "shared" };
-        write!(f, "Clouds({kind}, {} + {} points)", self.src().len(), self.tgt().len())
+        let (n_src, n_tgt) = self.counts();
+        write!(f, "Clouds({kind}, {n_src} + {n_tgt} points)")
     }
 }
 
@@ -101,9 +114,9 @@ mod tests {
         // SAFETY: `payload` outlives the thread, which is joined before it is dropped.
         let shared = Clouds::Shared(unsafe { SharedClouds::new(a, b) });
         let owned = Clouds::Owned { src: a.to_vec(), tgt: b.to_vec() };
-        let seen = std::thread::scope(|s| s.spawn(move || (shared.src().to_vec(), shared.tgt().to_vec())).join());
-        let (src, tgt) = seen.expect("thread");
-        assert_eq!((src.as_slice(), tgt.as_slice()), (owned.src(), owned.tgt()));
+        let seen = std::thread::scope(|s| s.spawn(move || shared.into_owned()).join()).expect("thread");
+        let copied = seen.expect("readable");
+        assert_eq!((copied.src(), copied.tgt()), (owned.src(), owned.tgt()));
         assert_eq!(format!("{owned:?}"), "Clouds(owned, 4 + 6 points)");
     }
 }

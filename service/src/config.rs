@@ -60,8 +60,9 @@ pub struct Config {
     pub engine: String,
     /// Weights file of the model engine.
     pub weights: Option<PathBuf>,
-    /// Default preset (`indoor_3dmatch`, `indoor_light`, `outdoor_kitti`); the shipped weights use `indoor_light`.
-    pub preset: String,
+    /// The preset of `weights` (`indoor_3dmatch`, `indoor_light`, `outdoor_kitti`); `None`: `indoor_3dmatch`
+    /// with a weights file, `indoor_light` for the embedded weights (the only preset they are trained for).
+    pub preset: Option<String>,
     /// Device of the model engine: `auto` (the default: a hardware GPU adapter when the binary has the `gpu`
     /// feature and one exists, else the CPU; the log says which and why), `cpu`, or `gpu` (any wgpu adapter,
     /// software ones such as lavapipe included; an error when there is none).
@@ -88,7 +89,7 @@ impl Default for Config {
         Self {
             engine: "model".into(),
             weights: None,
-            preset: "indoor_3dmatch".into(),
+            preset: None,
             device: "auto".into(),
             service_prefix: None,
             idle_timeout_s: 0,
@@ -124,8 +125,10 @@ impl Config {
         if !(1..=4096).contains(&self.limits.queue_depth) {
             return bad(format!("limits.queue_depth = {} must be in 1..=4096", self.limits.queue_depth));
         }
-        if cofinet_model::registrar::RegistrarSettings::preset(&self.preset).is_none() {
-            return bad(format!("unknown preset {:?} (indoor_3dmatch, indoor_light, outdoor_kitti)", self.preset));
+        if let Some(p) = &self.preset
+            && cofinet_model::registrar::RegistrarSettings::preset(p).is_none()
+        {
+            return bad(format!("unknown preset {p:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"));
         }
         if let Err(e) = self.device.parse::<cofinet_model::backend::DeviceChoice>() {
             return bad(format!("device: {e}"));

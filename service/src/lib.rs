@@ -14,6 +14,7 @@ pub mod engine;
 mod error;
 pub mod pipeline;
 mod server;
+mod shared_read;
 mod stats;
 pub mod validate;
 

@@ -32,6 +32,17 @@ pub struct Job {
     pub options: RegisterOptions,
     /// When the server received it.
     pub received: Instant,
+    /// Set by the server when the requester has disconnected: the stages skip the job.
+    pub gone: Arc<AtomicBool>,
+}
+
+/// A job [`Pipeline::submit`] gives back.
+#[derive(Debug)]
+pub enum Refused {
+    /// Its first queue is full (of jobs whose requesters left, which it has not skipped yet).
+    Full(Job),
+    /// The pipeline has stopped.
+    Stopped(Job),
 }
 
 /// The outcome of a [`Job`].
@@ -41,7 +52,7 @@ pub struct JobResult {
     pub id: u64,
     /// The registration or why there is none.
     pub outcome: Result<RegisterOutput, Rejection>,
-    /// Time from receipt until the engine started on it.
+    /// Time spent waiting in the queues between receipt and the engine (prepare not counted).
     pub queue_us: u64,
 }
 
@@ -112,6 +123,29 @@ fn cancelled() -> Rejection {
     Rejection::new(StatusCode::Internal, "the service stopped before finishing")
 }
 
+/// Why `job` must not enter `stage`: the service is stopping, its requester has left, or its deadline
+/// has passed. Checked before each stage, so that no stage works for an answer nobody will take.
+fn skip(job: &Job, stage: &str, cancel: &AtomicBool) -> Option<Rejection> {
+    if cancel.load(Ordering::SeqCst) {
+        return Some(cancelled());
+    }
+    if job.gone.load(Ordering::Acquire) {
+        return Some(Rejection::new(StatusCode::Internal, format!("the client left before {stage}")));
+    }
+    let deadline = job.options.deadline?;
+    let waited = job.received.elapsed();
+    (waited > deadline).then(|| {
+        Rejection::new(
+            StatusCode::DeadlineExceeded,
+            format!(
+                "{} ms after receipt, before {stage}; the deadline was {} ms",
+                waited.as_millis(),
+                deadline.as_millis()
+            ),
+        )
+    })
+}
+
 impl Pipeline {
     /// Starts the three threads. `capacity` bounds every channel; the server never has more than that
     /// many jobs in flight, so no send blocks.
@@ -144,14 +178,15 @@ impl Pipeline {
         &self.info
     }
 
-    /// Hands a job to the pipeline; gives it back if the pipeline is full or gone.
+    /// Hands a job to the pipeline; gives it back if the pipeline is full or stopped.
     #[expect(clippy::result_large_err, reason = "the job goes back to the caller by value, without an allocation")]
-    pub fn submit(&self, job: Job) -> Result<(), Job> {
+    pub fn submit(&self, job: Job) -> Result<(), Refused> {
         match &self.jobs {
             Some(tx) => tx.try_send(job).map_err(|e| match e {
-                TrySendError::Full(j) | TrySendError::Disconnected(j) => j,
+                TrySendError::Full(j) => Refused::Full(j),
+                TrySendError::Disconnected(j) => Refused::Stopped(j),
             }),
-            None => Err(job),
+            None => Err(Refused::Stopped(job)),
         }
     }
 
@@ -200,21 +235,13 @@ impl Pipeline {
 fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>, cancel: &AtomicBool) {
     for mut job in jobs {
         let start = Instant::now();
-        // The trust boundary: one copy out of the client's memory, then the checks on that copy.
-        job.clouds = job.clouds.into_owned();
-        let check = |name: &str, points: &[[f32; 3]]| {
-            if job.options.drop_invalid {
-                check_cloud_dropping_invalid(name, points.as_flattened()).map(|_| ())
-            } else {
-                check_cloud(name, points.as_flattened())
-            }
-        };
-        let checked = check("src", job.clouds.src()).and_then(|()| check("tgt", job.clouds.tgt()));
-        let prepared = match (&stages, checked) {
-            _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
-            (_, Err(r)) => Err(r),
-            (Some(s), Ok(())) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
-            (None, Ok(())) => Ok(None),
+        let prepared = match skip(&job, "prepare", cancel) {
+            Some(r) => Err(r),
+            None => copy_and_check(&mut job).and_then(|()| match &stages {
+                _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
+                Some(s) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
+                None => Ok(None),
+            }),
         };
         let staged = Staged { job, prepared, prepare_us: micros(start) };
         if out.send(staged).is_err() {
@@ -223,19 +250,35 @@ fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc
     }
 }
 
+/// The trust boundary: one copy out of the client's memory, then the checks on that copy.
+fn copy_and_check(job: &mut Job) -> Result<(), Rejection> {
+    let claimed = job.clouds.counts();
+    let shared = std::mem::replace(&mut job.clouds, Clouds::Owned { src: Vec::new(), tgt: Vec::new() });
+    job.clouds = shared.into_owned().map_err(|e| {
+        Rejection::new(
+            StatusCode::InvalidInput,
+            format!("the request claims {} + {} points: {e}", claimed.0, claimed.1),
+        )
+    })?;
+    let drop_invalid = job.options.drop_invalid;
+    let check = |name: &str, points: &[[f32; 3]]| {
+        if drop_invalid {
+            check_cloud_dropping_invalid(name, points.as_flattened()).map(|_| ())
+        } else {
+            check_cloud(name, points.as_flattened())
+        }
+    };
+    check("src", job.clouds.src()).and_then(|()| check("tgt", job.clouds.tgt()))
+}
+
 fn engine_loop(mut engine: Box<dyn Engine>, staged: Receiver<Staged>, out: SyncSender<Done>, cancel: &AtomicBool) {
     for s in staged {
-        let queue_us = micros(s.job.received);
+        let queue_us = micros(s.job.received).saturating_sub(s.prepare_us);
         let start = Instant::now();
-        let expired = s.job.options.deadline.is_some_and(|d| s.job.received.elapsed() > d);
-        let output = match (&s.prepared, expired) {
-            _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
-            (_, true) => Err(Rejection::new(
-                StatusCode::DeadlineExceeded,
-                format!("waited {} ms in the queue, the deadline was {:?}", queue_us / 1000, s.job.options.deadline),
-            )),
-            (Err(e), false) => Err(e.clone()),
-            (Ok(p), false) => guarded("register", || engine.register(&input(&s.job, p.as_ref()))),
+        let output = match (&s.prepared, skip(&s.job, "the engine", cancel)) {
+            (Err(e), _) => Err(e.clone()),
+            (Ok(_), Some(r)) => Err(r),
+            (Ok(p), None) => guarded("register", || engine.register(&input(&s.job, p.as_ref()))),
         };
         let done = Done { device_us: micros(start), staged: s, output, queue_us };
         if out.send(done).is_err() {
@@ -323,17 +366,47 @@ mod tests {
         let src: Vec<[f32; 3]> =
             (0..1600).map(|i| [(i % 40) as f32 * 0.1, (i / 40) as f32 * 0.1, 0.1 * (i % 3) as f32]).collect();
         let clouds = Clouds::Owned { tgt: src.clone(), src };
-        Job { id, request_id: id, clouds, options: Default::default(), received: Instant::now() }
+        Job {
+            id,
+            request_id: id,
+            clouds,
+            options: Default::default(),
+            received: Instant::now(),
+            gone: Default::default(),
+        }
+    }
+
+    /// An engine that says when each call starts, then takes `hold`.
+    struct Gate {
+        started: std::sync::mpsc::Sender<u64>,
+        hold: Duration,
+    }
+
+    impl Engine for Gate {
+        fn describe(&self) -> EngineInfo {
+            EngineInfo::default()
+        }
+        fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
+            let _ = self.started.send(input.job_id);
+            std::thread::sleep(self.hold);
+            EchoEngine::new().register(input)
+        }
+    }
+
+    fn gate(hold: Duration) -> (Pipeline, Receiver<u64>) {
+        let (started, calls) = channel();
+        let p = Pipeline::start(Box::new(Gate { started, hold }), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        (p, calls)
     }
 
     #[test]
     fn cancel_skips_the_queued_jobs_and_waits_only_for_the_running_one() {
-        let slow = crate::engine::SlowEngine::new(Duration::from_millis(300));
-        let mut p = Pipeline::start(Box::new(slow), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        let (mut p, calls) = gate(Duration::from_millis(300));
         for id in 0..4 {
             assert!(p.submit(job(id)).is_ok());
         }
-        std::thread::sleep(Duration::from_millis(50));
+        // Cancel while job 0 is in the engine and the others wait behind it.
+        assert_eq!(calls.recv_timeout(Duration::from_secs(10)), Ok(0));
         let t = Instant::now();
         assert!(p.cancel(Duration::from_secs(10)), "the threads stop");
         assert!(t.elapsed() < Duration::from_millis(1000), "waited {:?} (4 jobs would take 1.2 s)", t.elapsed());
@@ -342,6 +415,45 @@ mod tests {
         assert_eq!(outcomes.len(), 4, "every job is handed back");
         assert!(outcomes[1..].iter().all(|o| o.as_ref().is_err_and(|m| m.contains("stopped"))), "{outcomes:?}");
         assert!(p.submit(job(9)).is_err(), "no new jobs after cancel");
+        assert!(calls.try_recv().is_err(), "no queued job reached the engine");
+    }
+
+    #[test]
+    fn a_job_whose_client_left_is_not_run() {
+        let (p, calls) = gate(Duration::ZERO);
+        let ghost = job(1);
+        ghost.gone.store(true, Ordering::Release);
+        assert!(p.submit(ghost).is_ok());
+        assert!(p.submit(job(2)).is_ok());
+        let first = p.result_timeout(Duration::from_secs(10)).expect("result");
+        assert_eq!(first.id, 1);
+        assert!(first.outcome.is_err_and(|e| e.message.contains("left before prepare")));
+        assert_eq!(p.result_timeout(Duration::from_secs(10)).map(|r| (r.id, r.outcome.is_ok())), Some((2, true)));
+        assert_eq!(calls.try_iter().collect::<Vec<_>>(), [2], "only the live job reached the engine");
+        p.shutdown();
+    }
+
+    #[test]
+    fn an_expired_job_is_not_prepared_and_its_queue_time_excludes_prepare() {
+        let p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        let mut late = job(1);
+        late.options.deadline = Some(Duration::from_millis(5));
+        late.received = Instant::now() - Duration::from_millis(50);
+        assert!(p.submit(late).is_ok());
+        let r = p.result_timeout(Duration::from_secs(10)).expect("result");
+        let e = r.outcome.expect_err("expired");
+        assert_eq!(e.code, StatusCode::DeadlineExceeded);
+        assert!(e.message.contains("before prepare"), "{}", e.message);
+        let mut on_time = job(2);
+        on_time.options.deadline = Some(Duration::from_secs(60));
+        let received = on_time.received;
+        assert!(p.submit(on_time).is_ok());
+        let r = p.result_timeout(Duration::from_secs(10)).expect("result");
+        let wall = micros(received);
+        let total = r.outcome.expect("registered").timings.total;
+        // Queue time and stage time add up to at most the time since receipt: prepare is counted once.
+        assert!(r.queue_us + total <= wall, "queue {} us + stages {total} us > {wall} us", r.queue_us);
+        p.shutdown();
     }
 
     #[test]

@@ -5,24 +5,34 @@ use crate::cleanup::remove_dead_nodes;
 use crate::clouds::{Clouds, SharedClouds};
 use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
-use crate::pipeline::{Job, JobResult, Pipeline, WakerFactory};
+use crate::pipeline::{Job, JobResult, Pipeline, Refused, WakerFactory};
 use crate::validate::{Rejection, check_header};
 use crate::{Config, Stats};
 use cofinet_protocol::{
-    Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, Preset, RequestHeader, ResponseFlags,
-    ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
+    Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, RequestHeader, ResponseFlags, ResponseHeader,
+    ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
 };
 use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use tracing::{debug, info, warn};
 
 type RegServer = Server<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
 type RegActive = ActiveRequest<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
+type RegService = iceoryx2::service::port_factory::request_response::PortFactory<
+    ipc::Service,
+    [f32],
+    RequestHeader,
+    [Correspondence],
+    ResponseHeader,
+>;
 type StatusServer = Server<ipc::Service, StatusRequest, (), StatusReport, ()>;
 
 /// Why [`run`] returned.
@@ -52,16 +62,21 @@ struct InFlight {
     request_id: u64,
     reply_to: u128,
     received: Instant,
+    /// The job's flag, set here when the requester has disconnected (the pipeline then skips it).
+    gone: Arc<AtomicBool>,
+    /// The requester's port, for its share of the queue.
+    origin: UniqueClientId,
+    deadline: Option<Duration>,
 }
 
 /// Everything the loop touches, borrowed from `run`'s stack.
 struct Loop<'a> {
     config: &'a Config,
+    register: &'a RegService,
     server: &'a RegServer,
     status: &'a StatusServer,
     reply: &'a Notifier<ipc::Service>,
     pipeline: &'a Pipeline,
-    default_preset: Preset,
     in_flight: HashMap<u64, InFlight>,
     next_id: u64,
     stats: Stats,
@@ -70,17 +85,24 @@ struct Loop<'a> {
     draining: bool,
 }
 
+/// Status clients (health probes, `cofinet-client status`) the services admit beyond `max_clients`: a
+/// probe opens no register client, so it finds a slot when every register slot is taken.
+const STATUS_PROBES: usize = 8;
+
 /// Serves until SIGINT/SIGTERM (then drains) or the idle timeout. Builds every iceoryx2 resource, cleans
 /// those of dead nodes first, and starts the pipeline on `engine`.
 pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, ServiceError> {
     config.validate()?;
     let names = ServiceNames::resolve(config.service_prefix.as_deref());
-    let iox = iox_config(None)?;
+    let mut iox = iox_config(None)?;
+    // Connections of clients that left with requests in flight wait here until those are answered; a
+    // full buffer is fatal in iceoryx2. At most `2 * queue_depth` jobs are in flight (live and left).
+    iox.defaults.request_response.server_expired_connection_buffer = (2 * config.limits.queue_depth).max(128);
     let node = NodeBuilder::new().config(&iox).create::<ipc::Service>().map_err(ipc_err("creating the node"))?;
     remove_dead_nodes(&node);
 
     let limits = &config.limits;
-    let max_nodes = limits.max_clients + 8;
+    let max_nodes = limits.max_clients + STATUS_PROBES + 8;
     let register = node
         .service_builder(&ServiceNames::iox(&names.register)?)
         .request_response::<[f32], [Correspondence]>()
@@ -103,7 +125,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     let status_service = node
         .service_builder(&ServiceNames::iox(&names.status)?)
         .request_response::<StatusRequest, StatusReport>()
-        .max_clients(limits.max_clients)
+        .max_clients(limits.max_clients + STATUS_PROBES)
         .max_servers(1)
         .max_nodes(max_nodes)
         .open_or_create()
@@ -112,7 +134,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     let wake = node
         .service_builder(&ServiceNames::iox(&names.wake)?)
         .event()
-        .max_notifiers(limits.max_clients + 4)
+        .max_notifiers(limits.max_clients + STATUS_PROBES + 4)
         .max_listeners(2)
         .max_nodes(max_nodes)
         .open_or_create()
@@ -121,7 +143,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     let reply_service = node
         .service_builder(&ServiceNames::iox(&names.reply)?)
         .event()
-        .max_listeners(limits.max_clients + 4)
+        .max_listeners(limits.max_clients + STATUS_PROBES + 4)
         .max_notifiers(4)
         .max_nodes(max_nodes)
         .open_or_create()
@@ -143,11 +165,11 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
 
     let mut state = Loop {
         config,
+        register: &register,
         server: &server,
         status: &status,
         reply: &reply,
         pipeline: &pipeline,
-        default_preset: Preset::from_name(&config.preset).unwrap_or(Preset::IndoorThreeDMatch),
         in_flight: HashMap::new(),
         next_id: 1,
         stats: Stats::default(),
@@ -195,6 +217,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         }
         if last_housekeeping.elapsed() >= housekeeping {
             last_housekeeping = Instant::now();
+            state.mark_gone();
             remove_dead_nodes(&node);
             if let Some(idle) = config.idle_timeout()
                 && state.in_flight.is_empty()
@@ -312,16 +335,11 @@ impl Loop<'_> {
             );
             return self.reject(&active, &header, received, Rejection::new(StatusCode::TooLarge, msg));
         }
-        let mut options = match check_header(&header, payload.len(), &self.config.limits) {
+        let options = match check_header(&header, payload.len(), &self.config.limits) {
             Ok(o) => o,
             Err(r) => return self.reject(&active, &header, received, r),
         };
-        if self.in_flight.len() >= self.config.limits.queue_depth {
-            let msg = format!(
-                "{} requests in flight, the queue holds {}",
-                self.in_flight.len(),
-                self.config.limits.queue_depth
-            );
+        if let Err(msg) = self.admit(&active) {
             return self.reject(&active, &header, received, Rejection::new(StatusCode::Busy, msg));
         }
         // No copy here: the pipeline's prepare thread copies the points out of shared memory and checks them.
@@ -333,17 +351,69 @@ impl Loop<'_> {
         // was checked). If `submit` fails the job comes back here and is dropped before `active`.
         let shared =
             unsafe { SharedClouds::new(src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0) };
-        if options.preset == Preset::Default {
-            options.preset = self.default_preset;
-        }
         let id = self.next_id;
         self.next_id += 1;
-        let job = Job { id, request_id: rid, clouds: Clouds::Shared(shared), options, received };
-        if self.pipeline.submit(job).is_err() {
-            let r = Rejection::new(StatusCode::Internal, "the engine pipeline has stopped");
+        let gone = Arc::new(AtomicBool::new(false));
+        let job = Job { id, request_id: rid, clouds: Clouds::Shared(shared), options, received, gone: gone.clone() };
+        if let Err(refused) = self.pipeline.submit(job) {
+            let r = match refused {
+                Refused::Full(_) => Rejection::new(StatusCode::Busy, "the pipeline is full of requests still leaving"),
+                Refused::Stopped(_) => Rejection::new(StatusCode::Internal, "the engine pipeline has stopped"),
+            };
             return self.reject(&active, &header, received, r);
         }
-        self.in_flight.insert(id, InFlight { active, request_id: rid, reply_to: header.reply_to, received });
+        let (reply_to, origin, deadline) = (header.reply_to, active.origin(), options.deadline);
+        self.in_flight.insert(id, InFlight { active, request_id: rid, reply_to, received, gone, origin, deadline });
+    }
+
+    /// Marks the jobs whose requester has disconnected, so that the pipeline skips them and they hold no
+    /// slot of the queue; true when there was one.
+    /// A job counts as gone when its request's channel has closed or its client port is no longer among
+    /// the service's clients: iceoryx2 keys a channel by the port's slot, which a new client may take over.
+    fn mark_gone(&mut self) -> bool {
+        let mut connected: Vec<UniqueClientId> = Vec::with_capacity(self.config.limits.max_clients);
+        self.register.dynamic_config().list_clients(|c| {
+            connected.push(c.client_id);
+            CallbackProgression::Continue
+        });
+        let mut any = false;
+        for f in self.in_flight.values() {
+            if !f.gone.load(Ordering::Relaxed) && (!f.active.is_connected() || !connected.contains(&f.origin)) {
+                debug!(request_id = f.request_id, "the client left: its job is skipped");
+                f.gone.store(true, Ordering::Release);
+                any = true;
+            }
+        }
+        any
+    }
+
+    /// Whether a request of `active`'s client fits: the live jobs (of clients still connected) fill at most
+    /// the queue, and no client holds more than its share of it (the queue depth over the connected
+    /// clients, at least one).
+    fn admit(&mut self, active: &RegActive) -> Result<(), String> {
+        self.mark_gone();
+        let depth = self.config.limits.queue_depth;
+        let live = || self.in_flight.values().filter(|f| !f.gone.load(Ordering::Relaxed));
+        let in_flight = live().count();
+        if in_flight >= depth {
+            return Err(format!("{in_flight} requests in flight, the queue holds {depth}"));
+        }
+        if self.in_flight.len() >= 2 * depth {
+            return Err(format!(
+                "{} requests of clients that left are still being dropped",
+                self.in_flight.len() - in_flight
+            ));
+        }
+        let clients = self.register.dynamic_config().number_of_clients().max(1);
+        let share = (depth / clients).max(1);
+        let origin = active.origin();
+        let mine = live().filter(|f| f.origin == origin).count();
+        if mine >= share {
+            return Err(format!(
+                "this client has {mine} requests in flight, its share of the queue ({depth} over {clients} clients)"
+            ));
+        }
+        Ok(())
     }
 
     fn reject(&mut self, active: &RegActive, header: &RequestHeader, received: Instant, r: Rejection) {
@@ -360,14 +430,23 @@ impl Loop<'_> {
     }
 
     fn finish(&mut self, result: JobResult) {
+        self.mark_gone();
         let Some(f) = self.in_flight.remove(&result.id) else {
             warn!(job = result.id, "result for an unknown job");
             return;
         };
+        if f.gone.load(Ordering::Acquire) {
+            debug!(request_id = f.request_id, "the client left: no answer");
+            self.stats.record_failure(false);
+            return;
+        }
         let service_us = micros(f.received.elapsed());
         match result.outcome.and_then(|o| check_output(&o).map(|()| o)) {
             Ok(out) => {
-                let h = ok_header(f.request_id, &out, result.queue_us, service_us);
+                let mut h = ok_header(f.request_id, &out, result.queue_us, service_us);
+                if f.deadline.is_some_and(|d| f.received.elapsed() > d) {
+                    h.flags |= ResponseFlags::LATE;
+                }
                 info!(
                     request_id = f.request_id,
                     inliers = out.inliers,

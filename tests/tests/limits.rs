@@ -42,3 +42,24 @@ fn a_client_over_max_clients_is_told_the_limit() {
     again.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default()).expect("register");
     drop(first);
 }
+
+/// With every register slot taken, `cofinet-client status` (the deploy files' liveness probe) still
+/// answers: a probe opens no register client. Before, it needed a free slot and failed.
+#[test]
+fn a_status_probe_answers_with_every_client_slot_taken() {
+    let env = Env::new("probe");
+    let _service = env.start_service(&["--engine", "echo", "--max-clients", "2"]);
+    let mut first = env.client(Duration::from_secs(5)).expect("first client");
+    let _second = env.client(Duration::from_secs(5)).expect("second client");
+    assert!(matches!(env.client(Duration::from_secs(5)), Err(ClientError::TooManyClients { .. })));
+    for _ in 0..3 {
+        let out = env.command("t-client").args(["status", "--json"]).output().expect("run t-client status");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        assert_eq!(v["ready"], true, "{v}");
+    }
+    let mut probe = cofinet_client::Client::probe(env.client_options(Duration::from_secs(5))).expect("probe");
+    assert!(probe.status().expect("status").ready);
+    // The register clients still work beside the probes.
+    first.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default()).expect("register");
+}

@@ -54,11 +54,18 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
     let start_rss = rss_mib(service.pid());
     let procs: Vec<Proc> =
         (1..=echo_producers as u64).map(|s| producer(&env, s, echo_requests, max_points, false)).collect();
-    // Two more producers killed mid-stream with SIGKILL.
+    // Two more producers killed mid-stream with SIGKILL; hostile requests (an element count past the
+    // client's memory) and status probes among the traffic.
     for (seed, after_ms) in [(900u64, 150u64), (901, 400)] {
         let mut victim = producer(&env, seed, 1_000_000, max_points, false);
         std::thread::sleep(Duration::from_millis(after_ms));
         victim.kill();
+        // (Within the service's 5,000 points the overstated range may end in a mapping that happens to
+        // follow the client's segment: then its points are read and checked like any others.)
+        let hostile = env.command("t-overstated").arg("5000").output().expect("run t-overstated");
+        let probe = env.command("t-client").arg("status").output();
+        assert!(String::from_utf8_lossy(&hostile.stdout).starts_with("status "), "{hostile:?}");
+        assert!(probe.expect("run t-client status").status.success(), "status probe failed\n{}", service.log());
     }
     let got = answered(procs, Duration::from_secs(600), &service);
     assert_eq!(got, echo_producers * echo_requests, "requests lost");
@@ -73,7 +80,14 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
         "soak: {echo_producers} x {echo_requests} echo requests; service RSS {start_rss:.1} MiB after warm-up, {end_rss:.1} MiB after; status ok {} failed {} busy {}",
         status.requests_ok, status.requests_failed, status.requests_busy
     );
-    assert!(end_rss - start_rss < 64.0, "resident memory grew from {start_rss:.1} to {end_rss:.1} MiB");
+    // A request carries up to 2 x 5,000 points (120 KB): a leak of a tenth of each would grow the service by
+    // more than 8 MiB over the short run.
+    let requests = (echo_producers * echo_requests) as f64;
+    let per_request_kib = (end_rss - start_rss).max(0.0) * 1024.0 / requests;
+    assert!(
+        end_rss - start_rss < 8.0 && per_request_kib < 12.0,
+        "resident memory grew from {start_rss:.1} to {end_rss:.1} MiB ({per_request_kib:.1} KiB a request)"
+    );
     assert_eq!(status.requests_busy, 0);
     drop(service);
     // The model engine: two producers of room scans with malformed requests among them.
@@ -81,12 +95,18 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
         let env = Env::new("soak-model");
         let service = env.start_service(&["--engine", "model", "--max-points", "20000"]);
         let loaded = rss_mib(service.pid());
+        // Warm: the first requests size the network's buffers and the allocator's arenas.
+        assert_eq!(answered(vec![producer(&env, 50, 2, 20_000, true)], Duration::from_secs(600), &service), 2);
+        let warm = rss_mib(service.pid());
         let procs = (1..=2).map(|s| producer(&env, s, model_requests, 20_000, true)).collect();
         assert_eq!(answered(procs, Duration::from_secs(1800), &service), 2 * model_requests);
+        let end = rss_mib(service.pid());
         eprintln!(
-            "soak: 2 x {model_requests} model requests; service RSS {loaded:.1} MiB with the weights loaded, {:.1} MiB after",
-            rss_mib(service.pid())
+            "soak: 2 x {model_requests} model requests; service RSS {loaded:.1} MiB with the weights loaded, {warm:.1} MiB warm, {end:.1} MiB after"
         );
+        // A warm service stays within a fixed budget, however many requests it has served.
+        assert!(end - warm < 96.0, "a warm model service grew from {warm:.1} to {end:.1} MiB");
+        assert!(end < loaded + 512.0, "a model service of {end:.1} MiB ({loaded:.1} MiB loaded)");
     }
 }
 

@@ -52,7 +52,7 @@ pub fn fpfh(
             let mut nb: Vec<(u32, f32)> = nn
                 .iter()
                 .filter(|h| h.item as usize != i && h.distance > 0.0 && has_normal(h.item as usize))
-                .map(|h| (h.item as u32, h.distance))
+                .map(|h| (h.item, h.distance))
                 .collect();
             if nb.len() > max_nn {
                 nb.select_nth_unstable_by(max_nn, |a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));

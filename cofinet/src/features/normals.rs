@@ -25,7 +25,7 @@ pub fn estimate_normals(
                 .unsorted()
                 .execute()
                 .iter()
-                .map(|h| (h.distance, h.item as u32))
+                .map(|h| (h.distance, h.item))
                 .collect();
             if nn.len() > max_nn.max(3) {
                 nn.select_nth_unstable_by(max_nn.max(3), |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));

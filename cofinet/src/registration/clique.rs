@@ -25,7 +25,8 @@
 //! (a repeated structure) loses to a pose that more correspondences agree with.
 //!
 //! Deterministic: no random choice; ties go to the lower index. Memory: the graph's bit matrix (`n^2 / 8`
-//! bytes, 12.5 MB at 10,000 correspondences) and `O(n)` besides.
+//! bytes for `n` nodes) and `O(n)` besides; past [`MAX_GRAPH_NODES`] correspondences the graph holds an even
+//! subset of them (at most 18 MB), and every correspondence still scores the hypotheses.
 
 use nalgebra::Matrix4;
 use rayon::prelude::*;
@@ -35,6 +36,9 @@ use super::consistency::ConsistencyGraph;
 use super::kabsch::{fit_pairs, to_f64};
 use super::scoring::Scorer;
 
+/// The most correspondences the consistency graph holds; more are thinned evenly (every `n / MAX`-th) for
+/// the graph, the seeds and the cliques, while the scores and the refit see all of them.
+pub const MAX_GRAPH_NODES: usize = 12_000;
 /// Neighbours of a node sampled for that estimate (four times as many for the candidates' second one).
 const SAMPLED_NEIGHBOURS: usize = 64;
 /// Seeds grown into cliques in parallel between two updates of the covered correspondences.
@@ -131,9 +135,13 @@ pub fn clique_pose(
     if !src.iter().chain(tgt).flatten().all(|v| v.is_finite()) {
         return Err(RegistrationError::NonFinite);
     }
-    let n = src.len();
-    // Step 1: the graph and every node's degree.
-    let graph = ConsistencyGraph::new(src, tgt, s.pair_bound as f32);
+    // Step 1: the graph (on an even subset past `MAX_GRAPH_NODES`) and every node's degree.
+    let pick =
+        |v: &[[f32; 3]]| -> Vec<[f32; 3]> { (0..MAX_GRAPH_NODES).map(|k| v[k * v.len() / MAX_GRAPH_NODES]).collect() };
+    let thinned = (src.len() > MAX_GRAPH_NODES).then(|| (pick(src), pick(tgt)));
+    let (gsrc, gtgt) = thinned.as_ref().map_or((src, tgt), |(a, b)| (a.as_slice(), b.as_slice()));
+    let n = gsrc.len();
+    let graph = ConsistencyGraph::new(gsrc, gtgt, s.pair_bound as f32);
     let degree: Vec<usize> = (0..n).into_par_iter().map(|i| graph.degree(i)).collect();
     let edges = degree.iter().sum::<usize>() / 2;
     // Step 2: seeds. Every node's triangles estimated from a sample of its neighbours over a sample of the
@@ -152,6 +160,9 @@ pub fn clique_pose(
     // seed that is an inlier of an earlier hypothesis would fit the same pose again: skipped, so that the
     // seeds reach other motions (batches of seeds run in parallel; the order is fixed, so is the result).
     let scorer = Scorer::new(src, tgt);
+    // Which graph nodes a hypothesis covers: scored on the graph's own correspondences.
+    let graph_scorer = thinned.as_ref().map(|(a, b)| Scorer::new(a, b));
+    let cover = graph_scorer.as_ref().unwrap_or(&scorer);
     let eps2 = (s.noise_bound * s.noise_bound) as f32;
     let mut covered = vec![false; n];
     let mut fitted: Vec<Result<Hypothesis, RegistrationError>> = Vec::with_capacity(s.max_seeds);
@@ -168,13 +179,13 @@ pub fn clique_pose(
                 if clique.len() < 3 {
                     return Err(RegistrationError::NoValidHypothesis);
                 }
-                let transform = fit(src, tgt, &clique)?;
+                let transform = fit(gsrc, gtgt, &clique)?;
                 let (inliers, score) = score(&scorer, &transform, eps2);
                 Ok(Hypothesis { transform, inliers, score, clique: clique.len() })
             })
             .collect();
         for h in results.iter().flatten() {
-            for i in scorer.inliers(&h.transform, eps2).0 {
+            for i in cover.inliers(&h.transform, eps2).0 {
                 covered[i] = true;
             }
         }

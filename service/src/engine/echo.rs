@@ -4,7 +4,8 @@ use super::{Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, Regist
 use cofinet_protocol::Correspondence;
 
 /// Answers with the translation that maps the source centroid onto the target centroid, deterministically
-/// and at once. Correspondences (if asked for) pair point `i` with point `i`.
+/// and at once, never flagged confident (a daemon misconfigured with this engine hands out no pose a
+/// back-end would trust). Correspondences (if asked for) pair point `i` with point `i`.
 ///
 /// ```
 /// use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
@@ -13,6 +14,7 @@ use cofinet_protocol::Correspondence;
 /// let input = RegisterInput { job_id: 0, request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
 /// let out = EchoEngine::new().register(&input).unwrap().output;
 /// assert_eq!(out.transform[0][3], 1.0);
+/// assert!(!out.confident && out.doubt.is_some());
 /// ```
 #[derive(Debug, Default, Clone)]
 pub struct EchoEngine;
@@ -76,8 +78,8 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
         fitness: 1.0,
         inlier_rmse: 0.0,
         confidence: 1.0,
-        confident: true,
-        doubt: None,
+        confident: false,
+        doubt: Some("the echo engine (a wiring check) matches centroids only; no registration was done".into()),
         information: Default::default(),
         dropped: [src.1, tgt.1],
         pose_source: Default::default(),

@@ -45,14 +45,26 @@ impl ModelEngine {
     pub fn load(config: &Config) -> Result<Self, EngineError> {
         // --weights / the config, else $COFINET_WEIGHTS, else the embedded copy.
         let from_env = std::env::var_os("COFINET_WEIGHTS").filter(|p| !p.is_empty()).map(PathBuf::from);
-        let (weights, preset) = match (&config.weights, from_env) {
-            (Some(w), _) => (Weights::File(w.clone()), config.preset.clone()),
-            (None, Some(w)) => (Weights::File(w), config.preset.clone()),
-            (None, None) => (Weights::Embedded, SHIPPED_PRESET.to_string()),
+        let weights = match (&config.weights, from_env) {
+            (Some(w), _) => Weights::File(w.clone()),
+            (None, Some(w)) => Weights::File(w),
+            (None, None) => Weights::Embedded,
+        };
+        // The preset goes with the weights: the embedded ones know only theirs; a file, the one asked for
+        // (the reference's 3DMatch preset by default).
+        let preset = match (&weights, &config.preset) {
+            (_, Some(p)) => p.clone(),
+            (Weights::File(_), None) => "indoor_3dmatch".to_string(),
+            (Weights::Embedded, None) => SHIPPED_PRESET.to_string(),
         };
         let settings = RegistrarSettings::preset(&preset).ok_or_else(|| {
             EngineError::Unavailable(format!("unknown preset {preset:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"))
         })?;
+        if matches!(weights, Weights::Embedded) && settings.preset != SHIPPED_PRESET {
+            return Err(EngineError::Unavailable(format!(
+                "preset {preset:?} without weights: the embedded weights are trained for {SHIPPED_PRESET} only; give --weights (or COFINET_WEIGHTS) with the preset"
+            )));
+        }
         let choice: DeviceChoice = config.device.parse().map_err(|e| EngineError::Unavailable(format!("{e}")))?;
         let device = select(choice).map_err(|e| EngineError::Unavailable(e.to_string()))?;
         let (registrar, name) = match &weights {
@@ -81,21 +93,18 @@ impl ModelStages {
     /// The preset's settings with the request's overrides.
     fn settings_for(&self, options: &RegisterOptions) -> Result<RegistrarSettings, EngineError> {
         let mut s = self.settings.clone();
-        let asked = match options.preset {
-            Preset::Default => None,
-            Preset::IndoorThreeDMatch => Some("indoor"),
-            Preset::OutdoorKitti => Some("outdoor_kitti"),
-        };
-        // An outdoor request to indoor weights that know the LiDAR scaling: register as LiDAR.
-        if asked == Some("outdoor_kitti") && s.lidar_voxel.is_some() && !s.preset.starts_with("outdoor") {
-            s.lidar_always = true;
-        } else if let Some(a) = asked
-            && !s.preset.starts_with(a)
-        {
-            return Err(EngineError::Rejected(format!(
-                "this service runs the {} preset (its weights are trained for it); start a service with --preset and matching --weights for {a}",
-                s.preset
-            )));
+        match options.preset {
+            Preset::Default => {}
+            p if p.name() == s.preset => {}
+            // An outdoor request to indoor weights that know the LiDAR scaling: register as LiDAR.
+            Preset::OutdoorKitti if s.lidar_voxel.is_some() => s.lidar_always = true,
+            p => {
+                return Err(EngineError::Rejected(format!(
+                    "this service runs the {} preset (its weights are trained for it); start a service with --preset {} and matching --weights for it",
+                    s.preset,
+                    p.name()
+                )));
+            }
         }
         if let Some(v) = options.voxel_size.filter(|v| *v > 0.0) {
             s.voxel_size = v;
@@ -246,8 +255,12 @@ mod tests {
         assert!(!plain.lidar_always);
         let indoor = RegisterOptions { preset: Preset::IndoorThreeDMatch, ..Default::default() };
         match stages("outdoor_kitti").settings_for(&indoor) {
-            Err(EngineError::Rejected(m)) => assert!(m.contains("--preset"), "{m}"),
+            Err(EngineError::Rejected(m)) => assert!(m.contains("--preset indoor_3dmatch"), "{m}"),
             other => panic!("expected a rejection, got {other:?}"),
         }
+        // The service's own preset by name, or by default; another indoor preset is refused, not mapped.
+        let light = RegisterOptions { preset: Preset::IndoorLight, ..Default::default() };
+        assert!(stages(SHIPPED_PRESET).settings_for(&light).is_ok());
+        assert!(matches!(stages(SHIPPED_PRESET).settings_for(&indoor), Err(EngineError::Rejected(_))));
     }
 }

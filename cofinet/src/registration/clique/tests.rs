@@ -57,6 +57,21 @@ fn recovers_a_pose_from_one_percent_inliers() {
     assert!(rot < 1.0 && t < 0.02, "rot {rot} deg, t {t} m");
 }
 
+/// More correspondences than the graph holds: the graph takes an even subset (its edges bounded), the pose
+/// is still found, and its inliers are counted over all of them.
+#[test]
+fn more_correspondences_than_the_graph_holds_are_thinned_for_it_only() {
+    let n = MAX_GRAPH_NODES + MAX_GRAPH_NODES / 2;
+    let (src, tgt, gt) = scene(n, n / 10, 0.01, 11);
+    let r = clique_pose(&src, &tgt, &CliqueSettings::with_noise_bound(0.05)).expect("pose");
+    let (rot, t) = errors(&r.transform, &gt);
+    assert!(rot < 1.0 && t < 0.02, "rot {rot} deg, t {t} m");
+    assert!(r.edges <= MAX_GRAPH_NODES * (MAX_GRAPH_NODES - 1) / 2);
+    assert!(r.clique <= MAX_GRAPH_NODES);
+    let true_inliers = r.inliers.iter().filter(|&&i| i < n / 10).count();
+    assert!(true_inliers > 9 * n / 100, "{true_inliers} of {} true inliers found over all", n / 10);
+}
+
 /// Collinear correspondences determine no rotation about their line: refused, not a made-up pose.
 #[test]
 fn refuses_a_collinear_set() {
