@@ -92,7 +92,7 @@ pub fn run(quick: bool, plan: &E2ePlan, device: &str) -> Result<Report, BenchErr
             json!(r.count("rejected")),
             json!(r.lost()),
         ];
-        row.extend(Percentiles::of(&lat).cells(1.0));
+        row.extend(crate::latency::cells(&Percentiles::of(&lat), 1.0));
         row.push(json!(r.throughput()));
         row.push(json!(r.wall_s()));
         table.push(row);

@@ -13,6 +13,7 @@ mod peers;
 mod plot;
 mod producer;
 mod python;
+mod reference;
 mod report;
 mod serve;
 mod stages;
@@ -48,8 +49,17 @@ struct Cli {
 enum Command {
     /// Voxel grid, pyramid and RANSAC on the parity pair (synthetic pair when ../shared is absent).
     Core,
-    /// Per-stage times of one CoFiNet forward on the parity pair on --device, and peak memory.
-    Network,
+    /// Per-stage times of one CoFiNet forward on the parity pair on --device, and peak memory; with
+    /// --reference, the authors' code on the same pair in the same run, alternating with ours.
+    Network {
+        /// A checkout of the authors' repository (haoyu94/Coarse-to-fine-correspondences) with its C++
+        /// extensions built, outside this project: see ../shared/tools/reference_timing.py.
+        #[arg(long, value_name = "DIR")]
+        reference: Option<PathBuf>,
+        /// The Python that runs it (torch on the CPU; default python3).
+        #[arg(long, value_name = "PYTHON", requires = "reference")]
+        python: Option<PathBuf>,
+    },
     /// Echo-engine round trips, 1 KB to 2.4 MB: iceoryx2 service against a Unix socket, same framing.
     Transport {
         /// A Python with the package of python/ installed (`pip install ./python`): its client joins the
@@ -121,7 +131,10 @@ fn main() {
     let mut save_as: Option<String> = None;
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
-        Command::Network => ("network", network::run(reps.min(3), &device)),
+        Command::Network { reference, python } => {
+            let peer = reference.as_deref().map(|dir| reference::ReferencePeer::new(dir, python.as_deref())).transpose();
+            ("network", peer.and_then(|peer| network::run(reps.min(3), &device, peer.as_ref())))
+        }
         // With the Python client the rounds differ (five paths): its results sit beside the four-path ones.
         Command::Transport { python: Some(python) } => ("transport-python", transport::run(cli.quick, Some(&python))),
         Command::Transport { python: None } => ("transport", transport::run(cli.quick, None)),

@@ -1,14 +1,16 @@
-//! Per-stage times of one CoFiNet forward on the parity pair (random weights), on the CPU or the GPU.
+//! Per-stage times of one CoFiNet forward on the parity pair (random weights), on the CPU or the GPU, and
+//! with `--reference DIR` the authors' code on the same pair, its runs alternating with ours.
 
 use crate::data::{parity_pair, reference_dir};
 use crate::error::BenchError;
+use crate::reference::{ReferencePeer, ReferenceRun};
 use crate::report::{Report, Row, peak_rss_mib, stats};
 use cofinet_model::backend::{BackendError, DeviceChoice, select};
 use cofinet_model::pipeline::{MatchSettings, StageTimings, match_points};
 use cofinet_model::{CoFiNet, ModelConfig};
 
-/// Runs the network benchmark on `device` (cpu, gpu or auto).
-pub fn run(reps: usize, device: &str) -> Result<Report, BenchError> {
+/// Runs the network benchmark on `device` (cpu, gpu or auto), beside `reference` when given.
+pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Result<Report, BenchError> {
     let choice: DeviceChoice = device.parse().map_err(|e: BackendError| BenchError::Data(e.to_string()))?;
     let selected = select(choice).map_err(|e| BenchError::Data(e.to_string()))?;
     let device = selected.device.clone();
@@ -23,11 +25,19 @@ pub fn run(reps: usize, device: &str) -> Result<Report, BenchError> {
     let settings = MatchSettings::default();
     let _ = match_points(&model, &pair.src, &pair.tgt, &settings, &device); // warm-up
     let mut runs: Vec<(StageTimings, f64)> = Vec::new();
+    let mut theirs: Vec<ReferenceRun> = Vec::new();
     for _ in 0..reps {
         let t = std::time::Instant::now();
         let out = match_points(&model, &pair.src, &pair.tgt, &settings, &device);
         runs.push((out.timings, t.elapsed().as_secs_f64() * 1e3));
+        if let Some(r) = reference {
+            theirs.push(r.run_once()?);
+        }
     }
+    let median = |v: Vec<f64>| cofinet::eval::Percentiles::median(&v);
+    let ref_pyramid = median(theirs.iter().map(|r| r.pyramid_ms).collect());
+    let ref_forward = median(theirs.iter().map(|r| r.forward_ms).collect());
+    let ref_total = median(theirs.iter().map(|r| r.pyramid_ms + r.forward_ms).collect());
     let stage = |f: fn(&StageTimings) -> u64| stats(runs.iter().map(|r| f(&r.0) as f64 / 1e3).collect());
     let row = |name: &str, (median_ms, min_ms): (f64, f64), reference_ms: Option<f64>| Row {
         name: name.into(),
@@ -45,25 +55,27 @@ pub fn run(reps: usize, device: &str) -> Result<Report, BenchError> {
             ("weights".into(), weights),
             ("threads".into(), rayon::current_num_threads().to_string()),
             ("repetitions".into(), reps.to_string()),
+            ("peak RSS".into(), peak_rss_mib().map(|m| format!("{m:.0} MiB")).unwrap_or_else(|| "n/a".into())),
             (
-                "peak RSS".into(),
-                peak_rss_mib()
-                    .map(|m| format!("{m:.0} MiB (reference: ~1.45-1.49 GB)"))
-                    .unwrap_or_else(|| "n/a".into()),
+                "reference".into(),
+                reference.map_or_else(
+                    || "not run (--reference DIR runs the authors' code beside ours)".into(),
+                    ReferencePeer::describe,
+                ),
             ),
         ],
         rows: vec![
-            row("pyramid (preprocessing)", stage(|t| t.pyramid_us), Some(270.0)),
+            row("pyramid (preprocessing)", stage(|t| t.pyramid_us), ref_pyramid),
             row("upload", stage(|t| t.upload_us), None),
-            row("KPConv encoder", stage(|t| t.encoder_us), Some(3320.0)),
-            row("coarse attention + Sinkhorn", stage(|t| t.coarse_us), Some(121.0)),
+            row("KPConv encoder", stage(|t| t.encoder_us), None),
+            row("coarse attention + Sinkhorn", stage(|t| t.coarse_us), None),
             row("tau_c selection", stage(|t| t.selection_us), None),
-            row("decoder", stage(|t| t.decoder_us), Some(70.0)),
-            row("point-to-node + patches", stage(|t| t.patches_us), Some(91.0)),
-            row("local attention + fine Sinkhorn", stage(|t| t.fine_us), Some(1750.0)),
-            row("extraction", stage(|t| t.extraction_us), Some(67.0)),
-            row("forward (all but pyramid)", forward, Some(5290.0)),
-            row("total", total, Some(5560.0)),
+            row("decoder", stage(|t| t.decoder_us), None),
+            row("point-to-node + patches", stage(|t| t.patches_us), None),
+            row("local attention + fine Sinkhorn", stage(|t| t.fine_us), None),
+            row("extraction", stage(|t| t.extraction_us), None),
+            row("forward (all but pyramid)", forward, ref_forward),
+            row("pyramid + forward", total, ref_total),
         ],
         tables: Vec::new(),
     })

@@ -300,9 +300,8 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
     })
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
-    (!v.is_empty()).then(|| v[v.len() / 2])
+fn median(v: Vec<f64>) -> Option<f64> {
+    cofinet::eval::Percentiles::median(&v)
 }
 
 fn kinds_of(entries: &[Entry]) -> Vec<PairKind> {

@@ -344,13 +344,13 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
                 let x = &s[k][m];
                 p[k][m] = Percentiles::of(&x.rtt);
                 let mut row = vec![json!(label), json!(format!("{name}, {pace}")), json!(p[k][m].n)];
-                row.extend(p[k][m].cells(1.0));
+                row.extend(crate::latency::cells(&p[k][m], 1.0));
                 row.push(json!(Percentiles::of(&x.server).p50));
                 row.push(json!(Percentiles::of(&x.echo).p50));
                 lat.push(row);
                 let t = Percentiles::of(&x.transport);
                 let mut row = vec![json!(label), json!(format!("{name}, {pace}")), json!(t.n)];
-                row.extend(t.cells(1.0));
+                row.extend(crate::latency::cells(&t, 1.0));
                 row.push(json!(if t.p99 < 50.0 { "yes" } else { "no" }));
                 over.push(row);
             }
@@ -363,7 +363,7 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
         for (k, probe) in probes.into_iter().enumerate() {
             let f = Percentiles::of(&stall.iter().map(|v| v[k]).collect::<Vec<_>>());
             let mut row = vec![json!(label), json!(probe), json!(f.n)];
-            row.extend(f.cells(1.0));
+            row.extend(crate::latency::cells(&f, 1.0));
             row.push(json!(if f.p99 < 50.0 { "yes" } else { "no" }));
             over.push(row);
         }

@@ -87,8 +87,6 @@ fn read_pair(src: &Path, tgt: &Path) -> Result<Clouds, String> {
 
 /// p50 and p99 of the latencies, milliseconds.
 pub fn p50_p99(done: &[Done]) -> (f64, f64) {
-    let mut v: Vec<f64> = done.iter().map(|d| d.latency_ms).collect();
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0);
-    (at(0.5), at(0.99))
+    let p = cofinet::eval::Percentiles::of(&done.iter().map(|d| d.latency_ms).collect::<Vec<_>>());
+    (p.p50, p.p99)
 }

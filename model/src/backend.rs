@@ -65,6 +65,12 @@ pub fn select(choice: DeviceChoice) -> Result<Selected, BackendError> {
     let selected = match choice {
         DeviceChoice::Cpu => cpu(),
         DeviceChoice::Gpu => gpu()?.selected,
+        // Adapters are listed on an instance of our own first, dropped at once: the runtime of a device it
+        // would not use (a software Vulkan) is never started, and nothing of it stays behind in the process.
+        DeviceChoice::Auto if hardware_adapter() == Some(false) => {
+            tracing::info!("GPU not used: no hardware adapter (use --device gpu for a software one); the CPU backend");
+            cpu()
+        }
         DeviceChoice::Auto => match gpu() {
             Ok(gpu) if !gpu.software => gpu.selected,
             Ok(gpu) => {
@@ -113,6 +119,28 @@ fn gpu() -> Result<Gpu, BackendError> {
         Ok(Gpu { selected: Selected { device, description, gpu: true }, software })
     });
     outcome.clone().map_err(BackendError::NoAdapter)
+}
+
+/// Whether wgpu lists a hardware adapter, from an instance that is dropped before this returns; `None`
+/// when the answer did not come at once (the full initialisation then decides).
+#[cfg(feature = "gpu")]
+fn hardware_adapter() -> Option<bool> {
+    use burn::tensor::wgpu::wgpu;
+    use std::future::Future;
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+    let mut listing = std::pin::pin!(instance.enumerate_adapters(wgpu::Backends::all()));
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    match listing.as_mut().poll(&mut cx) {
+        std::task::Poll::Ready(adapters) => {
+            Some(adapters.iter().any(|a| a.get_info().device_type != wgpu::DeviceType::Cpu))
+        }
+        std::task::Poll::Pending => None,
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn hardware_adapter() -> Option<bool> {
+    None
 }
 
 #[cfg(not(feature = "gpu"))]

@@ -318,7 +318,7 @@ class Client:
         C.memmove(payload, src.ctypes.data, src.nbytes)
         C.memmove(payload + src.nbytes, tgt.ctypes.data, tgt.nbytes)
         pending = self._send(request.assume_init().send, conn)
-        return _decode(request_id, self._wait(conn, pending, self.service, timed=True))
+        return _decode(request_id, self._wait(conn, pending, self.service, timed=True, request_id=request_id))
 
     def status(self) -> Status:
         """The service's status (liveness: any answer; readiness: ``ready``)."""
@@ -360,11 +360,12 @@ class Client:
             conn.wake.notify()
         return pending
 
-    def _wait(self, conn: _Connection, pending, service: str, timed: bool):
+    def _wait(self, conn: _Connection, pending, service: str, timed: bool, request_id: int | None = None):
         """The first response to `pending`: polled within the spin window, then sleeping on the reply event
         between polls. On a timeout or a lost service the connection is dropped: the next call reconnects.
         `service` names the service in errors; `timed`: the round trip sets the next spin window (the
-        registrations' do, the status queries' do not)."""
+        registrations' do, the status queries' do not); with `request_id`, answers to other requests are
+        dropped."""
         sent = time.monotonic()
         deadline = sent + self.timeout
         last, spin = self._last_round_trip, self.spin
@@ -383,6 +384,11 @@ class Client:
             except iox.ReceiveError as e:
                 self._conn = None
                 raise ClientError(f"receiving the answer of {service}: {e!r}") from e
+            if response is not None and request_id is not None and _foreign(response, request_id):
+                # Meant for an earlier client of this port's slot (one that left with a request in
+                # flight): not ours, dropped; ours follows on the same channel.
+                del response
+                continue
             if response is not None:
                 if timed:
                     self._last_round_trip = time.monotonic() - sent
@@ -400,6 +406,12 @@ class Client:
             # Interrupted (a signal): poll again.
             with contextlib.suppress(iox.ListenerWaitError):
                 conn.reply.timed_wait(iox.Duration.from_secs_f64(min(deadline - now, 0.1)))
+
+
+def _foreign(response, request_id: int) -> bool:
+    """A registration answer of this protocol version that answers another request."""
+    h = response.user_header().contents
+    return h.version == w.PROTOCOL_VERSION and h.request_id != request_id
 
 
 def _decode(request_id: int, response) -> Registration:

@@ -19,10 +19,9 @@ impl Series {
     }
 
     fn stats(&self) -> StageStats {
-        let mut v: Vec<u64> = self.0.iter().copied().collect();
-        v.sort_unstable();
-        let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0);
-        StageStats { p50_us: at(0.5), p99_us: at(0.99) }
+        let v: Vec<f64> = self.0.iter().map(|&x| x as f64).collect();
+        let p = cofinet::eval::Percentiles::of(&v);
+        StageStats { p50_us: p.p50 as u64, p99_us: p.p99 as u64 }
     }
 }
 

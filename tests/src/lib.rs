@@ -150,7 +150,7 @@ impl Env {
             .env_remove("COFINET_WEIGHTS")
             .stdin(Stdio::null());
         command
-            .args(["--housekeeping-ms", "100"])
+            .args(if flags.contains(&"--housekeeping-ms") { &[][..] } else { &["--housekeeping-ms", "100"][..] })
             // The wiring tests use the echo engine unless they pick one.
             .args(if flags.contains(&"--engine") { &[][..] } else { &["--engine", "echo"][..] })
             .args(flags)

@@ -97,3 +97,20 @@ fn many_clients_killed_with_requests_in_flight_leave_the_service_serving() {
     assert!(r.is_ok(), "{r:?}");
     assert!(service.wait_exit(Duration::from_millis(200)).is_none(), "{}", service.log());
 }
+
+/// One raw client port with four requests at once, beside one more connected client, against a queue of
+/// four: it gets its share (4 over 2 clients) and Busy for the rest, so the other client still finds room.
+#[test]
+fn one_client_gets_no_more_than_its_share_of_the_queue() {
+    let env = Env::new("share");
+    let _service = env.start_service(&["--engine", "slow", "--slow-ms", "300", "--queue-depth", "4"]);
+    let mut other = env.client(Duration::from_secs(10)).expect("connect");
+    let out = env.command("t-burst").arg("4").output().expect("run t-burst");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let codes = String::from_utf8_lossy(&out.stdout).trim().to_owned();
+    let busy = (cofinet_protocol::StatusCode::Busy as u32).to_string();
+    let got: Vec<&str> = codes.split(' ').collect();
+    assert_eq!(got.iter().filter(|c| **c == "0").count(), 2, "{codes}");
+    assert_eq!(got.iter().filter(|c| **c == busy).count(), 2, "{codes}");
+    other.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default()).expect("the other client has room");
+}

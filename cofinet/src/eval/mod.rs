@@ -6,6 +6,7 @@
 
 pub mod criterion;
 pub mod metrics;
+pub mod percentiles;
 pub mod recall;
 pub mod trajectory;
 
@@ -15,4 +16,5 @@ pub use metrics::{
     registration_success, registration_success_cofinet_script, rmse_3dmatch, rmse_on_points, rre_deg, rte,
     transformation_error_3dmatch,
 };
+pub use percentiles::Percentiles;
 pub use recall::{EvalThresholds, PairMetrics, RegistrationRecall, Summary};

@@ -105,8 +105,14 @@ impl Registrar {
         self.settings.prepare(src, tgt)
     }
 
-    /// Stage 2, the device part: the network on a prepared pair.
+    /// Stage 2, the device part: the network on a prepared pair, with the pair's geometric correspondences
+    /// (when its preset uses them) found beside it on the CPU.
     pub fn run_network(&self, prepared: &PreparedPair) -> Result<MatchOutput, RegistrarError> {
+        let (out, _) = rayon::join(|| self.network(prepared), || prepared.geometric().len());
+        out
+    }
+
+    fn network(&self, prepared: &PreparedPair) -> Result<MatchOutput, RegistrarError> {
         let s = &self.settings;
         let n0 = prepared.pyramid.levels.first().map_or(0, |l| l.points.len());
         if n0 > MAX_DEVICE_POINTS && !host_fast_path(&self.device) {

@@ -82,7 +82,7 @@ impl RegistrarSettings {
             });
         }
         if self.matches != MatchSource::Learned {
-            let g = &prepared.geometric;
+            let g = prepared.geometric();
             sets.push(MatchSet {
                 source: PoseSource::Geometric,
                 src: g.iter().map(|m| src_pts[m.src]).collect(),
@@ -204,8 +204,11 @@ impl RegistrarSettings {
                 .collect()
         });
         let network = StageTimings { pyramid_us: prepared.pyramid_us, ..matches.timings };
-        let total_us =
-            prepared.prepare_us + prepared.pyramid_us + prepared.features_us + pose_us + network_us(&matches.timings);
+        // The geometric correspondences ran beside the network (or here, above, when nothing started them).
+        let total_us = prepared.prepare_us
+            + prepared.pyramid_us
+            + network_us(&matches.timings).max(prepared.features_us())
+            + pose_us;
         let support = support.unwrap_or(Support { inliers: 0, inlier_fraction: 0.0, clique: None, fitness: 0.0 });
         Ok(Registration {
             transform,
@@ -214,7 +217,7 @@ impl RegistrarSettings {
             inlier_rmse,
             refinement,
             num_correspondences: fine.len(),
-            geometric_matches: prepared.geometric.len(),
+            geometric_matches: prepared.geometric().len(),
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],
             support,
@@ -224,7 +227,7 @@ impl RegistrarSettings {
             pose_source,
             timings: Timings {
                 prepare_us: prepared.prepare_us,
-                features_us: prepared.features_us,
+                features_us: prepared.features_us(),
                 network,
                 pose_us,
                 total_us,

@@ -1,16 +1,19 @@
 //! Stage 1, on the CPU before the device: the clouds brought to the scale the network knows, checked,
-//! voxelised, capped, the KPConv pyramid built and, when the preset uses them, the geometric (FPFH)
-//! correspondences found. The [`PreparedPair`] is a value to keep: the network and the pose stages take it.
+//! voxelised, capped, the KPConv pyramid built. The [`PreparedPair`] is a value to keep: the network and the
+//! pose stages take it. The geometric (FPFH) correspondences, when the preset uses them, are found on first
+//! use ([`PreparedPair::geometric`]): the network stage starts them beside the network, where the CPU has
+//! room while the device (or a forward that does not fill every core) works.
 
 use super::error::RegistrarError;
 use super::settings::{MatchSource, RegistrarSettings, scene_scale};
-use cofinet::features::{FeatureMatch, geometric_correspondences};
+use cofinet::features::{FeatureMatch, GeometricSettings, geometric_correspondences};
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{Pyramid, grid_subsample_with_first, voxel};
 use nalgebra::Matrix4;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 /// A pair after the CPU preparation: checked, voxelised, capped, with its pyramid.
@@ -37,14 +40,37 @@ pub struct PreparedPair {
     pub dropped: [usize; 2],
     /// An initial estimate of the transform in the prepared units (see [`Self::with_guess`]).
     pub guess: Option<Matrix4<f64>>,
-    /// FPFH correspondences between the kept points (indices into `src` / `tgt`); empty unless the preset's
-    /// matches are geometric or both.
-    pub geometric: Vec<FeatureMatch>,
-    /// Time of the descriptors and their matching.
-    pub features_us: u64,
+    /// The FPFH settings when the preset's matches are geometric or both; `None`: learned only.
+    geometric_settings: Option<GeometricSettings>,
+    /// The FPFH correspondences and the time they took, once computed.
+    geometric: OnceLock<(Vec<FeatureMatch>, u64)>,
 }
 
 impl PreparedPair {
+    /// FPFH correspondences between the kept points (indices into `src` / `tgt`), computed on the first call
+    /// (by whichever stage asks first; later calls wait for it); empty unless the preset's matches are
+    /// geometric or both.
+    pub fn geometric(&self) -> &[FeatureMatch] {
+        &self.geometric_with_time().0
+    }
+
+    /// Time of the descriptors and their matching (they run beside the network: not on the critical path
+    /// where the CPU has room); 0 when not computed yet.
+    pub fn features_us(&self) -> u64 {
+        self.geometric.get().map_or(0, |g| g.1)
+    }
+
+    fn geometric_with_time(&self) -> &(Vec<FeatureMatch>, u64) {
+        self.geometric.get_or_init(|| {
+            let t = Instant::now();
+            let matches = match &self.geometric_settings {
+                Some(g) => geometric_correspondences(&self.src, &self.tgt, g),
+                None => Vec::new(),
+            };
+            (matches, t.elapsed().as_micros() as u64)
+        })
+    }
+
     /// The pair with an initial estimate of the transform (source into target, the input's units), e.g. a
     /// motion prediction: the pose stage refines it by ICP beside the learned matcher's pose and keeps
     /// whichever fits the clouds better.
@@ -95,13 +121,10 @@ impl RegistrarSettings {
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
         let pyramid_us = t.elapsed().as_micros() as u64;
-        // Step 3: geometric correspondences, when the preset uses them.
-        let t = Instant::now();
-        let geometric = match self.matches {
-            MatchSource::Learned => Vec::new(),
-            MatchSource::Geometric | MatchSource::Both => {
-                geometric_correspondences(&src_pts, &tgt_pts, &self.geometric)
-            }
+        // Step 3: what the geometric correspondences need, when the preset uses them (found on first use).
+        let geometric_settings = match self.matches {
+            MatchSource::Learned => None,
+            MatchSource::Geometric | MatchSource::Both => Some(self.geometric.clone()),
         };
         Ok(PreparedPair {
             src_idx,
@@ -114,8 +137,8 @@ impl RegistrarSettings {
             scale,
             dropped,
             guess: None,
-            geometric,
-            features_us: t.elapsed().as_micros() as u64,
+            geometric_settings,
+            geometric: OnceLock::new(),
         })
     }
 }

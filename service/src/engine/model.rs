@@ -212,7 +212,7 @@ impl Engine for ModelEngine {
         tracing::debug!(job = input.job_id, request = input.request_id, correspondences = m.fine.len(), "network done");
         let t = &m.timings;
         let timings = StageTimings {
-            pyramid: prepared.prepare_us + prepared.pyramid_us + prepared.features_us,
+            pyramid: prepared.prepare_us + prepared.pyramid_us,
             upload: t.upload_us,
             encoder: t.encoder_us,
             coarse: t.coarse_us,
