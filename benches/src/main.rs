@@ -132,7 +132,8 @@ fn main() {
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network { reference, python } => {
-            let peer = reference.as_deref().map(|dir| reference::ReferencePeer::new(dir, python.as_deref())).transpose();
+            let peer =
+                reference.as_deref().map(|dir| reference::ReferencePeer::new(dir, python.as_deref())).transpose();
             ("network", peer.and_then(|peer| network::run(reps.min(3), &device, peer.as_ref())))
         }
         // With the Python client the rounds differ (five paths): its results sit beside the four-path ones.

@@ -73,7 +73,8 @@ impl ReferencePeer {
             let tail: Vec<&str> = err.lines().rev().take(5).collect();
             return Err(BenchError::Data(format!("the reference failed: {}", tail.join(" | "))));
         }
-        parse_run(&text, 1).ok_or_else(|| BenchError::Data(format!("no `run 1:` line in the reference's output: {text}")))
+        parse_run(&text, 1)
+            .ok_or_else(|| BenchError::Data(format!("no `run 1:` line in the reference's output: {text}")))
     }
 }
 
@@ -82,7 +83,7 @@ fn parse_run(text: &str, k: usize) -> Option<ReferenceRun> {
     let line = text.lines().find(|l| l.starts_with(&format!("run {k}:")))?;
     let seconds = |key: &str| -> Option<f64> {
         let rest = &line[line.find(key)? + key.len()..];
-        rest.trim_start().split_whitespace().next()?.parse::<f64>().ok()
+        rest.split_whitespace().next()?.parse::<f64>().ok()
     };
     Some(ReferenceRun { pyramid_ms: seconds("preprocessing")? * 1e3, forward_ms: seconds("forward")? * 1e3 })
 }
@@ -93,7 +94,8 @@ mod tests {
 
     #[test]
     fn the_timing_lines_are_read() {
-        let text = "run 0: preprocessing 0.300 s, forward 3.100 s\nrun 1: preprocessing 0.270 s, forward 2.980 s\nmedian ...";
+        let text =
+            "run 0: preprocessing 0.300 s, forward 3.100 s\nrun 1: preprocessing 0.270 s, forward 2.980 s\nmedian ...";
         let r = parse_run(text, 1).expect("run 1");
         assert!((r.pyramid_ms - 270.0).abs() < 1e-9 && (r.forward_ms - 2980.0).abs() < 1e-9);
         assert!(parse_run(text, 2).is_none());
