@@ -4,6 +4,8 @@
 //! in parallel without seeing each other and can count exactly their own iceoryx2 resources. Every child
 //! process is killed when its [`Proc`] drops and every wait has a timeout.
 
+pub mod raw;
+
 use cofinet_client::{Client, ClientError, ClientOptions, RegisterOptions, Registration};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};

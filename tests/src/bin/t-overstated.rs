@@ -2,11 +2,10 @@
 //! 2 x N points (`t-overstated [N]`, 100,000 by default), then raises the element count in iceoryx2's own
 //! request header (which the client writes and the service reads) to 6 N before sending, so that the
 //! payload the service sees runs far past the client's data segment. Prints the answer's status code (or
-//! `no answer`); the namespace comes from `COFINET_SERVICE_PREFIX` and `COFINET_IOX2_PREFIX`, as for
-//! `t-client`.
+//! `no answer`).
 
-use cofinet_protocol::{Correspondence, RequestHeader, ResponseHeader, ServiceNames, iox_config};
-use iceoryx2::prelude::*;
+use cofinet_protocol::RequestHeader;
+use cofinet_tests::raw::RawPorts;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -15,33 +14,11 @@ const LOANED: usize = 9;
 
 fn run(points: u32) -> Result<String, String> {
     let claimed = 6 * u64::from(points);
-    let e = |what: &str| {
-        let what = what.to_owned();
-        move |err: &dyn std::fmt::Debug| format!("{what}: {err:?}")
-    };
-    let names = ServiceNames::resolve(std::env::var("COFINET_SERVICE_PREFIX").ok().as_deref());
-    let config = iox_config(std::env::var("COFINET_IOX2_PREFIX").ok().as_deref()).map_err(|x| e("config")(&x))?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|x| e("node")(&x))?;
-    let iox = |n: &str| ServiceNames::iox(n).map_err(|x| e("name")(&x));
-    let register = node
-        .service_builder(&iox(&names.register)?)
-        .request_response::<[f32], [Correspondence]>()
-        .request_user_header::<RequestHeader>()
-        .response_user_header::<ResponseHeader>()
-        .open()
-        .map_err(|x| e("register service")(&x))?;
-    let wake = node.service_builder(&iox(&names.wake)?).event().open().map_err(|x| e("wake")(&x))?;
-    let reply = node.service_builder(&iox(&names.reply)?).event().open().map_err(|x| e("reply")(&x))?;
-    let notifier = wake.notifier_builder().create().map_err(|x| e("notifier")(&x))?;
-    let listener = reply.listener_builder().create().map_err(|x| e("listener")(&x))?;
-    let client = register.client_builder().initial_max_slice_len(LOANED).create().map_err(|x| e("client")(&x))?;
-    let mut request = client.loan_slice_uninit(LOANED).map_err(|x| e("loan")(&x))?;
+    let e = |what: &'static str| move |err: &dyn std::fmt::Debug| format!("{what}: {err:?}");
+    let ports = RawPorts::open(LOANED)?;
+    let mut request = ports.client.loan_slice_uninit(LOANED).map_err(|x| e("loan")(&x))?;
     let mut header = RequestHeader::new(1, points, points);
-    header.reply_to = listener.id().value();
+    header.reply_to = ports.reply_to();
     *request.user_header_mut() = header;
     let request = request.write_from_fn(|_| 1.0);
     // The count in iceoryx2's header: the one 8-byte word that holds the loaned length.
@@ -55,7 +32,7 @@ fn run(points: u32) -> Result<String, String> {
     // SAFETY: writes one word inside the header of our own loaned request.
     unsafe { base.add(8 * word).cast::<u64>().write_unaligned(claimed) };
     let pending = request.send().map_err(|x| e("send")(&x))?;
-    notifier.notify().map_err(|x| e("notify")(&x))?;
+    ports.wake.notify().map_err(|x| e("notify")(&x))?;
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline {
         if let Some(r) = pending.receive().map_err(|x| e("receive")(&x))? {
@@ -65,7 +42,7 @@ fn run(points: u32) -> Result<String, String> {
         if !pending.is_connected() {
             return Ok("no answer: disconnected".into());
         }
-        let _ = listener.timed_wait(|_| {}, Duration::from_millis(50));
+        let _ = ports.reply.timed_wait(|_| {}, Duration::from_millis(50));
     }
     Ok("no answer".into())
 }
