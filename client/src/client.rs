@@ -68,16 +68,36 @@ impl Client {
     }
 
     /// Registers `src` onto `tgt` (copies both into shared memory: one memcpy each).
+    ///
+    /// A request whose channel closes while the service still answers status queries is sent once more on
+    /// a fresh connection: iceoryx2 0.10 keys response channels by the client port's slot, and a client
+    /// that took over the slot of one that left with a request in flight can see that request's channel
+    /// close under its own.
     pub fn register(
         &mut self,
         src: &[[f32; 3]],
         tgt: &[[f32; 3]],
         options: &RegisterOptions,
     ) -> Result<Registration, ClientError> {
-        self.register_with(src.len(), tgt.len(), options, |w| {
-            w.extend_from_slice(src);
-            w.extend_from_slice(tgt);
-        })
+        let send = |c: &mut Self| {
+            c.register_with(src.len(), tgt.len(), options, |w| {
+                w.extend_from_slice(src);
+                w.extend_from_slice(tgt);
+            })
+        };
+        match send(self) {
+            Err(ClientError::Disconnected { .. }) if self.answers_within(Duration::from_secs(1)) => send(self),
+            other => other,
+        }
+    }
+
+    /// Whether the service answers a status query within `limit` (at most the client's timeout).
+    fn answers_within(&mut self, limit: Duration) -> bool {
+        let timeout = self.options.timeout;
+        self.options.timeout = timeout.min(limit);
+        let alive = self.status().is_ok();
+        self.options.timeout = timeout;
+        alive
     }
 
     /// Zero-copy registration without zeroing: `fill` writes exactly `n_src` source points, then `n_tgt`

@@ -4,7 +4,7 @@
 //! (8 x 1,000 echo requests, 2 x 50 model requests) runs with `cargo test -p cofinet-tests --test soak --
 //! --ignored`.
 
-use cofinet_client::RegisterOptions;
+use cofinet_client::{Client, RegisterOptions};
 use cofinet_tests::{Env, Proc, cloud};
 use std::process::Stdio;
 use std::time::Duration;
@@ -54,6 +54,18 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
     let start_rss = rss_mib(service.pid());
     let procs: Vec<Proc> =
         (1..=echo_producers as u64).map(|s| producer(&env, s, echo_requests, max_points, false)).collect();
+    // Ghost retries: a client that gives up on each request at once (a 1 us timeout) and reconnects.
+    let ghost_options = env.client_options(Duration::from_micros(1));
+    let ghosts = std::thread::spawn(move || {
+        let mut gave_up = 0;
+        for i in 0..40 {
+            let Ok(mut c) = Client::connect(ghost_options.clone()) else { continue };
+            if c.register(&cloud(200, i as f32), &cloud(200, 0.5), &RegisterOptions::default()).is_err() {
+                gave_up += 1;
+            }
+        }
+        gave_up
+    });
     // Two more producers killed mid-stream with SIGKILL; hostile requests (an element count past the
     // client's memory) and status probes among the traffic.
     for (seed, after_ms) in [(900u64, 150u64), (901, 400)] {
@@ -61,14 +73,26 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
         std::thread::sleep(Duration::from_millis(after_ms));
         victim.kill();
         // (Within the service's 5,000 points the overstated range may end in a mapping that happens to
-        // follow the client's segment: then its points are read and checked like any others.)
+        // follow the client's segment: then its points are read and checked like any others. A raw client
+        // that takes over a ghost's port slot may see its channel closed by the ghost's request: see
+        // `Client::register`, which resends then.)
         let hostile = env.command("t-overstated").arg("5000").output().expect("run t-overstated");
         let probe = env.command("t-client").arg("status").output();
-        assert!(String::from_utf8_lossy(&hostile.stdout).starts_with("status "), "{hostile:?}");
+        let answer = String::from_utf8_lossy(&hostile.stdout);
+        assert!(answer.starts_with("status ") || answer.starts_with("no answer: disconnected"), "{hostile:?}");
         assert!(probe.expect("run t-client status").status.success(), "status probe failed\n{}", service.log());
     }
+    let gave_up = ghosts.join().expect("ghost thread");
+    assert!(gave_up > 0, "no ghost gave up on a request");
     let got = answered(procs, Duration::from_secs(600), &service);
     assert_eq!(got, echo_producers * echo_requests, "requests lost");
+    // The ghosts' requests leave the queue (skipped or answered to nobody).
+    let mut probe = Client::probe(env.client_options(Duration::from_secs(10))).expect("probe");
+    let start = std::time::Instant::now();
+    while probe.status().expect("status").queue_depth > 0 {
+        assert!(start.elapsed() < Duration::from_secs(30), "requests of gone clients stay in the queue");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     // Still serving, and what it counted.
     let mut c = env.client(Duration::from_secs(10)).expect("connect after the soak");
     let r = c.register(&cloud(100, 0.0), &cloud(100, 1.0), &RegisterOptions::default()).expect("still serving");
