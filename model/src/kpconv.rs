@@ -1,15 +1,12 @@
 //! The rigid KPConv operator (linear influence, sum aggregation) with Predator's positive-feature normaliser.
 
 use crate::host::kpconv::conv_host;
-use crate::layers::{gather_rows, host_fast_path, uniform_param};
+use crate::layers::{device_rows, gather_rows, host_fast_path, uniform_param};
 use crate::readback::to_host;
 use burn::module::Param;
 use burn::prelude::*;
 use cofinet::geometry::Neighbors;
 use rand_chacha::ChaCha8Rng;
-
-/// Largest single buffer the device path creates, bytes: half of wgpu's 128 MiB limit on one storage buffer.
-pub const MAX_BUFFER_BYTES: usize = 64 << 20;
 
 /// One KPConv layer.
 #[derive(Module, Debug)]
@@ -97,12 +94,6 @@ impl KPConv {
 /// Coordinate of the shadow support point on the device path (as the reference's shadow points): far enough
 /// from every real point that no kernel point reaches it.
 const SHADOW_COORD: f32 = 1e6;
-
-/// Rows of a chunk whose widest intermediate has `floats_per_row` f32 values per row: the largest that keeps
-/// every buffer within [`MAX_BUFFER_BYTES`], at least 1.
-pub fn device_rows(floats_per_row: usize) -> usize {
-    (MAX_BUFFER_BYTES / (4 * floats_per_row.max(1))).max(1)
-}
 
 /// The queries, supports and (M, H) neighbour matrix of one convolution or pooling, on the host (for the
 /// CPU kernels) and on the device: queries (M, 3), supports (N, 3), indices (M, H) with shadow N.

@@ -217,6 +217,15 @@ pub fn select_rows(x: Tensor<2>, index: Tensor<1, Int>) -> Tensor<2> {
     Tensor::cat(parts, 0) // (M, C)
 }
 
+/// Largest single buffer the device path creates, bytes: half of wgpu's 128 MiB limit on one storage buffer.
+pub const MAX_BUFFER_BYTES: usize = 64 << 20;
+
+/// Rows of a chunk whose widest intermediate has `floats_per_row` f32 values per row: the largest that keeps
+/// every buffer within [`MAX_BUFFER_BYTES`], at least 1.
+pub fn device_rows(floats_per_row: usize) -> usize {
+    (MAX_BUFFER_BYTES / (4 * floats_per_row.max(1))).max(1)
+}
+
 /// Whether `device` runs host-side fused kernels: the CPU backend without autodiff.
 pub fn host_fast_path(device: &Device) -> bool {
     !device.is_autodiff() && *device == Device::flex()
@@ -225,14 +234,14 @@ pub fn host_fast_path(device: &Device) -> bool {
 /// Channel-wise max over each row's neighbours (shadow slots count as zero rows, as in the reference):
 /// x (N, C), neighbours (M, H) -> (M, C).
 /// On the device, in row chunks whose gathered (r, H, C) buffer stays within
-/// [`crate::kpconv::MAX_BUFFER_BYTES`].
+/// [`MAX_BUFFER_BYTES`].
 pub fn max_pool(x: Tensor<2>, neighbors: &cofinet::geometry::Neighbors, index: Tensor<2, Int>) -> Tensor<2> {
     use rayon::prelude::*;
     let device = x.device();
     let [_, c] = x.dims();
     if !host_fast_path(&device) {
         let [m, h] = index.dims();
-        let rows = crate::kpconv::device_rows(h * c);
+        let rows = device_rows(h * c);
         let chunks = (0..m)
             .step_by(rows)
             .map(|start| {

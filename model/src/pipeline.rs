@@ -14,8 +14,8 @@ use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 
 /// Most level-0 points (both clouds together) the device path takes: its full-size tensors are (N_0, C) with
-/// C <= 256 (everything wider is chunked), so each stays within [`crate::kpconv::MAX_BUFFER_BYTES`].
-pub const MAX_DEVICE_POINTS: usize = crate::kpconv::MAX_BUFFER_BYTES / (4 * 256);
+/// C <= 256 (everything wider is chunked), so each stays within [`crate::layers::MAX_BUFFER_BYTES`].
+pub const MAX_DEVICE_POINTS: usize = crate::layers::MAX_BUFFER_BYTES / (4 * 256);
 
 /// Test-time settings of the matcher (the paper's defaults).
 #[derive(Debug, Clone, PartialEq)]

@@ -27,8 +27,7 @@ pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
 use crate::checkpoint::load;
 use crate::cofinet::CoFiNet;
-use crate::kpconv::MAX_BUFFER_BYTES;
-use crate::layers::host_fast_path;
+use crate::layers::{MAX_BUFFER_BYTES, host_fast_path};
 pub use crate::pipeline::MatchOutput;
 use crate::pipeline::{MAX_DEVICE_POINTS, match_pyramid};
 use burn::prelude::*;
