@@ -31,133 +31,149 @@ struct Args {
 #[derive(Debug, Subcommand)]
 enum Cmd {
     /// Registers SRC onto TGT (ply, pcd, KITTI bin, npy) and prints the transform (tgt = T * src).
-    Register {
-        /// Source cloud.
-        #[arg(required_unless_present = "demo")]
-        src: Option<PathBuf>,
-        /// Target cloud.
-        #[arg(required_unless_present = "demo")]
-        tgt: Option<PathBuf>,
-        /// Register a synthetic scene pair instead and print the error against its ground truth.
-        #[arg(long, conflicts_with_all = ["src", "tgt"])]
-        demo: bool,
-        /// Seed of the demo pair.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
-        /// Preset: indoor_3dmatch, outdoor_kitti (default: the service's).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Input voxel size in metres.
-        #[arg(long)]
-        voxel: Option<f32>,
-        /// Learned correspondences sampled for the estimator.
-        #[arg(long)]
-        samples: Option<u32>,
-        /// Which correspondences feed the pose estimator: learned (the network's), geometric (FPFH) or both,
-        /// whose poses compete on overlap (default: the service's preset; the shipped one uses both).
-        #[arg(long, value_parser = ["learned", "geometric", "both"])]
-        matches: Option<String>,
-        /// The pose estimator: ransac, or clique (cliques of the pairwise-consistency graph), at the preset's
-        /// inlier distance (default: the preset's; the shipped one uses cliques).
-        #[arg(long, value_parser = ["ransac", "clique"])]
-        estimator: Option<String>,
-        /// Refine the estimated pose by point-to-plane ICP (the shipped weights' preset does by default; the
-        /// reference presets do not).
-        #[arg(long, conflicts_with = "no_icp")]
-        icp: bool,
-        /// Return the estimated pose unrefined (the paper's protocol). The confidence rule still checks the
-        /// pose's overlap with the target.
-        #[arg(long)]
-        no_icp: bool,
-        /// Refuse clouds with NaN or infinite points instead of dropping those points (the default drops
-        /// them and reports how many, as for organised depth-camera clouds).
-        #[arg(long)]
-        keep_invalid: bool,
-        /// An initial estimate of the transform (e.g. a motion prediction): 16 numbers (a 4x4 matrix,
-        /// row-major) or 12 (its first three rows, as a KITTI pose line), comma- or space-separated, or the
-        /// path of a text file holding them. The service refines it by ICP beside the estimated poses and
-        /// returns whichever overlaps more; the output says which.
-        #[arg(long, value_name = "T|FILE")]
-        init: Option<String>,
-        /// Write the aligned pair as one binary PLY, coloured as in --png: the source moved by the transform
-        /// in orange, the target in blue (MeshLab, CloudCompare and Open3D show the colours).
-        #[arg(long, value_name = "OUT.ply")]
-        save_aligned: Option<PathBuf>,
-        /// Draw the aligned pair as a PNG: views from above, the front and the side, source and target in
-        /// two colours.
-        #[arg(long, value_name = "OUT.png")]
-        png: Option<PathBuf>,
-        /// Write the correspondences as CSV (src,tgt,confidence).
-        #[arg(long, value_name = "OUT")]
-        correspondences: Option<PathBuf>,
-    },
+    Register(RegisterArgs),
     /// Odometry: registers each scan of a sequence onto the previous one (natural file order: 000009 before
     /// 000010), several requests in flight, and writes the chained poses (scan i in the frame of scan 0).
     /// A step that is not confident keeps the previous motion and is marked in OUT.steps.csv.
     ///
     /// Example: cofinet-client odometry sequences/00/velodyne --out poses.txt --preset outdoor_kitti
-    Odometry {
-        /// A folder of scans (ply, pcd, KITTI bin, npy) or a text file listing one scan path a line.
-        input: PathBuf,
-        /// Pose file to write.
-        #[arg(long, value_name = "POSES.txt")]
-        out: PathBuf,
-        /// Pose format.
-        #[arg(long, value_enum, default_value = "kitti")]
-        format: crate::odometry::PoseFormat,
-        /// True poses (KITTI format, one line per scan): print ATE and RPE.
-        #[arg(long, value_name = "POSES_GT.txt")]
-        gt: Option<PathBuf>,
-        /// Requests in flight at once (the service queues them).
-        #[arg(long, default_value_t = 2)]
-        in_flight: usize,
-        /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Input voxel size in metres.
-        #[arg(long)]
-        voxel: Option<f32>,
-        /// Print the summary as JSON.
-        #[arg(long)]
-        json: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Odometry(OdometryArgs),
     /// Registers every pair of a pair set, several in flight, and writes the 3DMatch est.log (the
     /// benchmark tools' input) and OUT.jsonl (one JSON result a pair, with RRE / RTE where the set has
     /// ground truth).
     ///
     /// PAIRS: a folder with pairs.json (name, src, tgt, T_src_to_tgt), a 3DMatch scene folder with gt.log
     /// and cloud_bin_<i>.ply, or a text file with `SRC TGT` a line.
-    Batch {
-        /// The pair set.
-        pairs: PathBuf,
-        /// est.log to write.
-        #[arg(long, value_name = "EST.log")]
-        out: PathBuf,
-        /// Requests in flight at once.
-        #[arg(long, default_value_t = 2)]
-        in_flight: usize,
-        /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Print the summary as JSON.
-        #[arg(long)]
-        json: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Batch(BatchArgs),
     /// Prints the service's status (exit 0 when it is ready).
-    Status {
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
-    },
+    Status(StatusArgs),
+}
+
+/// The options of `register`.
+#[derive(Debug, clap::Args)]
+struct RegisterArgs {
+    /// Source cloud.
+    #[arg(required_unless_present = "demo")]
+    src: Option<PathBuf>,
+    /// Target cloud.
+    #[arg(required_unless_present = "demo")]
+    tgt: Option<PathBuf>,
+    /// Register a synthetic scene pair instead and print the error against its ground truth.
+    #[arg(long, conflicts_with_all = ["src", "tgt"])]
+    demo: bool,
+    /// Seed of the demo pair.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Preset: indoor_3dmatch, outdoor_kitti (default: the service's).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Input voxel size in metres.
+    #[arg(long)]
+    voxel: Option<f32>,
+    /// Learned correspondences sampled for the estimator.
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Which correspondences feed the pose estimator: learned (the network's), geometric (FPFH) or both,
+    /// whose poses compete on overlap (default: the service's preset; the shipped one uses both).
+    #[arg(long, value_parser = ["learned", "geometric", "both"])]
+    matches: Option<String>,
+    /// The pose estimator: ransac, or clique (cliques of the pairwise-consistency graph), at the preset's
+    /// inlier distance (default: the preset's; the shipped one uses cliques).
+    #[arg(long, value_parser = ["ransac", "clique"])]
+    estimator: Option<String>,
+    /// Refine the estimated pose by point-to-plane ICP (the shipped weights' preset does by default; the
+    /// reference presets do not).
+    #[arg(long, conflicts_with = "no_icp")]
+    icp: bool,
+    /// Return the estimated pose unrefined (the paper's protocol). The confidence rule still checks the
+    /// pose's overlap with the target.
+    #[arg(long)]
+    no_icp: bool,
+    /// Refuse clouds with NaN or infinite points instead of dropping those points (the default drops
+    /// them and reports how many, as for organised depth-camera clouds).
+    #[arg(long)]
+    keep_invalid: bool,
+    /// An initial estimate of the transform (e.g. a motion prediction): 16 numbers (a 4x4 matrix,
+    /// row-major) or 12 (its first three rows, as a KITTI pose line), comma- or space-separated, or the
+    /// path of a text file holding them. The service refines it by ICP beside the estimated poses and
+    /// returns whichever overlaps more; the output says which.
+    #[arg(long, value_name = "T|FILE")]
+    init: Option<String>,
+    /// Write the aligned pair as one binary PLY, coloured as in --png: the source moved by the transform
+    /// in orange, the target in blue (MeshLab, CloudCompare and Open3D show the colours).
+    #[arg(long, value_name = "OUT.ply")]
+    save_aligned: Option<PathBuf>,
+    /// Draw the aligned pair as a PNG: views from above, the front and the side, source and target in
+    /// two colours.
+    #[arg(long, value_name = "OUT.png")]
+    png: Option<PathBuf>,
+    /// Write the correspondences as CSV (src,tgt,confidence).
+    #[arg(long, value_name = "OUT")]
+    correspondences: Option<PathBuf>,
+}
+
+/// The options of `odometry`.
+#[derive(Debug, clap::Args)]
+struct OdometryArgs {
+    /// A folder of scans (ply, pcd, KITTI bin, npy) or a text file listing one scan path a line.
+    input: PathBuf,
+    /// Pose file to write.
+    #[arg(long, value_name = "POSES.txt")]
+    out: PathBuf,
+    /// Pose format.
+    #[arg(long, value_enum, default_value = "kitti")]
+    format: crate::odometry::PoseFormat,
+    /// True poses (KITTI format, one line per scan): print ATE and RPE.
+    #[arg(long, value_name = "POSES_GT.txt")]
+    gt: Option<PathBuf>,
+    /// Requests in flight at once (the service queues them).
+    #[arg(long, default_value_t = 2)]
+    in_flight: usize,
+    /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Input voxel size in metres.
+    #[arg(long)]
+    voxel: Option<f32>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The options of `batch`.
+#[derive(Debug, clap::Args)]
+struct BatchArgs {
+    /// The pair set.
+    pairs: PathBuf,
+    /// est.log to write.
+    #[arg(long, value_name = "EST.log")]
+    out: PathBuf,
+    /// Requests in flight at once.
+    #[arg(long, default_value_t = 2)]
+    in_flight: usize,
+    /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The options of `status`.
+#[derive(Debug, clap::Args)]
+struct StatusArgs {
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// A failure at the CLI's edge, with context.
@@ -189,148 +205,180 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
         timeout: Duration::try_from_secs_f64(args.timeout).map_err(|e| Failure::from(("--timeout", e)))?,
         ..ClientOptions::default()
     };
+    let ctx = Context { options, no_spawn: args.no_spawn };
     match &args.command {
-        Cmd::Status { json } => {
-            // A probe: no register slot, so it answers however many producers are connected.
-            let mut client = Client::probe(options).map_err(|e| Failure::from(("connecting", e)))?;
-            let s = client.status().map_err(|e| Failure::from(("status", e)))?;
-            if *json {
-                println!("{}", status_json(&s, client.names().register.as_str()));
-            } else {
-                print_status(&s, &client.names().register);
-            }
-            Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
+        Cmd::Status(a) => a.run(&ctx),
+        Cmd::Batch(a) => a.run(&ctx),
+        Cmd::Odometry(a) => a.run(&ctx),
+        Cmd::Register(a) => a.run(&ctx),
+    }
+}
+
+/// What every subcommand gets: the client's options and whether it may start a service.
+struct Context {
+    options: ClientOptions,
+    no_spawn: bool,
+}
+
+impl StatusArgs {
+    fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
+        let Self { json } = self;
+        let options = &ctx.options;
+        // A probe: no register slot, so it answers however many producers are connected.
+        let mut client = Client::probe(options.clone()).map_err(|e| Failure::from(("connecting", e)))?;
+        let s = client.status().map_err(|e| Failure::from(("status", e)))?;
+        if *json {
+            println!("{}", status_json(&s, client.names().register.as_str()));
+        } else {
+            print_status(&s, &client.names().register);
         }
-        Cmd::Batch { pairs, out, in_flight, preset, json, quiet } => {
-            let preset = parse_preset(preset.as_deref())?;
-            let opts = RegisterOptions { preset, ..RegisterOptions::default() };
-            let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
-            let (_, spawned) = connect_or_spawn(&options, args.no_spawn)?;
-            let bar = progress(set.len(), *quiet);
-            let jobs: Vec<crate::pool::Job> = set.iter().map(|p| p.job.clone()).collect();
-            let start = std::time::Instant::now();
-            let done = crate::pool::register_all(&jobs, &options, &opts, *in_flight, |d| {
-                bar.set_message(set[d.job].name.clone());
-                bar.inc(1);
-            })
-            .map_err(Failure)?;
-            bar.finish_and_clear();
-            let wall_s = start.elapsed().as_secs_f64();
-            let mut log = Vec::new();
-            let mut lines = Vec::new();
-            let (mut confident, mut failed, mut right, mut with_gt) = (0, 0, 0, 0);
-            for (pair, d) in set.iter().zip(&done) {
-                let mut line = json!({ "name": pair.name, "src": pair.job.src.display().to_string(), "tgt": pair.job.tgt.display().to_string(), "latency_ms": d.latency_ms });
-                match &d.result {
-                    Ok(r) => {
-                        let t = nalgebra::Matrix4::from_fn(|i, j| r.transform[i][j]);
-                        log.push(cofinet::io::GtLogEntry {
-                            first: pair.ids[0],
-                            second: pair.ids[1],
-                            n_fragments: fragments,
-                            transform: t,
-                        });
-                        confident += usize::from(r.confident);
-                        line["result"] = registration_json(r);
-                        if let Some(gt) = &pair.gt {
-                            let (rre, rte) = (cofinet::eval::rre_deg(&t, gt), cofinet::eval::rte(&t, gt));
-                            with_gt += 1;
-                            right += usize::from(rre < 15.0 && rte < 0.3);
-                            line["rre_deg"] = json!(rre);
-                            line["rte_m"] = json!(rte);
-                        }
-                    }
-                    Err(e) => {
-                        failed += 1;
-                        line["error"] = json!(e);
+        Ok(if s.ready { ExitCode::SUCCESS } else { ExitCode::from(3) })
+    }
+}
+
+impl BatchArgs {
+    fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
+        let Self { pairs, out, in_flight, preset, json, quiet } = self;
+        let options = &ctx.options;
+        let preset = parse_preset(preset.as_deref())?;
+        let opts = RegisterOptions { preset, ..RegisterOptions::default() };
+        let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
+        let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
+        let bar = progress(set.len(), *quiet);
+        let jobs: Vec<crate::pool::Job> = set.iter().map(|p| p.job.clone()).collect();
+        let start = std::time::Instant::now();
+        let done = crate::pool::register_all(&jobs, options, &opts, *in_flight, |d| {
+            bar.set_message(set[d.job].name.clone());
+            bar.inc(1);
+        })
+        .map_err(Failure)?;
+        bar.finish_and_clear();
+        let wall_s = start.elapsed().as_secs_f64();
+        let mut log = Vec::new();
+        let mut lines = Vec::new();
+        let (mut confident, mut failed, mut right, mut with_gt) = (0, 0, 0, 0);
+        for (pair, d) in set.iter().zip(&done) {
+            let mut line = json!({ "name": pair.name, "src": pair.job.src.display().to_string(), "tgt": pair.job.tgt.display().to_string(), "latency_ms": d.latency_ms });
+            match &d.result {
+                Ok(r) => {
+                    let t = nalgebra::Matrix4::from_fn(|i, j| r.transform[i][j]);
+                    log.push(cofinet::io::GtLogEntry {
+                        first: pair.ids[0],
+                        second: pair.ids[1],
+                        n_fragments: fragments,
+                        transform: t,
+                    });
+                    confident += usize::from(r.confident);
+                    line["result"] = registration_json(r);
+                    if let Some(gt) = &pair.gt {
+                        let (rre, rte) = (cofinet::eval::rre_deg(&t, gt), cofinet::eval::rte(&t, gt));
+                        with_gt += 1;
+                        right += usize::from(rre < 15.0 && rte < 0.3);
+                        line["rre_deg"] = json!(rre);
+                        line["rte_m"] = json!(rte);
                     }
                 }
-                lines.push(line.to_string());
+                Err(e) => {
+                    failed += 1;
+                    line["error"] = json!(e);
+                }
             }
-            cofinet::io::write_gt_log(out, &log).map_err(|e| Failure::from(("writing the est.log", e)))?;
-            let jsonl = out.with_extension("jsonl");
-            std::fs::write(&jsonl, lines.join("\n") + "\n")
-                .map_err(|e| Failure(format!("writing {}: {e}", jsonl.display())))?;
-            let (p50, p99) = crate::pool::p50_p99(&done);
-            let summary = json!({
-                "pairs": set.len(), "answered": set.len() - failed, "confident": confident, "failed": failed,
-                "with_ground_truth": with_gt, "within_15deg_30cm": right,
-                "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": wall_s,
-                "est_log": out.display().to_string(), "jsonl": jsonl.display().to_string(), "service_spawned": spawned,
+            lines.push(line.to_string());
+        }
+        cofinet::io::write_gt_log(out, &log).map_err(|e| Failure::from(("writing the est.log", e)))?;
+        let jsonl = out.with_extension("jsonl");
+        std::fs::write(&jsonl, lines.join("\n") + "\n")
+            .map_err(|e| Failure(format!("writing {}: {e}", jsonl.display())))?;
+        let (p50, p99) = crate::pool::p50_p99(&done);
+        let summary = json!({
+            "pairs": set.len(), "answered": set.len() - failed, "confident": confident, "failed": failed,
+            "with_ground_truth": with_gt, "within_15deg_30cm": right,
+            "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": wall_s,
+            "est_log": out.display().to_string(), "jsonl": jsonl.display().to_string(), "service_spawned": spawned,
+        });
+        if *json {
+            println!("{summary:#}");
+        } else {
+            println!(
+                "{} pairs in {wall_s:.1} s: {} answered, {confident} confident, {failed} failed",
+                set.len(),
+                set.len() - failed
+            );
+            if with_gt > 0 {
+                println!("against the ground truth: {right} of {with_gt} within 15 deg and 30 cm");
+            }
+            println!("latency per pair: p50 {p50:.0} ms, p99 {p99:.0} ms");
+            println!("est.log: {}  results: {}", out.display(), jsonl.display());
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+impl OdometryArgs {
+    fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
+        let Self { input, out, format, gt, in_flight, preset, voxel, json, quiet } = self;
+        let options = &ctx.options;
+        let preset = parse_preset(preset.as_deref())?;
+        let opts = RegisterOptions { preset, voxel_size: *voxel, ..RegisterOptions::default() };
+        let scans = crate::odometry::list_scans(input).map_err(Failure)?;
+        let gt = gt
+            .as_ref()
+            .map(|p| cofinet::io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
+            .transpose()?;
+        let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
+        let bar = progress(scans.len() - 1, *quiet);
+        let mut failed = 0;
+        let run = crate::odometry::run(&scans, options, &opts, *in_flight, |step| {
+            failed += usize::from(!step.confident());
+            bar.set_message(format!("{failed} not confident"));
+            bar.inc(1);
+        })
+        .map_err(Failure)?;
+        bar.finish_and_clear();
+        let csv = run.write(out, *format).map_err(Failure)?;
+        let (p50, p99) = run.latency_p50_p99();
+        let errors = gt.map(|g| run.errors(&g)).transpose().map_err(Failure)?;
+        if *json {
+            let mut v = json!({
+                "scans": run.scans.len(), "steps": run.steps.len(), "not_confident": run.failures(),
+                "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": run.wall_s,
+                "scans_per_s": run.steps.len() as f64 / run.wall_s.max(1e-9),
+                "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
+                "service_spawned": spawned,
             });
-            if *json {
-                println!("{summary:#}");
-            } else {
-                println!(
-                    "{} pairs in {wall_s:.1} s: {} answered, {confident} confident, {failed} failed",
-                    set.len(),
-                    set.len() - failed
-                );
-                if with_gt > 0 {
-                    println!("against the ground truth: {right} of {with_gt} within 15 deg and 30 cm");
-                }
-                println!("latency per pair: p50 {p50:.0} ms, p99 {p99:.0} ms");
-                println!("est.log: {}  results: {}", out.display(), jsonl.display());
+            if let Some((ate, rpe)) = errors {
+                v["ate_m"] = json!(ate);
+                v["rpe"] =
+                    json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
             }
-            Ok(ExitCode::SUCCESS)
-        }
-        Cmd::Odometry { input, out, format, gt, in_flight, preset, voxel, json, quiet } => {
-            let preset = parse_preset(preset.as_deref())?;
-            let opts = RegisterOptions { preset, voxel_size: *voxel, ..RegisterOptions::default() };
-            let scans = crate::odometry::list_scans(input).map_err(Failure)?;
-            let gt = gt
-                .as_ref()
-                .map(|p| cofinet::io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
-                .transpose()?;
-            let (_, spawned) = connect_or_spawn(&options, args.no_spawn)?;
-            let bar = progress(scans.len() - 1, *quiet);
-            let mut failed = 0;
-            let run = crate::odometry::run(&scans, &options, &opts, *in_flight, |step| {
-                failed += usize::from(!step.confident());
-                bar.set_message(format!("{failed} not confident"));
-                bar.inc(1);
-            })
-            .map_err(Failure)?;
-            bar.finish_and_clear();
-            let csv = run.write(out, *format).map_err(Failure)?;
-            let (p50, p99) = run.latency_p50_p99();
-            let errors = gt.map(|g| run.errors(&g)).transpose().map_err(Failure)?;
-            if *json {
-                let mut v = json!({
-                    "scans": run.scans.len(), "steps": run.steps.len(), "not_confident": run.failures(),
-                    "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": run.wall_s,
-                    "scans_per_s": run.steps.len() as f64 / run.wall_s.max(1e-9),
-                    "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
-                    "service_spawned": spawned,
-                });
-                if let Some((ate, rpe)) = errors {
-                    v["ate_m"] = json!(ate);
-                    v["rpe"] = json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
-                }
-                println!("{v:#}");
-            } else {
+            println!("{v:#}");
+        } else {
+            println!(
+                "{} scans, {} steps in {:.1} s ({:.2} scans/s), {} not confident (kept the previous motion)",
+                run.scans.len(),
+                run.steps.len(),
+                run.wall_s,
+                run.steps.len() as f64 / run.wall_s.max(1e-9),
+                run.failures()
+            );
+            println!("latency per step: p50 {p50:.0} ms, p99 {p99:.0} ms");
+            if let Some((ate, rpe)) = errors {
                 println!(
-                    "{} scans, {} steps in {:.1} s ({:.2} scans/s), {} not confident (kept the previous motion)",
-                    run.scans.len(),
-                    run.steps.len(),
-                    run.wall_s,
-                    run.steps.len() as f64 / run.wall_s.max(1e-9),
-                    run.failures()
+                    "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
+                    ate * 1e3,
+                    rpe.translation_rmse_m * 1e3,
+                    rpe.rotation_mean_deg
                 );
-                println!("latency per step: p50 {p50:.0} ms, p99 {p99:.0} ms");
-                if let Some((ate, rpe)) = errors {
-                    println!(
-                        "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
-                        ate * 1e3,
-                        rpe.translation_rmse_m * 1e3,
-                        rpe.rotation_mean_deg
-                    );
-                }
-                println!("poses: {}  steps: {}", out.display(), csv.display());
             }
-            Ok(ExitCode::SUCCESS)
+            println!("poses: {}  steps: {}", out.display(), csv.display());
         }
-        Cmd::Register {
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+impl RegisterArgs {
+    fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
+        let Self {
             src,
             tgt,
             demo,
@@ -348,82 +396,82 @@ fn run(args: &Args) -> Result<ExitCode, Failure> {
             save_aligned,
             png,
             correspondences,
-        } => {
-            let preset = parse_preset(preset.as_deref())?;
-            let opts = RegisterOptions {
-                preset,
-                voxel_size: *voxel,
-                samples: *samples,
-                matches: matches.as_deref().and_then(MatchSource::from_name).unwrap_or_default(),
-                estimator: estimator.as_deref().and_then(Estimator::from_name).unwrap_or_default(),
-                icp: if *no_icp {
-                    Some(false)
-                } else if *icp {
-                    Some(true)
-                } else {
-                    None
-                },
-                return_correspondences: correspondences.is_some(),
-                drop_invalid: !*keep_invalid,
-                deadline: None,
-                guess: init.as_deref().map(parse_transform).transpose()?,
-            };
-            let (src_pts, tgt_pts, gt) = if *demo {
-                let pair = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
-                    .map_err(|e| Failure::from(("making the demo pair", e)))?;
-                eprintln!(
-                    "demo pair (seed {seed}): {} src / {} tgt points, overlap {:.0} %",
-                    pair.src.len(),
-                    pair.tgt.len(),
-                    pair.overlap * 100.0
-                );
-                (pair.src, pair.tgt, Some(pair.gt))
+        } = self;
+        let options = &ctx.options;
+        let preset = parse_preset(preset.as_deref())?;
+        let opts = RegisterOptions {
+            preset,
+            voxel_size: *voxel,
+            samples: *samples,
+            matches: matches.as_deref().and_then(MatchSource::from_name).unwrap_or_default(),
+            estimator: estimator.as_deref().and_then(Estimator::from_name).unwrap_or_default(),
+            icp: if *no_icp {
+                Some(false)
+            } else if *icp {
+                Some(true)
             } else {
-                let read = |p: &Option<PathBuf>| -> Result<Vec<[f32; 3]>, Failure> {
-                    let p = p.as_deref().ok_or_else(|| Failure("SRC and TGT are required".into()))?;
-                    cofinet::io::read_points(p).map_err(|e| Failure(format!("reading {}: {e}", p.display())))
-                };
-                (read(src)?, read(tgt)?, None)
+                None
+            },
+            return_correspondences: correspondences.is_some(),
+            drop_invalid: !*keep_invalid,
+            deadline: None,
+            guess: init.as_deref().map(parse_transform).transpose()?,
+        };
+        let (src_pts, tgt_pts, gt) = if *demo {
+            let pair = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
+                .map_err(|e| Failure::from(("making the demo pair", e)))?;
+            eprintln!(
+                "demo pair (seed {seed}): {} src / {} tgt points, overlap {:.0} %",
+                pair.src.len(),
+                pair.tgt.len(),
+                pair.overlap * 100.0
+            );
+            (pair.src, pair.tgt, Some(pair.gt))
+        } else {
+            let read = |p: &Option<PathBuf>| -> Result<Vec<[f32; 3]>, Failure> {
+                let p = p.as_deref().ok_or_else(|| Failure("SRC and TGT are required".into()))?;
+                cofinet::io::read_points(p).map_err(|e| Failure(format!("reading {}: {e}", p.display())))
             };
-            let (mut client, spawned) = connect_or_spawn(&options, args.no_spawn)?;
-            let r = client.register(&src_pts, &tgt_pts, &opts).map_err(|e| Failure::from(("registering", e)))?;
-            let status = client.status().ok();
-            if let Some(out) = save_aligned {
-                crate::picture::write_aligned_ply(out, &r.apply(&src_pts), &tgt_pts)
-                    .map_err(|e| Failure(format!("writing {}: {e}", out.display())))?;
-            }
-            if let Some(out) = correspondences {
-                write_correspondences(out, &r)?;
-            }
-            if let Some(out) = png {
-                crate::picture::render_alignment(out, &r.apply(&src_pts), &tgt_pts).map_err(Failure)?;
-            }
-            let errors = gt.map(|gt| {
-                let est = nalgebra::Matrix4::from_fn(|row, col| r.transform[row][col]);
-                (cofinet::eval::rre_deg(&est, &gt), cofinet::eval::rte(&est, &gt))
-            });
-            if *json {
-                let mut v = registration_json(&r);
-                v["service"] = json!({
-                    "name": client.names().register,
-                    "spawned": spawned,
-                    "engine": status.as_ref().map(|s| s.engine.clone()),
-                    "device": status.as_ref().map(|s| s.device.clone()),
-                    "weights": status.as_ref().map(|s| s.weights.clone()),
-                    "pid": status.as_ref().map(|s| s.pid),
-                });
-                if let Some((rre, rte)) = errors {
-                    v["demo"] = json!({ "seed": seed, "rre_deg": rre, "rte_m": rte });
-                }
-                println!("{v:#}");
-            } else {
-                print_registration(&r, status.as_ref());
-                if let Some((rre, rte)) = errors {
-                    println!("error vs ground truth: RRE {rre:.3} deg, RTE {:.3} m", rte);
-                }
-            }
-            Ok(ExitCode::SUCCESS)
+            (read(src)?, read(tgt)?, None)
+        };
+        let (mut client, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
+        let r = client.register(&src_pts, &tgt_pts, &opts).map_err(|e| Failure::from(("registering", e)))?;
+        let status = client.status().ok();
+        if let Some(out) = save_aligned {
+            crate::picture::write_aligned_ply(out, &r.apply(&src_pts), &tgt_pts)
+                .map_err(|e| Failure(format!("writing {}: {e}", out.display())))?;
         }
+        if let Some(out) = correspondences {
+            write_correspondences(out, &r)?;
+        }
+        if let Some(out) = png {
+            crate::picture::render_alignment(out, &r.apply(&src_pts), &tgt_pts).map_err(Failure)?;
+        }
+        let errors = gt.map(|gt| {
+            let est = nalgebra::Matrix4::from_fn(|row, col| r.transform[row][col]);
+            (cofinet::eval::rre_deg(&est, &gt), cofinet::eval::rte(&est, &gt))
+        });
+        if *json {
+            let mut v = registration_json(&r);
+            v["service"] = json!({
+                "name": client.names().register,
+                "spawned": spawned,
+                "engine": status.as_ref().map(|s| s.engine.clone()),
+                "device": status.as_ref().map(|s| s.device.clone()),
+                "weights": status.as_ref().map(|s| s.weights.clone()),
+                "pid": status.as_ref().map(|s| s.pid),
+            });
+            if let Some((rre, rte)) = errors {
+                v["demo"] = json!({ "seed": seed, "rre_deg": rre, "rte_m": rte });
+            }
+            println!("{v:#}");
+        } else {
+            print_registration(&r, status.as_ref());
+            if let Some((rre, rte)) = errors {
+                println!("error vs ground truth: RRE {rre:.3} deg, RTE {:.3} m", rte);
+            }
+        }
+        Ok(ExitCode::SUCCESS)
     }
 }
 

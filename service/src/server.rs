@@ -217,8 +217,15 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         }
         if last_housekeeping.elapsed() >= housekeeping {
             last_housekeeping = Instant::now();
-            state.mark_gone();
-            remove_dead_nodes(&node);
+            // A client that died stays among a service's clients until its node is cleaned up, so with no
+            // client on either service and nothing in flight there is nothing to clean, and an idle service
+            // skips the scan of iceoryx2's node files.
+            let clients =
+                register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
+            if clients > 0 || !state.in_flight.is_empty() {
+                state.mark_gone();
+                remove_dead_nodes(&node);
+            }
             if let Some(idle) = config.idle_timeout()
                 && state.in_flight.is_empty()
                 && state.last_activity.elapsed() >= idle
