@@ -64,8 +64,6 @@ struct InFlight {
     received: Instant,
     /// The job's flag, set here when the requester has disconnected (the pipeline then skips it).
     gone: Arc<AtomicBool>,
-    /// The requester's port, for its share of the queue.
-    origin: UniqueClientId,
     deadline: Option<Duration>,
 }
 
@@ -369,8 +367,8 @@ impl Loop<'_> {
             };
             return self.reject(&active, &header, received, r);
         }
-        let (reply_to, origin, deadline) = (header.reply_to, active.origin(), options.deadline);
-        self.in_flight.insert(id, InFlight { active, request_id: rid, reply_to, received, gone, origin, deadline });
+        let (reply_to, deadline) = (header.reply_to, options.deadline);
+        self.in_flight.insert(id, InFlight { active, request_id: rid, reply_to, received, gone, deadline });
     }
 
     /// Marks the jobs whose requester has disconnected, so that the pipeline skips them and they hold no
@@ -385,7 +383,8 @@ impl Loop<'_> {
         });
         let mut any = false;
         for f in self.in_flight.values() {
-            if !f.gone.load(Ordering::Relaxed) && (!f.active.is_connected() || !connected.contains(&f.origin)) {
+            if !f.gone.load(Ordering::Relaxed) && (!f.active.is_connected() || !connected.contains(&f.active.origin()))
+            {
                 debug!(request_id = f.request_id, "the client left: its job is skipped");
                 f.gone.store(true, Ordering::Release);
                 any = true;
@@ -414,7 +413,7 @@ impl Loop<'_> {
         let clients = self.register.dynamic_config().number_of_clients().max(1);
         let share = (depth / clients).max(1);
         let origin = active.origin();
-        let mine = live().filter(|f| f.origin == origin).count();
+        let mine = live().filter(|f| f.active.origin() == origin).count();
         if mine >= share {
             return Err(format!(
                 "this client has {mine} requests in flight, its share of the queue ({depth} over {clients} clients)"

@@ -10,6 +10,8 @@ pub mod kabsch;
 pub mod ransac;
 pub mod sampling;
 mod scoring;
+#[cfg(test)]
+mod test_scenes;
 
 pub use clique::{CliqueResult, CliqueSettings, Hypothesis, clique_pose};
 pub use consistency::ConsistencyGraph;

@@ -1,30 +1,14 @@
 //! The clique estimator on synthetic correspondences.
 
 use super::*;
-use crate::geometry::se3::{apply, random_rigid, rotation, rotation_angle_deg, translation};
+use crate::geometry::se3::{rotation, rotation_angle_deg, translation};
 use proptest::prelude::*;
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::RngExt;
 
 /// `n` correspondences of which `inliers` map through a random pose with noise of about `noise` metres; the
 /// rest are uniform in a 3 m box.
 fn scene(n: usize, inliers: usize, noise: f32, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let gt = random_rigid(&mut rng, 1.0);
-    let point = |rng: &mut ChaCha8Rng| -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0f32..3.0)) };
-    let (mut src, mut tgt) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let s = point(&mut rng);
-        let q = if i < inliers {
-            let p = apply(&gt, s);
-            std::array::from_fn(|k| p[k] + rng.random_range(-noise..noise))
-        } else {
-            point(&mut rng)
-        };
-        src.push(s);
-        tgt.push(q);
-    }
-    (src, tgt, gt)
+    crate::registration::test_scenes::scene(n, inliers, seed, |rng| rng.random_range(-noise..noise))
 }
 
 fn errors(t: &Matrix4<f64>, gt: &Matrix4<f64>) -> (f64, f64) {

@@ -1,28 +1,14 @@
 //! RANSAC tests on synthetic correspondences.
 
 use super::*;
-use crate::geometry::se3::{apply, random_rigid, rotation, rotation_angle_deg, translation};
+use crate::geometry::se3::{rotation, rotation_angle_deg, translation};
 use rand::Rng;
 
 /// Synthetic correspondences: `inlier_fraction` of them map through the ground
 /// truth with ~1 cm Gaussian noise, the rest are uniform in a 3 m box.
 fn scene(n: usize, inlier_fraction: f64, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let gt = random_rigid(&mut rng, 1.0);
-    let point = |rng: &mut ChaCha8Rng| -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0f32..3.0)) };
-    let (mut src, mut tgt) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let s = point(&mut rng);
-        let q = if (i as f64) < inlier_fraction * n as f64 {
-            let p = apply(&gt, s);
-            std::array::from_fn(|k| p[k] + 0.01 * gaussian(&mut rng))
-        } else {
-            point(&mut rng)
-        };
-        src.push(s);
-        tgt.push(q);
-    }
-    (src, tgt, gt)
+    let inliers = (inlier_fraction * n as f64).ceil() as usize;
+    crate::registration::test_scenes::scene(n, inliers, seed, |rng| 0.01 * gaussian(rng))
 }
 
 /// Standard normal sample (Box-Muller).
