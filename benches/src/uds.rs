@@ -63,7 +63,6 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
             return Err(BenchError::Child(format!("uds-echo rejected a request: {}", r.message)));
         }
         let (src, tgt) = (src.as_chunks::<FLOATS_PER_POINT>().0, tgt.as_chunks::<FLOATS_PER_POINT>().0);
-        let engine_start = Instant::now();
         let input = RegisterInput {
             job_id: h.request_id,
             request_id: h.request_id,
@@ -79,7 +78,8 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
                 for (row, t) in out.transform.iter().zip(r.transform.chunks_exact_mut(4)) {
                     t.copy_from_slice(row);
                 }
-                r.timings.total = micros(engine_start.elapsed());
+                // As the service's stages: the checks and the engine (its copy of the points was the read).
+                r.timings.total = micros(received.elapsed());
                 r
             }
             Err(e) => ResponseHeader::failure(h.request_id, StatusCode::Internal, &e.to_string()),

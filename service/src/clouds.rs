@@ -2,10 +2,11 @@
 //! server thread never reads the points; the pipeline's first stage copies them out of shared memory once
 //! ([`Clouds::into_owned`], through the kernel, so that a length running past the client's memory is an
 //! error and not a fault) and every check and stage reads that copy, so a client writing its request after
-//! sending it cannot change what was checked.
+//! sending it cannot change what was checked. The copies go into buffers of finished jobs ([`Spare`]).
 
-use crate::shared_read::{Unreadable, copy_points};
+use crate::shared_read::{Unreadable, copy_clouds};
 use std::fmt;
+use std::sync::Mutex;
 
 /// A job's source and target points.
 pub enum Clouds {
@@ -20,13 +21,29 @@ pub enum Clouds {
     Shared(SharedClouds),
 }
 
+impl Default for Clouds {
+    /// No points.
+    fn default() -> Self {
+        Clouds::Owned { src: Vec::new(), tgt: Vec::new() }
+    }
+}
+
 impl Clouds {
-    /// The points in memory of the service's own: shared clouds are copied (one copy per cloud), owned
-    /// ones returned as they are; [`Unreadable`] when the shared range is not all readable memory.
-    pub(crate) fn into_owned(self) -> Result<Self, Unreadable> {
+    /// The points in memory of the service's own: shared clouds are copied (one copy per cloud, into
+    /// buffers taken from `spare`), owned ones returned as they are; [`Unreadable`] when the shared range
+    /// is not all readable memory.
+    pub(crate) fn into_owned(self, spare: &Spare) -> Result<Self, Unreadable> {
         match self {
             Clouds::Shared(s) => {
-                Ok(Clouds::Owned { src: copy_points(s.src, s.n_src)?, tgt: copy_points(s.tgt, s.n_tgt)? })
+                let (mut src, mut tgt) = (spare.take(), spare.take());
+                let copied = copy_clouds([(s.src, s.n_src, &mut src), (s.tgt, s.n_tgt, &mut tgt)]);
+                match copied {
+                    Ok(()) => Ok(Clouds::Owned { src, tgt }),
+                    Err(e) => {
+                        spare.give(Clouds::Owned { src, tgt });
+                        Err(e)
+                    }
+                }
             }
             owned => Ok(owned),
         }
@@ -62,6 +79,40 @@ impl fmt::Debug for Clouds {
         let kind = if matches!(self, Clouds::Owned { .. }) { "owned" } else { "shared" };
         let (n_src, n_tgt) = self.counts();
         write!(f, "Clouds({kind}, {n_src} + {n_tgt} points)")
+    }
+}
+
+/// Point buffers of finished jobs, kept for the next copies: a copy into a fresh allocation of a large
+/// cloud takes a page fault on every page it writes, into a kept buffer none. At most [`Spare::KEEP`]
+/// buffers are kept, each as large as the largest cloud it held.
+#[derive(Debug, Default)]
+pub(crate) struct Spare(Mutex<Vec<Vec<[f32; 3]>>>);
+
+impl Spare {
+    /// Buffers kept (two jobs' source and target).
+    pub(crate) const KEEP: usize = 4;
+
+    /// No buffer yet.
+    pub(crate) fn new() -> Self {
+        Self::default()
+    }
+
+    /// A kept buffer (empty), or a new one.
+    pub(crate) fn take(&self) -> Vec<[f32; 3]> {
+        self.0.lock().map(|mut v| v.pop()).ok().flatten().unwrap_or_default()
+    }
+
+    /// Keeps the buffers of `clouds` (owned ones) while fewer than [`Spare::KEEP`] are kept.
+    pub(crate) fn give(&self, clouds: Clouds) {
+        let Clouds::Owned { src, tgt } = clouds else { return };
+        if let Ok(mut kept) = self.0.lock() {
+            for mut v in [src, tgt] {
+                if kept.len() < Self::KEEP && v.capacity() > 0 {
+                    v.clear();
+                    kept.push(v);
+                }
+            }
+        }
     }
 }
 
@@ -114,9 +165,25 @@ mod tests {
         // SAFETY: `payload` outlives the thread, which is joined before it is dropped.
         let shared = Clouds::Shared(unsafe { SharedClouds::new(a, b) });
         let owned = Clouds::Owned { src: a.to_vec(), tgt: b.to_vec() };
-        let seen = std::thread::scope(|s| s.spawn(move || shared.into_owned()).join()).expect("thread");
+        let spare = Spare::new();
+        let seen = std::thread::scope(|s| s.spawn(|| shared.into_owned(&spare)).join()).expect("thread");
         let copied = seen.expect("readable");
         assert_eq!((copied.src(), copied.tgt()), (owned.src(), owned.tgt()));
         assert_eq!(format!("{owned:?}"), "Clouds(owned, 4 + 6 points)");
+    }
+
+    #[test]
+    fn spare_buffers_are_reused_and_bounded() {
+        let spare = Spare::new();
+        let big = Vec::with_capacity(1000);
+        let addr = big.as_ptr();
+        spare.give(Clouds::Owned { src: big, tgt: Vec::new() });
+        let again = spare.take();
+        assert_eq!((again.as_ptr(), again.len(), again.capacity()), (addr, 0, 1000), "the buffer comes back empty");
+        for _ in 0..5 {
+            spare.give(Clouds::Owned { src: vec![[1.0; 3]; 8], tgt: vec![[2.0; 3]; 8] });
+        }
+        assert_eq!(spare.0.lock().map(|v| v.len()).ok(), Some(Spare::KEEP));
+        assert!(spare.take().is_empty());
     }
 }

@@ -1,17 +1,20 @@
-//! The worker threads: prepare (CPU) -> engine (device) -> finish (CPU), connected by channels.
+//! The worker threads: prepare (CPU) -> engine (device) -> finish (CPU), connected by channels; or, for
+//! an engine that answers at once ([`Engine::inline`]), no thread at all.
 //!
 //! The server thread hands the pipeline a [`Clouds::Shared`] view of the client's shared memory, keeping
 //! the `ActiveRequest` (which owns that memory) until the job comes back, and answering on it. The
-//! prepare thread copies the points out once and checks the copy (the trust boundary: nothing reads the
-//! client's memory after that). Each stage is its own thread, so
-//! with [`CpuStages`] the pyramid of request k+1 and the RANSAC of request k-1 run while request k is on
-//! the device.
+//! prepare stage copies the points out once, into a buffer a finished job left ([`Spare`]), and checks
+//! the copy (the trust boundary: nothing reads the client's memory after that). Each stage is its own
+//! thread, so with [`CpuStages`] the pyramid of request k+1 and the RANSAC of request k-1 run while
+//! request k is on the device. An inline engine runs the same stages on the server thread inside
+//! [`Pipeline::submit`]: work of microseconds pays no thread hand-offs.
 
-use crate::clouds::Clouds;
+use crate::clouds::{Clouds, Spare};
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::validate::{Rejection, check_cloud, check_cloud_dropping_invalid};
 use cofinet_model::registrar::PreparedPair;
 use cofinet_protocol::{RegisterOptions, StatusCode};
+use std::collections::VecDeque;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -62,11 +65,20 @@ pub type WakerFactory = Box<dyn FnOnce() -> Box<dyn FnMut()> + Send>;
 
 /// The running pipeline.
 pub struct Pipeline {
-    jobs: Option<SyncSender<Job>>,
-    results: Receiver<JobResult>,
-    threads: Vec<JoinHandle<()>>,
-    cancelled: Arc<AtomicBool>,
+    workers: Workers,
     info: EngineInfo,
+}
+
+enum Workers {
+    /// Prepare, engine and finish threads.
+    Threads {
+        jobs: Option<SyncSender<Job>>,
+        results: Receiver<JobResult>,
+        threads: Vec<JoinHandle<()>>,
+        cancelled: Arc<AtomicBool>,
+    },
+    /// The engine itself, run by `submit` on the caller's thread.
+    Inline { engine: Box<dyn Engine>, results: VecDeque<JobResult>, spare: Spare, stopped: bool },
 }
 
 struct Staged {
@@ -147,10 +159,18 @@ fn skip(job: &Job, stage: &str, cancel: &AtomicBool) -> Option<Rejection> {
 }
 
 impl Pipeline {
-    /// Starts the three threads. `capacity` bounds every channel; the server never has more than that
-    /// many jobs in flight, so no send blocks.
+    /// Starts the pipeline: for an [`Engine::inline`] engine no thread, otherwise three threads whose
+    /// channels `capacity` bounds (the server never has more than that many jobs in flight, so no send
+    /// blocks).
     pub fn start(engine: Box<dyn Engine>, capacity: usize, make_waker: WakerFactory) -> std::io::Result<Self> {
         let info = engine.describe();
+        if engine.inline() {
+            let results = VecDeque::with_capacity(capacity);
+            return Ok(Self {
+                workers: Workers::Inline { engine, results, spare: Spare::new(), stopped: false },
+                info,
+            });
+        }
         let stages = engine.cpu_stages();
         let (job_tx, job_rx) = sync_channel::<Job>(capacity);
         let (staged_tx, staged_rx) = sync_channel::<Staged>(capacity);
@@ -159,18 +179,21 @@ impl Pipeline {
         let prep_stages = stages.clone();
         let cancel = Arc::new(AtomicBool::new(false));
         let (c1, c2, c3) = (cancel.clone(), cancel.clone(), cancel.clone());
+        let spare = Arc::new(Spare::new());
+        let spare_back = spare.clone();
         let threads = vec![
             std::thread::Builder::new()
                 .name("cofinet-prepare".into())
-                .spawn(move || prepare_loop(job_rx, staged_tx, prep_stages, &c1))?,
+                .spawn(move || prepare_loop(job_rx, staged_tx, prep_stages, &spare, &c1))?,
             std::thread::Builder::new()
                 .name("cofinet-engine".into())
                 .spawn(move || engine_loop(engine, staged_rx, done_tx, &c2))?,
             std::thread::Builder::new()
                 .name("cofinet-finish".into())
-                .spawn(move || finish_loop(done_rx, result_tx, stages, make_waker, &c3))?,
+                .spawn(move || finish_loop(done_rx, result_tx, stages, make_waker, &spare_back, &c3))?,
         ];
-        Ok(Self { jobs: Some(job_tx), results: result_rx, threads, cancelled: cancel, info })
+        let workers = Workers::Threads { jobs: Some(job_tx), results: result_rx, threads, cancelled: cancel };
+        Ok(Self { workers, info })
     }
 
     /// The engine's description.
@@ -178,34 +201,60 @@ impl Pipeline {
         &self.info
     }
 
-    /// Hands a job to the pipeline; gives it back if the pipeline is full or stopped.
+    /// Hands a job to the pipeline; gives it back if the pipeline is full or stopped. An inline engine
+    /// has finished the job when this returns (its result waits in [`Pipeline::try_result`]).
     #[expect(clippy::result_large_err, reason = "the job goes back to the caller by value, without an allocation")]
-    pub fn submit(&self, job: Job) -> Result<(), Refused> {
-        match &self.jobs {
-            Some(tx) => tx.try_send(job).map_err(|e| match e {
+    pub fn submit(&mut self, mut job: Job) -> Result<(), Refused> {
+        match &mut self.workers {
+            Workers::Threads { jobs: Some(tx), .. } => tx.try_send(job).map_err(|e| match e {
                 TrySendError::Full(j) => Refused::Full(j),
                 TrySendError::Disconnected(j) => Refused::Stopped(j),
             }),
-            None => Err(Refused::Stopped(job)),
+            Workers::Threads { jobs: None, .. } => Err(Refused::Stopped(job)),
+            Workers::Inline { stopped: true, .. } => Err(Refused::Stopped(job)),
+            Workers::Inline { engine, results, spare, stopped: false } => {
+                let start = Instant::now();
+                let outcome = match skip(&job, "prepare", &AtomicBool::new(false)) {
+                    Some(r) => Err(r),
+                    None => copy_and_check(&mut job, spare).and_then(|()| {
+                        guarded("register", || engine.register(&input(&job, None))).map(|o| {
+                            let mut o = o.output;
+                            o.timings.total = micros(start);
+                            o
+                        })
+                    }),
+                };
+                spare.give(std::mem::take(&mut job.clouds));
+                results.push_back(JobResult { id: job.id, outcome, queue_us: 0 });
+                Ok(())
+            }
         }
     }
 
     /// A finished job, if any.
-    pub fn try_result(&self) -> Option<JobResult> {
-        self.results.try_recv().ok()
+    pub fn try_result(&mut self) -> Option<JobResult> {
+        match &mut self.workers {
+            Workers::Threads { results, .. } => results.try_recv().ok(),
+            Workers::Inline { results, .. } => results.pop_front(),
+        }
     }
 
     /// Waits up to `timeout` for a finished job; `None` on timeout or when the pipeline has stopped.
-    pub fn result_timeout(&self, timeout: Duration) -> Option<JobResult> {
-        self.results.recv_timeout(timeout).ok()
+    pub fn result_timeout(&mut self, timeout: Duration) -> Option<JobResult> {
+        match &mut self.workers {
+            Workers::Threads { results, .. } => results.recv_timeout(timeout).ok(),
+            Workers::Inline { results, .. } => results.pop_front(),
+        }
     }
 
     /// Stops accepting jobs and joins the threads once they have finished what they hold.
     pub fn shutdown(mut self) {
-        self.jobs = None;
-        for t in self.threads.drain(..) {
-            if t.join().is_err() {
-                tracing::error!("a pipeline thread panicked");
+        if let Workers::Threads { jobs, threads, .. } = &mut self.workers {
+            *jobs = None;
+            for t in threads.drain(..) {
+                if t.join().is_err() {
+                    tracing::error!("a pipeline thread panicked");
+                }
             }
         }
     }
@@ -214,16 +263,23 @@ impl Pipeline {
     /// to `timeout` for the work in progress; true when every thread has stopped, so no job is read any
     /// more. The threads are left running (detached) otherwise.
     pub fn cancel(&mut self, timeout: Duration) -> bool {
-        self.cancelled.store(true, Ordering::SeqCst);
-        self.jobs = None;
+        let (jobs, threads, cancelled) = match &mut self.workers {
+            Workers::Threads { jobs, threads, cancelled, .. } => (jobs, threads, cancelled),
+            Workers::Inline { stopped, .. } => {
+                *stopped = true;
+                return true;
+            }
+        };
+        cancelled.store(true, Ordering::SeqCst);
+        *jobs = None;
         let deadline = Instant::now() + timeout;
-        while self.threads.iter().any(|t| !t.is_finished()) {
+        while threads.iter().any(|t| !t.is_finished()) {
             if Instant::now() >= deadline {
                 return false;
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        for t in self.threads.drain(..) {
+        for t in threads.drain(..) {
             if t.join().is_err() {
                 tracing::error!("a pipeline thread panicked");
             }
@@ -232,12 +288,18 @@ impl Pipeline {
     }
 }
 
-fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc<dyn CpuStages>>, cancel: &AtomicBool) {
+fn prepare_loop(
+    jobs: Receiver<Job>,
+    out: SyncSender<Staged>,
+    stages: Option<Arc<dyn CpuStages>>,
+    spare: &Spare,
+    cancel: &AtomicBool,
+) {
     for mut job in jobs {
         let start = Instant::now();
         let prepared = match skip(&job, "prepare", cancel) {
             Some(r) => Err(r),
-            None => copy_and_check(&mut job).and_then(|()| match &stages {
+            None => copy_and_check(&mut job, spare).and_then(|()| match &stages {
                 _ if cancel.load(Ordering::SeqCst) => Err(cancelled()),
                 Some(s) => guarded("prepare", || s.prepare(&input(&job, None))).map(Some),
                 None => Ok(None),
@@ -250,11 +312,12 @@ fn prepare_loop(jobs: Receiver<Job>, out: SyncSender<Staged>, stages: Option<Arc
     }
 }
 
-/// The trust boundary: one copy out of the client's memory, then the checks on that copy.
-fn copy_and_check(job: &mut Job) -> Result<(), Rejection> {
+/// The trust boundary: one copy out of the client's memory (into spare buffers), then the checks on that
+/// copy.
+fn copy_and_check(job: &mut Job, spare: &Spare) -> Result<(), Rejection> {
     let claimed = job.clouds.counts();
-    let shared = std::mem::replace(&mut job.clouds, Clouds::Owned { src: Vec::new(), tgt: Vec::new() });
-    job.clouds = shared.into_owned().map_err(|e| {
+    let shared = std::mem::take(&mut job.clouds);
+    job.clouds = shared.into_owned(spare).map_err(|e| {
         Rejection::new(
             StatusCode::InvalidInput,
             format!("the request claims {} + {} points: {e}", claimed.0, claimed.1),
@@ -292,6 +355,7 @@ fn finish_loop(
     out: Sender<JobResult>,
     stages: Option<Arc<dyn CpuStages>>,
     make_waker: WakerFactory,
+    spare: &Spare,
     cancel: &AtomicBool,
 ) {
     let mut wake = make_waker();
@@ -309,9 +373,12 @@ fn finish_loop(
             o.timings.total = staged.prepare_us + device_us + micros(start);
             Ok(o)
         });
-        // The job (and its view of shared memory) ends here, before the server learns it may let go.
-        let id = staged.job.id;
-        drop(staged);
+        // The job (and its view of shared memory) ends here, before the server learns it may let go; its
+        // point buffers go back for the next copy.
+        let Staged { mut job, .. } = staged;
+        let id = job.id;
+        spare.give(std::mem::take(&mut job.clouds));
+        drop(job);
         if out.send(JobResult { id, outcome, queue_us }).is_err() {
             return;
         }
@@ -420,7 +487,7 @@ mod tests {
 
     #[test]
     fn a_job_whose_client_left_is_not_run() {
-        let (p, calls) = gate(Duration::ZERO);
+        let (mut p, calls) = gate(Duration::ZERO);
         let ghost = job(1);
         ghost.gone.store(true, Ordering::Release);
         assert!(p.submit(ghost).is_ok());
@@ -435,7 +502,7 @@ mod tests {
 
     #[test]
     fn an_expired_job_is_not_prepared_and_its_queue_time_excludes_prepare() {
-        let p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        let mut p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
         let mut late = job(1);
         late.options.deadline = Some(Duration::from_millis(5));
         late.received = Instant::now() - Duration::from_millis(50);
@@ -457,8 +524,29 @@ mod tests {
     }
 
     #[test]
+    fn an_inline_engine_answers_within_submit_from_a_copy_of_shared_points() {
+        let mut p =
+            Pipeline::start(Box::new(EchoEngine::new()), 4, Box::new(|| panic!("no waker inline"))).expect("inline");
+        let points: Vec<[f32; 3]> = (0..100).map(|i| [i as f32, (i % 7) as f32, 1.0]).collect();
+        let (src, tgt) = points.split_at(40);
+        let mut shared = job(1);
+        // SAFETY: `points` outlives the pipeline's use of it: the job is finished when `submit` returns.
+        shared.clouds = Clouds::Shared(unsafe { crate::clouds::SharedClouds::new(src, tgt) });
+        let ghost = job(2);
+        ghost.gone.store(true, Ordering::Release);
+        assert!(p.submit(shared).is_ok() && p.submit(ghost).is_ok());
+        let done: Vec<_> = std::iter::from_fn(|| p.try_result()).collect();
+        assert_eq!(done.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 2], "both answered before any wait");
+        let echo = done[0].outcome.as_ref().expect("registered");
+        assert_eq!(echo.inliers, 40, "the 40 + 60 shared points were read");
+        assert!(done[1].outcome.as_ref().is_err_and(|e| e.message.contains("left before prepare")));
+        assert!(p.cancel(Duration::ZERO));
+        assert!(matches!(p.submit(job(3)), Err(Refused::Stopped(_))), "no jobs after cancel");
+    }
+
+    #[test]
     fn cpu_stages_run_around_the_engine_in_order() {
-        let p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
+        let mut p = Pipeline::start(Box::new(Staged3), 4, Box::new(|| Box::new(|| {}))).expect("threads");
         for id in 0..3 {
             assert!(p.submit(job(id)).is_ok());
         }

@@ -74,8 +74,10 @@ struct Loop<'a> {
     server: &'a RegServer,
     status: &'a StatusServer,
     reply: &'a Notifier<ipc::Service>,
-    pipeline: &'a Pipeline,
+    pipeline: &'a mut Pipeline,
     in_flight: HashMap<u64, InFlight>,
+    /// The register service's clients, as `mark_gone` last listed them.
+    connected: Vec<UniqueClientId>,
     next_id: u64,
     stats: Stats,
     started: Instant,
@@ -167,8 +169,9 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         server: &server,
         status: &status,
         reply: &reply,
-        pipeline: &pipeline,
+        pipeline: &mut pipeline,
         in_flight: HashMap::new(),
+        connected: Vec::with_capacity(limits.max_clients),
         next_id: 1,
         stats: Stats::default(),
         started: Instant::now(),
@@ -192,21 +195,29 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             WaitSetRunResult::Interrupt => continue,
             _ => {}
         }
-        // Drain the listener (or the WaitSet wakes at once again), then handle what is pending; keep polling
-        // for `spin` after the last piece of work (not after a wake that brought none, such as an idle
-        // housekeeping tick), so a request that follows soon skips a wake-up. Draining
-        // before each pump means no notification is lost: one after the drain wakes the next wait.
+        // Handle what is pending; keep polling for `spin` after the last piece of work (not after a wake
+        // that brought none, such as an idle housekeeping tick), so a request that follows soon skips a
+        // wake-up. The listener is drained once, when the polling ends (or the WaitSet wakes at once
+        // again), and everything is looked at once more after that drain, so no notification is lost:
+        // one after the drain wakes the next wait.
         // Under sustained traffic the polling ends at every housekeeping tick, so the housekeeping and the
         // WaitSet's check for SIGINT/SIGTERM still run.
         loop {
-            if let Err(e) = wake_listener.try_wait(|_| {}) {
-                warn!("draining the wake listener failed: {e:?}");
-            }
             let worked = state.pump();
             if worked {
                 last_work = Instant::now();
             }
-            if last_housekeeping.elapsed() >= housekeeping || (!worked && last_work.elapsed() >= spin) {
+            let tick = last_housekeeping.elapsed() >= housekeeping;
+            if tick || (!worked && last_work.elapsed() >= spin) {
+                if let Err(e) = wake_listener.try_wait(|_| {}) {
+                    warn!("draining the wake listener failed: {e:?}");
+                }
+                if state.pump() {
+                    last_work = Instant::now();
+                    if !tick {
+                        continue;
+                    }
+                }
                 break;
             }
             if !worked {
@@ -287,13 +298,23 @@ fn micros(d: Duration) -> u64 {
 impl Loop<'_> {
     /// Handles everything pending: finished jobs, new requests, status queries. True when there was any.
     fn pump(&mut self) -> bool {
-        let mut worked = false;
-        while let Some(result) = self.pipeline.try_result() {
-            self.finish(result);
+        let mut worked = self.finish_results();
+        if self.receive_requests() {
+            // An inline engine has answered what was received by now.
+            self.finish_results();
             worked = true;
         }
-        worked |= self.receive_requests();
         worked | self.answer_status()
+    }
+
+    /// Answers every finished job; true when there was one.
+    fn finish_results(&mut self) -> bool {
+        let mut any = false;
+        while let Some(result) = self.pipeline.try_result() {
+            self.finish(result);
+            any = true;
+        }
+        any
     }
 
     /// Accepts every waiting request; true when there was one.
@@ -376,11 +397,16 @@ impl Loop<'_> {
     /// A job counts as gone when its request's channel has closed or its client port is no longer among
     /// the service's clients: iceoryx2 keys a channel by the port's slot, which a new client may take over.
     fn mark_gone(&mut self) -> bool {
-        let mut connected: Vec<UniqueClientId> = Vec::with_capacity(self.config.limits.max_clients);
+        if self.in_flight.is_empty() {
+            return false;
+        }
+        let connected = &mut self.connected;
+        connected.clear();
         self.register.dynamic_config().list_clients(|c| {
             connected.push(c.client_id);
             CallbackProgression::Continue
         });
+        let connected = &self.connected;
         let mut any = false;
         for f in self.in_flight.values() {
             if !f.gone.load(Ordering::Relaxed) && (!f.active.is_connected() || !connected.contains(&f.active.origin()))

@@ -1,11 +1,16 @@
 //! Copying a request's points out of the client's shared memory without trusting their extent. The
 //! payload's length is the element count in iceoryx2's request header, which the client writes: a count
 //! that runs past the client's data segment (or a segment the client shrank after sending) would make a
-//! plain copy fault and kill the service. The copy goes through the kernel instead (`process_vm_readv(2)`
-//! on this process, or `pread(2)` on `/proc/self/mem` where a seccomp profile refuses that call), which
-//! reports an unreadable range as an error.
+//! plain copy fault and kill the service, and one that runs into a neighbouring mapping would read memory
+//! that is not the client's. So a range must lie within one readable mapping of this process (the client's
+//! segment, as `/proc/self/maps` lists it), and the copy goes through the kernel (`process_vm_readv(2)` on
+//! this process, or `pread(2)` on `/proc/self/mem` where a seccomp profile refuses that call), which
+//! reports an unreadable range as an error instead of faulting, should the mapping change meanwhile.
 
 use std::fmt;
+use std::ops::Range as Span;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// The range a request claims is not readable memory of this process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -17,10 +22,110 @@ impl fmt::Display for Unreadable {
     }
 }
 
-/// A copy of the `n` points at `ptr`, or [`Unreadable`] when any byte of them is not mapped readable.
-pub(crate) fn copy_points(ptr: *const [f32; 3], n: usize) -> Result<Vec<[f32; 3]>, Unreadable> {
-    let bytes = n.checked_mul(size_of::<[f32; 3]>()).ok_or(Unreadable)?;
-    let mut out: Vec<[f32; 3]> = Vec::with_capacity(n);
+/// Copies the `n` points at `ptr` into `out` (emptied first, its allocation reused), or [`Unreadable`]
+/// when any byte of them is not mapped readable.
+#[cfg(test)]
+pub(crate) fn copy_points(ptr: *const [f32; 3], n: usize, out: &mut Vec<[f32; 3]>) -> Result<(), Unreadable> {
+    copy_clouds([(ptr, n, out)])
+}
+
+/// `n` points at a pointer of this process, and the buffer they are copied into.
+pub(crate) type Range<'a> = (*const [f32; 3], usize, &'a mut Vec<[f32; 3]>);
+
+/// Copies each range of points (`n` points at a pointer) into its buffer (emptied first, its allocation
+/// reused): one system call for all of them where every byte is readable, or [`Unreadable`] when any is
+/// not.
+pub(crate) fn copy_clouds<const K: usize>(ranges: [Range<'_>; K]) -> Result<(), Unreadable> {
+    let mut ranges = ranges;
+    let mut total = 0usize;
+    for (ptr, n, out) in &mut ranges {
+        let bytes = n.checked_mul(size_of::<[f32; 3]>()).ok_or(Unreadable)?;
+        if !within_one_mapping(ptr.addr(), bytes) {
+            return Err(Unreadable);
+        }
+        total = total.checked_add(bytes).ok_or(Unreadable)?;
+        out.clear();
+        out.try_reserve_exact(*n).map_err(|_| Unreadable)?;
+    }
+    let iov = |ptr: *mut libc::c_void, n: usize| libc::iovec { iov_base: ptr, iov_len: n * size_of::<[f32; 3]>() };
+    let local = ranges.each_mut().map(|(_, n, out)| iov(out.as_mut_ptr().cast(), *n));
+    let remote = ranges.each_ref().map(|(ptr, n, _)| iov(ptr.cast_mut().cast(), *n));
+    // SAFETY: each local iovec covers capacity reserved above; the kernel checks the remote ranges.
+    let whole = unsafe { read_self_vectored(&local, &remote) };
+    for (ptr, n, out) in ranges {
+        if whole != Some(total) {
+            // A partial read, a fault, or no such system call: range by range, in pieces.
+            copy_in_pieces(ptr, n, out)?;
+        }
+        // SAFETY: all of the range's bytes were written (by the one call or piece by piece), and every
+        // bit pattern is a valid `f32`.
+        unsafe { out.set_len(n) };
+    }
+    Ok(())
+}
+
+/// The readable mappings of this process as `/proc/self/maps` last listed them, and when.
+static MAPPINGS: Mutex<Option<(Instant, Vec<Span<usize>>)>> = Mutex::new(None);
+
+/// How long a listing of the mappings is trusted for ranges that fit it. A range that does not fit is
+/// checked against a fresh listing at once, so a client segment mapped since is found; one unmapped and
+/// replaced at the same address by a smaller mapping goes unseen for at most this long (the kernel copy
+/// still never faults).
+const MAPPINGS_FRESH: Duration = Duration::from_secs(1);
+
+/// Whether the `len` bytes at `start` lie within one readable mapping of this process.
+fn within_one_mapping(start: usize, len: usize) -> bool {
+    if len == 0 {
+        return true;
+    }
+    let Some(end) = start.checked_add(len) else { return false };
+    // The listing is in address order: the first mapping ending past `start` is the only candidate.
+    let fits = |maps: &[Span<usize>]| {
+        maps.get(maps.partition_point(|m| m.end <= start)).is_some_and(|m| m.start <= start && end <= m.end)
+    };
+    let Ok(mut cached) = MAPPINGS.lock() else { return false };
+    if let Some((at, maps)) = cached.as_ref()
+        && at.elapsed() < MAPPINGS_FRESH
+        && fits(maps)
+    {
+        return true;
+    }
+    let Some(maps) = readable_mappings() else { return false };
+    let ok = fits(&maps);
+    *cached = Some((Instant::now(), maps));
+    ok
+}
+
+/// The readable mappings of this process, from `/proc/self/maps`.
+fn readable_mappings() -> Option<Vec<Span<usize>>> {
+    let text = std::fs::read_to_string("/proc/self/maps").ok()?;
+    let span = |line: &str| -> Option<Span<usize>> {
+        let mut fields = line.split_ascii_whitespace();
+        let (lo, hi) = fields.next()?.split_once('-')?;
+        let readable = fields.next()?.starts_with('r');
+        let span = usize::from_str_radix(lo, 16).ok()?..usize::from_str_radix(hi, 16).ok()?;
+        readable.then_some(span)
+    };
+    Some(text.lines().filter_map(span).collect())
+}
+
+/// The bytes `process_vm_readv(2)` read into `local` from `remote` (both in this process) in one call;
+/// `None` when it failed.
+///
+/// # Safety
+/// Every local iovec must be valid for writes of its length.
+unsafe fn read_self_vectored(local: &[libc::iovec], remote: &[libc::iovec]) -> Option<usize> {
+    let count = |v: &[libc::iovec]| libc::c_ulong::try_from(v.len()).ok();
+    // SAFETY: the iovecs are as declared; the kernel checks the remote ranges.
+    let r = unsafe {
+        libc::process_vm_readv(libc::getpid(), local.as_ptr(), count(local)?, remote.as_ptr(), count(remote)?, 0)
+    };
+    usize::try_from(r).ok()
+}
+
+/// The copy of one range into `out`'s reserved capacity, resumed after partial reads.
+fn copy_in_pieces(ptr: *const [f32; 3], n: usize, out: &mut Vec<[f32; 3]>) -> Result<(), Unreadable> {
+    let bytes = n * size_of::<[f32; 3]>();
     let mut done = 0;
     while done < bytes {
         // SAFETY: `out` has room for `bytes` bytes; the kernel writes at most `bytes - done` of them from
@@ -33,9 +138,7 @@ pub(crate) fn copy_points(ptr: *const [f32; 3], n: usize) -> Result<Vec<[f32; 3]
             Ok(k) => done += k,
         }
     }
-    // SAFETY: all `bytes` bytes were written above, and every bit pattern is a valid `f32`.
-    unsafe { out.set_len(n) };
-    Ok(out)
+    Ok(())
 }
 
 /// Reads `len` bytes at `from` (an address of this process) into `to`; the count read, 0 at a fault.
@@ -85,12 +188,53 @@ mod tests {
     #[test]
     fn readable_points_are_copied_and_unmapped_ones_refused() {
         let v: Vec<[f32; 3]> = (0..5000).map(|i| [i as f32, 1.0, -2.0]).collect();
-        assert_eq!(copy_points(v.as_ptr(), v.len()), Ok(v.clone()));
-        assert_eq!(copy_points(v[17..].as_ptr(), 100).as_deref(), Ok(&v[17..117]));
-        assert_eq!(copy_points(std::ptr::dangling(), 0), Ok(Vec::new()));
+        let copy = |ptr, n| {
+            let mut out = vec![[9.0; 3]; 3];
+            copy_points(ptr, n, &mut out).map(|()| out)
+        };
+        assert_eq!(copy(v.as_ptr(), v.len()), Ok(v.clone()));
+        assert_eq!(copy(v[17..].as_ptr(), 100).as_deref(), Ok(&v[17..117]));
+        assert_eq!(copy(std::ptr::dangling(), 0), Ok(Vec::new()));
         let low = std::ptr::null::<[f32; 3]>().wrapping_add(400);
-        assert_eq!(copy_points(low, 10), Err(Unreadable), "the first pages are never mapped");
-        assert_eq!(copy_points(v.as_ptr(), usize::MAX / 4), Err(Unreadable), "a range past the address space");
+        assert_eq!(copy(low, 10), Err(Unreadable), "the first pages are never mapped");
+        assert_eq!(copy(v.as_ptr(), usize::MAX / 4), Err(Unreadable), "a range past the address space");
+    }
+
+    #[test]
+    fn a_range_running_into_the_next_mapping_is_refused() {
+        // Two adjacent anonymous mappings with different protections (so the kernel keeps them apart):
+        // a range that starts in the first and ends in the second is readable, yet not one mapping.
+        let page = 4096;
+        // SAFETY: a fresh private anonymous mapping of three pages, unmapped below; only its own
+        // protections change.
+        let base = unsafe {
+            libc::mmap(std::ptr::null_mut(), 3 * page, libc::PROT_READ, libc::MAP_PRIVATE | libc::MAP_ANONYMOUS, -1, 0)
+        };
+        assert_ne!(base, libc::MAP_FAILED);
+        // SAFETY: the last page of the mapping above.
+        assert_eq!(
+            unsafe { libc::mprotect(base.cast::<u8>().add(2 * page).cast(), page, libc::PROT_READ | libc::PROT_WRITE) },
+            0
+        );
+        let start = base.cast::<[f32; 3]>().cast_const();
+        let mut out = Vec::new();
+        let first = 2 * page / 12;
+        assert_eq!(copy_clouds([(start, first, &mut out)]), Ok(()), "within the first mapping");
+        assert_eq!(out.len(), first);
+        assert_eq!(copy_clouds([(start, first + 10, &mut out)]), Err(Unreadable), "into the second one");
+        // SAFETY: the mapping made above, no longer used.
+        unsafe { libc::munmap(base, 3 * page) };
+    }
+
+    #[test]
+    fn two_ranges_are_copied_in_one_call_and_a_bad_one_fails_the_copy() {
+        let v: Vec<[f32; 3]> = (0..3000).map(|i| [i as f32, 0.5, 7.0]).collect();
+        let (mut a, mut b) = (vec![[9.0; 3]; 2], Vec::new());
+        assert_eq!(copy_clouds([(v.as_ptr(), 1000, &mut a), (v[1000..].as_ptr(), 2000, &mut b)]), Ok(()));
+        assert_eq!((&a[..], &b[..]), (&v[..1000], &v[1000..]));
+        let low = std::ptr::null::<[f32; 3]>().wrapping_add(400);
+        assert_eq!(copy_clouds([(v.as_ptr(), 10, &mut a), (low, 10, &mut b)]), Err(Unreadable));
+        assert_eq!(copy_clouds([(low, 10, &mut a), (v.as_ptr(), 10, &mut b)]), Err(Unreadable));
     }
 
     #[test]

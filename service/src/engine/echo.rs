@@ -97,4 +97,8 @@ impl Engine for EchoEngine {
     fn register(&mut self, input: &RegisterInput<'_>) -> Result<EngineOutput, EngineError> {
         Ok(echo(input).into())
     }
+
+    fn inline(&self) -> bool {
+        true
+    }
 }

@@ -32,6 +32,13 @@ pub trait Engine: Send {
     fn cpu_stages(&self) -> Option<Arc<dyn CpuStages>> {
         None
     }
+
+    /// True for an engine that answers within microseconds and has no [`CpuStages`]: the server thread
+    /// then runs the copy, the checks and [`Engine::register`] itself when a request arrives, without the
+    /// pipeline's threads and their hand-offs (while it runs, no other request or status query is served).
+    fn inline(&self) -> bool {
+        false
+    }
 }
 
 /// CPU work before and after the device, shared by the pipeline's threads. The values travel with the
