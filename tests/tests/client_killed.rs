@@ -67,3 +67,39 @@ fn killed_client_leaves_nothing_behind() {
     // (Dead nodes are removed by the service's housekeeping tick, and also by iceoryx2 itself whenever a
     // node is created or dropped: the log need not show who did it.)
 }
+
+/// A client that SIGKILLs itself right after sending 2 x 500,000 points (`t-send-and-die`): the service,
+/// which needs a wake-up and then milliseconds to copy that request out of shared memory, reads the
+/// memory of a client that is already dead. It processes the request (counted, answered to nobody) and
+/// goes on serving.
+#[test]
+fn a_client_dead_before_its_points_are_read_is_processed_and_the_service_serves() {
+    let env = Env::new("dead-read");
+    let service = env.start_service(&["--engine", "echo"]);
+    let mut probe = cofinet_client::Client::probe(env.client_options(Duration::from_secs(10))).expect("probe");
+    for i in 1..=3u64 {
+        let mut victim = Proc::new(
+            env.command("t-send-and-die")
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("start t-send-and-die"),
+        );
+        let status = victim.wait_exit(Duration::from_secs(30)).expect("the victim ends");
+        let (_, err) = victim.output();
+        assert_eq!(std::os::unix::process::ExitStatusExt::signal(&status), Some(9), "{status:?} {err}");
+        // Its request was received and processed: ok (answered to nobody) or failed as gone.
+        let start = Instant::now();
+        loop {
+            let s = probe.status().expect("status");
+            if s.requests_ok + s.requests_failed >= i {
+                break;
+            }
+            assert!(start.elapsed() < Duration::from_secs(20), "request {i} never processed\n{}", service.log());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    let mut c = env.client(Duration::from_secs(10)).expect("connect");
+    let r = c.register(&cloud(20, 0.0), &cloud(20, 2.0), &RegisterOptions::default());
+    assert!(r.is_ok(), "{r:?}\n{}", service.log());
+}

@@ -76,6 +76,9 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
         // follow the client's segment: then its points are read and checked like any others. A raw client
         // that takes over a ghost's port slot may see its channel closed by the ghost's request: see
         // `Client::register`, which resends then.)
+        // And one killed with a request provably in flight: it SIGKILLs itself right after its send.
+        let died = env.command("t-send-and-die").arg("5000").output().expect("run t-send-and-die");
+        assert_eq!(std::os::unix::process::ExitStatusExt::signal(&died.status), Some(9), "{died:?}");
         let hostile = env.command("t-overstated").arg("5000").output().expect("run t-overstated");
         let probe = env.command("t-client").arg("status").output();
         let answer = String::from_utf8_lossy(&hostile.stdout);
