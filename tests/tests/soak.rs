@@ -66,8 +66,9 @@ fn soak(echo_producers: usize, echo_requests: usize, model_requests: usize) {
         }
         gave_up
     });
-    // Two more producers killed mid-stream with SIGKILL; hostile requests (an element count past the
-    // client's memory) and status probes among the traffic.
+    // Two more producers killed with SIGKILL at a moment of their stream, a client killed with a request
+    // provably in flight, hostile requests (an element count past the client's memory) and status probes
+    // among the traffic.
     for (seed, after_ms) in [(900u64, 150u64), (901, 400)] {
         let mut victim = producer(&env, seed, 1_000_000, max_points, false);
         std::thread::sleep(Duration::from_millis(after_ms));
