@@ -5,7 +5,6 @@
 use burn::prelude::*;
 use cofinet::geometry::{Level, Neighbors, Pyramid};
 use cofinet::io::{NpyArray, read_npz};
-use cofinet_model::backend::{DeviceChoice, select};
 use cofinet_model::checkpoint::load_pth;
 use cofinet_model::coarse::{CoarsePairs, select_pairs};
 use cofinet_model::fine::{PatchPairs, extract};
@@ -36,6 +35,7 @@ struct Fixture {
 /// exp / log / sqrt are the shader's, not libm's: each differs by a few float32 ulps per operation, and
 /// eight KPConv blocks, three attention steps and 100 Sinkhorn iterations compound them. Five times the
 /// CPU tolerances is still a hundred times below what a wrong index or a wrong weight gives.
+#[cfg(shared_data)]
 const GPU_TOLERANCE: f32 = 5.0;
 
 fn load_fixture(device: Device, scale: f32) -> Fixture {
@@ -59,7 +59,9 @@ fn device_path_on_cpu() -> &'static Fixture {
 }
 
 /// The wgpu backend on whatever adapter this machine has (lavapipe in CI), loaded once.
+#[cfg(shared_data)]
 fn gpu() -> &'static Fixture {
+    use cofinet_model::backend::{DeviceChoice, select};
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let selected = select(DeviceChoice::Gpu).expect("a GPU adapter (in CI: lavapipe, mesa-vulkan-drivers)");

@@ -56,4 +56,23 @@ impl RawPorts {
     pub fn reply_to(&self) -> u128 {
         self.reply.id().value()
     }
+
+    /// A loaned request of `floats` floats, each from `coordinate`, under a cofinet header for `n_src` +
+    /// `n_tgt` points (request id 1) that names this client's listener.
+    pub fn request(
+        &self,
+        floats: usize,
+        (n_src, n_tgt): (u32, u32),
+        coordinate: impl FnMut(usize) -> f32,
+    ) -> Result<RawRequest, String> {
+        let mut request = self.client.loan_slice_uninit(floats).map_err(|x| format!("loan: {x:?}"))?;
+        let mut header = RequestHeader::new(1, n_src, n_tgt);
+        header.reply_to = self.reply_to();
+        *request.user_header_mut() = header;
+        Ok(request.write_from_fn(coordinate))
+    }
 }
+
+/// A written request of a raw client, not sent yet.
+pub type RawRequest =
+    iceoryx2::request_mut::RequestMut<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;

@@ -4,7 +4,6 @@
 //! payload the service sees runs far past the client's data segment. Prints the answer's status code (or
 //! `no answer`).
 
-use cofinet_protocol::RequestHeader;
 use cofinet_tests::raw::RawPorts;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -16,11 +15,7 @@ fn run(points: u32) -> Result<String, String> {
     let claimed = 6 * u64::from(points);
     let e = |what: &'static str| move |err: &dyn std::fmt::Debug| format!("{what}: {err:?}");
     let ports = RawPorts::open(LOANED)?;
-    let mut request = ports.client.loan_slice_uninit(LOANED).map_err(|x| e("loan")(&x))?;
-    let mut header = RequestHeader::new(1, points, points);
-    header.reply_to = ports.reply_to();
-    *request.user_header_mut() = header;
-    let request = request.write_from_fn(|_| 1.0);
+    let request = ports.request(LOANED, (points, points), |_| 1.0)?;
     // The count in iceoryx2's header: the one 8-byte word that holds the loaned length.
     let base = std::ptr::from_ref(request.header()).cast::<u8>().cast_mut();
     let size = std::mem::size_of_val(request.header());

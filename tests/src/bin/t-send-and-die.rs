@@ -3,7 +3,6 @@
 //! needs milliseconds to copy that many points out of shared memory and a wake-up before it starts, so the
 //! client is dead before the copy ends: the service reads the memory of a dead client. Exits only on error.
 
-use cofinet_protocol::RequestHeader;
 use cofinet_tests::raw::RawPorts;
 use std::process::ExitCode;
 
@@ -11,12 +10,8 @@ fn run(points: u32) -> Result<(), String> {
     let e = |what: &'static str| move |err: &dyn std::fmt::Debug| format!("{what}: {err:?}");
     let floats = 6 * points as usize;
     let ports = RawPorts::open(floats)?;
-    let mut request = ports.client.loan_slice_uninit(floats).map_err(|x| e("loan")(&x))?;
-    let mut header = RequestHeader::new(1, points, points);
-    header.reply_to = ports.reply_to();
-    *request.user_header_mut() = header;
     // A spread cloud (the service's checks accept it): a line of points, the target shifted.
-    let request = request.write_from_fn(|i| (i / 3) as f32 * 1e-3 + (i % 3) as f32);
+    let request = ports.request(floats, (points, points), |i| (i / 3) as f32 * 1e-3 + (i % 3) as f32)?;
     let _pending = request.send().map_err(|x| e("send")(&x))?;
     ports.wake.notify().map_err(|x| e("notify")(&x))?;
     // SAFETY: kill(2) on this process; nothing runs after it.
