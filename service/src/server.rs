@@ -298,13 +298,8 @@ fn micros(d: Duration) -> u64 {
 impl Loop<'_> {
     /// Handles everything pending: finished jobs, new requests, status queries. True when there was any.
     fn pump(&mut self) -> bool {
-        let mut worked = self.finish_results();
-        if self.receive_requests() {
-            // An inline engine has answered what was received by now.
-            self.finish_results();
-            worked = true;
-        }
-        worked | self.answer_status()
+        let worked = self.finish_results();
+        worked | self.receive_requests() | self.answer_status()
     }
 
     /// Answers every finished job; true when there was one.
@@ -317,13 +312,15 @@ impl Loop<'_> {
         any
     }
 
-    /// Accepts every waiting request; true when there was one.
+    /// Accepts every waiting request, answering what has finished after each (an inline engine's job at
+    /// once, so that it holds no queue slot while the next is admitted); true when there was one.
     fn receive_requests(&mut self) -> bool {
         let mut any = false;
         loop {
             match self.server.receive() {
                 Ok(Some(active)) => {
                     self.accept(active);
+                    self.finish_results();
                     any = true;
                 }
                 Ok(None) => return any,
