@@ -76,3 +76,8 @@ impl RawPorts {
 /// A written request of a raw client, not sent yet.
 pub type RawRequest =
     iceoryx2::request_mut::RequestMut<ipc::Service, [f32], RequestHeader, [Correspondence], ResponseHeader>;
+
+/// The optional point count of a raw client's command line (its first argument), `default` without one.
+pub fn points_arg(default: u32) -> Option<u32> {
+    std::env::args().nth(1).map_or(Some(default), |a| a.parse().ok())
+}

@@ -43,8 +43,7 @@ fn run(points: u32) -> Result<String, String> {
 }
 
 fn main() -> ExitCode {
-    let points = std::env::args().nth(1).map_or(Ok(100_000), |a| a.parse::<u32>());
-    let Ok(points) = points else {
+    let Some(points) = cofinet_tests::raw::points_arg(100_000) else {
         eprintln!("usage: t-overstated [POINTS]");
         return ExitCode::FAILURE;
     };

@@ -20,8 +20,7 @@ fn run(points: u32) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    let points = std::env::args().nth(1).map_or(Ok(500_000), |a| a.parse::<u32>());
-    let Ok(points) = points else {
+    let Some(points) = cofinet_tests::raw::points_arg(500_000) else {
         eprintln!("usage: t-send-and-die [POINTS]");
         return ExitCode::FAILURE;
     };
