@@ -47,7 +47,7 @@ pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Resu
         target_ms: None,
     };
     let total = stats(runs.iter().map(|r| r.1).collect());
-    let forward = stats(runs.iter().map(|r| r.1 - r.0.pyramid_us as f64 / 1e3).collect());
+    let forward = stats(runs.iter().map(|r| r.1 - r.0.pyramid as f64 / 1e3).collect());
     Ok(Report {
         title: format!("CoFiNet forward, {}", selected.description),
         facts: vec![
@@ -65,15 +65,15 @@ pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Resu
             ),
         ],
         rows: vec![
-            row("pyramid (preprocessing)", stage(|t| t.pyramid_us), ref_pyramid),
-            row("upload", stage(|t| t.upload_us), None),
-            row("KPConv encoder", stage(|t| t.encoder_us), None),
-            row("coarse attention + Sinkhorn", stage(|t| t.coarse_us), None),
-            row("tau_c selection", stage(|t| t.selection_us), None),
-            row("decoder", stage(|t| t.decoder_us), None),
-            row("point-to-node + patches", stage(|t| t.patches_us), None),
-            row("local attention + fine Sinkhorn", stage(|t| t.fine_us), None),
-            row("extraction", stage(|t| t.extraction_us), None),
+            row("pyramid (preprocessing)", stage(|t| t.pyramid), ref_pyramid),
+            row("upload", stage(|t| t.upload), None),
+            row("KPConv encoder", stage(|t| t.encoder), None),
+            row("coarse attention + Sinkhorn", stage(|t| t.coarse), None),
+            row("tau_c selection", stage(|t| t.selection), None),
+            row("decoder", stage(|t| t.decoder), None),
+            row("point-to-node + patches", stage(|t| t.patches), None),
+            row("local attention + fine Sinkhorn", stage(|t| t.fine), None),
+            row("extraction", stage(|t| t.extraction), None),
             row("forward (all but pyramid)", forward, ref_forward),
             row("pyramid + forward", total, ref_total),
         ],

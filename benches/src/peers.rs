@@ -222,7 +222,10 @@ fn ablation_variants() -> Vec<(String, RegisterOptions)> {
     for estimator in [Estimator::Ransac, Estimator::Clique] {
         for matches in [MatchSource::Learned, MatchSource::Geometric, MatchSource::Both] {
             let name = format!("{} on {}", estimator.name(), matches.name());
-            out.push((name, RegisterOptions { estimator, matches, ..RegisterOptions::default() }));
+            out.push((
+                name,
+                RegisterOptions { estimator: Some(estimator), matches: Some(matches), ..RegisterOptions::default() },
+            ));
         }
     }
     out

@@ -19,7 +19,7 @@ pub fn run(engine_name: &str, queue_depth: usize, idle_timeout_s: u64, device: &
     };
     config.limits.queue_depth = queue_depth;
     if engine_name == "model" {
-        config.preset = Some(engine::SHIPPED_PRESET.into());
+        config.preset = Some(engine::SHIPPED_PRESET);
     }
     let engine = engine::build(&config)
         .map_err(|e| BenchError::Service(format!("cannot build the {engine_name:?} engine: {e}")))?;

@@ -73,11 +73,7 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
         };
         let mut r = match echo.register(&input).map(|o| o.output) {
             Ok(out) => {
-                let mut r =
-                    ResponseHeader { request_id: h.request_id, inliers: out.inliers, ..ResponseHeader::default() };
-                for (row, t) in out.transform.iter().zip(r.transform.chunks_exact_mut(4)) {
-                    t.copy_from_slice(row);
-                }
+                let mut r = ResponseHeader { request_id: h.request_id, ..out.header };
                 // As the service's stages: the checks and the engine (its copy of the points was the read).
                 r.timings.total = micros(received.elapsed());
                 r

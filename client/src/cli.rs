@@ -69,7 +69,7 @@ struct RegisterArgs {
     json: bool,
     /// Preset: indoor_3dmatch, outdoor_kitti (default: the service's).
     #[arg(long)]
-    preset: Option<String>,
+    preset: Option<Preset>,
     /// Input voxel size in metres.
     #[arg(long)]
     voxel: Option<f32>,
@@ -79,11 +79,11 @@ struct RegisterArgs {
     /// Which correspondences feed the pose estimator: learned (the network's), geometric (FPFH) or both,
     /// whose poses compete on overlap (default: the service's preset; the shipped one uses both).
     #[arg(long, value_parser = ["learned", "geometric", "both"])]
-    matches: Option<String>,
+    matches: Option<MatchSource>,
     /// The pose estimator: ransac, or clique (cliques of the pairwise-consistency graph), at the preset's
     /// inlier distance (default: the preset's; the shipped one uses cliques).
     #[arg(long, value_parser = ["ransac", "clique"])]
-    estimator: Option<String>,
+    estimator: Option<Estimator>,
     /// Refine the estimated pose by point-to-plane ICP (the shipped weights' preset does by default; the
     /// reference presets do not).
     #[arg(long, conflicts_with = "no_icp")]
@@ -134,7 +134,7 @@ struct OdometryArgs {
     in_flight: usize,
     /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
     #[arg(long)]
-    preset: Option<String>,
+    preset: Option<Preset>,
     /// Input voxel size in metres.
     #[arg(long)]
     voxel: Option<f32>,
@@ -159,7 +159,7 @@ struct BatchArgs {
     in_flight: usize,
     /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
     #[arg(long)]
-    preset: Option<String>,
+    preset: Option<Preset>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -240,8 +240,7 @@ impl BatchArgs {
     fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
         let Self { pairs, out, in_flight, preset, json, quiet } = self;
         let options = &ctx.options;
-        let preset = parse_preset(preset.as_deref())?;
-        let opts = RegisterOptions { preset, ..RegisterOptions::default() };
+        let opts = RegisterOptions { preset: *preset, ..RegisterOptions::default() };
         let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
         let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
         let bar = progress(set.len(), *quiet);
@@ -318,8 +317,7 @@ impl OdometryArgs {
     fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
         let Self { input, out, format, gt, in_flight, preset, voxel, json, quiet } = self;
         let options = &ctx.options;
-        let preset = parse_preset(preset.as_deref())?;
-        let opts = RegisterOptions { preset, voxel_size: *voxel, ..RegisterOptions::default() };
+        let opts = RegisterOptions { preset: *preset, voxel_size: *voxel, ..RegisterOptions::default() };
         let scans = crate::odometry::list_scans(input).map_err(Failure)?;
         let gt = gt
             .as_ref()
@@ -398,13 +396,12 @@ impl RegisterArgs {
             correspondences,
         } = self;
         let options = &ctx.options;
-        let preset = parse_preset(preset.as_deref())?;
         let opts = RegisterOptions {
-            preset,
+            preset: *preset,
             voxel_size: *voxel,
             samples: *samples,
-            matches: matches.as_deref().and_then(MatchSource::from_name).unwrap_or_default(),
-            estimator: estimator.as_deref().and_then(Estimator::from_name).unwrap_or_default(),
+            matches: *matches,
+            estimator: *estimator,
             icp: if *no_icp {
                 Some(false)
             } else if *icp {
@@ -475,15 +472,6 @@ impl RegisterArgs {
     }
 }
 
-/// Connects; if no service runs and spawning is allowed, starts one and says so on stderr.
-/// `--preset NAME`, or the service's default when absent.
-fn parse_preset(name: Option<&str>) -> Result<Preset, Failure> {
-    match name {
-        None => Ok(Preset::Default),
-        Some(p) => Preset::from_name(p).ok_or_else(|| Failure(format!("unknown preset {p:?}"))),
-    }
-}
-
 /// A progress bar over `n` registrations with their rate (hidden with --quiet).
 fn progress(n: usize, quiet: bool) -> indicatif::ProgressBar {
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(n as u64) };
@@ -494,6 +482,7 @@ fn progress(n: usize, quiet: bool) -> indicatif::ProgressBar {
     bar
 }
 
+/// Connects; if no service runs and spawning is allowed, starts one and says so on stderr.
 fn connect_or_spawn(options: &ClientOptions, no_spawn: bool) -> Result<(Client, bool), Failure> {
     match Client::connect(options.clone()) {
         Ok(c) => Ok((c, false)),

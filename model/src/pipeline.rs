@@ -9,6 +9,8 @@ use crate::patches::{build_patches, point_to_node};
 use crate::readback::to_host;
 use burn::prelude::*;
 use cofinet::geometry::{Pyramid, PyramidSettings};
+/// The stage times, in the one shape the service sends them in.
+pub use cofinet_protocol::StageTimings;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -50,29 +52,6 @@ impl Default for MatchSettings {
     }
 }
 
-/// Wall time of each stage in microseconds.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct StageTimings {
-    /// Grid subsampling and radius neighbours.
-    pub pyramid_us: u64,
-    /// Copying the pyramid to the device.
-    pub upload_us: u64,
-    /// KPConv encoder and bottleneck.
-    pub encoder_us: u64,
-    /// Coarse attention, similarity and Sinkhorn.
-    pub coarse_us: u64,
-    /// tau_c / tau_m selection.
-    pub selection_us: u64,
-    /// Decoder.
-    pub decoder_us: u64,
-    /// Point-to-node grouping and patch gathering.
-    pub patches_us: u64,
-    /// Local attention and fine Sinkhorn.
-    pub fine_us: u64,
-    /// Correspondence extraction.
-    pub extraction_us: u64,
-}
-
 /// Everything the matcher produced.
 #[derive(Debug, Clone)]
 pub struct MatchOutput {
@@ -84,7 +63,7 @@ pub struct MatchOutput {
     pub fine: FineMatches,
     /// Node counts `[n_src, n_tgt]`.
     pub nodes: [usize; 2],
-    /// Per-stage times.
+    /// Per-stage times (`pyramid` to `extraction`; the rest are the registrar's).
     pub timings: StageTimings,
 }
 
@@ -112,7 +91,7 @@ pub fn match_points(
     let pyramid = Pyramid::build(src, tgt, &settings.pyramid);
     let pyramid_us = us(t);
     let mut out = match_pyramid(model, &pyramid, settings, device);
-    out.timings.pyramid_us = pyramid_us;
+    out.timings.pyramid = pyramid_us;
     out
 }
 
@@ -122,27 +101,27 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     // Step 1: upload the pyramid once.
     let t = Instant::now();
     let p = PyramidTensors::upload(pyramid, device);
-    timings.upload_us = us_after(t, device);
+    timings.upload = us_after(t, device);
     // Step 2: encoder.
     let t = Instant::now();
     let enc = model.encode(&p);
-    timings.encoder_us = us_after(t, device);
+    timings.encoder = us_after(t, device);
     // Step 3: coarse attention and OT.
     let t = Instant::now();
     let nodes = pyramid.nodes();
     let [n, m] = nodes.lengths;
     let coarse_out = model.coarse(enc.nodes.clone(), n, settings.sinkhorn_iters);
     let conf = to_host(coarse_out.log_ot.clone().exp()); // the one read of the coarse stage: tau_c runs on the host
-    timings.coarse_us = us(t);
+    timings.coarse = us(t);
     // Step 4: tau_c with the tau_m floor.
     let t = Instant::now();
     let coarse = select_pairs(&conf, n, m, settings.tau_c, settings.tau_m, settings.tau_step);
-    timings.selection_us = us(t);
+    timings.selection = us(t);
     // Step 5: decoder to dense descriptors.
     let t = Instant::now();
     let dec = model.decode(&coarse_out, &enc.skips, &p);
     let dense = dec.levels.last().cloned().unwrap_or(enc.nodes);
-    timings.decoder_us = us_after(t, device);
+    timings.decoder = us_after(t, device);
     // Step 6: point-to-node grouping and patches of the selected pairs.
     let t = Instant::now();
     let level0 = &pyramid.levels[0];
@@ -152,7 +131,7 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     let tgt_patches =
         build_patches(&point_to_node(level0.tgt_points(), nodes.tgt_points()), m, settings.patch_size, &mut rng);
     let patches = PatchPairs::gather(&coarse, &src_patches, &tgt_patches, settings.patch_size);
-    timings.patches_us = us(t);
+    timings.patches = us(t);
     // Step 7: local attention and fine OT.
     let t = Instant::now();
     let fine = if patches.is_empty() {
@@ -160,10 +139,10 @@ pub fn match_pyramid(model: &CoFiNet, pyramid: &Pyramid, settings: &MatchSetting
     } else {
         let local = model.local(dense, level0.lengths[0], &patches, settings.sinkhorn_iters);
         let log_ot = to_host(local.log_ot); // the one read of the fine stage
-        timings.fine_us = us(t);
+        timings.fine = us(t);
         let t = Instant::now();
         let fine = extract(&log_ot, &patches, &coarse.conf);
-        timings.extraction_us = us(t);
+        timings.extraction = us(t);
         fine
     };
     MatchOutput { coarse, patches, fine, nodes: [n, m], timings }

@@ -26,13 +26,13 @@ fn same_input_gives_the_same_output() {
     assert!(a.num_correspondences > 0);
     // Correspondence indices refer to the clouds as given.
     for c in a.correspondences.iter().flatten() {
-        assert!(c.src < pair.src.len() && c.tgt < pair.tgt.len());
+        assert!((c.src as usize) < pair.src.len() && (c.tgt as usize) < pair.tgt.len());
     }
     eprintln!(
         "registrar: {} correspondences, {} points used, total {} ms",
         a.num_correspondences,
         a.points_used[0],
-        a.timings.total_us / 1000
+        a.timings.total / 1000
     );
 }
 
@@ -167,14 +167,14 @@ fn non_finite_points_are_dropped_and_counted() {
     let r = small_registrar();
     let pair = make_pair(6, &PairSettings::default()).expect("synthetic pair");
     let mut src = pair.src.clone();
-    let bad = [0usize, 17, 400];
+    let bad = [0u32, 17, 400];
     for &i in &bad {
-        src[i] = [f32::NAN, 0.0, f32::INFINITY];
+        src[i as usize] = [f32::NAN, 0.0, f32::INFINITY];
     }
     let reg = r.register(&src, &pair.tgt).expect("registration with dropped points");
     assert_eq!(reg.dropped, [3, 0]);
     for c in reg.correspondences.iter().flatten() {
-        assert!(c.src < src.len() && !bad.contains(&c.src), "correspondence to dropped point {}", c.src);
+        assert!((c.src as usize) < src.len() && !bad.contains(&c.src), "correspondence to dropped point {}", c.src);
     }
     // Without the bad points the same registration comes out (the kept points are the same).
     let clean: Vec<[f32; 3]> = src.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();

@@ -28,6 +28,7 @@ mod response;
 mod status_code;
 mod status_report;
 mod timings;
+mod wire_enum;
 
 pub use correspondence::Correspondence;
 pub use estimator::Estimator;
@@ -43,6 +44,7 @@ pub use response::{IDENTITY, ResponseFlags, ResponseHeader};
 pub use status_code::StatusCode;
 pub use status_report::{StageStats, StatusReport, StatusRequest};
 pub use timings::{STAGE_NAMES, StageTimings};
+pub use wire_enum::UnknownName;
 
 /// Version of this wire format. A request with another version is answered with
 /// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, which also renames

@@ -1,5 +1,6 @@
 //! Registration options, decoded from and encoded into a [`RequestHeader`].
 
+use crate::wire_enum::encode;
 use crate::{Estimator, MatchSource, Preset, RequestFlags, RequestHeader};
 use std::time::Duration;
 
@@ -14,9 +15,9 @@ pub const MAX_SAMPLES: u32 = 20_000;
 /// let opts = RegisterOptions {
 ///     icp: Some(true),
 ///     samples: Some(2000),
-///     preset: Preset::OutdoorKitti,
-///     matches: MatchSource::Geometric,
-///     estimator: Estimator::Ransac,
+///     preset: Some(Preset::OutdoorKitti),
+///     matches: Some(MatchSource::Geometric),
+///     estimator: Some(Estimator::Ransac),
 ///     ..Default::default()
 /// };
 /// let mut h = RequestHeader::new(1, 10, 10);
@@ -25,16 +26,16 @@ pub const MAX_SAMPLES: u32 = 20_000;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RegisterOptions {
-    /// Parameter set.
-    pub preset: Preset,
+    /// Parameter set; `None`: the service's.
+    pub preset: Option<Preset>,
     /// Input voxel size in metres.
     pub voxel_size: Option<f32>,
     /// Learned correspondences sampled for the estimator.
     pub samples: Option<u32>,
-    /// Which correspondences feed the estimator.
-    pub matches: MatchSource,
-    /// The pose estimator.
-    pub estimator: Estimator,
+    /// Which correspondences feed the estimator; `None`: the preset's.
+    pub matches: Option<MatchSource>,
+    /// The pose estimator; `None`: the preset's.
+    pub estimator: Option<Estimator>,
     /// ICP refinement after RANSAC: `Some(true)` always, `Some(false)` never, `None` as the service's preset
     /// does (the shipped `indoor_light` refines; the reference presets `indoor_3dmatch`/`outdoor_kitti` do not).
     pub icp: Option<bool>,
@@ -53,11 +54,11 @@ pub struct RegisterOptions {
 impl Default for RegisterOptions {
     fn default() -> Self {
         Self {
-            preset: Preset::Default,
+            preset: None,
             voxel_size: None,
             samples: None,
-            matches: MatchSource::Default,
-            estimator: Estimator::Default,
+            matches: None,
+            estimator: None,
             icp: None,
             return_correspondences: false,
             drop_invalid: true,
@@ -82,11 +83,11 @@ impl RegisterOptions {
         if !self.drop_invalid {
             header.flags |= RequestFlags::KEEP_INVALID;
         }
-        header.preset = self.preset as u32;
+        header.preset = encode(self.preset);
         header.voxel_size = self.voxel_size.unwrap_or(0.0);
         header.samples = self.samples.unwrap_or(0);
-        header.matches = self.matches as u32;
-        header.estimator = self.estimator as u32;
+        header.matches = encode(self.matches);
+        header.estimator = encode(self.estimator);
         header.deadline_ms =
             self.deadline.map(|d| u32::try_from(d.as_millis().max(1)).unwrap_or(u32::MAX)).unwrap_or(0);
         if let Some(g) = self.guess {
@@ -111,11 +112,9 @@ impl RegisterOptions {
             (false, true) => Some(false),
             (false, false) => None,
         };
-        let preset = Preset::from_wire(header.preset).ok_or_else(|| format!("unknown preset {}", header.preset))?;
-        let matches =
-            MatchSource::from_wire(header.matches).ok_or_else(|| format!("unknown match source {}", header.matches))?;
-        let estimator =
-            Estimator::from_wire(header.estimator).ok_or_else(|| format!("unknown estimator {}", header.estimator))?;
+        let preset = decode(header.preset, Preset::from_wire, "preset")?;
+        let matches = decode(header.matches, MatchSource::from_wire, "match source")?;
+        let estimator = decode(header.estimator, Estimator::from_wire, "estimator")?;
         if header.samples > MAX_SAMPLES {
             return Err(format!("samples = {} is more than the {MAX_SAMPLES} a request may ask for", header.samples));
         }
@@ -139,6 +138,14 @@ impl RegisterOptions {
                 false => None,
             },
         })
+    }
+}
+
+/// An optional choice from its header field: 0 is `None`, an unknown value an error naming `what`.
+fn decode<T>(value: u32, from_wire: fn(u32) -> Option<T>, what: &str) -> Result<Option<T>, String> {
+    match value {
+        0 => Ok(None),
+        v => from_wire(v).map(Some).ok_or_else(|| format!("unknown {what} {v}")),
     }
 }
 

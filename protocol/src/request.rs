@@ -1,6 +1,6 @@
 //! The request's user header.
 
-use crate::{Estimator, FLOATS_PER_POINT, MatchSource, PROTOCOL_VERSION, Preset};
+use crate::{FLOATS_PER_POINT, PROTOCOL_VERSION};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bits of [`RequestHeader::flags`].
@@ -49,7 +49,7 @@ pub struct RequestHeader {
     pub n_src: u32,
     /// Number of target points.
     pub n_tgt: u32,
-    /// [`Preset`] as `u32`.
+    /// [`Preset`](crate::Preset) as `u32`; 0 keeps the service's.
     pub preset: u32,
     /// Input voxel size in metres; 0 keeps the preset's.
     pub voxel_size: f32,
@@ -58,9 +58,9 @@ pub struct RequestHeader {
     /// Time budget in milliseconds from the moment the service receives the request; 0: none. A request
     /// still queued when it runs out is answered with `DeadlineExceeded` without running the engine.
     pub deadline_ms: u32,
-    /// [`MatchSource`] as `u32`: which correspondences feed the estimator; 0 keeps the preset's.
+    /// [`MatchSource`](crate::MatchSource) as `u32`: which correspondences feed the estimator; 0 keeps the preset's.
     pub matches: u32,
-    /// [`Estimator`] as `u32`; 0 keeps the preset's.
+    /// [`Estimator`](crate::Estimator) as `u32`; 0 keeps the preset's.
     pub estimator: u32,
     /// 4x4 row-major rigid transform, source into target (metres), read when [`RequestFlags::GUESS`] is set.
     pub guess: [f64; 16],
@@ -76,12 +76,12 @@ impl RequestHeader {
             reply_to: 0,
             n_src,
             n_tgt,
-            preset: Preset::Default as u32,
+            preset: 0,
             voxel_size: 0.0,
             samples: 0,
             deadline_ms: 0,
-            matches: MatchSource::Default as u32,
-            estimator: Estimator::Default as u32,
+            matches: 0,
+            estimator: 0,
             guess: crate::IDENTITY,
         }
     }

@@ -70,6 +70,24 @@ impl StageTimings {
         ]
     }
 
+    /// The network's stages on the device, upload to extraction.
+    ///
+    /// ```
+    /// use cofinet_protocol::StageTimings;
+    /// let t = StageTimings { pyramid: 5, encoder: 2, fine: 3, ransac: 7, ..Default::default() };
+    /// assert_eq!(t.network(), 5);
+    /// ```
+    pub fn network(&self) -> u64 {
+        self.upload
+            + self.encoder
+            + self.coarse
+            + self.selection
+            + self.decoder
+            + self.patches
+            + self.fine
+            + self.extraction
+    }
+
     /// `(name, microseconds)` pairs in field order.
     pub fn named(&self) -> impl Iterator<Item = (&'static str, u64)> {
         STAGE_NAMES.into_iter().zip(self.as_array())

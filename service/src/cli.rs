@@ -2,6 +2,7 @@
 
 use crate::{Config, ConfigError, engine, run};
 use clap::Parser;
+use cofinet_protocol::Preset;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,9 +19,10 @@ struct Args {
     /// Weights file of the model engine.
     #[arg(long)]
     weights: Option<PathBuf>,
-    /// Default preset: indoor_3dmatch or outdoor_kitti.
+    /// The preset of the weights: indoor_3dmatch, outdoor_kitti or indoor_light (default: indoor_light
+    /// for the embedded weights, indoor_3dmatch for a weights file).
     #[arg(long)]
-    preset: Option<String>,
+    preset: Option<Preset>,
     /// Device of the model engine: auto (default: a hardware GPU when built with the gpu feature, else the
     /// CPU), cpu, or gpu (any wgpu adapter, software ones included; fails when there is none).
     #[arg(long)]
@@ -70,8 +72,8 @@ impl Args {
         if let Some(v) = &self.weights {
             c.weights = Some(v.clone());
         }
-        if let Some(v) = &self.preset {
-            c.preset = Some(v.clone());
+        if let Some(v) = self.preset {
+            c.preset = Some(v);
         }
         if let Some(v) = &self.device {
             c.device = v.clone();

@@ -1,5 +1,6 @@
 //! Service configuration: a TOML file, overridden by command-line flags.
 
+use cofinet_protocol::Preset;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -62,7 +63,8 @@ pub struct Config {
     pub weights: Option<PathBuf>,
     /// The preset of `weights` (`indoor_3dmatch`, `indoor_light`, `outdoor_kitti`); `None`: `indoor_3dmatch`
     /// with a weights file, `indoor_light` for the embedded weights (the only preset they are trained for).
-    pub preset: Option<String>,
+    #[serde(deserialize_with = "preset_name")]
+    pub preset: Option<Preset>,
     /// Device of the model engine: `auto` (the default: a hardware GPU adapter when the binary has the `gpu`
     /// feature and one exists, else the CPU; the log says which and why), `cpu`, or `gpu` (any wgpu adapter,
     /// software ones such as lavapipe included; an error when there is none).
@@ -102,6 +104,12 @@ impl Default for Config {
     }
 }
 
+/// A preset in the file by name (`preset = "indoor_light"`).
+fn preset_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Preset>, D::Error> {
+    let name = Option::<String>::deserialize(d)?;
+    name.map(|n| n.parse().map_err(serde::de::Error::custom)).transpose()
+}
+
 impl Config {
     /// Reads and validates a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
@@ -124,11 +132,6 @@ impl Config {
         }
         if !(1..=4096).contains(&self.limits.queue_depth) {
             return bad(format!("limits.queue_depth = {} must be in 1..=4096", self.limits.queue_depth));
-        }
-        if let Some(p) = &self.preset
-            && cofinet_model::registrar::RegistrarSettings::preset(p).is_none()
-        {
-            return bad(format!("unknown preset {p:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"));
         }
         if let Err(e) = self.device.parse::<cofinet_model::backend::DeviceChoice>() {
             return bad(format!("device: {e}"));

@@ -219,7 +219,7 @@ impl Pipeline {
                     None => copy_and_check(&mut job, spare).and_then(|()| {
                         guarded("register", || engine.register(&input(&job, None))).map(|o| {
                             let mut o = o.output;
-                            o.timings.total = micros(start);
+                            o.header.timings.total = micros(start);
                             o
                         })
                     }),
@@ -370,7 +370,7 @@ fn finish_loop(
                 let prepared = staged.prepared.as_ref().ok().and_then(|p| p.as_ref());
                 guarded("finish", || s.finish(&input(&staged.job, prepared), matches, &mut o))?;
             }
-            o.timings.total = staged.prepare_us + device_us + micros(start);
+            o.header.timings.total = staged.prepare_us + device_us + micros(start);
             Ok(o)
         });
         // The job (and its view of shared memory) ends here, before the server learns it may let go; its
@@ -410,7 +410,7 @@ mod tests {
         ) -> Result<(), EngineError> {
             assert!(matches.is_none(), "the echo engine computes no correspondences");
             let n = input.prepared.ok_or(EngineError::Failed("no prepared".into()))?.src.len();
-            output.inliers = n as u32;
+            output.header.inliers = n as u32;
             Ok(())
         }
     }
@@ -517,7 +517,7 @@ mod tests {
         assert!(p.submit(on_time).is_ok());
         let r = p.result_timeout(Duration::from_secs(10)).expect("result");
         let wall = micros(received);
-        let total = r.outcome.expect("registered").timings.total;
+        let total = r.outcome.expect("registered").header.timings.total;
         // Queue time and stage time add up to at most the time since receipt: prepare is counted once.
         assert!(r.queue_us + total <= wall, "queue {} us + stages {total} us > {wall} us", r.queue_us);
         p.shutdown();
@@ -538,7 +538,7 @@ mod tests {
         let done: Vec<_> = std::iter::from_fn(|| p.try_result()).collect();
         assert_eq!(done.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 2], "both answered before any wait");
         let echo = done[0].outcome.as_ref().expect("registered");
-        assert_eq!(echo.inliers, 40, "the 40 + 60 shared points were read");
+        assert_eq!(echo.header.inliers, 40, "the 40 + 60 shared points were read");
         assert!(done[1].outcome.as_ref().is_err_and(|e| e.message.contains("left before prepare")));
         assert!(p.cancel(Duration::ZERO));
         assert!(matches!(p.submit(job(3)), Err(Refused::Stopped(_))), "no jobs after cancel");
@@ -553,7 +553,7 @@ mod tests {
         let ids: Vec<u64> = (0..3)
             .map(|_| {
                 let r = p.result_timeout(Duration::from_secs(5)).expect("result");
-                assert_eq!(r.outcome.as_ref().map(|o| o.inliers), Ok(1600));
+                assert_eq!(r.outcome.as_ref().map(|o| o.header.inliers), Ok(1600));
                 r.id
             })
             .collect();

@@ -478,16 +478,16 @@ impl Loop<'_> {
                 }
                 info!(
                     request_id = f.request_id,
-                    inliers = out.inliers,
-                    fitness = out.fitness,
-                    total_us = out.timings.total,
+                    inliers = out.header.inliers,
+                    fitness = out.header.fitness,
+                    total_us = out.header.timings.total,
                     queue_us = result.queue_us,
                     service_us,
                     "registered"
                 );
                 let corr = if h.n_correspondences > 0 { &out.correspondences[..] } else { &[] };
                 self.respond(&f.active, f.request_id, f.reply_to, &h, corr);
-                self.stats.record_ok(&out.timings, result.queue_us, service_us);
+                self.stats.record_ok(&out.header.timings, result.queue_us, service_us);
             }
             Err(r) => {
                 warn!(request_id = f.request_id, status = r.code.name(), "failed: {}", r.message);
@@ -618,35 +618,22 @@ fn notify(reply: &Notifier<ipc::Service>, reply_to: u128) {
 
 /// An engine result the service will not pass on.
 fn check_output(out: &RegisterOutput) -> Result<(), Rejection> {
-    if out.transform.iter().flatten().all(|v| v.is_finite()) {
+    if out.header.transform.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
         Err(Rejection::new(StatusCode::Internal, "the engine returned a non-finite transform"))
     }
 }
 
+/// The engine's header with what only the server knows: the request, its times, the payload's length.
 fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u64) -> ResponseHeader {
-    let mut transform = [0.0; 16];
-    for (dst, src) in transform.iter_mut().zip(out.transform.iter().flatten()) {
-        *dst = *src;
-    }
     ResponseHeader {
+        version: PROTOCOL_VERSION,
+        status: StatusCode::Ok as u32,
         request_id,
-        transform,
-        inliers: out.inliers,
         n_correspondences: u32::try_from(out.correspondences.len()).unwrap_or(u32::MAX),
-        fitness: out.fitness,
-        inlier_rmse: out.inlier_rmse,
-        confidence: out.confidence,
-        flags: if out.confident { ResponseFlags::CONFIDENT } else { 0 },
-        timings: out.timings,
         queue_us,
         service_us,
-        message: FixedText::new(out.doubt.as_deref().unwrap_or("")),
-        information: std::array::from_fn(|k| out.information[k / 6][k % 6]),
-        dropped: out.dropped,
-        pose_source: out.pose_source as u32,
-        clique: out.clique,
-        ..ResponseHeader::default()
+        ..out.header
     }
 }

@@ -24,7 +24,7 @@ fn four_client_processes_get_the_in_process_result() {
                 options: Default::default(),
                 prepared: None,
             };
-            EchoEngine::new().register(&input).expect("echo").output.transform
+            EchoEngine::new().register(&input).expect("echo").output.header.transform_rows()
         })
         .collect();
     for (mut proc, (seed, want)) in clients.into_iter().zip(seeds.iter().zip(expected)) {

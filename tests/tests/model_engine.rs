@@ -28,7 +28,7 @@ fn four_client_processes_match_the_in_process_registrar() {
     let seeds = [11u64, 12, 13, 14];
     let clients = env.demo_clients(&seeds, 60);
     // The same pairs through the library, in this process.
-    let settings = RegistrarSettings::preset(SHIPPED_PRESET).expect("preset");
+    let settings = RegistrarSettings::preset(SHIPPED_PRESET);
     let registrar = Registrar::from_safetensors_bytes(settings, EMBEDDED_WEIGHTS, EMBEDDED_NAME, &Device::flex())
         .expect("the embedded weights load");
     for (mut proc, seed) in clients.into_iter().zip(seeds) {
@@ -72,8 +72,14 @@ fn four_client_processes_match_the_in_process_registrar() {
 fn the_same_request_ids_from_several_processes_get_their_own_poses() {
     let weights = shipped_weights();
     let env = Env::new("sameid");
-    let _service =
-        env.start_service(&["--engine", "model", "--weights", &weights.to_string_lossy(), "--preset", SHIPPED_PRESET]);
+    let _service = env.start_service(&[
+        "--engine",
+        "model",
+        "--weights",
+        &weights.to_string_lossy(),
+        "--preset",
+        SHIPPED_PRESET.name(),
+    ]);
     let seeds = [21u64, 22, 23, 24];
     let procs: Vec<_> = seeds
         .iter()
@@ -88,7 +94,7 @@ fn the_same_request_ids_from_several_processes_get_their_own_poses() {
             cofinet_tests::Proc::new(child)
         })
         .collect();
-    let settings = RegistrarSettings::preset(SHIPPED_PRESET).expect("preset");
+    let settings = RegistrarSettings::preset(SHIPPED_PRESET);
     let registrar = Registrar::new(settings, &weights, &Device::flex()).expect("weights load");
     for (mut proc, seed) in procs.into_iter().zip(seeds) {
         let p = pair(seed);

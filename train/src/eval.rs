@@ -8,7 +8,7 @@ use burn::prelude::*;
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet_model::CoFiNet;
 use cofinet_model::checkpoint::load;
-use cofinet_model::registrar::{PoseEstimator, RegistrarSettings, scene_scale};
+use cofinet_model::registrar::{PoseEstimator, Preset, RegistrarSettings, scene_scale};
 use serde::Serialize;
 use std::path::Path;
 
@@ -35,9 +35,9 @@ pub fn settings_for(weights: &Path, ransac_iters: Option<usize>) -> RegistrarSet
     let mut s = match config_for_weights(weights) {
         Some(cfg) => {
             let trained = registrar_settings(&cfg);
-            let preset = ["indoor_light", "indoor_3dmatch", "outdoor_kitti"]
-                .into_iter()
-                .filter_map(RegistrarSettings::preset)
+            let preset = Preset::ALL
+                .iter()
+                .map(|&p| RegistrarSettings::preset(p))
                 .find(|p| (p.voxel_size - cfg.voxel).abs() < 1e-6);
             match preset {
                 Some(p) => RegistrarSettings {
@@ -106,7 +106,7 @@ pub fn run_eval(
     pairs: &[TrainPair],
     on_pair: impl FnMut(&PairResult),
 ) -> EvalReport {
-    let (preset, voxel) = (settings.preset.to_string(), settings.voxel_size);
+    let (preset, voxel) = (settings.preset_name().to_string(), settings.voxel_size);
     let (pairs, summary) = evaluate(model, settings, pairs, on_pair);
     EvalReport { weights: weights.display().to_string(), preset, voxel, pairs, summary }
 }
@@ -176,7 +176,7 @@ mod tests {
         assert_eq!(s.matches, service.matches);
         assert!(s.return_correspondences, "the metrics need the correspondences");
         // Weights without a JSON (e.g. an official .pth) get the 3DMatch preset.
-        assert_eq!(settings_for(Path::new("best_3dmatch.pth"), None).preset, "indoor_3dmatch");
+        assert_eq!(settings_for(Path::new("best_3dmatch.pth"), None).preset, Some(Preset::IndoorThreeDMatch));
     }
 
     /// A 15 cm object scan keeps the density the registrar needs after scaling it up (a 3 mm pre-voxel

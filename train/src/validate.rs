@@ -95,7 +95,7 @@ pub fn registrar_settings(cfg: &TrainConfig) -> RegistrarSettings {
         ..RansacSettings::default()
     };
     RegistrarSettings {
-        preset: "training",
+        preset: None,
         model: cfg.model_config(),
         matcher,
         voxel_size: cfg.voxel,
@@ -131,8 +131,8 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         Err(e) => return fail(e.to_string()),
     };
     let corr = reg.correspondences.clone().unwrap_or_default();
-    let cs: Vec<[f32; 3]> = corr.iter().map(|c| pair.src[c.src]).collect();
-    let ct: Vec<[f32; 3]> = corr.iter().map(|c| pair.tgt[c.tgt]).collect();
+    let cs: Vec<[f32; 3]> = corr.iter().map(|c| pair.src[c.src as usize]).collect();
+    let ct: Vec<[f32; 3]> = corr.iter().map(|c| pair.tgt[c.tgt as usize]).collect();
     let rmse = rmse_on_points(&reg.transform, &pair.gt, &pair.src);
     PairResult {
         name: pair.name.clone(),

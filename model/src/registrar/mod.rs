@@ -17,12 +17,12 @@ mod result;
 mod settings;
 mod verdict;
 
+/// The choices and values a registration shares with the wire, one type each.
+pub use cofinet_protocol::{Correspondence, Estimator, MatchSource, PoseSource, Preset};
 pub use error::RegistrarError;
 pub use prepare::PreparedPair;
-pub use result::{Correspondence, PoseSource, Refinement, Registration, Timings};
-pub use settings::{
-    LIDAR_ABOVE_M, LIDAR_BELOW_M, MatchSource, OBJECT_BELOW_M, PoseEstimator, RegistrarSettings, scene_scale,
-};
+pub use result::{Refinement, Registration};
+pub use settings::{LIDAR_ABOVE_M, LIDAR_BELOW_M, OBJECT_BELOW_M, PoseEstimator, RegistrarSettings, scene_scale};
 pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
 use crate::checkpoint::load;
@@ -78,7 +78,7 @@ impl Registrar {
         let prepared = self.prepare(src, tgt)?;
         let matches = self.run_network(&prepared)?;
         let mut reg = self.estimate_pose(&prepared, &matches)?;
-        reg.timings.total_us = t.elapsed().as_micros() as u64;
+        reg.timings.total = t.elapsed().as_micros() as u64;
         Ok(reg)
     }
 
@@ -95,7 +95,7 @@ impl Registrar {
         let prepared = self.prepare(src, tgt)?.with_guess(guess);
         let matches = self.run_network(&prepared)?;
         let mut reg = self.estimate_pose(&prepared, &matches)?;
-        reg.timings.total_us = t.elapsed().as_micros() as u64;
+        reg.timings.total = t.elapsed().as_micros() as u64;
         Ok(reg)
     }
 
@@ -121,13 +121,13 @@ impl Registrar {
             )));
         }
         let mut out = match_pyramid(&self.model, &prepared.pyramid, &s.matcher, &self.device);
-        out.timings.pyramid_us = prepared.pyramid_us;
+        out.timings.pyramid = prepared.pyramid_us;
         if out.nodes[0] < 3 || out.nodes[1] < 3 {
             return Err(RegistrarError::InvalidInput(format!(
                 "only {} src / {} tgt coarse nodes at the {} preset's {:.3} m node spacing: the clouds are too small for this preset (scale them or choose a smaller voxel)",
                 out.nodes[0],
                 out.nodes[1],
-                s.preset,
+                s.preset_name(),
                 s.matcher.pyramid.cell(s.matcher.pyramid.num_levels.saturating_sub(2))
             )));
         }

@@ -6,14 +6,15 @@
 
 use super::error::RegistrarError;
 use super::prepare::PreparedPair;
-use super::result::{Correspondence, PoseSource, Refinement, Registration, Timings};
-use super::settings::{MatchSource, PoseEstimator, RegistrarSettings};
+use super::result::{Refinement, Registration};
+use super::settings::{PoseEstimator, RegistrarSettings};
 use super::verdict::{Doubt, Support, Verdict};
 use crate::pipeline::{MatchOutput, StageTimings};
 use cofinet::registration::{
     IcpMetric, IcpResult, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
     weighted_sample_without_replacement,
 };
+use cofinet_protocol::{Correspondence, MatchSource, PoseSource};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix4, Matrix6, Point3, Vector6};
 use std::time::Instant;
@@ -197,18 +198,16 @@ impl RegistrarSettings {
         let correspondences = self.return_correspondences.then(|| {
             (0..fine.len())
                 .map(|i| Correspondence {
-                    src: prepared.src_idx[fine.src[i]],
-                    tgt: prepared.tgt_idx[fine.tgt[i]],
+                    src: index(prepared.src_idx[fine.src[i]]),
+                    tgt: index(prepared.tgt_idx[fine.tgt[i]]),
                     confidence: fine.conf[i],
                 })
                 .collect()
         });
-        let network = StageTimings { pyramid_us: prepared.pyramid_us, ..matches.timings };
         // The geometric correspondences ran beside the network (or here, above, when nothing started them).
-        let total_us = prepared.prepare_us
-            + prepared.pyramid_us
-            + network_us(&matches.timings).max(prepared.features_us())
-            + pose_us;
+        let pyramid = prepared.prepare_us + prepared.pyramid_us;
+        let total = pyramid + matches.timings.network().max(prepared.features_us()) + pose_us;
+        let timings = StageTimings { pyramid, ransac: pose_us, total, ..matches.timings };
         let support = support.unwrap_or(Support { inliers: 0, inlier_fraction: 0.0, clique: None, fitness: 0.0 });
         Ok(Registration {
             transform,
@@ -225,13 +224,7 @@ impl RegistrarSettings {
             information,
             dropped: prepared.dropped,
             pose_source,
-            timings: Timings {
-                prepare_us: prepared.prepare_us,
-                features_us: prepared.features_us(),
-                network,
-                pose_us,
-                total_us,
-            },
+            timings,
         })
     }
 }
@@ -313,16 +306,9 @@ pub fn information_matrix(
     info
 }
 
-/// Sum of the device-side stages.
-fn network_us(t: &StageTimings) -> u64 {
-    t.upload_us
-        + t.encoder_us
-        + t.coarse_us
-        + t.selection_us
-        + t.decoder_us
-        + t.patches_us
-        + t.fine_us
-        + t.extraction_us
+/// A point index in the response's width (clouds are far below 2^32 points: the service's limits).
+fn index(i: usize) -> u32 {
+    u32::try_from(i).unwrap_or(u32::MAX)
 }
 
 #[cfg(test)]

@@ -5,10 +5,11 @@
 //! room while the device (or a forward that does not fill every core) works.
 
 use super::error::RegistrarError;
-use super::settings::{MatchSource, RegistrarSettings, scene_scale};
+use super::settings::{RegistrarSettings, scene_scale};
 use cofinet::features::{FeatureMatch, GeometricSettings, geometric_correspondences};
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{Pyramid, grid_subsample_with_first, voxel};
+use cofinet_protocol::MatchSource;
 use nalgebra::Matrix4;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -191,14 +192,14 @@ fn prepare(
         return bad(format!(
             "the cloud spans only {diag:.4} m, {:.1} voxels of {v} m (preset {}): scale it to metres of a real scene or use a smaller voxel",
             diag / v,
-            s.preset
+            s.preset_name()
         ));
     }
     if diag > 20_000.0 * v {
         return bad(format!(
             "the cloud spans {diag:.1} m, {:.0} voxels of {v} m (preset {}): are the coordinates in millimetres? Scale by 0.001, or use the outdoor preset for LiDAR",
             diag / v,
-            s.preset
+            s.preset_name()
         ));
     }
     // Step 3: voxelise clouds denser than the voxel: those whose grid keeps at most half the points (a

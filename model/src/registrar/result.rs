@@ -1,34 +1,8 @@
 //! What a registration returns: the pose with its support, the verdict, the correspondences and timings.
 
 use super::verdict::{Support, Verdict};
-use crate::pipeline::StageTimings;
+use cofinet_protocol::{Correspondence, FixedText, PoseSource, ResponseFlags, ResponseHeader, StageTimings};
 use nalgebra::{Matrix4, Matrix6};
-
-/// A point correspondence (indices into the clouds as given to `register`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Correspondence {
-    /// Index into `src`.
-    pub src: usize,
-    /// Index into `tgt`.
-    pub tgt: usize,
-    /// c_global = c_fine * c_coarse.
-    pub confidence: f32,
-}
-
-/// Per-stage wall times in microseconds.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Timings {
-    /// Validation, voxelisation and capping.
-    pub prepare_us: u64,
-    /// Geometric descriptors and their matching (zero when the preset uses learned matches only).
-    pub features_us: u64,
-    /// The network stages.
-    pub network: StageTimings,
-    /// Sampling, the estimator on each correspondence set, ICP and the verdict.
-    pub pose_us: u64,
-    /// Everything.
-    pub total_us: u64,
-}
 
 /// The result of one registration.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,7 +22,8 @@ pub struct Registration {
     pub num_correspondences: usize,
     /// Geometric (FPFH) correspondences found, when the preset uses them.
     pub geometric_matches: usize,
-    /// The network's correspondences, when asked for.
+    /// The network's correspondences with c_global = c_fine * c_coarse (indices into the clouds as given),
+    /// when asked for.
     pub correspondences: Option<Vec<Correspondence>>,
     /// Points per cloud that entered the network.
     pub points_used: [usize; 2],
@@ -65,41 +40,37 @@ pub struct Registration {
     pub dropped: [usize; 2],
     /// Where the pose comes from.
     pub pose_source: PoseSource,
-    /// Per-stage times.
-    pub timings: Timings,
-}
-
-/// Which candidate pose a registration returns: the estimator's on which correspondences, or the guess
-/// (each refined by ICP when it runs; the largest verified overlap wins).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum PoseSource {
-    /// The network's correspondences.
-    #[default]
-    Learned,
-    /// The geometric (FPFH) correspondences.
-    Geometric,
-    /// The union of both.
-    Both,
-    /// The caller's initial guess refined by ICP.
-    Guess,
-}
-
-impl PoseSource {
-    /// `learned`, `geometric`, `both` or `guess`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Learned => "learned",
-            Self::Geometric => "geometric",
-            Self::Both => "both",
-            Self::Guess => "guess",
-        }
-    }
+    /// Per-stage times: `pyramid` holds the voxelisation and the pyramid, `ransac` the pose stage (the
+    /// estimator on each correspondence set, ICP, the verdict), `total` everything.
+    pub timings: StageTimings,
 }
 
 impl Registration {
     /// Whether the pose passed the confidence rule (the service's CONFIDENT flag).
     pub fn confident(&self) -> bool {
         self.verdict.is_confident()
+    }
+
+    /// The registration as the response header carries it (the service adds the request's id, its queue and
+    /// service times, and the correspondence count of the payload it sends).
+    pub fn header(&self) -> ResponseHeader {
+        let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        let rmse = self.refinement.map_or(self.inlier_rmse, |r| r.inlier_rmse);
+        ResponseHeader {
+            transform: std::array::from_fn(|k| self.transform[(k / 4, k % 4)]),
+            inliers: count(self.support.inliers),
+            fitness: self.support.fitness as f32,
+            inlier_rmse: rmse as f32,
+            confidence: self.support.inlier_fraction as f32,
+            flags: if self.confident() { ResponseFlags::CONFIDENT } else { 0 },
+            timings: self.timings,
+            message: FixedText::new(&self.verdict.doubt().map(ToString::to_string).unwrap_or_default()),
+            information: std::array::from_fn(|k| self.information[(k / 6, k % 6)]),
+            dropped: self.dropped.map(count),
+            pose_source: self.pose_source as u32,
+            clique: self.support.clique.map_or(0, count),
+            ..ResponseHeader::default()
+        }
     }
 }
 

@@ -8,39 +8,7 @@ use crate::pipeline::MatchSettings;
 use cofinet::features::GeometricSettings;
 use cofinet::geometry::PyramidSettings;
 use cofinet::registration::{CliqueSettings, IcpSettings, RansacSettings};
-
-/// Which correspondences feed the pose estimator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum MatchSource {
-    /// The network's (c_global-weighted sample of the fine matches): the paper's protocol.
-    #[default]
-    Learned,
-    /// FPFH descriptors of the prepared clouds, mutual nearest neighbours in feature space.
-    Geometric,
-    /// Both: the estimator runs on the learned, the geometric and the union, and the candidates compete.
-    Both,
-}
-
-impl MatchSource {
-    /// Parses `learned`, `geometric` or `both`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "learned" => Some(Self::Learned),
-            "geometric" => Some(Self::Geometric),
-            "both" => Some(Self::Both),
-            _ => None,
-        }
-    }
-
-    /// `learned`, `geometric` or `both`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Learned => "learned",
-            Self::Geometric => "geometric",
-            Self::Both => "both",
-        }
-    }
-}
+use cofinet_protocol::{MatchSource, Preset};
 
 /// How a pose is fitted to correspondences.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,8 +44,9 @@ impl PoseEstimator {
 /// Everything that shapes a registration, with the paper's defaults per preset.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RegistrarSettings {
-    /// Preset name, for logs and errors.
-    pub preset: &'static str,
+    /// The preset these settings start from (for logs and errors, and to check a request's preset); `None`
+    /// for settings of one's own (training validation).
+    pub preset: Option<Preset>,
     /// Network architecture (must match the weights).
     pub model: ModelConfig,
     /// Test-time matcher settings (pyramid, tau_c, tau_m, patch size, Sinkhorn iterations).
@@ -132,7 +101,7 @@ impl RegistrarSettings {
     /// Indoor RGB-D fragments (3DMatch): 2.5 cm voxels, 30k points, N = 5000, RANSAC 5 cm.
     pub fn indoor_3dmatch() -> Self {
         Self {
-            preset: "indoor_3dmatch",
+            preset: Some(Preset::IndoorThreeDMatch),
             model: ModelConfig::default(),
             matcher: MatchSettings::default(),
             voxel_size: 0.025,
@@ -161,7 +130,7 @@ impl RegistrarSettings {
         let dl = 0.05;
         let pyramid = PyramidSettings { first_subsampling_dl: dl, ..PyramidSettings::default() };
         Self {
-            preset: "indoor_light",
+            preset: Some(Preset::IndoorLight),
             model: ModelConfig { first_subsampling_dl: dl, ..ModelConfig::default() },
             matcher: MatchSettings { pyramid, ..MatchSettings::default() },
             voxel_size: dl,
@@ -195,7 +164,7 @@ impl RegistrarSettings {
             ..ModelConfig::default()
         };
         Self {
-            preset: "outdoor_kitti",
+            preset: Some(Preset::OutdoorKitti),
             model,
             matcher: MatchSettings { pyramid, ..MatchSettings::default() },
             voxel_size: 0.3,
@@ -215,15 +184,20 @@ impl RegistrarSettings {
         }
     }
 
-    /// A preset by name: `indoor_3dmatch` (alias `indoor`, `3dmatch`), `indoor_light` (`light`) or
-    /// `outdoor_kitti` (`outdoor`, `kitti`).
-    pub fn preset(name: &str) -> Option<Self> {
-        match name {
-            "indoor_3dmatch" | "indoor" | "3dmatch" => Some(Self::indoor_3dmatch()),
-            "outdoor_kitti" | "outdoor" | "kitti" => Some(Self::outdoor_kitti()),
-            "indoor_light" | "light" => Some(Self::indoor_light()),
-            _ => None,
+    /// The settings of a preset (names parse with [`Preset::from_name`] or `str::parse`).
+    pub fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::IndoorThreeDMatch => Self::indoor_3dmatch(),
+            Preset::OutdoorKitti => Self::outdoor_kitti(),
+            Preset::IndoorLight => Self::indoor_light(),
         }
+    }
+}
+
+impl RegistrarSettings {
+    /// The preset's name, `custom` for settings of one's own.
+    pub fn preset_name(&self) -> &'static str {
+        self.preset.map_or("custom", Preset::name)
     }
 }
 

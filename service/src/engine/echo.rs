@@ -1,7 +1,7 @@
 //! An engine without a network, for tests and wiring checks.
 
 use super::{Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
-use cofinet_protocol::Correspondence;
+use cofinet_protocol::{Correspondence, FixedText, ResponseHeader};
 
 /// Answers with the translation that maps the source centroid onto the target centroid, deterministically
 /// and at once, never flagged confident (a daemon misconfigured with this engine hands out no pose a
@@ -12,9 +12,9 @@ use cofinet_protocol::Correspondence;
 /// let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 /// let tgt = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
 /// let input = RegisterInput { job_id: 0, request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
-/// let out = EchoEngine::new().register(&input).unwrap().output;
-/// assert_eq!(out.transform[0][3], 1.0);
-/// assert!(!out.confident && out.doubt.is_some());
+/// let out = EchoEngine::new().register(&input).unwrap().output.header;
+/// assert_eq!(out.transform[3], 1.0);
+/// assert!(out.flags == 0 && !out.message.as_str().is_empty());
 /// ```
 #[derive(Debug, Default, Clone)]
 pub struct EchoEngine;
@@ -59,12 +59,9 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
     };
     let (src, tgt) = (finite(input.src), finite(input.tgt));
     let (cs, ct) = (src.0, tgt.0);
-    let mut transform = [[0.0; 4]; 4];
-    for (i, row) in transform.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
+    let mut transform = cofinet_protocol::IDENTITY;
     for k in 0..3 {
-        transform[k][3] = ct[k] - cs[k];
+        transform[4 * k + 3] = ct[k] - cs[k];
     }
     let n = input.src.len().min(input.tgt.len());
     let correspondences = if input.options.return_correspondences {
@@ -72,21 +69,16 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
     } else {
         Vec::new()
     };
-    RegisterOutput {
+    let header = ResponseHeader {
         transform,
         inliers: n as u32,
         fitness: 1.0,
-        inlier_rmse: 0.0,
         confidence: 1.0,
-        confident: false,
-        doubt: Some("the echo engine (a wiring check) matches centroids only; no registration was done".into()),
-        information: Default::default(),
+        message: FixedText::new("the echo engine (a wiring check) matches centroids only; no registration was done"),
         dropped: [src.1, tgt.1],
-        pose_source: Default::default(),
-        clique: 0,
-        timings: Default::default(),
-        correspondences,
-    }
+        ..ResponseHeader::default()
+    };
+    RegisterOutput { header, correspondences }
 }
 
 impl Engine for EchoEngine {

@@ -4,10 +4,8 @@
 use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
 use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::registrar::{
-    MatchOutput, MatchSource, PoseSource, PreparedPair, Registrar, RegistrarError, RegistrarSettings,
-};
-use cofinet_protocol::{Correspondence, Estimator, Preset, RegisterOptions, StageTimings};
+use cofinet_model::registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
+use cofinet_protocol::{Estimator, Preset, RegisterOptions};
 use nalgebra::Matrix4;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -20,7 +18,7 @@ pub const EMBEDDED_NAME: &str = "embedded cofinet-indoor-light";
 /// The file in the repository that [`EMBEDDED_WEIGHTS`] hold.
 pub const SHIPPED_WEIGHTS: &str = "weights/cofinet-indoor-light.safetensors";
 /// Preset of the shipped weights.
-pub const SHIPPED_PRESET: &str = "indoor_light";
+pub const SHIPPED_PRESET: Preset = Preset::IndoorLight;
 
 /// Which weights the engine loads.
 enum Weights {
@@ -52,19 +50,17 @@ impl ModelEngine {
         };
         // The preset goes with the weights: the embedded ones know only theirs; a file, the one asked for
         // (the reference's 3DMatch preset by default).
-        let preset = match (&weights, &config.preset) {
-            (_, Some(p)) => p.clone(),
-            (Weights::File(_), None) => "indoor_3dmatch".to_string(),
-            (Weights::Embedded, None) => SHIPPED_PRESET.to_string(),
+        let preset = match (&weights, config.preset) {
+            (_, Some(p)) => p,
+            (Weights::File(_), None) => Preset::IndoorThreeDMatch,
+            (Weights::Embedded, None) => SHIPPED_PRESET,
         };
-        let settings = RegistrarSettings::preset(&preset).ok_or_else(|| {
-            EngineError::Unavailable(format!("unknown preset {preset:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"))
-        })?;
-        if matches!(weights, Weights::Embedded) && settings.preset != SHIPPED_PRESET {
+        if matches!(weights, Weights::Embedded) && preset != SHIPPED_PRESET {
             return Err(EngineError::Unavailable(format!(
-                "preset {preset:?} without weights: the embedded weights are trained for {SHIPPED_PRESET} only; give --weights (or COFINET_WEIGHTS) with the preset"
+                "preset {preset} without weights: the embedded weights are trained for {SHIPPED_PRESET} only; give --weights (or COFINET_WEIGHTS) with the preset"
             )));
         }
+        let settings = RegistrarSettings::preset(preset);
         let choice: DeviceChoice = config.device.parse().map_err(|e| EngineError::Unavailable(format!("{e}")))?;
         let device = select(choice).map_err(|e| EngineError::Unavailable(e.to_string()))?;
         let (registrar, name) = match &weights {
@@ -94,15 +90,14 @@ impl ModelStages {
     fn settings_for(&self, options: &RegisterOptions) -> Result<RegistrarSettings, EngineError> {
         let mut s = self.settings.clone();
         match options.preset {
-            Preset::Default => {}
-            p if p.name() == s.preset => {}
+            None => {}
+            Some(p) if Some(p) == s.preset => {}
             // An outdoor request to indoor weights that know the LiDAR scaling: register as LiDAR.
-            Preset::OutdoorKitti if s.lidar_voxel.is_some() => s.lidar_always = true,
-            p => {
+            Some(Preset::OutdoorKitti) if s.lidar_voxel.is_some() => s.lidar_always = true,
+            Some(p) => {
                 return Err(EngineError::Rejected(format!(
-                    "this service runs the {} preset (its weights are trained for it); start a service with --preset {} and matching --weights for it",
-                    s.preset,
-                    p.name()
+                    "this service runs the {} preset (its weights are trained for it); start a service with --preset {p} and matching --weights for it",
+                    s.preset_name()
                 )));
             }
         }
@@ -112,16 +107,13 @@ impl ModelStages {
         if let Some(n) = options.samples.filter(|n| *n > 0) {
             s.samples = n as usize;
         }
-        match options.matches {
-            cofinet_protocol::MatchSource::Default => {}
-            cofinet_protocol::MatchSource::Learned => s.matches = MatchSource::Learned,
-            cofinet_protocol::MatchSource::Geometric => s.matches = MatchSource::Geometric,
-            cofinet_protocol::MatchSource::Both => s.matches = MatchSource::Both,
+        if let Some(m) = options.matches {
+            s.matches = m;
         }
         match options.estimator {
-            Estimator::Default => {}
-            Estimator::Ransac => s.estimator = s.ransac_estimator(),
-            Estimator::Clique => s.estimator = s.clique_estimator(),
+            None => {}
+            Some(Estimator::Ransac) => s.estimator = s.ransac_estimator(),
+            Some(Estimator::Clique) => s.estimator = s.clique_estimator(),
         }
         match options.icp {
             Some(true) if s.icp.is_none() => s.icp = Some(s.default_icp()),
@@ -155,40 +147,17 @@ impl CpuStages for ModelStages {
         let matches = matches.ok_or_else(|| {
             EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id))
         })?;
-        let t = std::time::Instant::now();
         // The estimator on each correspondence set, then ICP when the preset or the request asks for it.
         let reg = s.estimate_pose(prepared, &matches).map_err(rejected)?;
-        let transform = reg.transform;
-        output.transform = std::array::from_fn(|i| std::array::from_fn(|j| transform[(i, j)]));
-        output.inliers = reg.support.inliers as u32;
-        output.fitness = reg.support.fitness as f32;
-        output.inlier_rmse = reg.refinement.map_or(reg.inlier_rmse, |r| r.inlier_rmse) as f32;
-        output.confidence = reg.support.inlier_fraction as f32;
-        output.clique = reg.support.clique.map_or(0, |c| u32::try_from(c).unwrap_or(u32::MAX));
-        output.confident = reg.confident();
-        output.doubt = reg.verdict.doubt().map(ToString::to_string);
-        output.information = std::array::from_fn(|i| std::array::from_fn(|j| reg.information[(i, j)]));
-        output.dropped = reg.dropped.map(|n| u32::try_from(n).unwrap_or(u32::MAX));
-        output.pose_source = match reg.pose_source {
-            PoseSource::Learned => cofinet_protocol::PoseSource::Learned,
-            PoseSource::Geometric => cofinet_protocol::PoseSource::Geometric,
-            PoseSource::Both => cofinet_protocol::PoseSource::Both,
-            PoseSource::Guess => cofinet_protocol::PoseSource::Guess,
-        };
         tracing::debug!(
             job = input.job_id,
             request = input.request_id,
-            confident = output.confident,
+            confident = reg.confident(),
             inliers = reg.inliers,
             "pose estimated"
         );
-        output.timings.ransac = t.elapsed().as_micros() as u64;
-        output.correspondences = reg
-            .correspondences
-            .unwrap_or_default()
-            .iter()
-            .map(|c| Correspondence { src: c.src as u32, tgt: c.tgt as u32, confidence: c.confidence })
-            .collect();
+        output.header = reg.header();
+        output.correspondences = reg.correspondences.unwrap_or_default();
         Ok(())
     }
 }
@@ -210,20 +179,7 @@ impl Engine for ModelEngine {
         let prepared = prepared(&input)?;
         let m = self.registrar.run_network(prepared).map_err(rejected)?;
         tracing::debug!(job = input.job_id, request = input.request_id, correspondences = m.fine.len(), "network done");
-        let t = &m.timings;
-        let timings = StageTimings {
-            pyramid: prepared.prepare_us + prepared.pyramid_us,
-            upload: t.upload_us,
-            encoder: t.encoder_us,
-            coarse: t.coarse_us,
-            selection: t.selection_us,
-            decoder: t.decoder_us,
-            patches: t.patches_us,
-            fine: t.fine_us,
-            extraction: t.extraction_us,
-            ..StageTimings::default()
-        };
-        let mut output = RegisterOutput { timings, ..RegisterOutput::default() };
+        let mut output = RegisterOutput::default();
         if local.is_some() {
             self.stages.finish(&input, Some(m), &mut output)?;
             return Ok(output.into());
@@ -240,26 +196,26 @@ impl Engine for ModelEngine {
 mod tests {
     use super::*;
 
-    fn stages(preset: &str) -> ModelStages {
-        ModelStages { settings: RegistrarSettings::preset(preset).expect("preset") }
+    fn stages(preset: Preset) -> ModelStages {
+        ModelStages { settings: RegistrarSettings::preset(preset) }
     }
 
     /// An outdoor request to the shipped indoor weights is registered as LiDAR (scaled to the 0.3 m voxel);
     /// an indoor request to an outdoor service is refused with what to do.
     #[test]
     fn outdoor_requests_to_indoor_weights_use_the_lidar_scale() {
-        let outdoor = RegisterOptions { preset: Preset::OutdoorKitti, ..Default::default() };
+        let outdoor = RegisterOptions { preset: Some(Preset::OutdoorKitti), ..Default::default() };
         let s = stages(SHIPPED_PRESET).settings_for(&outdoor).expect("outdoor request accepted");
         assert!(s.lidar_always);
         let plain = stages(SHIPPED_PRESET).settings_for(&RegisterOptions::default()).expect("default");
         assert!(!plain.lidar_always);
-        let indoor = RegisterOptions { preset: Preset::IndoorThreeDMatch, ..Default::default() };
-        match stages("outdoor_kitti").settings_for(&indoor) {
+        let indoor = RegisterOptions { preset: Some(Preset::IndoorThreeDMatch), ..Default::default() };
+        match stages(Preset::OutdoorKitti).settings_for(&indoor) {
             Err(EngineError::Rejected(m)) => assert!(m.contains("--preset indoor_3dmatch"), "{m}"),
             other => panic!("expected a rejection, got {other:?}"),
         }
         // The service's own preset by name, or by default; another indoor preset is refused, not mapped.
-        let light = RegisterOptions { preset: Preset::IndoorLight, ..Default::default() };
+        let light = RegisterOptions { preset: Some(Preset::IndoorLight), ..Default::default() };
         assert!(stages(SHIPPED_PRESET).settings_for(&light).is_ok());
         assert!(matches!(stages(SHIPPED_PRESET).settings_for(&indoor), Err(EngineError::Rejected(_))));
     }

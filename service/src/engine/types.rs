@@ -1,7 +1,7 @@
 //! What goes into and out of an engine.
 
 use cofinet_model::registrar::{MatchOutput, PreparedPair};
-use cofinet_protocol::{Correspondence, PoseSource, RegisterOptions, StageTimings};
+use cofinet_protocol::{Correspondence, RegisterOptions, ResponseHeader};
 
 /// One validated registration request: both clouds have >= 3 finite points, are not degenerate and
 /// are within the service's limits.
@@ -34,34 +34,14 @@ impl std::fmt::Debug for RegisterInput<'_> {
     }
 }
 
-/// The result of one registration.
+/// The result of one registration, in the shape it is sent in: the response header (the server adds the
+/// request's id, the queue and service times and the correspondence count) and the payload.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RegisterOutput {
-    /// Maps source into target (`tgt = T * src`), row-major.
-    pub transform: [[f64; 4]; 4],
-    /// Inlier correspondences under `transform`.
-    pub inliers: u32,
-    /// Inlier ratio.
-    pub fitness: f32,
-    /// RMSE of the inliers (metres).
-    pub inlier_rmse: f32,
-    /// Confidence in [0, 1].
-    pub confidence: f32,
-    /// Whether the engine trusts the transform.
-    pub confident: bool,
-    /// Why not, when not confident (sent as the response's message).
-    pub doubt: Option<String>,
-    /// 6x6 information matrix of the pose, row-major (see `cofinet_protocol::ResponseHeader::information`).
-    pub information: [[f64; 6]; 6],
-    /// Source and target points dropped for a non-finite coordinate.
-    pub dropped: [u32; 2],
-    /// Which candidate the transform is.
-    pub pose_source: PoseSource,
-    /// Size of the consistency clique the pose was fitted on (0: another estimator).
-    pub clique: u32,
-    /// Per-stage wall times (the pipeline sets `total`).
-    pub timings: StageTimings,
-    /// Correspondences, returned when the request asked for them.
+    /// Transform, scores, flags (CONFIDENT), the doubt as the message, information matrix, dropped points,
+    /// pose source, clique size and stage timings (the pipeline sets `timings.total`).
+    pub header: ResponseHeader,
+    /// Correspondences, when the request asked for them.
     pub correspondences: Vec<Correspondence>,
 }
 

@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use cofinet::eval::PairKind;
 use cofinet_model::CoFiNet;
 use cofinet_model::backend::{BackendError, DeviceChoice, select};
-use cofinet_model::registrar::{MatchSource, PoseEstimator, RegistrarSettings};
+use cofinet_model::registrar::{Estimator, MatchSource, PoseEstimator, Preset, RegistrarSettings};
 use cofinet_train::augment::prepare_pair;
 use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
 use cofinet_train::data::{
@@ -289,7 +289,7 @@ struct EvalArgs {
     /// weights' training voxel (what the service does with them: indoor_light for the shipped weights), else
     /// their training-validation settings; official .pth weights: indoor_3dmatch.
     #[arg(long)]
-    preset: Option<String>,
+    preset: Option<Preset>,
     /// RANSAC iterations (default: the preset's).
     #[arg(long)]
     ransac_iters: Option<usize>,
@@ -304,12 +304,12 @@ struct EvalArgs {
     #[arg(long)]
     no_icp: bool,
     /// Which correspondences feed the pose estimator: learned, geometric (FPFH) or both (default: the preset's).
-    #[arg(long, value_parser = ["learned", "geometric", "both"])]
-    matches: Option<String>,
+    #[arg(long)]
+    matches: Option<MatchSource>,
     /// The pose estimator: ransac or clique (consistency-graph cliques), at the preset's inlier distance
     /// (default: the preset's).
-    #[arg(long, value_parser = ["ransac", "clique"])]
-    estimator: Option<String>,
+    #[arg(long)]
+    estimator: Option<Estimator>,
     /// Run every estimator on every correspondence source (RANSAC and cliques on learned, geometric and
     /// both) on the same network output per pair, and print one table per variant and kind, then per pair.
     #[arg(long, conflicts_with_all = ["matches", "estimator"])]
@@ -496,10 +496,8 @@ fn train(a: TrainArgs) -> Result<(), TrainError> {
 
 fn eval(a: EvalArgs) -> Result<(), TrainError> {
     let mut settings = settings_for(&a.weights, a.ransac_iters);
-    if let Some(name) = &a.preset {
-        let mut p = RegistrarSettings::preset(name).ok_or_else(|| {
-            TrainError::Config(format!("unknown preset {name:?} (indoor_3dmatch, indoor_light, outdoor_kitti)"))
-        })?;
+    if let Some(preset) = a.preset {
+        let mut p = RegistrarSettings::preset(preset);
         // The metrics need the correspondences; RANSAC iterations as asked.
         p.return_correspondences = true;
         if let (Some(n), PoseEstimator::Ransac(r)) = (a.ransac_iters, &mut p.estimator) {
@@ -516,13 +514,13 @@ fn eval(a: EvalArgs) -> Result<(), TrainError> {
     if a.no_icp {
         settings.icp = None;
     }
-    if let Some(m) = a.matches.as_deref().and_then(MatchSource::from_name) {
+    if let Some(m) = a.matches {
         settings.matches = m;
     }
-    match a.estimator.as_deref() {
-        Some("ransac") => settings.estimator = settings.ransac_estimator(),
-        Some("clique") => settings.estimator = settings.clique_estimator(),
-        _ => {}
+    match a.estimator {
+        Some(Estimator::Ransac) => settings.estimator = settings.ransac_estimator(),
+        Some(Estimator::Clique) => settings.estimator = settings.clique_estimator(),
+        None => {}
     }
     let (model, mut pairs) = load_inputs(&a.weights, &a.pairs, a.info.as_deref(), &a.kinds, &settings, a.scale)?;
     if let Some(clouds) = &a.clouds {
