@@ -1,0 +1,32 @@
+//! `cofinet plot`.
+
+use cofinet_train::error::TrainError;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub(crate) struct PlotArgs {
+    /// A train.csv written by `cofinet train`.
+    #[arg(long)]
+    csv: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Moving-average window in steps (the dark line).
+    #[arg(long, default_value_t = 50)]
+    window: usize,
+}
+
+pub(crate) fn plot(a: PlotArgs) -> Result<(), TrainError> {
+    let losses = cofinet_train::log::read_losses(&a.csv)?;
+    cofinet_train::log::plot_losses(&losses, &a.out, a.window)?;
+    let max = losses.iter().map(|p| p.1).filter(|v| v.is_finite()).fold(0.0f32, f32::max);
+    let last = losses.last().map_or(0, |p| p.0);
+    println!(
+        "wrote {} ({} steps, axes labelled: x steps 0 to {last}, y loss 0 to {:.2}; light: per step, dark: mean of {})",
+        a.out.display(),
+        losses.len(),
+        1.05 * max,
+        a.window
+    );
+    Ok(())
+}
