@@ -27,7 +27,7 @@ pub fn parity_pair() -> Result<Pair, String> {
     if let Some(dir) = reference_dir() {
         let npz = dir.join("parity_3dmatch.npz");
         let get = |name: &str| -> Result<Vec<[f32; 3]>, String> {
-            let a = cofinet::io::read_npz_array(&npz, name).map_err(|e| e.to_string())?;
+            let a = cofinet_io::read_npz_array(&npz, name).map_err(|e| e.to_string())?;
             a.to_points().ok_or_else(|| format!("{name} is not (N, 3)"))
         };
         return Ok(Pair {
@@ -111,7 +111,7 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
                 if let Some(c) = cache.get(p) {
                     return Ok(c.clone());
                 }
-                let c = Arc::new(cofinet::io::read_points(p).map_err(|e| format!("{}: {e}", p.display()))?);
+                let c = Arc::new(cofinet_io::read_points(p).map_err(|e| format!("{}: {e}", p.display()))?);
                 cache.insert(p.clone(), c.clone());
                 Ok(c)
             };

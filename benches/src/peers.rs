@@ -265,8 +265,7 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
     let mut results: Vec<Vec<Outcome>> = vec![Vec::new(); methods.len()];
     for (i, e) in entries.iter().enumerate() {
         eprintln!("peers: {}/{} {}", i + 1, entries.len(), e.name);
-        let read =
-            |p: &Path| cofinet::io::read_points(p).map_err(|x| BenchError::Data(format!("{}: {x}", p.display())));
+        let read = |p: &Path| cofinet_io::read_points(p).map_err(|x| BenchError::Data(format!("{}: {x}", p.display())));
         let (src, tgt) = (read(&e.src)?, read(&e.tgt)?);
         for (k, (name, method)) in methods.iter().enumerate() {
             let o = match method {

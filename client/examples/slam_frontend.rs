@@ -44,7 +44,7 @@ fn parse() -> Result<Args, String> {
 fn produce(args: &Args, id: usize) -> Result<(), String> {
     let scans = cofinet_client::odometry::list_scans(&args.dir)?;
     let clouds: Vec<Vec<[f32; 3]>> =
-        scans.iter().map(|p| cofinet::io::read_points(p).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
+        scans.iter().map(|p| cofinet_io::read_points(p).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
     let busy = Arc::new(AtomicBool::new(false));
     let (work_tx, work_rx) = mpsc::channel::<(Vec<[f32; 3]>, Vec<[f32; 3]>, Instant)>();
     let (done_tx, done_rx) = mpsc::channel::<(f64, bool)>();

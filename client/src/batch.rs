@@ -81,7 +81,7 @@ fn from_pairs_json(dir: &Path) -> Result<Vec<BatchPair>, String> {
 }
 
 fn from_gt_log(dir: &Path) -> Result<Vec<BatchPair>, String> {
-    let log = cofinet::io::read_gt_log(dir.join("gt.log")).map_err(|e| e.to_string())?;
+    let log = cofinet_io::read_gt_log(dir.join("gt.log")).map_err(|e| e.to_string())?;
     Ok(log
         .into_iter()
         .map(|e| {

@@ -261,7 +261,7 @@ impl BatchArgs {
             match &d.result {
                 Ok(r) => {
                     let t = nalgebra::Matrix4::from_fn(|i, j| r.transform[i][j]);
-                    log.push(cofinet::io::GtLogEntry {
+                    log.push(cofinet_io::GtLogEntry {
                         first: pair.ids[0],
                         second: pair.ids[1],
                         n_fragments: fragments,
@@ -284,7 +284,7 @@ impl BatchArgs {
             }
             lines.push(line.to_string());
         }
-        cofinet::io::write_gt_log(out, &log).map_err(|e| Failure::from(("writing the est.log", e)))?;
+        cofinet_io::write_gt_log(out, &log).map_err(|e| Failure::from(("writing the est.log", e)))?;
         let jsonl = out.with_extension("jsonl");
         std::fs::write(&jsonl, lines.join("\n") + "\n")
             .map_err(|e| Failure(format!("writing {}: {e}", jsonl.display())))?;
@@ -321,7 +321,7 @@ impl OdometryArgs {
         let scans = crate::odometry::list_scans(input).map_err(Failure)?;
         let gt = gt
             .as_ref()
-            .map(|p| cofinet::io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
+            .map(|p| cofinet_io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
             .transpose()?;
         let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
         let bar = progress(scans.len() - 1, *quiet);
@@ -427,7 +427,7 @@ impl RegisterArgs {
         } else {
             let read = |p: &Option<PathBuf>| -> Result<Vec<[f32; 3]>, Failure> {
                 let p = p.as_deref().ok_or_else(|| Failure("SRC and TGT are required".into()))?;
-                cofinet::io::read_points(p).map_err(|e| Failure(format!("reading {}: {e}", p.display())))
+                cofinet_io::read_points(p).map_err(|e| Failure(format!("reading {}: {e}", p.display())))
             };
             (read(src)?, read(tgt)?, None)
         };

@@ -42,7 +42,7 @@ pub fn list_scans(input: &Path) -> Result<Vec<PathBuf>, String> {
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| {
                 let ext = p.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-                p.is_file() && cofinet::io::POINT_EXTENSIONS.contains(&ext.as_str())
+                p.is_file() && cofinet_io::POINT_EXTENSIONS.contains(&ext.as_str())
             })
             .collect();
         v.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
@@ -114,10 +114,10 @@ impl Odometry {
     /// Writes the poses in `format` to `out`, and `OUT.steps.csv` with one line per step.
     pub fn write(&self, out: &Path, format: PoseFormat) -> Result<PathBuf, String> {
         let text = match format {
-            PoseFormat::Kitti => cofinet::io::encode_kitti_poses(&self.poses),
+            PoseFormat::Kitti => cofinet_io::encode_kitti_poses(&self.poses),
             PoseFormat::Tum => {
                 let stamps: Vec<f64> = (0..self.poses.len()).map(|i| i as f64).collect();
-                cofinet::io::encode_tum_poses(&self.poses, &stamps)
+                cofinet_io::encode_tum_poses(&self.poses, &stamps)
             }
         };
         std::fs::write(out, text).map_err(|e| format!("writing {}: {e}", out.display()))?;

@@ -13,13 +13,13 @@ const TARGET: RGBColor = RGBColor(31, 119, 180);
 const SOURCE: RGBColor = RGBColor(255, 127, 14);
 
 /// Writes the aligned source (orange) and the target (blue) as one binary PLY with a colour per point.
-pub fn write_aligned_ply(path: &Path, aligned_src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<(), cofinet::io::IoError> {
+pub fn write_aligned_ply(path: &Path, aligned_src: &[[f32; 3]], tgt: &[[f32; 3]]) -> Result<(), cofinet_io::IoError> {
     let rgb = |c: RGBColor| [c.0, c.1, c.2];
     let points: Vec<[f32; 3]> = aligned_src.iter().chain(tgt).copied().collect();
     let colours: Vec<[u8; 3]> = std::iter::repeat_n(rgb(SOURCE), aligned_src.len())
         .chain(std::iter::repeat_n(rgb(TARGET), tgt.len()))
         .collect();
-    cofinet::io::write_coloured_ply(path, &points, &colours, cofinet::io::PlyFormat::BinaryLittleEndian)
+    cofinet_io::write_coloured_ply(path, &points, &colours, cofinet_io::PlyFormat::BinaryLittleEndian)
 }
 
 /// Writes a PNG of `aligned_src` (the source moved by the estimated transform) over `tgt`: three views side

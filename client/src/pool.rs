@@ -81,7 +81,7 @@ pub fn register_all(
 type Clouds = (Vec<[f32; 3]>, Vec<[f32; 3]>);
 
 fn read_pair(src: &Path, tgt: &Path) -> Result<Clouds, String> {
-    let read = |p: &Path| cofinet::io::read_points(p).map_err(|e| format!("reading {}: {e}", p.display()));
+    let read = |p: &Path| cofinet_io::read_points(p).map_err(|e| format!("reading {}: {e}", p.display()));
     Ok((read(src)?, read(tgt)?))
 }
 

@@ -2,7 +2,6 @@
 //!
 //! The pure-Rust core of cofinet-rs: everything around the CoFiNet network that needs no tensor library.
 //!
-//! - [`io`]: point clouds in and out (PLY, PCD, KITTI `.bin`, `.npy`/`.npz`) and 3DMatch benchmark files.
 //! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, SE(3) helpers.
 //! - [`features`]: normals and FPFH descriptors, mutual matches in feature space.
 //! - [`registration`]: Kabsch/SVD, RANSAC and consistency-graph cliques on correspondences, ICP.
@@ -15,6 +14,5 @@
 pub mod eval;
 pub mod features;
 pub mod geometry;
-pub mod io;
 pub mod registration;
 pub mod synth;

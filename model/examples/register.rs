@@ -24,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("pth") => RegistrarSettings::indoor_3dmatch(),
         _ => RegistrarSettings::indoor_light(),
     };
-    let (src, tgt) = (cofinet::io::read_points(src)?, cofinet::io::read_points(tgt)?);
+    let (src, tgt) = (cofinet_io::read_points(src)?, cofinet_io::read_points(tgt)?);
     let device = select(DeviceChoice::Auto)?.device;
     let registrar = Registrar::new(settings, &weights, &device)?;
     // Stage 1 (CPU): checks, voxel grid, cap, pyramid. The value can be kept and reused.

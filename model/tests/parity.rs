@@ -4,7 +4,7 @@
 
 use burn::prelude::*;
 use cofinet::geometry::{Level, Neighbors, Pyramid};
-use cofinet::io::{NpyArray, read_npz};
+use cofinet_io::{NpyArray, read_npz};
 use cofinet_model::checkpoint::load_pth;
 use cofinet_model::coarse::{CoarsePairs, select_pairs};
 use cofinet_model::fine::{PatchPairs, extract};

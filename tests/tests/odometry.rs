@@ -15,11 +15,11 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
     std::fs::create_dir_all(&dir).expect("dir");
     // Names that sort wrongly as text (frame_9 after frame_10) check the natural order.
     for (i, f) in seq.frames.iter().enumerate() {
-        cofinet::io::write_ply(dir.join(format!("frame_{i}.ply")), f, cofinet::io::PlyFormat::BinaryLittleEndian)
+        cofinet_io::write_ply(dir.join(format!("frame_{i}.ply")), f, cofinet_io::PlyFormat::BinaryLittleEndian)
             .expect("write frame");
     }
     let gt = env.dir.join("poses_gt.txt");
-    cofinet::io::write_kitti_poses(&gt, &seq.poses).expect("write gt");
+    cofinet_io::write_kitti_poses(&gt, &seq.poses).expect("write gt");
     let _service = env.start_service(&["--engine", "model"]);
     let out = env.dir.join("poses.txt");
     let mut p = Proc::new(
@@ -42,7 +42,7 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
     eprintln!("odometry: {v:#}");
     assert_eq!(v["scans"], frames);
     assert_eq!(v["steps"], frames - 1);
-    let poses = cofinet::io::read_kitti_poses(&out).expect("the pose file reads back");
+    let poses = cofinet_io::read_kitti_poses(&out).expect("the pose file reads back");
     assert_eq!(poses.len(), frames);
     assert_eq!(poses[0], nalgebra::Matrix4::identity());
     let csv = std::fs::read_to_string(env.dir.join("poses.txt.steps.csv")).expect("steps file");

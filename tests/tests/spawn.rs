@@ -44,7 +44,7 @@ fn register_spawns_a_service_and_no_spawn_refuses() {
     let v: serde_json::Value = serde_json::from_str(&out).expect("json");
     assert_eq!(v["service"]["pid"].as_u64(), Some(pid));
     let demo = cofinet_tests::pair(v["demo"]["seed"].as_u64().expect("demo seed"));
-    let points = cofinet::io::read_ply(&ply).expect("aligned PLY");
+    let points = cofinet_io::read_ply(&ply).expect("aligned PLY");
     assert_eq!(points.len(), demo.src.len() + demo.tgt.len());
     assert_eq!(points[demo.src.len()..], demo.tgt[..], "the target follows the aligned source, unmoved");
     let bytes = std::fs::read(&ply).expect("aligned PLY");

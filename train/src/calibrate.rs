@@ -6,7 +6,7 @@
 use crate::data::{PairSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::PairResult;
-use cofinet::io::{PlyFormat, write_ply};
+use cofinet_io::{PlyFormat, write_ply};
 use cofinet_model::registrar::{ConfidenceRule, Support};
 use serde::Serialize;
 use std::path::Path;

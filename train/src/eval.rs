@@ -183,7 +183,7 @@ mod tests {
     /// would leave it a few hundred points), a room-sized cloud gets the plain sixteenth of the voxel.
     #[test]
     fn object_scans_are_pre_voxelised_at_their_own_scale() {
-        use cofinet::io::{PlyFormat, write_ply};
+        use cofinet_io::{PlyFormat, write_ply};
         let dir = std::env::temp_dir().join(format!("cofinet-eval-object-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
         // A 15 cm square sheet at 0.5 mm spacing (300 x 300 points) and a 1.2 m one at 1.5 mm (800 x 800).

@@ -3,7 +3,7 @@
 
 #![allow(dead_code)]
 
-use cofinet::io::{NpyArray, read_npz};
+use cofinet_io::{NpyArray, read_npz};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::OnceLock;

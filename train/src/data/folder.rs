@@ -58,7 +58,7 @@ pub fn read_cloud(path: &Path, voxel: f32) -> Result<Vec<[f32; 3]>, DataError> {
 
 /// As [`read_cloud`], the voxel chosen from the raw points.
 fn read_cloud_with(path: &Path, voxel: &impl Fn(&[[f32; 3]]) -> f32) -> Result<Vec<[f32; 3]>, DataError> {
-    let pts = cofinet::io::read_points(path)
+    let pts = cofinet_io::read_points(path)
         .map_err(|e| DataError::File { path: path.to_path_buf(), message: e.to_string() })?;
     let v = voxel(&pts);
     Ok(if v > 0.0 { grid_subsample(&pts, v) } else { pts })
@@ -90,7 +90,7 @@ pub fn read_benchmark_layout(dir: &Path) -> Result<Vec<FolderPair>, DataError> {
     logs.sort();
     let mut pairs = Vec::new();
     for (scene, log) in logs {
-        let records = cofinet::io::read_gt_log(&log).map_err(|e| file(&log, e.to_string()))?;
+        let records = cofinet_io::read_gt_log(&log).map_err(|e| file(&log, e.to_string()))?;
         // Fragments sit in the scene folder, or next to gt.log.
         let frag_dir = if dir.join(&scene).is_dir() {
             scene.clone()
@@ -218,7 +218,7 @@ impl PairSource for FolderSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet::io::{GtLogEntry, PlyFormat, write_gt_log, write_ply};
+    use cofinet_io::{GtLogEntry, PlyFormat, write_gt_log, write_ply};
 
     /// A two-fragment scene in the original benchmark's layout: fragments in `scene/`, gt.log in
     /// `scene-evalution/`; record "0 1" makes fragment 1 the source.

@@ -121,7 +121,7 @@ impl KittiSource {
 
     fn scan(&self, sequence: &str, index: usize) -> Result<Vec<[f32; 3]>, DataError> {
         let path = self.root.join("sequences").join(sequence).join("velodyne").join(format!("{index:06}.bin"));
-        let pts = cofinet::io::read_kitti_bin(&path)
+        let pts = cofinet_io::read_kitti_bin(&path)
             .map_err(|e| DataError::File { path: path.clone(), message: e.to_string() })?;
         Ok(if self.voxel > 0.0 { grid_subsample(&pts, self.voxel) } else { pts })
     }
@@ -200,7 +200,7 @@ mod tests {
         let tr_inv = tr.try_inverse().expect("invertible");
         for (k, p) in poses.iter().enumerate() {
             let to_velo = tr_inv * p.try_inverse().expect("invertible");
-            let bin = cofinet::io::encode_kitti_bin(&apply_all(&to_velo, &world), None).expect("encode");
+            let bin = cofinet_io::encode_kitti_bin(&apply_all(&to_velo, &world), None).expect("encode");
             std::fs::write(seq.join(format!("velodyne/{k:06}.bin")), bin).expect("bin");
         }
         let source = KittiSource::open(&root, &["00".to_string()], 0.0).expect("kitti");

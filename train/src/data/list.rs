@@ -1,12 +1,12 @@
 //! The reference's own training and benchmark data: a pair list (`train_info.pkl`, `3DMatch.pkl`, ...; see
-//! `cofinet::io::read_pair_list`) over a data root of fragments (`.pth` NumPy arrays, or any cloud format
-//! `cofinet::io::read_points` reads). Pairs are loaded one at a time, so the 20,642 training pairs of
+//! `cofinet_io::read_pair_list`) over a data root of fragments (`.pth` NumPy arrays, or any cloud format
+//! `cofinet_io::read_points` reads). Pairs are loaded one at a time, so the 20,642 training pairs of
 //! 3DMatch need no more memory than one pair.
 
 use super::folder::read_cloud;
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::io::{ListedPair, read_pair_list};
+use cofinet_io::{ListedPair, read_pair_list};
 use std::path::{Path, PathBuf};
 
 /// A pair list over a data root.
@@ -81,12 +81,12 @@ mod tests {
     /// `torch.save` fragment.
     #[test]
     fn loads_listed_pairs_from_the_root() {
-        let list = Path::new(env!("CARGO_MANIFEST_DIR")).join("../cofinet/testdata/pickle/info_p4.pkl");
+        let list = Path::new(env!("CARGO_MANIFEST_DIR")).join("../io/testdata/pickle/info_p4.pkl");
         let root = std::env::temp_dir().join(format!("cofinet-list-{}", std::process::id()));
         let scene = root.join("train/scene-a");
         std::fs::create_dir_all(&scene).expect("dir");
         // The list names .pth fragments; the fixture's own .pth is a real torch.save NumPy file.
-        let pth = Path::new(env!("CARGO_MANIFEST_DIR")).join("../cofinet/testdata/pickle/cloud_bin_0.pth");
+        let pth = Path::new(env!("CARGO_MANIFEST_DIR")).join("../io/testdata/pickle/cloud_bin_0.pth");
         for k in 0..3 {
             std::fs::copy(&pth, scene.join(format!("cloud_bin_{k}.pth"))).expect("copy");
         }

@@ -30,11 +30,11 @@ pub(crate) fn synth_sequence(a: SynthSequenceArgs) -> Result<(), TrainError> {
     std::fs::create_dir_all(&a.out).map_err(|e| TrainError::io(&a.out, e))?;
     for (i, frame) in seq.frames.iter().enumerate() {
         let path = a.out.join(format!("frame_{i:06}.ply"));
-        cofinet::io::write_ply(&path, frame, cofinet::io::PlyFormat::BinaryLittleEndian)
+        cofinet_io::write_ply(&path, frame, cofinet_io::PlyFormat::BinaryLittleEndian)
             .map_err(|e| TrainError::io(&path, e))?;
     }
     let gt = a.out.join("poses_gt.txt");
-    cofinet::io::write_kitti_poses(&gt, &seq.poses).map_err(|e| TrainError::io(&gt, e))?;
+    cofinet_io::write_kitti_poses(&gt, &seq.poses).map_err(|e| TrainError::io(&gt, e))?;
     let points: usize = seq.frames.iter().map(Vec::len).sum();
     println!(
         "{} frames ({} points on average) and {} written to {}",

@@ -408,8 +408,8 @@ pub fn write_npy(path: impl AsRef<Path>, array: &NpyArray) -> Result<(), IoError
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
     use proptest::prelude::*;
 
     /// Decodes bytes under a fixed fake name.

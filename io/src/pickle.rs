@@ -615,7 +615,7 @@ fn pairs_of(items: &[usize]) -> Result<Vec<(usize, usize)>, Fault> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::NpyData;
+    use crate::NpyData;
 
     fn fixture(name: &str) -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/pickle").join(name)

@@ -187,8 +187,8 @@ pub fn write_gt_info(path: impl AsRef<Path>, entries: &[GtInfoEntry]) -> Result<
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
     use nalgebra::{Rotation3, Translation3, Vector3};
     use proptest::prelude::*;
 

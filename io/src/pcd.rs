@@ -416,8 +416,8 @@ pub fn write_pcd(path: impl AsRef<Path>, points: &[[f32; 3]], encoding: PcdEncod
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
     use proptest::prelude::*;
 
     /// Decodes bytes under a fixed fake name.

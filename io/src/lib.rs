@@ -80,8 +80,8 @@ pub fn read_points(path: impl AsRef<Path>) -> Result<Vec<[f32; 3]>, IoError> {
 
 #[cfg(test)]
 mod tests {
-    use super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
 
     #[test]
     fn dispatch_reads_every_format_case_insensitively() {

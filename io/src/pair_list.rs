@@ -9,7 +9,6 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 
 use super::error::IoError;
 use super::pickle::{PyObject, read_pickle};
-use crate::geometry::se3::from_rotation_translation;
 
 /// One pair of a pair list.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,11 +81,18 @@ pub fn read_pair_list(path: impl AsRef<Path>) -> Result<Vec<ListedPair>, IoError
             ListedPair {
                 src: src[i].clone(),
                 tgt: tgt[i].clone(),
-                transform: from_rotation_translation(&r, &t),
+                transform: rigid(&r, &t),
                 overlap: overlap.as_ref().map(|o| o[i]),
             }
         })
         .collect())
+}
+
+/// `[R | t]` as a 4x4 matrix, the rotation as stored (not re-orthonormalised).
+fn rigid(r: &Matrix3<f64>, t: &Vector3<f64>) -> Matrix4<f64> {
+    let mut m = r.to_homogeneous();
+    m.fixed_view_mut::<3, 1>(0, 3).copy_from(t);
+    m
 }
 
 #[cfg(test)]
@@ -106,7 +112,9 @@ mod tests {
         // Pair 0: 90 degrees about z, then (0.5, -0.25, 1): x -> y.
         let p = pairs[0].transform * nalgebra::Vector4::new(1.0, 0.0, 0.0, 1.0);
         assert!((p - nalgebra::Vector4::new(0.5, 0.75, 1.0, 1.0)).norm() < 1e-12, "{p}");
-        assert!(crate::geometry::se3::is_rigid(&pairs[1].transform, 1e-9));
+        let r = pairs[1].transform.fixed_view::<3, 3>(0, 0).into_owned();
+        assert!((r.transpose() * r - Matrix3::identity()).amax() < 1e-9 && (r.determinant() - 1.0).abs() < 1e-9);
+        assert_eq!(pairs[1].transform.row(3), nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0));
     }
 
     #[test]

@@ -103,8 +103,8 @@ pub fn write_npz(path: impl AsRef<Path>, arrays: &BTreeMap<String, NpyArray>, co
 #[cfg(test)]
 mod tests {
     use super::super::npy::NpyData;
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
 
     /// A small set of arrays of several dtypes.
     fn arrays() -> BTreeMap<String, NpyArray> {

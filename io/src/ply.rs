@@ -370,8 +370,8 @@ pub fn write_coloured_ply(
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
     use proptest::prelude::*;
 
     /// Sample points covering signs, fractions and magnitudes.

@@ -73,7 +73,7 @@ pub enum IoError {
         /// Comma-separated names of the arrays present.
         available: String,
     },
-    /// [`crate::io::read_points`] does not know the file extension.
+    /// [`crate::read_points`] does not know the file extension.
     #[error(
         "{}: unknown point-cloud extension {extension:?}; supported extensions are .ply, .pcd, .bin, .npy, .pth",
         .path.display()

@@ -71,8 +71,8 @@ pub fn write_kitti_bin(path: impl AsRef<Path>, points: &[[f32; 3]], intensity: O
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::TempFile;
     use super::*;
+    use crate::test_util::TempFile;
 
     #[test]
     fn round_trips_points_and_intensities() {
