@@ -56,13 +56,8 @@ pub enum ClientError {
     #[error(transparent)]
     Name(#[from] cofinet_protocol::NameError),
     /// iceoryx2 failed.
-    #[error("iceoryx2: {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] cofinet_protocol::IpcError),
 }
 
 impl ClientError {
@@ -77,5 +72,5 @@ impl ClientError {
 
 /// `.map_err(ipc("loaning the request"))`.
 pub(crate) fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
-    move |e| ClientError::Ipc { what, detail: format!("{e:?}") }
+    move |e| cofinet_protocol::IpcError::new(what, &e).into()
 }

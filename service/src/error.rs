@@ -13,13 +13,8 @@ pub enum ServiceError {
     #[error(transparent)]
     Name(#[from] cofinet_protocol::NameError),
     /// iceoryx2 failed (node, service, port or waitset creation, or the event loop).
-    #[error("iceoryx2: {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] cofinet_protocol::IpcError),
     /// A thread could not be started.
     #[error("cannot start worker threads: {0}")]
     Thread(#[from] std::io::Error),
@@ -28,7 +23,7 @@ pub enum ServiceError {
 impl ServiceError {
     /// Wraps an iceoryx2 error with what was being done.
     pub(crate) fn ipc(what: &'static str) -> impl FnOnce(&dyn std::fmt::Debug) -> Self {
-        move |e| Self::Ipc { what, detail: format!("{e:?}") }
+        move |e| cofinet_protocol::IpcError::new(what, e).into()
     }
 }
 

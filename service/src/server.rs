@@ -9,8 +9,8 @@ use crate::pipeline::{Job, JobResult, Pipeline, Refused, WakerFactory};
 use crate::validate::{Rejection, check_header};
 use crate::{Config, Stats};
 use cofinet_protocol::{
-    Correspondence, FLOATS_PER_POINT, FixedText, PROTOCOL_VERSION, RequestHeader, ResponseFlags, ResponseHeader,
-    ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
+    Correspondence, FLOATS_PER_POINT, FixedText, IpcError, PROTOCOL_VERSION, RequestHeader, ResponseFlags,
+    ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
 };
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::identifiers::UniqueClientId;
@@ -118,9 +118,8 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         .initial_max_slice_len(1024)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
-        .map_err(|e| ServiceError::Ipc {
-            what: "creating the register server (is another cofinet-service serving this prefix?)",
-            detail: format!("{e:?}"),
+        .map_err(|e| {
+            IpcError::new("creating the register server (is another cofinet-service serving this prefix?)", &e)
         })?;
     let status_service = node
         .service_builder(&ServiceNames::iox(&names.status)?)

@@ -137,19 +137,14 @@ pub fn check_cloud_dropping_invalid(name: &str, floats: &[f32]) -> Result<usize,
         Ok(()) => Ok(0),
         Err(r) if floats.iter().all(|v| v.is_finite()) => Err(r),
         Err(_) => {
-            let finite: Vec<f32> = floats
-                .chunks_exact(FLOATS_PER_POINT)
-                .filter(|p| p.iter().all(|v| v.is_finite()))
-                .flatten()
-                .copied()
-                .collect();
-            let (n, kept) = (floats.len() / FLOATS_PER_POINT, finite.len() / FLOATS_PER_POINT);
+            let (finite, _) = cofinet::geometry::finite_points(floats.as_chunks::<FLOATS_PER_POINT>().0);
+            let (n, kept) = (floats.len() / FLOATS_PER_POINT, finite.len());
             if kept < 3 {
                 return Err(Rejection::invalid(format!(
                     "{name} has {kept} finite points (of {n}), at least 3 are needed"
                 )));
             }
-            check_cloud(name, &finite).map(|()| n - kept)
+            check_cloud(name, finite.as_flattened()).map(|()| n - kept)
         }
     }
 }

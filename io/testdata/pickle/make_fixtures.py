@@ -1,4 +1,4 @@
-"""Writes the pickle fixtures of cofinet/src/io/pickle.rs's tests, without NumPy or PyTorch installed.
+"""Writes the pickle fixtures of io/src/pickle.rs's tests, without NumPy or PyTorch installed.
 
 Stand-ins for numpy.ndarray and numpy.dtype reduce exactly as NumPy's do (`_reconstruct` + state for
 protocols 2-4, `_frombuffer` with an in-band PickleBuffer for protocol 5; dtype args ('f8', False, True),

@@ -8,7 +8,7 @@ use super::error::RegistrarError;
 use super::settings::{RegistrarSettings, scene_scale};
 use cofinet::features::{FeatureMatch, GeometricSettings, geometric_correspondences};
 use cofinet::geometry::se3::{scale_points, scale_translation};
-use cofinet::geometry::{Pyramid, grid_subsample_with_first, voxel};
+use cofinet::geometry::{self, Pyramid, first_non_finite, grid_subsample_with_first, voxel};
 use cofinet_protocol::MatchSource;
 use nalgebra::Matrix4;
 use rand::SeedableRng;
@@ -151,17 +151,13 @@ fn finite_points<'a>(
     points: &'a [[f32; 3]],
     drop: bool,
 ) -> Result<(Points<'a>, Option<Vec<usize>>), RegistrarError> {
-    let Some(first) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) else {
-        return Ok((points.into(), None));
-    };
-    if !drop {
-        return Err(RegistrarError::InvalidInput(format!(
+    match first_non_finite(points) {
+        Some(first) if !drop => Err(RegistrarError::InvalidInput(format!(
             "{name}: point {first} has a non-finite coordinate {:?}",
             points[first]
-        )));
+        ))),
+        _ => Ok(geometry::finite_points(points)),
     }
-    let map: Vec<usize> = (0..points.len()).filter(|&i| points[i].iter().all(|v| v.is_finite())).collect();
-    Ok((map.iter().map(|&i| points[i]).collect::<Vec<_>>().into(), Some(map)))
 }
 
 /// Indices into the finite points, as indices into the input.

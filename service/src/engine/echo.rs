@@ -51,10 +51,7 @@ fn centroid(points: &[[f32; 3]]) -> [f64; 3] {
 pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
     // Non-finite points are dropped, as the request allows (the service has refused them otherwise).
     let finite = |pts: &[[f32; 3]]| -> ([f64; 3], u32) {
-        if pts.as_flattened().iter().all(|v| v.is_finite()) {
-            return (centroid(pts), 0);
-        }
-        let kept: Vec<[f32; 3]> = pts.iter().copied().filter(|p| p.iter().all(|v| v.is_finite())).collect();
+        let (kept, _) = cofinet::geometry::finite_points(pts);
         (centroid(&kept), u32::try_from(pts.len() - kept.len()).unwrap_or(u32::MAX))
     };
     let (src, tgt) = (finite(input.src), finite(input.tgt));
