@@ -1,4 +1,5 @@
-//! LZF compression, as used by PCD `DATA binary_compressed`.
+//! LZF compression, as used by PCD `DATA binary_compressed`. Written here: the `lzf` crate (1.0) is marked
+//! deprecated by its author, and the format needs only a short decoder and encoder.
 //!
 //! An LZF stream is a sequence of chunks, each starting with a control byte `c`:
 //! - `c < 32`: a literal run; the next `c + 1` bytes are copied to the output.

@@ -5,6 +5,11 @@
 //! `u4` to [`NpyData::I64`]. Arrays stored with `fortran_order: True` are reordered
 //! into C order on reading, as `numpy.load` presents them (the CoFiNet parity archive
 //! holds such arrays); the writer always produces C order.
+//!
+//! Not the `npyz` crate, which reads the same files: its header parser's `num-bigint` turns on num-traits'
+//! `i128` feature, and that rebuilds every crate above num-traits (the whole burn stack, a second time in a
+//! warm cache); the element decoding here also serves the arrays inside the reference's pickles, which come
+//! without an `.npy` header.
 
 use std::path::Path;
 

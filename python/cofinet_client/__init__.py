@@ -59,5 +59,8 @@ def register(src, tgt, **options) -> Registration:
 
 
 def status() -> Status:
-    """The service's status, through this thread's default client."""
-    return _default().status()
+    """The service's status, through this thread's probe (:meth:`Client.probe`: it needs no client slot)."""
+    c = getattr(_local, "probe", None)
+    if c is None:
+        c = _local.probe = Client.probe()
+    return c.status()

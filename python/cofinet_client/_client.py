@@ -124,9 +124,11 @@ def _rigid(guess) -> np.ndarray:
 
 
 class _Connection:
-    """Ports on the service's four iceoryx2 services, and their node."""
+    """Ports on the service's four iceoryx2 services, and their node. ``status_only``: no register client, so
+    the connection needs none of the service's ``max_clients`` slots (it reserves a few status slots for
+    probes)."""
 
-    def __init__(self, names: dict, iox_prefix: str | None, initial_points: int):
+    def __init__(self, names: dict, iox_prefix: str | None, initial_points: int, status_only: bool = False):
         config = iox.config.global_config()
         if iox_prefix:
             config.global_cfg.prefix = iox.FileName.new(iox_prefix)
@@ -160,12 +162,14 @@ class _Connection:
         self.wake = opened("wake", lambda b: b.event().open()).notifier_builder().create()
         self.reply = opened("reply", lambda b: b.event().open()).listener_builder().create()
         try:
-            self.register = (
-                register.client_builder()
-                .initial_max_slice_len(max(1, initial_points) * 2 * 3)
-                .allocation_strategy(iox.AllocationStrategy.PowerOfTwo)
-                .create()
-            )
+            self.register = None
+            if not status_only:
+                self.register = (
+                    register.client_builder()
+                    .initial_max_slice_len(max(1, initial_points) * 2 * 3)
+                    .allocation_strategy(iox.AllocationStrategy.PowerOfTwo)
+                    .create()
+                )
             self.status = status.client_builder().create()
         except iox.ClientCreateError as e:
             raise ClientError(f"creating a client of {names['register']}: {e!r} (too many clients?)") from e
@@ -174,7 +178,8 @@ class _Connection:
 
     def close(self) -> None:
         for port in (self.register, self.status, self.wake, self.reply):
-            port.delete()
+            if port is not None:
+                port.delete()
 
 
 class Client:
@@ -202,6 +207,7 @@ class Client:
         timeout: float = 60.0,
         initial_points: int = 65_536,
         spin: float = 0.002,
+        status_only: bool = False,
     ):
         self.prefix = prefix or os.environ.get(SERVICE_PREFIX_ENV) or "cofinet"
         self.timeout = float(timeout)
@@ -211,7 +217,8 @@ class Client:
         self.service = self._names["register"]
         self._iox_prefix = iox_prefix or os.environ.get(IOX2_PREFIX_ENV)
         self._initial_points = initial_points
-        self._conn: _Connection | None = _Connection(self._names, self._iox_prefix, initial_points)
+        self._status_only = status_only
+        self._conn: _Connection | None = self._open()
         # Request ids: unique per process and client, readable in the service's logs.
         start = (os.getpid() << 32) | (time.time_ns() & 0xFFFF_FFFF)
         self._ids = itertools.count(start)
@@ -228,9 +235,18 @@ class Client:
             self._conn.close()
             self._conn = None
 
+    @classmethod
+    def probe(cls, prefix: str | None = None, iox_prefix: str | None = None, timeout: float = 10.0) -> Client:
+        """A client for :meth:`status` alone: it holds none of the service's ``max_clients`` register slots,
+        so a health check answers however many producers are connected (as ``cofinet-client status``)."""
+        return cls(prefix=prefix, iox_prefix=iox_prefix, timeout=timeout, status_only=True)
+
+    def _open(self) -> _Connection:
+        return _Connection(self._names, self._iox_prefix, self._initial_points, self._status_only)
+
     def _connection(self) -> _Connection:
         if self._conn is None:
-            self._conn = _Connection(self._names, self._iox_prefix, self._initial_points)
+            self._conn = self._open()
         return self._conn
 
     def register(
@@ -260,6 +276,8 @@ class Client:
         Raises :class:`Rejected` when the service refuses the request, :class:`Timeout`,
         :class:`Disconnected`, :class:`InputError` before sending anything.
         """
+        if self._status_only:
+            raise ClientError("this client is a status probe (Client.probe): use Client() to register")
         src = _points("src", src)
         tgt = _points("tgt", tgt)
         if preset not in w.PRESETS:

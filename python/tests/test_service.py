@@ -285,6 +285,33 @@ def start_service(prefix, env, *flags):
     raise RuntimeError(f"the service {flags} did not get ready")
 
 
+class Probe(unittest.TestCase):
+    """A status probe holds no register slot: it answers while every slot is taken, and refuses to register."""
+
+    def setUp(self):
+        if not SERVICE_BIN:
+            if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
+                raise RuntimeError("set COFINET_SERVICE_BIN")
+            self.skipTest("set COFINET_SERVICE_BIN (the built binary) to run the service tests")
+
+    def test_a_probe_answers_when_every_client_slot_is_taken(self):
+        prefix = f"pyprobe{os.getpid()}"
+        env = dict(os.environ, COFINET_IOX2_PREFIX=f"pyprobe{os.getpid()}_")
+        service, client = start_service(prefix, env, "--engine", "echo", "--max-clients", "1")
+        try:
+            with self.assertRaises(cc.ClientError):
+                cc.Client(prefix=prefix, iox_prefix=env["COFINET_IOX2_PREFIX"], timeout=5)
+            probe = cc.Client.probe(prefix=prefix, iox_prefix=env["COFINET_IOX2_PREFIX"])
+            self.assertTrue(probe.status().ready)
+            with self.assertRaises(cc.ClientError):
+                probe.register(np.zeros((3, 3), np.float32), np.zeros((3, 3), np.float32))
+            probe.close()
+            client.close()
+        finally:
+            service.terminate()
+            service.wait(timeout=30)
+
+
 class ServiceRestart(unittest.TestCase):
     """The service SIGKILLed and started again: a clear error within the timeout, then the same client
     works against the new service (the echo engine: the transform is the centroid shift)."""

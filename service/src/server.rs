@@ -231,6 +231,9 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             let clients =
                 register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
             if clients > 0 || !state.in_flight.is_empty() {
+                // Take in what is queued first: the cleanup removes a dead client's requests with its node,
+                // and a request it sent just before it died is still to be served.
+                state.receive_requests();
                 state.mark_gone();
                 remove_dead_nodes(&node);
             }
