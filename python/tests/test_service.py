@@ -265,6 +265,14 @@ class Service(unittest.TestCase):
         self.assertLess(rte, 0.3)
 
 
+def require_service_bin(test):
+    """Skips `test` without COFINET_SERVICE_BIN, or fails it where .ci/run requires the service."""
+    if not SERVICE_BIN:
+        if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
+            raise RuntimeError("set COFINET_SERVICE_BIN")
+        test.skipTest("set COFINET_SERVICE_BIN (the built binary) to run the service tests")
+
+
 def start_service(prefix, env, *flags):
     """A service (`flags` after the prefix) and a client of it, once it is ready."""
     service = subprocess.Popen(
@@ -289,10 +297,7 @@ class Probe(unittest.TestCase):
     """A status probe holds no register slot: it answers while every slot is taken, and refuses to register."""
 
     def setUp(self):
-        if not SERVICE_BIN:
-            if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
-                raise RuntimeError("set COFINET_SERVICE_BIN")
-            self.skipTest("set COFINET_SERVICE_BIN (the built binary) to run the service tests")
+        require_service_bin(self)
 
     def test_a_probe_answers_when_every_client_slot_is_taken(self):
         prefix = f"pyprobe{os.getpid()}"
@@ -317,10 +322,7 @@ class ServiceRestart(unittest.TestCase):
     works against the new service (the echo engine: the transform is the centroid shift)."""
 
     def setUp(self):
-        if not SERVICE_BIN:
-            if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
-                raise RuntimeError("set COFINET_SERVICE_BIN")
-            self.skipTest("set COFINET_SERVICE_BIN (the built binary) to run the service tests")
+        require_service_bin(self)
 
     def test_a_killed_service_gives_a_clear_error_and_a_restarted_one_answers(self):
         prefix = f"pyrestart{os.getpid()}"
