@@ -17,9 +17,3 @@ wire_enum! {
         Clique = 2 => ["clique"],
     }
 }
-
-impl From<Estimator> for u32 {
-    fn from(e: Estimator) -> u32 {
-        e as u32
-    }
-}

@@ -20,9 +20,3 @@ wire_enum! {
         Both = 3 => ["both"],
     }
 }
-
-impl From<MatchSource> for u32 {
-    fn from(m: MatchSource) -> u32 {
-        m as u32
-    }
-}

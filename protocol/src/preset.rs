@@ -22,9 +22,3 @@ wire_enum! {
         IndoorLight = 3 => ["indoor_light", "light"],
     }
 }
-
-impl From<Preset> for u32 {
-    fn from(p: Preset) -> u32 {
-        p as u32
-    }
-}
