@@ -1,7 +1,7 @@
 //! The event loop: one thread owns every iceoryx2 port and sleeps on a WaitSet until a client or the
 //! pipeline wakes it, or the housekeeping interval passes.
 
-use crate::cleanup::remove_dead_nodes;
+use crate::cleanup::{DeadNodes, remove_dead_nodes};
 use crate::clouds::{Clouds, SharedClouds};
 use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
@@ -231,11 +231,13 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             let clients =
                 register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
             if clients > 0 || !state.in_flight.is_empty() {
-                // Take in what is queued first: the cleanup removes a dead client's requests with its node,
-                // and a request it sent just before it died is still to be served.
+                // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead
+                // client's requests with its node, and a request it sent just before it died is still to
+                // be served.
+                let dead = DeadNodes::find(&node);
                 state.receive_requests();
                 state.mark_gone();
-                remove_dead_nodes(&node);
+                dead.remove();
             }
             if let Some(idle) = config.idle_timeout()
                 && state.in_flight.is_empty()
