@@ -2,12 +2,17 @@
 //! The KPConv encoder (ARCHITECTURE.md section 3.4): a simple block, then resnet bottleneck blocks with a
 //! strided block between levels, and the 1x1 bottleneck down to the coarse width.
 
+use crate::host::dense::{self, Rows};
 use crate::inputs::PyramidTensors;
 use crate::kpconv::KPConv;
-use crate::layers::{Conv1x1, Unary, UnaryConfig, instance_norm_rows, leaky, max_pool};
+use crate::layers::{
+    Conv1x1, LEAKY_SLOPE, NORM_EPS, Unary, UnaryConfig, host_fast_path, instance_norm_rows, leaky, max_pool,
+    max_pool_host,
+};
 use burn::module::Param;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
+use std::borrow::Cow;
 
 /// What a block does with its level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,6 +110,37 @@ impl EncoderBlock {
         };
         leaky(y + shortcut)
     }
+
+    /// The host version of [`EncoderBlock::forward`] (the CPU without autodiff): the same steps on host
+    /// rows, each layer writing one buffer.
+    fn forward_host(&self, x: &Rows, p: &PyramidTensors) -> Rows {
+        let (l, slope) = (self.level, LEAKY_SLOPE as f32);
+        if self.kind == 0 {
+            let mut y = self.KPConv.forward_host(&p.conv(l), x);
+            dense::norm_rows(&mut y, NORM_EPS, Some(slope));
+            return y;
+        }
+        let strided = self.kind == 2;
+        // Step 1: queries and neighbourhoods (next level and pools when strided).
+        let hood = if strided { p.pool(l) } else { p.conv(l) };
+        // Step 2: reduce, convolve, expand.
+        let reduced = self.unary1.as_ref().map(|u| u.forward_host(x));
+        let mut y = self.KPConv.forward_host(&hood, reduced.as_ref().unwrap_or(x));
+        dense::norm_rows(&mut y, NORM_EPS, Some(slope));
+        if let Some(u) = &self.unary2 {
+            y = u.forward_host(&y);
+        }
+        // Step 3: shortcut and residual.
+        let shortcut = if strided {
+            Cow::Owned(max_pool_host(x, hood.neighbors))
+        } else if let Some(u) = &self.unary_shortcut {
+            Cow::Owned(u.forward_host(x))
+        } else {
+            Cow::Borrowed(x)
+        };
+        dense::residual_leaky(&mut y, &shortcut, slope);
+        y
+    }
 }
 
 /// The encoder of the 3DMatch architecture plus the bottleneck.
@@ -130,9 +166,13 @@ pub struct EncoderOutput {
 }
 
 impl Encoder {
-    /// Runs all blocks on the stacked pyramid with the all-ones input feature.
+    /// Runs all blocks on the stacked pyramid with the all-ones input feature. On the CPU without autodiff
+    /// the blocks run on host rows, and only their outputs become tensors.
     pub fn forward(&self, p: &PyramidTensors) -> EncoderOutput {
         let n0 = p.points[0].dims()[0];
+        if host_fast_path(&p.points[0].device()) {
+            return self.forward_host(p, n0);
+        }
         let mut x = Tensor::ones([n0, 1], &p.points[0].device()); // (N_0, 1)
         let mut skips = Vec::new();
         let mut blocks = Vec::new();
@@ -145,6 +185,24 @@ impl Encoder {
             }
         }
         let nodes = self.bottle.forward(x);
+        EncoderOutput { skips, blocks, nodes }
+    }
+
+    fn forward_host(&self, p: &PyramidTensors, n0: usize) -> EncoderOutput {
+        let device = p.points[0].device();
+        let ones = Rows { data: vec![1.0; n0], width: 1 }; // (N_0, 1)
+        let mut outputs: Vec<Rows> = Vec::with_capacity(self.encoder_blocks.len());
+        for block in &self.encoder_blocks {
+            let y = block.forward_host(outputs.last().unwrap_or(&ones), p);
+            outputs.push(y);
+        }
+        let blocks: Vec<Tensor<2>> = outputs.into_iter().map(|rows| rows.into_tensor(&device)).collect();
+        let skips = (0..blocks.len())
+            .filter(|&i| self.encoder_blocks.get(i + 1).is_some_and(|b| b.kind == 2))
+            .map(|i| blocks[i].clone())
+            .collect();
+        let last = blocks.last().cloned().unwrap_or_else(|| Tensor::ones([n0, 1], &device));
+        let nodes = self.bottle.forward(last);
         EncoderOutput { skips, blocks, nodes }
     }
 }

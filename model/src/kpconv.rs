@@ -1,5 +1,6 @@
 //! The rigid KPConv operator (linear influence, sum aggregation) with Predator's positive-feature normaliser.
 
+use crate::host::dense::Rows;
 use crate::host::kpconv::conv_host;
 use crate::layers::{device_rows, gather_rows, host_fast_path, uniform_param};
 use crate::readback::to_host;
@@ -44,14 +45,19 @@ impl KPConv {
     pub fn forward(&self, hood: &Neighborhood<'_>, x: Tensor<2>) -> Tensor<2> {
         let [k, c_in, c_out] = self.weights.dims();
         let device = x.device();
-        let weights = self.weights.val().reshape([k * c_in, c_out]); // (K * C_in, C_out)
         if host_fast_path(&device) {
-            let host_x = to_host(x);
-            let kp = self.kernel_points_host();
-            return conv_host(hood.queries, hood.supports, hood.neighbors, &kp, self.sigma, &host_x, c_in, weights);
+            return self.forward_host(hood, &Rows::from_tensor(x)).into_tensor(&device);
         }
+        let weights = self.weights.val().reshape([k * c_in, c_out]); // (K * C_in, C_out)
         let [_, h] = hood.index.dims();
         self.forward_device(hood, x, weights, device_rows((h * (3 * k).max(c_in)).max(k * c_in)))
+    }
+
+    /// The host version (see [`conv_host`]): x (N, C_in) on the supports -> (M, C_out) on the queries.
+    pub(crate) fn forward_host(&self, hood: &Neighborhood<'_>, x: &Rows) -> Rows {
+        let [_, _, c_out] = self.weights.dims();
+        let weights = to_host(self.weights.val()); // (K * C_in, C_out)
+        conv_host(hood, &self.kernel_points_host(), self.sigma, x, &weights, c_out)
     }
 
     /// The device path in chunks of `rows` queries: influences, gathered features (r, H, C_in), their
@@ -116,7 +122,7 @@ pub struct Neighborhood<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::host::kpconv::{Query, aggregate, aggregate_avx2, wide_lanes};
+    use crate::host::kpconv::{KernelPoints, Query, aggregate, aggregate_avx2, wide_lanes};
     use rand::SeedableRng;
 
     /// The fused host path and the chunked device path give the same convolution.
@@ -140,11 +146,6 @@ mod tests {
             &device,
         );
         let weights = conv.weights.val().reshape([15 * c, 3]);
-        let host: Vec<f32> = conv_host(&pts, &pts, &nb, &conv.kernel_points_host(), conv.sigma, &x, c, weights.clone())
-            .into_data()
-            .try_into_vec_as::<f32>()
-            .expect("f32");
-        // Device path (influences on the device too) with 7-row chunks: several chunks, one partial.
         let hood = Neighborhood {
             queries: &pts,
             supports: &pts,
@@ -153,6 +154,8 @@ mod tests {
             support_points: crate::inputs::points_tensor(&pts, &device),
             index: idx,
         };
+        let host = conv.forward_host(&hood, &Rows { data: x.clone(), width: c }).data;
+        // Device path (influences on the device too) with 7-row chunks: several chunks, one partial.
         let dev: Vec<f32> =
             conv.forward_device(&hood, xt, weights, 7).into_data().try_into_vec_as::<f32>().expect("f32");
         assert!(nb.data.contains(&nb.shadow), "the case has shadow slots");
@@ -181,6 +184,7 @@ mod tests {
                 [((i * 7 % 11) as f32 - 5.0) * 0.008, ((i * 3 % 7) as f32 - 3.0) * 0.01, ((i % 4) as f32 - 1.5) * 0.01]
             })
             .collect();
+        let kp = KernelPoints::new(&kp);
         let x: Vec<f32> = (0..n * c).map(|i| ((i * 13 % 17) as f32 - 8.0) * 0.1).collect();
         let positive: Vec<bool> = x.chunks_exact(c).map(|r| r.iter().sum::<f32>() > 0.0).collect();
         let mut nonzero = 0;

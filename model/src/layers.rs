@@ -1,6 +1,7 @@
 //! Small building blocks in the reference's tensor layouts: bias-free dense layers (`nn.Linear`), 1x1
 //! convolutions (`nn.Conv1d(k=1)`), InstanceNorm without affine parameters, LeakyReLU.
 
+use crate::host::dense::{self, Rows};
 use burn::module::Param;
 use burn::prelude::*;
 use rand::RngExt;
@@ -173,13 +174,30 @@ impl UnaryConfig {
 }
 
 impl Unary {
-    /// (N, C_in) -> (N, C_out)
+    /// (N, C_in) -> (N, C_out). On the CPU without autodiff, [`Unary::forward_host`].
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let device = x.device();
+        if host_fast_path(&device) {
+            return self.forward_host(&Rows::from_tensor(x)).into_tensor(&device);
+        }
         let mut x = self.mlp.forward(x);
         if self.norm {
             x = instance_norm_rows(x);
         }
         if self.relu { leaky(x) } else { x }
+    }
+
+    /// The host version: one matmul, then the norm and the activation in one pass. (N, C_in) -> (N, C_out).
+    pub(crate) fn forward_host(&self, x: &Rows) -> Rows {
+        let [c_out, _] = self.mlp.weight.dims();
+        let mut y = dense::linear(x, &crate::readback::to_host(self.mlp.weight.val()), c_out);
+        let slope = self.relu.then_some(LEAKY_SLOPE as f32);
+        match (self.norm, slope) {
+            (true, _) => dense::norm_rows(&mut y, NORM_EPS, slope),
+            (false, Some(a)) => dense::leaky_in_place(&mut y.data, a),
+            (false, None) => {}
+        }
+        y
     }
 }
 
@@ -236,7 +254,6 @@ pub fn host_fast_path(device: &Device) -> bool {
 /// On the device, in row chunks whose gathered (r, H, C) buffer stays within
 /// [`MAX_BUFFER_BYTES`].
 pub fn max_pool(x: Tensor<2>, neighbors: &cofinet::geometry::Neighbors, index: Tensor<2, Int>) -> Tensor<2> {
-    use rayon::prelude::*;
     let device = x.device();
     let [_, c] = x.dims();
     if !host_fast_path(&device) {
@@ -251,19 +268,25 @@ pub fn max_pool(x: Tensor<2>, neighbors: &cofinet::geometry::Neighbors, index: T
             .collect();
         return Tensor::cat(chunks, 0); // (M, C)
     }
-    let host = crate::readback::to_host(x);
+    max_pool_host(&Rows::from_tensor(x), neighbors).into_tensor(&device)
+}
+
+/// The host version of [`max_pool`]: x (N, C), neighbours (M, H) -> (M, C).
+pub(crate) fn max_pool_host(x: &Rows, neighbors: &cofinet::geometry::Neighbors) -> Rows {
+    use rayon::prelude::*;
+    let c = x.width;
     let mut out = vec![f32::NEG_INFINITY; neighbors.rows * c];
-    out.par_chunks_mut(c).enumerate().for_each(|(m, acc)| {
+    out.par_chunks_mut(c.max(1)).enumerate().for_each(|(m, acc)| {
         for &j in neighbors.row(m) {
             if j == neighbors.shadow {
                 acc.iter_mut().for_each(|a| *a = a.max(0.0));
                 continue;
             }
-            let row = &host[j as usize * c..(j as usize + 1) * c];
+            let row = &x.data[j as usize * c..(j as usize + 1) * c];
             for (a, &v) in acc.iter_mut().zip(row) {
                 *a = a.max(v);
             }
         }
     });
-    Tensor::from_data(TensorData::new(out, [neighbors.rows, c]), &device)
+    Rows { data: out, width: c }
 }
