@@ -15,7 +15,7 @@ pub(crate) struct Rows {
 }
 
 impl Rows {
-    /// The rows of a (N, C) tensor (no copy where the tensor holds the only reference).
+    /// The rows of a (N, C) tensor, read back to the host.
     pub fn from_tensor(t: Tensor<2>) -> Self {
         let [_, width] = t.dims();
         Self { data: crate::readback::to_host(t), width }
