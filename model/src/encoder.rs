@@ -179,13 +179,18 @@ impl Encoder {
         for (i, block) in self.encoder_blocks.iter().enumerate() {
             x = block.forward(x, p);
             blocks.push(x.clone());
-            // The block before a strided one closes its level: its output is that level's skip feature.
-            if self.encoder_blocks.get(i + 1).is_some_and(|b| b.kind == 2) {
+            if self.closes_level(i) {
                 skips.push(x.clone());
             }
         }
         let nodes = self.bottle.forward(x);
         EncoderOutput { skips, blocks, nodes }
+    }
+
+    /// Whether block `i` closes its level (the next block is strided): its output is that level's skip
+    /// feature.
+    fn closes_level(&self, i: usize) -> bool {
+        self.encoder_blocks.get(i + 1).is_some_and(|b| b.kind == 2)
     }
 
     fn forward_host(&self, p: &PyramidTensors, n0: usize) -> EncoderOutput {
@@ -197,10 +202,7 @@ impl Encoder {
             outputs.push(y);
         }
         let blocks: Vec<Tensor<2>> = outputs.into_iter().map(|rows| rows.into_tensor(&device)).collect();
-        let skips = (0..blocks.len())
-            .filter(|&i| self.encoder_blocks.get(i + 1).is_some_and(|b| b.kind == 2))
-            .map(|i| blocks[i].clone())
-            .collect();
+        let skips = (0..blocks.len()).filter(|&i| self.closes_level(i)).map(|i| blocks[i].clone()).collect();
         let last = blocks.last().cloned().unwrap_or_else(|| Tensor::ones([n0, 1], &device));
         let nodes = self.bottle.forward(last);
         EncoderOutput { skips, blocks, nodes }
