@@ -8,8 +8,9 @@ use crate::error::{BenchError, client, io};
 use crate::report::Report;
 use crate::table::Table;
 use cofinet::eval::{PairKind, rre_deg, rte};
+use cofinet::geometry::se3::from_matrix;
 use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
-use nalgebra::Matrix4;
+use nalgebra::{Isometry3, Matrix4};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -64,7 +65,7 @@ struct Entry {
     kind: PairKind,
     src: PathBuf,
     tgt: PathBuf,
-    gt: Matrix4<f64>,
+    gt: Isometry3<f64>,
 }
 
 /// One method's result on one pair.
@@ -116,7 +117,7 @@ fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
             kind: PairKind::from_name(e.get("kind").and_then(Value::as_str).unwrap_or("indoor-rgbd")),
             src: dir.join(s("src")?),
             tgt: dir.join(s("tgt")?),
-            gt: Matrix4::from_fn(|r, c| rows[r][c]),
+            gt: from_matrix(&Matrix4::from_fn(|r, c| rows[r][c])),
         });
     }
     Ok(out)
@@ -173,7 +174,7 @@ impl Peers {
     }
 
     /// Registers one pair; the transform, the peer's own seconds and the job's wall seconds.
-    fn register(&mut self, e: &Entry, peer: Peer) -> Result<(Matrix4<f64>, f64, f64), BenchError> {
+    fn register(&mut self, e: &Entry, peer: Peer) -> Result<(Isometry3<f64>, f64, f64), BenchError> {
         let job = match peer {
             Peer::Open3d { iterations, confidence } => json!({"method": "open3d", "src": e.src, "tgt": e.tgt,
                 "voxel": open3d_voxel(e.kind), "iterations": iterations, "confidence": confidence}),
@@ -192,7 +193,7 @@ impl Peers {
             .map_err(|e2| BenchError::Child(format!("peer on {}: {e2}: {line:?}", e.name)))?;
         let rows: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone())
             .map_err(|_| BenchError::Child(format!("peer on {}: no transform", e.name)))?;
-        Ok((Matrix4::from_fn(|r, c| rows[r][c]), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
+        Ok((from_matrix(&Matrix4::from_fn(|r, c| rows[r][c])), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
     }
 }
 
@@ -211,7 +212,7 @@ enum Method {
     Python(Peer),
 }
 
-fn outcome(e: &Entry, src: &[[f32; 3]], est: &Matrix4<f64>, compute_s: f64, wall_s: f64) -> Outcome {
+fn outcome(e: &Entry, src: &[[f32; 3]], est: &Isometry3<f64>, compute_s: f64, wall_s: f64) -> Outcome {
     let registered = e.kind.registered(src, est, &e.gt);
     Outcome { rre: rre_deg(est, &e.gt), rte: rte(est, &e.gt), registered, confident: None, compute_s, wall_s }
 }
@@ -273,7 +274,7 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
                     let t = Instant::now();
                     let r = c.register(&src, &tgt, opts).map_err(client(format!("{name} on {}", e.name)))?;
                     let wall = t.elapsed().as_secs_f64();
-                    let est = Matrix4::from_fn(|a, b| r.transform[a][b]);
+                    let est = from_matrix(&Matrix4::from_fn(|a, b| r.transform[a][b]));
                     Outcome { confident: Some(r.confident), ..outcome(e, &src, &est, r.service_us as f64 / 1e6, wall) }
                 }
                 Method::Python(peer) => {

@@ -6,7 +6,8 @@
 //! text file with `SRC TGT` a line.
 
 use crate::pool::Job;
-use nalgebra::Matrix4;
+use cofinet::geometry::se3;
+use nalgebra::{Isometry3, Matrix4};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -20,7 +21,7 @@ pub struct BatchPair {
     /// Fragment ids: `[tgt, src]`, the `i j` of an est.log record.
     pub ids: [usize; 2],
     /// Ground truth `tgt = T src`, when known.
-    pub gt: Option<Matrix4<f64>>,
+    pub gt: Option<Isometry3<f64>>,
 }
 
 /// The pairs of `input` and the number of distinct fragments.
@@ -73,7 +74,7 @@ fn from_pairs_json(dir: &Path) -> Result<Vec<BatchPair>, String> {
             let gt = e["T_src_to_tgt"].as_array().and_then(|rows| {
                 let m: Vec<f64> =
                     rows.iter().flat_map(|r| r.as_array().into_iter().flatten()).filter_map(|x| x.as_f64()).collect();
-                (m.len() == 16).then(|| Matrix4::from_fn(|i, j| m[i * 4 + j]))
+                (m.len() == 16).then(|| se3::from_matrix(&Matrix4::from_fn(|i, j| m[i * 4 + j])))
             });
             Ok(BatchPair { name, job: Job { src, tgt }, ids: [0; 2], gt })
         })
@@ -90,7 +91,7 @@ fn from_gt_log(dir: &Path) -> Result<Vec<BatchPair>, String> {
                 name: format!("{} -> {}", e.src(), e.tgt()),
                 job: Job { src: file(e.src()), tgt: file(e.tgt()) },
                 ids: [e.tgt(), e.src()],
-                gt: Some(e.transform),
+                gt: Some(se3::from_matrix(&e.transform)),
             }
         })
         .collect())

@@ -260,12 +260,12 @@ impl BatchArgs {
             let mut line = json!({ "name": pair.name, "src": pair.job.src.display().to_string(), "tgt": pair.job.tgt.display().to_string(), "latency_ms": d.latency_ms });
             match &d.result {
                 Ok(r) => {
-                    let t = nalgebra::Matrix4::from_fn(|i, j| r.transform[i][j]);
+                    let t = crate::pool::rigid_transform(r);
                     log.push(cofinet_io::GtLogEntry {
                         first: pair.ids[0],
                         second: pair.ids[1],
                         n_fragments: fragments,
-                        transform: t,
+                        transform: t.to_homogeneous(),
                     });
                     confident += usize::from(r.confident);
                     line["result"] = registration_json(r);
@@ -322,7 +322,8 @@ impl OdometryArgs {
         let gt = gt
             .as_ref()
             .map(|p| cofinet_io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
-            .transpose()?;
+            .transpose()?
+            .map(|poses| poses.iter().map(cofinet::geometry::se3::from_matrix).collect::<Vec<_>>());
         let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
         let bar = progress(scans.len() - 1, *quiet);
         let mut failed = 0;
@@ -445,7 +446,7 @@ impl RegisterArgs {
             crate::picture::render_alignment(out, &r.apply(&src_pts), &tgt_pts).map_err(Failure)?;
         }
         let errors = gt.map(|gt| {
-            let est = nalgebra::Matrix4::from_fn(|row, col| r.transform[row][col]);
+            let est = crate::pool::rigid_transform(&r);
             (cofinet::eval::rre_deg(&est, &gt), cofinet::eval::rte(&est, &gt))
         });
         if *json {

@@ -4,10 +4,10 @@
 //! A step whose registration is not confident (or fails) does not poison the trajectory silently: it keeps
 //! the previous accepted motion (a constant-velocity guess) and is marked in `OUT.steps.csv`.
 
-use crate::pool::{Done, Job, p50_p99, register_all};
+use crate::pool::{Done, Job, p50_p99, register_all, rigid_transform};
 use crate::{ClientOptions, RegisterOptions};
 use cofinet::eval::trajectory::{RelativeError, ate_rmse, chain, rpe};
-use nalgebra::Matrix4;
+use nalgebra::{Isometry3, Matrix4};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -28,7 +28,7 @@ pub struct Odometry {
     /// One step per scan after the first, in order: step k registered scan k + 1 onto scan k.
     pub steps: Vec<Done>,
     /// Pose of every scan in the frame of scan 0.
-    pub poses: Vec<Matrix4<f64>>,
+    pub poses: Vec<Isometry3<f64>>,
     /// Wall time of all steps, seconds.
     pub wall_s: f64,
 }
@@ -97,12 +97,12 @@ pub fn run(
     let jobs: Vec<Job> = scans.windows(2).map(|w| Job { src: w[1].clone(), tgt: w[0].clone() }).collect();
     let steps = register_all(&jobs, options, register, in_flight, on_step)?;
     // Chain: a step that is not confident repeats the last confident motion.
-    let mut last = Matrix4::identity();
-    let motions: Vec<Matrix4<f64>> = steps
+    let mut last = Isometry3::identity();
+    let motions: Vec<Isometry3<f64>> = steps
         .iter()
         .map(|step| {
             if let (true, Ok(r)) = (step.confident(), &step.result) {
-                last = Matrix4::from_fn(|i, j| r.transform[i][j]);
+                last = rigid_transform(r);
             }
             last
         })
@@ -114,10 +114,10 @@ impl Odometry {
     /// Writes the poses in `format` to `out`, and `OUT.steps.csv` with one line per step.
     pub fn write(&self, out: &Path, format: PoseFormat) -> Result<PathBuf, String> {
         let text = match format {
-            PoseFormat::Kitti => cofinet_io::encode_kitti_poses(&self.poses),
+            PoseFormat::Kitti => cofinet_io::encode_kitti_poses(&self.matrices()),
             PoseFormat::Tum => {
                 let stamps: Vec<f64> = (0..self.poses.len()).map(|i| i as f64).collect();
-                cofinet_io::encode_tum_poses(&self.poses, &stamps)
+                cofinet_io::encode_tum_poses(&self.matrices(), &stamps)
             }
         };
         std::fs::write(out, text).map_err(|e| format!("writing {}: {e}", out.display()))?;
@@ -141,6 +141,11 @@ impl Odometry {
         Ok(csv)
     }
 
+    /// The poses as homogeneous matrices (what the pose files store).
+    fn matrices(&self) -> Vec<Matrix4<f64>> {
+        self.poses.iter().map(Isometry3::to_homogeneous).collect()
+    }
+
     /// Steps that kept the previous motion.
     pub fn failures(&self) -> usize {
         self.steps.iter().filter(|s| !s.confident()).count()
@@ -152,13 +157,13 @@ impl Odometry {
     }
 
     /// ATE (metres) and RPE against true poses (a KITTI pose file with one line per scan).
-    pub fn errors(&self, gt: &[Matrix4<f64>]) -> Result<(f64, RelativeError), String> {
+    pub fn errors(&self, gt: &[Isometry3<f64>]) -> Result<(f64, RelativeError), String> {
         if gt.len() != self.poses.len() {
             return Err(format!("{} true poses for {} scans", gt.len(), self.poses.len()));
         }
         // Express the truth in the frame of scan 0, as the estimate is.
-        let first = gt[0].try_inverse().ok_or("the first true pose is not invertible")?;
-        let gt: Vec<Matrix4<f64>> = gt.iter().map(|p| first * p).collect();
+        let first = gt[0].inverse();
+        let gt: Vec<Isometry3<f64>> = gt.iter().map(|p| first * p).collect();
         let ate = ate_rmse(&self.poses, &gt).ok_or("ATE needs at least 3 scans")?;
         let rpe = rpe(&self.poses, &gt).ok_or("RPE needs at least 2 scans")?;
         Ok((ate, rpe))

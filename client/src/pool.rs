@@ -2,10 +2,17 @@
 //! answer reported as it comes. The service queues what arrives while it is busy.
 
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
+use cofinet::geometry::se3;
+use nalgebra::{Isometry3, Matrix4};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
+
+/// The transform of an answer as a rigid one (the wire carries its homogeneous matrix).
+pub fn rigid_transform(r: &Registration) -> Isometry3<f64> {
+    se3::from_matrix(&Matrix4::from_fn(|i, j| r.transform[i][j]))
+}
 
 /// One pair of files to register: `src` onto `tgt`.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -2,13 +2,13 @@
 //!
 //! The pure-Rust core of cofinet-rs: everything around the CoFiNet network that needs no tensor library.
 //!
-//! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, SE(3) helpers.
+//! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, rigid transforms on points.
 //! - [`features`]: normals and FPFH descriptors, mutual matches in feature space.
 //! - [`registration`]: Kabsch/SVD, RANSAC and consistency-graph cliques on correspondences, ICP.
 //! - [`eval`]: Inlier Ratio, Feature Matching Recall, Registration Recall, RRE, RTE.
 //! - [`synth`]: procedural indoor scenes and a simulated depth camera with exact ground truth.
 //!
-//! Conventions: metres; points are `[f32; 3]`; transforms are `nalgebra::Matrix4<f64>` mapping source into
+//! Conventions: metres; points are `[f32; 3]`; transforms are `nalgebra::Isometry3<f64>` mapping source into
 //! target (`tgt = T * src`).
 
 pub mod eval;

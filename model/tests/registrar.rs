@@ -80,17 +80,15 @@ fn object_scans_are_scaled_up_and_the_pose_scaled_back() {
     let r = small_registrar();
     let a = r.register(&shrink(0.04, &pair.src), &shrink(0.04, &pair.tgt)).expect("object scan at 4 %");
     let b = r.register(&shrink(0.08, &pair.src), &shrink(0.08, &pair.tgt)).expect("object scan at 8 %");
+    assert_eq!(a.transform.rotation, b.transform.rotation);
     for i in 0..3 {
-        for j in 0..3 {
-            assert_eq!(a.transform[(i, j)], b.transform[(i, j)], "rotation ({i}, {j})");
-        }
-        let (ta, tb) = (a.transform[(i, 3)], b.transform[(i, 3)]);
+        let (ta, tb) = (a.transform.translation.vector[i], b.transform.translation.vector[i]);
         assert!((tb - 2.0 * ta).abs() <= 1e-9 * (1.0 + tb.abs()), "translation {i}: {tb} vs 2 x {ta}");
     }
     assert!((b.inlier_rmse - 2.0 * a.inlier_rmse).abs() <= 1e-9 + 1e-6 * b.inlier_rmse);
     // Room-sized clouds are not rescaled: the translation of the full-size pair is in metres of the input.
     let full = r.register(&pair.src, &pair.tgt).expect("room");
-    assert!(full.transform.iter().all(|v| v.is_finite()));
+    assert!(full.transform.to_homogeneous().iter().all(|v| v.is_finite()));
     // Without the object rule the same scans are refused.
     let device = Device::flex();
     let mut settings = r.settings().clone();
@@ -119,7 +117,7 @@ fn lidar_scans_are_scaled_to_the_outdoor_voxel() {
     let (lo_in, hi_in) = cofinet::geometry::bounds(&src);
     let (d, d_in) = ((hi[0] - lo[0]) as f64, (hi_in[0] - lo_in[0]) as f64);
     assert!((d / d_in - want as f64).abs() < 0.05 * want as f64, "extent {d} vs {d_in} x {want}");
-    assert!(r.register(&src, &tgt).expect("registered").transform.iter().all(|v| v.is_finite()));
+    assert!(r.register(&src, &tgt).expect("registered").transform.to_homogeneous().iter().all(|v| v.is_finite()));
     // An outdoor request (lidar_always) scales whatever the extent; a plain room-sized pair is not scaled.
     assert_eq!(s.prepare(&pair.src, &pair.tgt).expect("room").scale, 1.0);
     let mut always = s.clone();
@@ -141,17 +139,12 @@ fn icp_refines_the_estimated_pose_with_the_shipped_preset() {
     assert!(refined.icp.is_some(), "indoor_light refines by default");
     let plain = RegistrarSettings { icp: None, ..refined.clone() };
     let pair = make_pair(2, &PairSettings::default()).expect("synthetic pair");
-    let error = |t: &nalgebra::Matrix4<f64>| {
-        let d = t * pair.gt.try_inverse().expect("rigid");
-        let angle = ((d.fixed_view::<3, 3>(0, 0).trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
-        (angle, d.fixed_view::<3, 1>(0, 3).norm())
-    };
     let a = Registrar::new(plain, &weights, &device).expect("weights").register(&pair.src, &pair.tgt).expect("ransac");
     let b = Registrar::new(refined, &weights, &device)
         .expect("weights")
         .register(&pair.src, &pair.tgt)
         .expect("ransac + icp");
-    let ((ra, ta), (rb, tb)) = (error(&a.transform), error(&b.transform));
+    let ((ra, ta), (rb, tb)) = (pose_error(&a.transform, &pair.gt), pose_error(&b.transform, &pair.gt));
     eprintln!("RANSAC {ra:.2} deg {ta:.3} m; + ICP {rb:.2} deg {tb:.3} m; {:?}", b.refinement);
     assert!(a.refinement.is_none());
     let r = b.refinement.expect("refined");
@@ -196,10 +189,10 @@ fn the_information_matrix_counts_the_overlap() {
 }
 
 /// Rotation error (degrees) and translation error (metres) of `t` against `gt`.
-fn pose_error(t: &nalgebra::Matrix4<f64>, gt: &nalgebra::Matrix4<f64>) -> (f64, f64) {
-    let d = t * gt.try_inverse().expect("rigid");
-    let angle = ((d.fixed_view::<3, 3>(0, 0).trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
-    (angle, d.fixed_view::<3, 1>(0, 3).norm())
+fn pose_error(t: &nalgebra::Isometry3<f64>, gt: &nalgebra::Isometry3<f64>) -> (f64, f64) {
+    use cofinet::geometry::se3::{rotation_angle_deg_of, rotation_matrix};
+    let d = t * gt.inverse();
+    (rotation_angle_deg_of(&rotation_matrix(&d)), d.translation.vector.norm())
 }
 
 /// A guess close to the truth wins over the pose of an untrained matcher and is refined onto the truth;
@@ -207,11 +200,11 @@ fn pose_error(t: &nalgebra::Matrix4<f64>, gt: &nalgebra::Matrix4<f64>) -> (f64, 
 #[test]
 fn an_initial_guess_competes_with_the_matcher_on_overlap() {
     use cofinet_model::registrar::PoseSource;
-    use nalgebra::{Matrix4, Rotation3, Vector3};
+    use nalgebra::{Isometry3, UnitQuaternion, Vector3};
     let pair = make_pair(4, &PairSettings::default()).expect("synthetic pair");
     let nudge = |deg: f64, metres: f64| {
-        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), deg.to_radians()).to_homogeneous();
-        Matrix4::new_translation(&Vector3::new(metres, -metres, 0.0)) * r * pair.gt
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians());
+        Isometry3::from_parts(Vector3::new(metres, -metres, 0.0).into(), r) * pair.gt
     };
     // Untrained weights: the matcher's pose is noise, the guess (2 deg, 2.8 cm off) is refined by ICP.
     let untrained = small_registrar();

@@ -34,6 +34,7 @@ fn four_client_processes_match_the_in_process_registrar() {
     for (mut proc, seed) in clients.into_iter().zip(seeds) {
         let p = pair(seed);
         let want = registrar.register(&p.src, &p.tgt).expect("in-process registration");
+        let want_m = want.transform.to_homogeneous();
         assert!(proc.wait_exit(Duration::from_secs(90)).is_some(), "client {seed} hangs");
         let out = proc.output();
         let v: serde_json::Value = serde_json::from_str(&out.0).unwrap_or_else(|e| panic!("seed {seed}: {e}: {out:?}"));
@@ -43,7 +44,7 @@ fn four_client_processes_match_the_in_process_registrar() {
         // correspondences, the RANSAC inliers) is the same.
         let worst = (0..4)
             .flat_map(|i| (0..4).map(move |j| (i, j)))
-            .map(|(i, j)| (got[i][j] - want.transform[(i, j)]).abs())
+            .map(|(i, j)| (got[i][j] - want_m[(i, j)]).abs())
             .fold(0.0, f64::max);
         assert!(worst < 1e-9, "seed {seed}: service and library disagree by {worst}: {got:?} vs {}", want.transform);
         assert_eq!(v["service"]["engine"], "model");
@@ -98,7 +99,7 @@ fn the_same_request_ids_from_several_processes_get_their_own_poses() {
     let registrar = Registrar::new(settings, &weights, &Device::flex()).expect("weights load");
     for (mut proc, seed) in procs.into_iter().zip(seeds) {
         let p = pair(seed);
-        let want = registrar.register(&p.src, &p.tgt).expect("in-process registration").transform;
+        let want = registrar.register(&p.src, &p.tgt).expect("in-process registration").transform.to_homogeneous();
         assert!(proc.wait_exit(Duration::from_secs(300)).is_some(), "client {seed} hangs");
         let (stdout, stderr) = proc.output();
         let lines: Vec<serde_json::Value> =

@@ -19,7 +19,8 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
             .expect("write frame");
     }
     let gt = env.dir.join("poses_gt.txt");
-    cofinet_io::write_kitti_poses(&gt, &seq.poses).expect("write gt");
+    let poses: Vec<_> = seq.poses.iter().map(|p| p.to_homogeneous()).collect();
+    cofinet_io::write_kitti_poses(&gt, &poses).expect("write gt");
     let _service = env.start_service(&["--engine", "model"]);
     let out = env.dir.join("poses.txt");
     let mut p = Proc::new(

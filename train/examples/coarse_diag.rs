@@ -14,7 +14,7 @@ fn ratio(
     tgt: &[[f32; 3]],
     a: &[usize],
     b: &[usize],
-    gt: &nalgebra::Matrix4<f64>,
+    gt: &nalgebra::Isometry3<f64>,
     threshold: f32,
 ) -> f64 {
     let (s, t): (Vec<[f32; 3]>, Vec<[f32; 3]>) = a.iter().zip(b).map(|(&i, &j)| (src[i], tgt[j])).unzip();

@@ -4,7 +4,7 @@ use crate::config::{NoiseKind, TrainConfig};
 use crate::data::TrainPair;
 use cofinet::geometry::grid_subsample;
 use cofinet::geometry::se3::{apply_all, from_rotation_translation, random_rotation};
-use nalgebra::{Matrix4, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -42,13 +42,13 @@ pub fn prepare_pair(pair: &TrainPair, cfg: &TrainConfig, rng: &mut ChaCha8Rng) -
     // Step 1: voxelise and cap.
     let mut src = cap(grid_subsample(&pair.src, cfg.voxel), cfg.max_points, rng);
     let mut tgt = cap(grid_subsample(&pair.tgt, cfg.voxel), cfg.max_points, rng);
-    let mut gt: Matrix4<f64> = pair.gt;
+    let mut gt: Isometry3<f64> = pair.gt;
     // Step 2: random rotation of one cloud.
     if cfg.rotate {
         let rot = from_rotation_translation(&random_rotation(rng), &Vector3::zeros());
         if rng.random::<f64>() > 0.5 {
             src = apply_all(&rot, &src);
-            gt *= rot.transpose(); // R^-1 = R^T for a pure rotation
+            gt *= rot.inverse();
         } else {
             tgt = apply_all(&rot, &tgt);
             gt = rot * gt;
@@ -70,8 +70,7 @@ mod tests {
     fn augmentation_keeps_the_ground_truth_consistent() {
         let src: Vec<[f32; 3]> =
             (0..400).map(|i| [(i % 20) as f32 * 0.1, (i / 20) as f32 * 0.1, 0.3 * ((i % 7) as f32)]).collect();
-        let mut gt = Matrix4::identity();
-        gt[(0, 3)] = 0.3;
+        let gt = Isometry3::translation(0.3, 0.0, 0.0);
         let tgt = apply_all(&gt, &src);
         let pair = TrainPair { name: "t".into(), src, tgt, gt };
         let cfg = TrainConfig { voxel: 0.01, noise: 0.0, max_points: 100_000, ..TrainConfig::default() };

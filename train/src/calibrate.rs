@@ -130,7 +130,8 @@ pub fn write_pairs(
             write_ply(&path, pts, PlyFormat::BinaryLittleEndian).map_err(|e| TrainError::io(&path, e))?;
         }
         let overlap = cofinet::synth::overlap_ratio(&pair.src, &pair.tgt, &pair.gt, radius).unwrap_or(0.0);
-        let rows: Vec<[f64; 4]> = (0..4).map(|r| std::array::from_fn(|c| pair.gt[(r, c)])).collect();
+        let gt = pair.gt.to_homogeneous();
+        let rows: Vec<[f64; 4]> = (0..4).map(|r| std::array::from_fn(|c| gt[(r, c)])).collect();
         entries.push(serde_json::json!({
             "name": name, "src": format!("{name}_src.ply"), "tgt": format!("{name}_tgt.ply"),
             "T_src_to_tgt": rows, "kind": kind, "overlap": (overlap * 1e4).round() / 1e4, "overlap_threshold_m": radius,

@@ -3,14 +3,14 @@
 use crate::error::TrainError;
 use cofinet::geometry::se3::apply_all;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 use rayon::prelude::*;
 
 /// All pairs `[src, tgt]` within `radius` after mapping src by `gt` (tgt = gt * src), sorted by src then tgt.
 pub fn ground_truth_correspondences(
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    gt: &Matrix4<f64>,
+    gt: &Isometry3<f64>,
     radius: f32,
 ) -> Result<Vec<[u32; 2]>, TrainError> {
     if src.is_empty() || tgt.is_empty() {
@@ -48,8 +48,7 @@ mod tests {
     #[test]
     fn finds_pairs_within_radius_under_the_motion() {
         let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
-        let mut gt = Matrix4::identity();
-        gt[(0, 3)] = 0.5; // tgt = src + 0.5 x
+        let gt = Isometry3::translation(0.5, 0.0, 0.0); // tgt = src + 0.5 x
         let tgt = [[0.5, 0.0, 0.0], [1.52, 0.0, 0.0], [3.0, 0.0, 0.0]];
         let c = ground_truth_correspondences(&src, &tgt, &gt, 0.05).expect("tree");
         assert_eq!(c, vec![[0, 0], [1, 1]]);

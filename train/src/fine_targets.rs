@@ -5,14 +5,14 @@
 
 use cofinet::geometry::se3::apply;
 use cofinet_model::fine::PatchPairs;
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 
 /// B~ of every patch pair, row-major (K, k+1, k+1).
 pub fn fine_targets(
     patches: &PatchPairs,
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    gt: &Matrix4<f64>,
+    gt: &Isometry3<f64>,
     radius: f32,
 ) -> Vec<f32> {
     let k = patches.k;
@@ -63,7 +63,7 @@ mod tests {
         };
         let src = [[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]];
         let tgt = [[0.01, 0.0, 0.0], [0.02, 0.0, 0.0], [9.0, 0.0, 0.0]];
-        let b = fine_targets(&patches, &src, &tgt, &Matrix4::identity(), 0.05);
+        let b = fine_targets(&patches, &src, &tgt, &Isometry3::identity(), 0.05);
         #[rustfmt::skip]
         let want = [
             1.0, 1.0, 0.0, 0.0, // src 0 matches tgt 0 and 1: slack max(0, 1 - 2) = 0

@@ -15,7 +15,7 @@ use cofinet_model::CoFiNet;
 use cofinet_model::fine::PatchPairs;
 use cofinet_model::inputs::PyramidTensors;
 use cofinet_model::patches::{build_patches, point_to_node};
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 use rand_chacha::ChaCha8Rng;
 
 /// Everything the forward loss needs, computed on the CPU.
@@ -24,7 +24,7 @@ pub struct StepInputs {
     /// The KPConv pyramid of the (prepared) pair.
     pub pyramid: Pyramid,
     /// Ground truth of the pair.
-    pub gt: Matrix4<f64>,
+    pub gt: Isometry3<f64>,
     /// W', (n+1, m+1).
     pub weights: CoarseWeights,
     /// Patches of the sampled node pairs, (K, k).

@@ -2,7 +2,7 @@
 //! KITTI protocol's rotation and translation errors for LiDAR, and tight errors for small object scans.
 
 use super::metrics::{rmse_on_points, rre_deg, rte};
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 
 /// A kind of pair, as `pairs.json` names them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -44,7 +44,7 @@ impl PairKind {
     }
 
     /// Whether `est` registers `src` (at most 10,000 of its points are used for the RMSE).
-    pub fn registered(self, src: &[[f32; 3]], est: &Matrix4<f64>, gt: &Matrix4<f64>) -> bool {
+    pub fn registered(self, src: &[[f32; 3]], est: &Isometry3<f64>, gt: &Isometry3<f64>) -> bool {
         let (rre, rte) = (rre_deg(est, gt), rte(est, gt));
         match self {
             Self::Object => rre < 15.0 && rte < 0.02,
@@ -67,7 +67,7 @@ mod tests {
     #[test]
     fn criteria_by_kind() {
         let src: Vec<[f32; 3]> = (0..100).map(|i| [i as f32 * 0.05, 1.0, 0.0]).collect();
-        let gt = Matrix4::identity();
+        let gt = Isometry3::identity();
         let off = |deg: f64, t: f64| {
             from_rotation_translation(&from_axis_angle(&Vector3::z(), deg.to_radians()), &Vector3::new(t, 0.0, 0.0))
         };

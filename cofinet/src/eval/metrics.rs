@@ -1,8 +1,8 @@
 //! Per-pair metrics as defined by the 3DMatch benchmark and the CoFiNet scripts.
 
-use nalgebra::{Matrix4, Matrix6, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix6, Point3, Vector6};
 
-use crate::geometry::se3::{apply_f64, compose, inverse, quaternion, rotation, rotation_angle_deg, translation};
+use crate::geometry::se3::{rotation_angle_deg, rotation_matrix};
 
 /// Inlier distance for IR (3DMatch: 10 cm).
 pub const INLIER_DISTANCE: f64 = 0.1;
@@ -16,13 +16,12 @@ pub const RMSE_THRESHOLD: f64 = 0.2;
 /// Returns 0 for empty input. Pairs are taken from both slices in lock-step;
 /// if the lengths differ the extra entries are ignored and the ratio is over
 /// the shorter length. Non-finite points never count as inliers.
-pub fn inlier_ratio(src_corr: &[[f32; 3]], tgt_corr: &[[f32; 3]], gt: &Matrix4<f64>, threshold: f64) -> f64 {
+pub fn inlier_ratio(src_corr: &[[f32; 3]], tgt_corr: &[[f32; 3]], gt: &Isometry3<f64>, threshold: f64) -> f64 {
     let n = src_corr.len().min(tgt_corr.len());
     if n == 0 {
         return 0.0;
     }
-    let inliers =
-        src_corr.iter().zip(tgt_corr).filter(|(s, q)| (apply_f64(gt, &v64(**s)) - v64(**q)).norm() < threshold).count();
+    let inliers = src_corr.iter().zip(tgt_corr).filter(|(s, q)| (gt * p64(**s) - p64(**q)).norm() < threshold).count();
     inliers as f64 / n as f64
 }
 
@@ -39,18 +38,19 @@ pub fn feature_matching_recall(inlier_ratios: &[f64], tau2: f64) -> f64 {
 /// `E = inv(T_gt) * T_est`; `xi = [t_E; q_E.xyz]` with `q_E` the unit quaternion
 /// of `R_E` taken with `w >= 0` (as `transforms3d.quaternions.mat2quat`);
 /// `info` is the 6x6 information matrix of `gt.info`. NaN if `Sigma[0][0]` is not positive.
-pub fn transformation_error_3dmatch(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>) -> f64 {
+pub fn transformation_error_3dmatch(est: &Isometry3<f64>, gt: &Isometry3<f64>, info: &Matrix6<f64>) -> f64 {
     if info[(0, 0)].is_nan() || info[(0, 0)] <= 0.0 {
         return f64::NAN;
     }
-    let e = compose(&inverse(gt), est);
-    let (t, q) = (translation(&e), quaternion(&rotation(&e)));
-    let xi = Vector6::new(t.x, t.y, t.z, q.i, q.j, q.k);
+    let e = gt.inverse() * est;
+    let (t, q) = (e.translation.vector, e.rotation);
+    let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
+    let xi = Vector6::new(t.x, t.y, t.z, sign * q.i, sign * q.j, sign * q.k);
     (xi.transpose() * info * xi)[(0, 0)] / info[(0, 0)]
 }
 
 /// 3DMatch RMSE approximation in metres: `sqrt(p)` of [`transformation_error_3dmatch`].
-pub fn rmse_3dmatch(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>) -> f64 {
+pub fn rmse_3dmatch(est: &Isometry3<f64>, gt: &Isometry3<f64>, info: &Matrix6<f64>) -> f64 {
     transformation_error_3dmatch(est, gt, info).max(0.0).sqrt()
 }
 
@@ -59,15 +59,15 @@ pub fn rmse_3dmatch(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>) 
 ///
 /// Note: the CoFiNet/Predator `evaluate_registration(..., err2=0.2)` compares the
 /// *squared* `p` against 0.2 (rmse <= ~0.447 m); see [`registration_success_cofinet_script`].
-pub fn registration_success(est: &Matrix4<f64>, gt: &Matrix4<f64>, info: &Matrix6<f64>, threshold: f64) -> bool {
+pub fn registration_success(est: &Isometry3<f64>, gt: &Isometry3<f64>, info: &Matrix6<f64>, threshold: f64) -> bool {
     rmse_3dmatch(est, gt, info) <= threshold
 }
 
 /// Success exactly as the CoFiNet benchmark script is written: `p <= threshold`
 /// with `p` the squared error of [`transformation_error_3dmatch`] (threshold 0.2).
 pub fn registration_success_cofinet_script(
-    est: &Matrix4<f64>,
-    gt: &Matrix4<f64>,
+    est: &Isometry3<f64>,
+    gt: &Isometry3<f64>,
     info: &Matrix6<f64>,
     threshold: f64,
 ) -> bool {
@@ -76,37 +76,38 @@ pub fn registration_success_cofinet_script(
 
 /// Fallback RMSE without an information matrix: RMS of `|T_est p - T_gt p|`
 /// over `points` (typically the source cloud); 0 for no points.
-pub fn rmse_on_points(est: &Matrix4<f64>, gt: &Matrix4<f64>, points: &[[f32; 3]]) -> f64 {
+pub fn rmse_on_points(est: &Isometry3<f64>, gt: &Isometry3<f64>, points: &[[f32; 3]]) -> f64 {
     if points.is_empty() {
         return 0.0;
     }
-    let sse: f64 = points.iter().map(|&p| (apply_f64(est, &v64(p)) - apply_f64(gt, &v64(p))).norm_squared()).sum();
+    let sse: f64 = points.iter().map(|&p| (est * p64(p) - gt * p64(p)).norm_squared()).sum();
     (sse / points.len() as f64).sqrt()
 }
 
 /// Relative rotation error in degrees: `acos(clamp((tr(R_est^T R_gt) - 1) / 2))`.
-pub fn rre_deg(est: &Matrix4<f64>, gt: &Matrix4<f64>) -> f64 {
-    rotation_angle_deg(&rotation(est), &rotation(gt))
+pub fn rre_deg(est: &Isometry3<f64>, gt: &Isometry3<f64>) -> f64 {
+    rotation_angle_deg(&rotation_matrix(est), &rotation_matrix(gt))
 }
 
 /// Relative translation error in metres: `|t_est - t_gt|`.
-pub fn rte(est: &Matrix4<f64>, gt: &Matrix4<f64>) -> f64 {
-    (translation(est) - translation(gt)).norm()
+pub fn rte(est: &Isometry3<f64>, gt: &Isometry3<f64>) -> f64 {
+    (est.translation.vector - gt.translation.vector).norm()
 }
 
-/// f32 point to f64 vector.
-fn v64(p: [f32; 3]) -> Vector3<f64> {
-    Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+/// f32 point to f64.
+fn p64(p: [f32; 3]) -> Point3<f64> {
+    Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::se3::{from_axis_angle, from_rotation_translation, from_translation};
+    use crate::geometry::se3::{from_axis_angle, from_rotation_translation};
+    use nalgebra::Vector3;
 
     #[test]
     fn identity_has_zero_errors() {
-        let i = Matrix4::identity();
+        let i = Isometry3::identity();
         let info = Matrix6::identity() * 3.0;
         assert_eq!(rmse_3dmatch(&i, &i, &info), 0.0);
         assert_eq!(rre_deg(&i, &i), 0.0);
@@ -117,15 +118,15 @@ mod tests {
 
     #[test]
     fn ten_cm_translation_rmse() {
-        let est = from_translation(&Vector3::new(0.1, 0.0, 0.0));
+        let est = Isometry3::translation(0.1, 0.0, 0.0);
         let info = Matrix6::identity() * 7.5;
-        let gt = Matrix4::identity();
+        let gt = Isometry3::identity();
         assert!((rmse_3dmatch(&est, &gt, &info) - 0.1).abs() < 1e-12);
         assert!((transformation_error_3dmatch(&est, &gt, &info) - 0.01).abs() < 1e-12);
         assert!((rte(&est, &gt) - 0.1).abs() < 1e-12);
         assert!((rmse_on_points(&est, &gt, &[[0.0; 3], [5.0, -1.0, 2.0]]) - 0.1).abs() < 1e-7);
         // 0.3 m: fails the 0.2 m protocol, passes the script's p = 0.09 <= 0.2.
-        let far = from_translation(&Vector3::new(0.0, 0.3, 0.0));
+        let far = Isometry3::translation(0.0, 0.3, 0.0);
         assert!(!registration_success(&far, &gt, &info, 0.2));
         assert!(registration_success_cofinet_script(&far, &gt, &info, 0.2));
         assert!(transformation_error_3dmatch(&est, &gt, &Matrix6::zeros()).is_nan());
@@ -136,7 +137,7 @@ mod tests {
         // 90 degrees about z: q = (cos 45, 0, 0, sin 45); xi = [0,0,0, 0,0,sin 45].
         let rz =
             from_rotation_translation(&from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2), &Vector3::zeros());
-        let gt = Matrix4::identity();
+        let gt = Isometry3::identity();
         assert!((rre_deg(&rz, &gt) - 90.0).abs() < 1e-9);
         let p = transformation_error_3dmatch(&rz, &gt, &Matrix6::identity());
         assert!((p - 0.5).abs() < 1e-12);
@@ -144,21 +145,21 @@ mod tests {
         let mut info = Matrix6::identity();
         info[(2, 5)] = 1.0;
         info[(5, 2)] = 1.0;
-        let est = compose(&from_translation(&Vector3::new(0.0, 0.0, 0.1)), &rz);
+        let est = Isometry3::translation(0.0, 0.0, 0.1) * rz;
         let s = std::f64::consts::FRAC_1_SQRT_2;
         let expect = 0.01 + s * s + 2.0 * 0.1 * s;
         assert!((transformation_error_3dmatch(&est, &gt, &info) - expect).abs() < 1e-12);
         // A 270-degree turn is -90: w >= 0 flips the vector part to -sin 45.
         let r270 =
             from_rotation_translation(&from_axis_angle(&Vector3::z(), 1.5 * std::f64::consts::PI), &Vector3::zeros());
-        let est = compose(&from_translation(&Vector3::new(0.0, 0.0, 0.1)), &r270);
+        let est = Isometry3::translation(0.0, 0.0, 0.1) * r270;
         let expect = 0.01 + s * s - 2.0 * 0.1 * s;
         assert!((transformation_error_3dmatch(&est, &gt, &info) - expect).abs() < 1e-12);
     }
 
     #[test]
     fn inlier_ratio_on_crafted_set() {
-        let gt = from_translation(&Vector3::new(1.0, 0.0, 0.0));
+        let gt = Isometry3::translation(1.0, 0.0, 0.0);
         let src: Vec<[f32; 3]> = (0..10).map(|i| [i as f32, 0.0, 0.0]).collect();
         // First three map within 5 cm; the rest are 0.5 m off.
         let tgt: Vec<[f32; 3]> = src

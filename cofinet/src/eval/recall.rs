@@ -3,7 +3,7 @@
 //! The papers average per scene first and then over scenes; use one
 //! [`RegistrationRecall`] per scene and average the summaries for that figure.
 
-use nalgebra::{Matrix4, Matrix6};
+use nalgebra::{Isometry3, Matrix6};
 
 use super::metrics::{
     INLIER_DISTANCE, INLIER_RATIO_THRESHOLD, RMSE_THRESHOLD, feature_matching_recall, inlier_ratio, rmse_3dmatch,
@@ -43,8 +43,8 @@ pub struct PairMetrics {
 impl PairMetrics {
     /// Metrics with the 3DMatch RMSE from the pair's information matrix.
     pub fn with_info(
-        est: &Matrix4<f64>,
-        gt: &Matrix4<f64>,
+        est: &Isometry3<f64>,
+        gt: &Isometry3<f64>,
         info: &Matrix6<f64>,
         corr: (&[[f32; 3]], &[[f32; 3]]),
         inlier_distance: f64,
@@ -54,8 +54,8 @@ impl PairMetrics {
 
     /// Metrics with the fallback RMSE over `points` (no information matrix available).
     pub fn with_points(
-        est: &Matrix4<f64>,
-        gt: &Matrix4<f64>,
+        est: &Isometry3<f64>,
+        gt: &Isometry3<f64>,
         points: &[[f32; 3]],
         corr: (&[[f32; 3]], &[[f32; 3]]),
         inlier_distance: f64,
@@ -64,7 +64,13 @@ impl PairMetrics {
     }
 
     /// Fills the remaining fields.
-    fn assemble(est: &Matrix4<f64>, gt: &Matrix4<f64>, rmse: f64, corr: (&[[f32; 3]], &[[f32; 3]]), d: f64) -> Self {
+    fn assemble(
+        est: &Isometry3<f64>,
+        gt: &Isometry3<f64>,
+        rmse: f64,
+        corr: (&[[f32; 3]], &[[f32; 3]]),
+        d: f64,
+    ) -> Self {
         PairMetrics {
             inlier_ratio: inlier_ratio(corr.0, corr.1, gt, d),
             rmse,
@@ -150,18 +156,16 @@ impl RegistrationRecall {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::se3::from_translation;
-    use nalgebra::Vector3;
 
     #[test]
     fn summary_over_three_pairs() {
-        let gt = Matrix4::identity();
+        let gt = Isometry3::identity();
         let info = Matrix6::identity();
         let src = [[0.0f32; 3], [1.0, 0.0, 0.0]];
         let tgt = [[0.0f32; 3], [1.0, 1.0, 0.0]];
         let mut rr = RegistrationRecall::default();
         for dx in [0.0, 0.1, 0.5] {
-            let est = from_translation(&Vector3::new(dx, 0.0, 0.0));
+            let est = Isometry3::translation(dx, 0.0, 0.0);
             rr.push(PairMetrics::with_info(&est, &gt, &info, (&src, &tgt), rr.thresholds().inlier_distance));
         }
         let s = rr.summary();

@@ -6,12 +6,12 @@
 //! (what registering scan i onto scan i - 1 returns), so `P_i = P_{i-1} T_i` with `P_0 = I`.
 
 use crate::registration::kabsch;
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 
 /// Poses of scans 0..=n from the n motions of scans 1..=n onto their predecessors.
-pub fn chain(motions: &[Matrix4<f64>]) -> Vec<Matrix4<f64>> {
+pub fn chain(motions: &[Isometry3<f64>]) -> Vec<Isometry3<f64>> {
     let mut poses = Vec::with_capacity(motions.len() + 1);
-    poses.push(Matrix4::identity());
+    poses.push(Isometry3::identity());
     for m in motions {
         let last = poses[poses.len() - 1];
         poses.push(last * m);
@@ -21,23 +21,17 @@ pub fn chain(motions: &[Matrix4<f64>]) -> Vec<Matrix4<f64>> {
 
 /// ATE: root mean square distance between the estimated and true positions after aligning the estimate
 /// rigidly onto the truth. `None` when the lengths differ or there are fewer than 3 poses.
-pub fn ate_rmse(est: &[Matrix4<f64>], gt: &[Matrix4<f64>]) -> Option<f64> {
+pub fn ate_rmse(est: &[Isometry3<f64>], gt: &[Isometry3<f64>]) -> Option<f64> {
     if est.len() != gt.len() || est.len() < 3 {
         return None;
     }
-    let position = |p: &Matrix4<f64>| [p[(0, 3)] as f32, p[(1, 3)] as f32, p[(2, 3)] as f32];
+    let position = |p: &Isometry3<f64>| -> [f32; 3] { p.translation.vector.map(|v| v as f32).into() };
     let e: Vec<[f32; 3]> = est.iter().map(position).collect();
     let g: Vec<[f32; 3]> = gt.iter().map(position).collect();
     // A straight-line trajectory leaves the rotation about its line free: any solution is as good.
-    let align = kabsch(&e, &g, None).unwrap_or_else(|_| Matrix4::identity());
-    let sum: f64 = est
-        .iter()
-        .zip(gt)
-        .map(|(p, q)| {
-            let a = align * p;
-            (0..3).map(|k| (a[(k, 3)] - q[(k, 3)]).powi(2)).sum::<f64>()
-        })
-        .sum();
+    let align = kabsch(&e, &g, None).unwrap_or_else(|_| Isometry3::identity());
+    let sum: f64 =
+        est.iter().zip(gt).map(|(p, q)| ((align * p).translation.vector - q.translation.vector).norm_squared()).sum();
     Some((sum / est.len() as f64).sqrt())
 }
 
@@ -54,11 +48,11 @@ pub struct RelativeError {
 }
 
 /// RPE per step; `None` when the lengths differ or there is no step.
-pub fn rpe(est: &[Matrix4<f64>], gt: &[Matrix4<f64>]) -> Option<RelativeError> {
+pub fn rpe(est: &[Isometry3<f64>], gt: &[Isometry3<f64>]) -> Option<RelativeError> {
     if est.len() != gt.len() || est.len() < 2 {
         return None;
     }
-    let motion = |p: &[Matrix4<f64>], i: usize| p[i - 1].try_inverse().unwrap_or_else(Matrix4::identity) * p[i];
+    let motion = |p: &[Isometry3<f64>], i: usize| p[i - 1].inverse() * p[i];
     let (mut t2, mut r) = (0.0, 0.0);
     for i in 1..est.len() {
         let (e, g) = (motion(est, i), motion(gt, i));
@@ -72,24 +66,23 @@ pub fn rpe(est: &[Matrix4<f64>], gt: &[Matrix4<f64>]) -> Option<RelativeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Rotation3, Translation3};
+    use nalgebra::{UnitQuaternion, Vector3};
     use proptest::prelude::*;
 
-    fn pose(yaw: f64, x: f64, y: f64, z: f64) -> Matrix4<f64> {
-        Translation3::new(x, y, z).to_homogeneous() * Rotation3::from_euler_angles(0.0, 0.0, yaw).to_homogeneous()
+    fn pose(yaw: f64, x: f64, y: f64, z: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(Vector3::new(x, y, z).into(), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw))
     }
 
-    fn curve(n: usize) -> Vec<Matrix4<f64>> {
+    fn curve(n: usize) -> Vec<Isometry3<f64>> {
         chain(&(0..n).map(|i| pose(0.05 + 0.01 * i as f64, 0.3, 0.02 * i as f64, 0.01)).collect::<Vec<_>>())
     }
 
     #[test]
     fn chaining_the_true_motions_gives_the_true_poses() {
         let gt = curve(6);
-        let motions: Vec<Matrix4<f64>> =
-            (1..gt.len()).map(|i| gt[i - 1].try_inverse().expect("rigid") * gt[i]).collect();
+        let motions: Vec<Isometry3<f64>> = (1..gt.len()).map(|i| gt[i - 1].inverse() * gt[i]).collect();
         let est = chain(&motions);
-        assert!(est.iter().zip(&gt).all(|(a, b)| (a - b).abs().max() < 1e-12));
+        assert!(est.iter().zip(&gt).all(|(a, b)| (a.to_homogeneous() - b.to_homogeneous()).abs().max() < 1e-12));
         assert!(ate_rmse(&est, &gt).expect("ate") < 1e-5);
         let r = rpe(&est, &gt).expect("rpe");
         assert!(r.translation_rmse_m < 1e-9 && r.steps == 6, "{r:?}");
@@ -99,12 +92,12 @@ mod tests {
     fn a_constant_offset_in_every_position_is_a_known_ate() {
         let gt = curve(8);
         // Position noise of +-0.1 m alternating along z: the best rigid alignment cannot remove it.
-        let est: Vec<Matrix4<f64>> = gt
+        let est: Vec<Isometry3<f64>> = gt
             .iter()
             .enumerate()
             .map(|(i, p)| {
                 let mut q = *p;
-                q[(2, 3)] += if i % 2 == 0 { 0.1 } else { -0.1 };
+                q.translation.z += if i % 2 == 0 { 0.1 } else { -0.1 };
                 q
             })
             .collect();
@@ -119,7 +112,7 @@ mod tests {
         fn ate_and_rpe_ignore_a_rigid_change_of_frame(yaw in -3.0f64..3.0, x in -5.0f64..5.0, y in -5.0f64..5.0) {
             let gt = curve(7);
             let frame = pose(yaw, x, y, 0.5);
-            let est: Vec<Matrix4<f64>> = gt.iter().map(|p| frame * p).collect();
+            let est: Vec<Isometry3<f64>> = gt.iter().map(|p| frame * p).collect();
             prop_assert!(ate_rmse(&est, &gt).expect("ate") < 1e-4);
             let r = rpe(&est, &gt).expect("rpe");
             prop_assert!(r.translation_rmse_m < 1e-9 && r.rotation_mean_deg < 1e-5);

@@ -1,76 +1,73 @@
-//! SE(3) helpers on homogeneous `Matrix4<f64>` transforms.
+//! Rigid transforms as `nalgebra::Isometry3<f64>`, and what nalgebra leaves to us: applying one to `[f32; 3]`
+//! points, building one from a rotation matrix or from a homogeneous matrix read from a file or the wire,
+//! so(3) maps on rotation matrices, random poses.
 //!
-//! Convention: a transform maps source coordinates into target coordinates,
-//! `tgt = T * src`; `compose(a, b)` applies `b` first, then `a`.
+//! Convention: a transform maps source coordinates into target coordinates, `tgt = T * src`; `a * b` applies
+//! `b` first, then `a`.
 
-use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, RngExt};
 
 /// Rotation angles below this (radians) use first-order series in `exp`/`log`.
 const SMALL_ANGLE: f64 = 1e-10;
 
-/// Composition `a * b`: the transform that applies `b`, then `a`.
-pub fn compose(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
-    a * b
+/// Rigid transform from a proper rotation matrix and a translation (`r` is taken as orthonormal).
+pub fn from_rotation_translation(r: &Matrix3<f64>, t: &Vector3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(*t), quaternion(r))
 }
 
-/// Rigid inverse `[R^T | -R^T t]` (assumes `t` is rigid; no general inversion).
-pub fn inverse(t: &Matrix4<f64>) -> Matrix4<f64> {
-    let rt = rotation(t).transpose();
-    from_rotation_translation(&rt, &(-(rt * translation(t))))
+/// The rotation of `t` as a matrix.
+pub fn rotation_matrix(t: &Isometry3<f64>) -> Matrix3<f64> {
+    t.rotation.to_rotation_matrix().into_inner()
 }
 
-/// Rotation block (upper-left 3x3) of `t`.
-pub fn rotation(t: &Matrix4<f64>) -> Matrix3<f64> {
-    t.fixed_view::<3, 3>(0, 0).into_owned()
+/// The nearest rigid transform to a homogeneous matrix (its rotation block re-orthonormalised, its translation
+/// column kept): for poses written with a few decimals. Check [`is_rigid`] first where a non-rigid input is an
+/// error rather than rounding.
+pub fn from_matrix(m: &Matrix4<f64>) -> Isometry3<f64> {
+    let r = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let t = m.fixed_view::<3, 1>(0, 3).into_owned();
+    // An exact rotation is taken as it is (an SVD would add its own rounding).
+    let exact = (r.transpose() * r - Matrix3::identity()).amax() <= 1e-14 && r.determinant() > 0.0;
+    from_rotation_translation(&if exact { r } else { orthonormalize(&r) }, &t)
 }
 
-/// Translation column (upper-right 3x1) of `t`.
-pub fn translation(t: &Matrix4<f64>) -> Vector3<f64> {
-    t.fixed_view::<3, 1>(0, 3).into_owned()
-}
-
-/// Homogeneous transform from a rotation matrix and a translation.
-pub fn from_rotation_translation(r: &Matrix3<f64>, t: &Vector3<f64>) -> Matrix4<f64> {
-    let mut m = Matrix4::identity();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
-    m.fixed_view_mut::<3, 1>(0, 3).copy_from(t);
-    m
-}
-
-/// Pure translation.
-pub fn from_translation(t: &Vector3<f64>) -> Matrix4<f64> {
-    from_rotation_translation(&Matrix3::identity(), t)
+/// Whether two poses are the same within `tol`: the Frobenius norm of the difference of their rotation
+/// matrices plus the distance of their translations (how far apart they move a point 1 m from the origin,
+/// at most).
+pub fn same_pose(a: &Isometry3<f64>, b: &Isometry3<f64>, tol: f64) -> bool {
+    let d = a.to_homogeneous() - b.to_homogeneous();
+    d.fixed_view::<3, 3>(0, 0).norm() + d.fixed_view::<3, 1>(0, 3).norm() < tol
 }
 
 /// Applies `t` to one point (computed in f64).
-pub fn apply(t: &Matrix4<f64>, p: [f32; 3]) -> [f32; 3] {
-    let q = apply_f64(t, &Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+pub fn apply(t: &Isometry3<f64>, p: [f32; 3]) -> [f32; 3] {
+    let q = t * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
     [q.x as f32, q.y as f32, q.z as f32]
 }
 
-/// Applies `t` to an f64 point.
-pub fn apply_f64(t: &Matrix4<f64>, p: &Vector3<f64>) -> Vector3<f64> {
-    rotation(t) * p + translation(t)
-}
-
 /// Applies `t` to every point of a slice, returning new points.
-pub fn apply_all(t: &Matrix4<f64>, points: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    points.iter().map(|&p| apply(t, p)).collect()
+pub fn apply_all(t: &Isometry3<f64>, points: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let m = t.to_homogeneous();
+    points.iter().map(|&p| apply_homogeneous(&m, p)).collect()
 }
 
 /// Applies `t` to every point of a slice in place.
-pub fn apply_in_place(t: &Matrix4<f64>, points: &mut [[f32; 3]]) {
-    points.iter_mut().for_each(|p| *p = apply(t, *p));
+pub fn apply_in_place(t: &Isometry3<f64>, points: &mut [[f32; 3]]) {
+    let m = t.to_homogeneous();
+    points.iter_mut().for_each(|p| *p = apply_homogeneous(&m, *p));
+}
+
+/// `m * p` for a rigid homogeneous `m` (a rotation matrix is cheaper per point than a quaternion).
+fn apply_homogeneous(m: &Matrix4<f64>, p: [f32; 3]) -> [f32; 3] {
+    let v = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+    let q = m.fixed_view::<3, 3>(0, 0) * v + m.fixed_view::<3, 1>(0, 3);
+    [q.x as f32, q.y as f32, q.z as f32]
 }
 
 /// The transform between the same two clouds both scaled by `f`: the rotation kept, the translation times `f`.
-pub fn scale_translation(t: &Matrix4<f64>, f: f64) -> Matrix4<f64> {
-    let mut out = *t;
-    for r in 0..3 {
-        out[(r, 3)] *= f;
-    }
-    out
+pub fn scale_translation(t: &Isometry3<f64>, f: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(t.translation.vector * f), t.rotation)
 }
 
 /// Every point times `f` (a change of units).
@@ -150,37 +147,36 @@ pub fn orthonormalize(m: &Matrix3<f64>) -> Matrix3<f64> {
     u * v_t
 }
 
-/// Re-orthonormalises the rotation block of a transform, keeping its translation.
-pub fn orthonormalize_transform(t: &Matrix4<f64>) -> Matrix4<f64> {
-    from_rotation_translation(&orthonormalize(&rotation(t)), &translation(t))
-}
-
 /// Random rigid transform: uniform rotation (Shoemake's unit quaternion) and a
 /// translation uniform in the box `[-max_translation, max_translation]^3`.
-pub fn random_rigid<R: Rng + ?Sized>(rng: &mut R, max_translation: f64) -> Matrix4<f64> {
-    let r = random_rotation(rng);
+pub fn random_rigid<R: Rng + ?Sized>(rng: &mut R, max_translation: f64) -> Isometry3<f64> {
+    let q = random_quaternion(rng);
     let m = max_translation.abs();
     let t = if m > 0.0 { Vector3::from_fn(|_, _| rng.random_range(-m..=m)) } else { Vector3::zeros() };
-    from_rotation_translation(&r, &t)
+    Isometry3::from_parts(Translation3::from(t), q)
 }
 
 /// Uniformly distributed random rotation (Shoemake 1992).
 pub fn random_rotation<R: Rng + ?Sized>(rng: &mut R) -> Matrix3<f64> {
+    random_quaternion(rng).to_rotation_matrix().into_inner()
+}
+
+/// Shoemake's uniform unit quaternion.
+fn random_quaternion<R: Rng + ?Sized>(rng: &mut R) -> UnitQuaternion<f64> {
     let u1: f64 = rng.random();
     let u2: f64 = rng.random::<f64>() * std::f64::consts::TAU;
     let u3: f64 = rng.random::<f64>() * std::f64::consts::TAU;
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    let q = nalgebra::Quaternion::new(b * u3.cos(), a * u2.sin(), a * u2.cos(), b * u3.sin());
-    UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner()
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(b * u3.cos(), a * u2.sin(), a * u2.cos(), b * u3.sin()))
 }
 
-/// True when `t` is a finite rigid transform: `R^T R = I` and `det R = 1`
+/// True when a homogeneous matrix is a finite rigid transform: `R^T R = I` and `det R = 1`
 /// within `tol`, bottom row `[0 0 0 1]`.
 pub fn is_rigid(t: &Matrix4<f64>, tol: f64) -> bool {
     if t.iter().any(|v| !v.is_finite()) {
         return false;
     }
-    let r = rotation(t);
+    let r = t.fixed_view::<3, 3>(0, 0).into_owned();
     let ortho = (r.transpose() * r - Matrix3::identity()).amax() <= tol;
     let det = (r.determinant() - 1.0).abs() <= tol;
     let row = t.fixed_view::<1, 4>(3, 0);
@@ -206,7 +202,7 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    fn rigid(seed: u64) -> Matrix4<f64> {
+    fn rigid(seed: u64) -> Isometry3<f64> {
         random_rigid(&mut ChaCha8Rng::seed_from_u64(seed), 5.0)
     }
 
@@ -219,27 +215,34 @@ mod tests {
         }
         let rz = from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2);
         assert!((rotation_angle_deg_of(&rz) - 90.0).abs() < 1e-9);
-        assert!(
-            (apply_f64(&from_rotation_translation(&rz, &Vector3::zeros()), &Vector3::x()) - Vector3::y()).norm()
-                < 1e-12
-        );
+        let x = apply(&from_rotation_translation(&rz, &Vector3::zeros()), [1.0, 0.0, 0.0]);
+        assert!((Vector3::new(x[0] as f64, x[1] as f64, x[2] as f64) - Vector3::y()).norm() < 1e-7);
     }
 
     #[test]
     fn orthonormalize_fixes_noise_and_reflection() {
-        let r = rotation(&rigid(3));
+        let r = rotation_matrix(&rigid(3));
         let noisy = r + Matrix3::from_element(1e-4);
         let fixed = orthonormalize(&noisy);
-        assert!(is_rigid(&from_rotation_translation(&fixed, &Vector3::zeros()), 1e-12));
+        assert!(is_rigid(&from_rotation_translation(&fixed, &Vector3::zeros()).to_homogeneous(), 1e-12));
         assert!(rotation_angle_deg(&fixed, &r) < 0.1);
         let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
         assert!((orthonormalize(&mirror).determinant() - 1.0).abs() < 1e-12);
     }
 
     #[test]
+    fn from_matrix_rounds_a_written_pose_to_a_rigid_one() {
+        let t = rigid(7);
+        let written = t.to_homogeneous().map(|v| (v * 1e6).round() / 1e6);
+        let back = from_matrix(&written);
+        assert!(is_rigid(&back.to_homogeneous(), 1e-12));
+        assert!((back.to_homogeneous() - t.to_homogeneous()).amax() < 1e-5);
+    }
+
+    #[test]
     fn is_rigid_rejects_non_rigid() {
-        assert!(is_rigid(&rigid(1), 1e-9));
-        let mut scaled = rigid(1);
+        assert!(is_rigid(&rigid(1).to_homogeneous(), 1e-9));
+        let mut scaled = rigid(1).to_homogeneous();
         scaled[(0, 0)] *= 1.1;
         assert!(!is_rigid(&scaled, 1e-6));
         assert!(!is_rigid(&Matrix4::from_element(f64::NAN), 1.0));
@@ -247,35 +250,39 @@ mod tests {
 
     proptest! {
         #[test]
-        fn inverse_times_t_is_identity(seed in any::<u64>()) {
-            let t = rigid(seed);
-            prop_assert!((compose(&inverse(&t), &t) - Matrix4::identity()).amax() < 1e-12);
-        }
-
-        #[test]
         fn exp_of_log_is_identity_map(seed in any::<u64>()) {
-            let r = rotation(&rigid(seed));
+            let r = rotation_matrix(&rigid(seed));
             let w = log_so3(&r);
             prop_assert!(w.norm() <= std::f64::consts::PI + 1e-12);
             prop_assert!((exp_so3(&w) - r).amax() < 1e-9);
         }
 
         #[test]
-        fn composition_is_associative(a in any::<u64>(), b in any::<u64>(), c in any::<u64>()) {
-            let (a, b, c) = (rigid(a), rigid(b), rigid(c));
-            let l = compose(&compose(&a, &b), &c);
-            let r = compose(&a, &compose(&b, &c));
-            prop_assert!((l - r).amax() < 1e-9);
+        fn apply_all_agrees_with_the_isometry(seed in any::<u64>(), p in prop::array::uniform3(-10.0f32..10.0)) {
+            let t = rigid(seed);
+            let (one, all) = (apply(&t, p), apply_all(&t, &[p])[0]);
+            let mut in_place = [p];
+            apply_in_place(&t, &mut in_place);
+            for k in 0..3 {
+                prop_assert!((one[k] - all[k]).abs() < 1e-4 && all[k] == in_place[0][k]);
+            }
         }
 
         #[test]
         fn apply_respects_composition(a in any::<u64>(), b in any::<u64>(), p in prop::array::uniform3(-10.0f32..10.0)) {
             let (a, b) = (rigid(a), rigid(b));
-            let l = apply(&compose(&a, &b), p);
-            let r = apply(&a, apply(&b, p));
+            let (l, r) = (apply(&(a * b), p), apply(&a, apply(&b, p)));
             for k in 0..3 {
                 prop_assert!((l[k] - r[k]).abs() < 1e-4);
             }
+        }
+
+        #[test]
+        fn scaled_translation_is_the_transform_of_scaled_clouds(seed in any::<u64>(), f in 0.1f64..10.0) {
+            let t = rigid(seed);
+            let p = Point3::new(0.3, -1.2, 2.0);
+            let lhs = scale_translation(&t, f) * (p * f);
+            prop_assert!((lhs - (t * p) * f).norm() < 1e-9);
         }
     }
 }

@@ -28,13 +28,14 @@
 //! bytes for `n` nodes) and `O(n)` besides; past [`MAX_GRAPH_NODES`] correspondences the graph holds an even
 //! subset of them (at most 18 MB), and every correspondence still scores the hypotheses.
 
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 use rayon::prelude::*;
 
 use super::RegistrationError;
 use super::consistency::ConsistencyGraph;
 use super::kabsch::{fit_pairs, to_f64};
 use super::scoring::Scorer;
+use crate::geometry::se3::same_pose;
 
 /// The most correspondences the consistency graph holds; more are thinned evenly (every `n / MAX`-th) for
 /// the graph, the seeds and the cliques, while the scores and the refit see all of them.
@@ -77,7 +78,7 @@ impl Default for CliqueSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hypothesis {
     /// Source into target.
-    pub transform: Matrix4<f64>,
+    pub transform: Isometry3<f64>,
     /// Correspondences within the noise bound.
     pub inliers: usize,
     /// The truncated quadratic score (see the module docs).
@@ -90,7 +91,7 @@ pub struct Hypothesis {
 #[derive(Debug, Clone, PartialEq)]
 pub struct CliqueResult {
     /// The best pose (source into target).
-    pub transform: Matrix4<f64>,
+    pub transform: Isometry3<f64>,
     /// Indices of the correspondences within the noise bound under it.
     pub inliers: Vec<usize>,
     /// RMS residual of those inliers (metres).
@@ -249,12 +250,12 @@ fn grow_clique(graph: &ConsistencyGraph, seed: usize) -> Vec<usize> {
 }
 
 /// Least-squares rigid fit on the listed correspondences.
-fn fit(src: &[[f32; 3]], tgt: &[[f32; 3]], idx: &[usize]) -> Result<Matrix4<f64>, RegistrationError> {
+fn fit(src: &[[f32; 3]], tgt: &[[f32; 3]], idx: &[usize]) -> Result<Isometry3<f64>, RegistrationError> {
     fit_pairs(idx.iter().map(|&i| (to_f64(src[i]), to_f64(tgt[i]), 1.0)))
 }
 
 /// Inliers and the truncated quadratic score of `t`.
-fn score(scorer: &Scorer, t: &Matrix4<f64>, eps2: f32) -> (usize, f64) {
+fn score(scorer: &Scorer, t: &Isometry3<f64>, eps2: f32) -> (usize, f64) {
     let (count, sse) = scorer.score(t, eps2);
     (count, count as f64 - sse / eps2 as f64)
 }
@@ -271,14 +272,6 @@ fn refine(src: &[[f32; 3]], tgt: &[[f32; 3]], scorer: &Scorer, mut h: Hypothesis
         h = Hypothesis { transform: t, inliers: count, score: sc, clique: h.clique };
     }
     h
-}
-
-/// Whether two poses move a point at 1 m from the origin by less than `tol` apart (rotation and translation).
-fn same_pose(a: &Matrix4<f64>, b: &Matrix4<f64>, tol: f64) -> bool {
-    let d = a - b;
-    let rot = d.fixed_view::<3, 3>(0, 0).norm();
-    let trans = d.fixed_view::<3, 1>(0, 3).norm();
-    rot + trans < tol
 }
 
 #[cfg(test)]

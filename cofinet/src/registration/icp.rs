@@ -4,7 +4,7 @@
 use super::{RegistrationError, kabsch};
 use crate::geometry::se3::{apply, exp_so3, from_rotation_translation};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
 /// What ICP minimises.
@@ -41,7 +41,7 @@ impl Default for IcpSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct IcpResult {
     /// Refined transform (src into tgt).
-    pub transform: Matrix4<f64>,
+    pub transform: Isometry3<f64>,
     /// Source points with a target neighbour within the distance.
     pub inliers: usize,
     /// Inliers / source points.
@@ -79,7 +79,7 @@ impl<'a> IcpTarget<'a> {
     }
 
     /// Source points with a target point within `distance` under `transform`.
-    pub fn overlap(&self, src: &[[f32; 3]], transform: &Matrix4<f64>, distance: f32) -> usize {
+    pub fn overlap(&self, src: &[[f32; 3]], transform: &Isometry3<f64>, distance: f32) -> usize {
         let r2 = distance * distance;
         src.par_iter()
             .filter(|p| {
@@ -95,7 +95,7 @@ impl<'a> IcpTarget<'a> {
     pub fn align(
         &self,
         src: &[[f32; 3]],
-        initial: &Matrix4<f64>,
+        initial: &Isometry3<f64>,
         settings: &IcpSettings,
     ) -> Result<IcpResult, RegistrationError> {
         if src.len() < 3 {
@@ -110,7 +110,7 @@ impl<'a> IcpTarget<'a> {
         let mut t = *initial;
         let mut iterations = 0;
         // Nearest target of every moved source point within the distance: (src index, tgt index, d^2).
-        let matches = |t: &Matrix4<f64>| -> Vec<(usize, usize, f32)> {
+        let matches = |t: &Isometry3<f64>| -> Vec<(usize, usize, f32)> {
             src.par_iter()
                 .enumerate()
                 .filter_map(|(i, p)| {
@@ -138,7 +138,7 @@ impl<'a> IcpTarget<'a> {
                 }
             };
             iterations += 1;
-            let change = (next - t).abs().sum();
+            let change = (next.to_homogeneous() - t.to_homogeneous()).abs().sum();
             t = next;
             if change < settings.tolerance {
                 break;
@@ -160,7 +160,7 @@ impl<'a> IcpTarget<'a> {
 pub fn icp(
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    initial: &Matrix4<f64>,
+    initial: &Isometry3<f64>,
     settings: &IcpSettings,
 ) -> Result<IcpResult, RegistrationError> {
     if src.len() < 3 {
@@ -192,8 +192,8 @@ fn plane_step(
     tgt: &[[f32; 3]],
     normals: &[Vector3<f64>],
     m: &[(usize, usize, f32)],
-    t: &Matrix4<f64>,
-) -> Option<Matrix4<f64>> {
+    t: &Isometry3<f64>,
+) -> Option<Isometry3<f64>> {
     // Normal equations: (sum J^T J) x = -sum J^T r, J = [Tp x n, n]  // (6, 6), (6,)
     let (a, b) = m
         .par_iter()
@@ -218,8 +218,9 @@ fn v64(p: [f32; 3]) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::se3::{apply_all, from_axis_angle, from_rotation_translation, rotation, rotation_angle_deg};
-    use nalgebra::Vector3;
+    use crate::eval::metrics::{rre_deg, rte};
+    use crate::geometry::se3::{apply_all, from_axis_angle, from_rotation_translation};
+    use nalgebra::{Matrix4, Vector3};
 
     #[test]
     fn recovers_a_small_offset_on_a_structured_cloud() {
@@ -238,16 +239,9 @@ mod tests {
         let tgt = apply_all(&truth, &src);
         for metric in [IcpMetric::PointToPoint, IcpMetric::PointToPlane] {
             let s = IcpSettings { max_correspondence_distance: 0.1, max_iterations: 200, tolerance: 1e-9, metric };
-            let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
-            assert!(
-                rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.1,
-                "{metric:?}: {}",
-                r.transform
-            );
-            assert!(
-                (r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm() < 1e-3,
-                "{metric:?}"
-            );
+            let r = icp(&src, &tgt, &Isometry3::identity(), &s).expect("icp");
+            assert!(rre_deg(&r.transform, &truth) < 0.1, "{metric:?}: {}", r.transform);
+            assert!(rte(&r.transform, &truth) < 1e-3, "{metric:?}");
             assert!(r.fitness > 0.99, "{metric:?}");
         }
     }
@@ -277,13 +271,9 @@ mod tests {
             tolerance: 1e-9,
             metric: IcpMetric::PointToPlane,
         };
-        let r = icp(&src, &tgt, &Matrix4::identity(), &s).expect("icp");
-        let t_err = (r.transform.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm();
-        assert!(
-            rotation_angle_deg(&rotation(&r.transform), &rotation(&truth)) < 0.2 && t_err < 3e-3,
-            "{t_err} {}",
-            r.transform
-        );
+        let r = icp(&src, &tgt, &Isometry3::identity(), &s).expect("icp");
+        let t_err = rte(&r.transform, &truth);
+        assert!(rre_deg(&r.transform, &truth) < 0.2 && t_err < 3e-3, "{t_err} {}", r.transform);
     }
 
     /// A single plane leaves three degrees of freedom free: point-to-plane stops (singular system) instead of
@@ -294,11 +284,12 @@ mod tests {
         let r = icp(
             &src,
             &src,
-            &Matrix4::identity(),
+            &Isometry3::identity(),
             &IcpSettings { max_correspondence_distance: 0.1, ..IcpSettings::default() },
         )
         .expect("icp");
-        assert!(r.transform.iter().all(|v| v.is_finite()));
-        assert!((r.transform - Matrix4::identity()).norm() < 1e-6, "{}", r.transform);
+        let m = r.transform.to_homogeneous();
+        assert!(m.iter().all(|v| v.is_finite()));
+        assert!((m - Matrix4::identity()).norm() < 1e-6, "{}", r.transform);
     }
 }

@@ -1,6 +1,6 @@
 //! Weighted least-squares rigid fit (Kabsch / Umeyama without scale), in f64.
 
-use nalgebra::{Matrix3, Matrix4, Vector3};
+use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::RegistrationError;
 use crate::geometry::se3::from_rotation_translation;
@@ -18,7 +18,11 @@ const COLLINEAR_RATIO: f64 = 1e-6;
 /// [`RegistrationError::LengthMismatch`], [`RegistrationError::TooFewCorrespondences`] (< 3),
 /// [`RegistrationError::NonFinite`], [`RegistrationError::NegativeWeight`],
 /// [`RegistrationError::ZeroWeights`], [`RegistrationError::Degenerate`] (collinear or coincident).
-pub fn kabsch(src: &[[f32; 3]], tgt: &[[f32; 3]], weights: Option<&[f32]>) -> Result<Matrix4<f64>, RegistrationError> {
+pub fn kabsch(
+    src: &[[f32; 3]],
+    tgt: &[[f32; 3]],
+    weights: Option<&[f32]>,
+) -> Result<Isometry3<f64>, RegistrationError> {
     // Validate shapes and values.
     if src.len() != tgt.len() {
         return Err(RegistrationError::LengthMismatch { left: src.len(), right: tgt.len() });
@@ -57,7 +61,7 @@ pub(crate) fn to_f64(p: [f32; 3]) -> Vector3<f64> {
 /// Core fit over `(src, tgt, weight)` triples of already validated data.
 ///
 /// The iterator is walked twice (centroids, then cross-covariance).
-pub(crate) fn fit_pairs<I>(pairs: I) -> Result<Matrix4<f64>, RegistrationError>
+pub(crate) fn fit_pairs<I>(pairs: I) -> Result<Isometry3<f64>, RegistrationError>
 where
     I: Iterator<Item = (Vector3<f64>, Vector3<f64>, f64)> + Clone,
 {
@@ -111,7 +115,8 @@ fn rotation_from_covariance(h: &Matrix3<f64>) -> Result<Matrix3<f64>, Registrati
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::se3::{apply_all, random_rigid};
+    use crate::geometry::se3::{apply_all, random_rigid, rotation_matrix};
+    use nalgebra::Matrix4;
     use proptest::prelude::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -135,8 +140,8 @@ mod tests {
                 Err(RegistrationError::Degenerate) if n < 6 => return Ok(()),
                 Err(e) => return Err(TestCaseError::fail(e.to_string())),
             };
-            prop_assert!((est - t).amax() < 1e-4, "error {}", (est - t).amax());
-            prop_assert!((est.fixed_view::<3, 3>(0, 0).determinant() - 1.0).abs() < 1e-9);
+            let err = (est.to_homogeneous() - t.to_homogeneous()).amax();
+            prop_assert!(err < 1e-4, "error {}", err);
         }
     }
 
@@ -145,20 +150,19 @@ mod tests {
         // Planar square mirrored through the z=0 plane is itself: fits identity, det +1.
         let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
         let t = kabsch(&src, &src, None).expect("planar fit");
-        assert!((t - Matrix4::identity()).amax() < 1e-9);
+        assert!((t.to_homogeneous() - Matrix4::identity()).amax() < 1e-9);
         // Rotated planar sets: the free third singular direction must not yield a reflection.
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for _ in 0..32 {
             let gt = random_rigid(&mut rng, 1.0);
             let est = kabsch(&src, &apply_all(&gt, &src), None).expect("planar fit");
-            assert!((est.fixed_view::<3, 3>(0, 0).determinant() - 1.0).abs() < 1e-9);
-            assert!((est - gt).amax() < 1e-5);
+            assert!((est.to_homogeneous() - gt.to_homogeneous()).amax() < 1e-5);
         }
         // A true mirror (x -> -x) of a 3-D set cannot be matched by a rotation; det must stay +1.
         let src3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [0.3, 0.2, 0.9]];
         let mirrored: Vec<[f32; 3]> = src3.iter().map(|p| [-p[0], p[1], p[2]]).collect();
         let t = kabsch(&src3, &mirrored, None).expect("mirror fit");
-        assert!((t.fixed_view::<3, 3>(0, 0).determinant() - 1.0).abs() < 1e-9);
+        assert!((rotation_matrix(&t).determinant() - 1.0).abs() < 1e-9);
     }
 
     #[test]

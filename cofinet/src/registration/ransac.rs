@@ -5,7 +5,7 @@
 //! Hypotheses run in batches; the best is chosen by (inlier count desc,
 //! inlier RMSE asc, hypothesis index asc), and the early-exit test runs after each batch.
 
-use nalgebra::Matrix4;
+use nalgebra::{Isometry3, Point3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -13,7 +13,6 @@ use rayon::prelude::*;
 use super::RegistrationError;
 use super::kabsch::{fit_pairs, to_f64};
 use super::scoring::Scorer;
-use crate::geometry::se3::apply_f64;
 
 /// RANSAC parameters. `Default` is tuned for speed (early exit, refit);
 /// [`RansacSettings::open3d_benchmark`] mirrors the CoFiNet benchmark script.
@@ -106,7 +105,7 @@ impl RansacSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RansacResult {
     /// Best transform (source into target).
-    pub transform: Matrix4<f64>,
+    pub transform: Isometry3<f64>,
     /// Indices of the inlier correspondences under `transform`.
     pub inliers: Vec<usize>,
     /// `inliers.len()`.
@@ -125,7 +124,7 @@ struct Candidate {
     index: usize,
     count: usize,
     sse: f64,
-    transform: Matrix4<f64>,
+    transform: Isometry3<f64>,
 }
 
 impl Candidate {
@@ -253,11 +252,11 @@ impl<'a> Run<'a> {
     }
 
     /// Distance checker: each sampled correspondence within the threshold after `t`.
-    fn distances_ok(&self, t: &Matrix4<f64>, sample: &[usize]) -> bool {
+    fn distances_ok(&self, t: &Isometry3<f64>, sample: &[usize]) -> bool {
         let Some(d) = self.settings.distance_check else {
             return true;
         };
-        sample.iter().all(|&j| (apply_f64(t, &to_f64(self.src[j])) - to_f64(self.tgt[j])).norm() <= d)
+        sample.iter().all(|&j| (t * Point3::from(to_f64(self.src[j])) - Point3::from(to_f64(self.tgt[j]))).norm() <= d)
     }
 
     /// Early exit once `evaluated >= log(1 - confidence) / log(1 - w^n)`.

@@ -1,7 +1,7 @@
 //! Fast hypothesis scoring: correspondences packed in f32 blocks of `LANES`
 //! (array-of-structure-of-arrays) so that the inlier count vectorises.
 
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 
 /// Points per block; the tail block is padded with never-inlier entries.
 const LANES: usize = 8;
@@ -24,8 +24,9 @@ pub(crate) struct Scorer {
 struct Rt([f32; 12]);
 
 impl Rt {
-    fn new(t: &Matrix4<f64>) -> Self {
-        Rt(std::array::from_fn(|k| t[(k / 4, k % 4)] as f32))
+    fn new(t: &Isometry3<f64>) -> Self {
+        let m = t.to_homogeneous();
+        Rt(std::array::from_fn(|k| m[(k / 4, k % 4)] as f32))
     }
 
     /// Squared residual `|R s + t - q|^2`; the single formula used everywhere.
@@ -61,7 +62,7 @@ impl Scorer {
     }
 
     /// Inlier count (`d^2 < thr2`) and sum of inlier squared residuals under `t`.
-    pub(crate) fn score(&self, t: &Matrix4<f64>, thr2: f32) -> (usize, f64) {
+    pub(crate) fn score(&self, t: &Isometry3<f64>, thr2: f32) -> (usize, f64) {
         let rt = Rt::new(t);
         let mut count = [0u32; LANES];
         let mut sse = [0f32; LANES];
@@ -80,7 +81,7 @@ impl Scorer {
     }
 
     /// Inlier indices under `t` (same criterion as [`Scorer::score`]) and their RMSE.
-    pub(crate) fn inliers(&self, t: &Matrix4<f64>, thr2: f32) -> (Vec<usize>, f64) {
+    pub(crate) fn inliers(&self, t: &Isometry3<f64>, thr2: f32) -> (Vec<usize>, f64) {
         let rt = Rt::new(t);
         let (mut idx, mut sse) = (Vec::new(), 0.0f64);
         for i in 0..self.len {

@@ -1,7 +1,7 @@
 //! Synthetic correspondences for the estimators' tests.
 
 use crate::geometry::se3::{apply, random_rigid};
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -12,7 +12,7 @@ pub fn scene(
     inliers: usize,
     seed: u64,
     mut noise: impl FnMut(&mut ChaCha8Rng) -> f32,
-) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Isometry3<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let gt = random_rigid(&mut rng, 1.0);
     let point = |rng: &mut ChaCha8Rng| -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0f32..3.0)) };

@@ -1,13 +1,13 @@
 //! Simulated depth camera: pinhole ray casting with depth noise and dropout.
 
-use nalgebra::{Matrix4, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 
-use super::pose::rigid_inverse;
 use super::scene::Scene;
 use super::{Result, SynthError};
+use crate::geometry::se3::{apply_all, rotation_matrix};
 
 /// Largest accepted image side, in pixels.
 const MAX_SIDE: usize = 8192;
@@ -94,14 +94,14 @@ impl DepthCamera {
     ///
     /// Rays are cast in parallel; noise and dropout are then drawn from `rng` in
     /// pixel order (two draws per pixel), so the result is deterministic.
-    pub fn scan<R: Rng + ?Sized>(&self, scene: &Scene, pose: &Matrix4<f64>, rng: &mut R) -> Result<Vec<[f32; 3]>> {
+    pub fn scan<R: Rng + ?Sized>(&self, scene: &Scene, pose: &Isometry3<f64>, rng: &mut R) -> Result<Vec<[f32; 3]>> {
         self.validate()?;
-        if !pose.iter().all(|x| x.is_finite()) {
+        if !pose.to_homogeneous().iter().all(|x| x.is_finite()) {
             return Err(SynthError::InvalidSettings("camera pose must be finite".into()));
         }
         let dirs = self.ray_directions();
-        let origin = Point3::from(pose.fixed_view::<3, 1>(0, 3).into_owned());
-        let rot = pose.fixed_view::<3, 3>(0, 0).into_owned();
+        let origin = Point3::from(pose.translation.vector);
+        let rot = rotation_matrix(pose);
         // parallel noise-free casting, order preserved
         let hits: Vec<Option<f64>> = dirs.par_iter().map(|d| scene.cast(&origin, &(rot * d), self.max_range)).collect();
         // sequential noise and dropout
@@ -127,22 +127,18 @@ impl DepthCamera {
     pub fn scan_fragment<R: Rng + ?Sized>(
         &self,
         scene: &Scene,
-        poses: &[Matrix4<f64>],
+        poses: &[Isometry3<f64>],
         rng: &mut R,
     ) -> Result<Vec<[f32; 3]>> {
         let Some(reference) = poses.first() else {
             return Err(SynthError::InvalidSettings("fragment needs at least one view".into()));
         };
-        let to_ref = rigid_inverse(reference);
+        let to_ref = reference.inverse();
         let mut out = Vec::new();
         for pose in poses {
             // scan, then move the points from this view into the reference view
             let rel = to_ref * pose;
-            let pts = self.scan(scene, pose, rng)?;
-            out.extend(pts.iter().map(|p| {
-                let q = rel.transform_point(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64));
-                [q.x as f32, q.y as f32, q.z as f32]
-            }));
+            out.extend(apply_all(&rel, &self.scan(scene, pose, rng)?));
         }
         Ok(out)
     }
@@ -151,9 +147,9 @@ impl DepthCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::synth::RoomSettings;
     use crate::synth::pose::camera_pose;
     use crate::synth::primitives::{OrientedBox, Rect};
-    use crate::synth::{RoomSettings, transform_points};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -171,7 +167,7 @@ mod tests {
         let pose = camera_pose(Point3::origin(), 0.0, 0.0, 0.0);
         let pts = cam.scan(&s, &pose, &mut ChaCha8Rng::seed_from_u64(0)).expect("scan");
         assert_eq!(pts.len(), cam.width * cam.height);
-        let world = transform_points(&pts, &pose);
+        let world = apply_all(&pose, &pts);
         let on_box = world.iter().filter(|p| (p[0] - 1.5).abs() < 1e-4).count();
         assert!(on_box > 20, "box hit by {on_box} rays");
         // nothing behind the box (|y|, |z| < 0.3 * 3 / 1.5 on the wall is shadowed)
@@ -188,7 +184,7 @@ mod tests {
         let pts = cam.scan(&scene, &pose, &mut ChaCha8Rng::seed_from_u64(1)).expect("scan");
         assert!(pts.len() > 800, "{} points", pts.len());
         // back in world, within a few sigma of some surface
-        let far = transform_points(&pts, &pose)
+        let far = apply_all(&pose, &pts)
             .iter()
             .filter(|p| {
                 scene.surface_distance(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)) > 4.0 * cam.noise_sigma
@@ -208,7 +204,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let frag = cam.scan_fragment(&scene, &poses, &mut rng).expect("fragment");
         assert!(frag.len() > cam.width * cam.height);
-        let worst = transform_points(&frag, &poses[0])
+        let worst = apply_all(&poses[0], &frag)
             .iter()
             .map(|p| scene.surface_distance(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)))
             .fold(0.0, f64::max);
@@ -219,7 +215,7 @@ mod tests {
     #[test]
     fn bad_camera_is_rejected() {
         let s = Scene::new();
-        let pose = Matrix4::identity();
+        let pose = Isometry3::identity();
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let bad = [
             DepthCamera { width: 0, ..small() },
@@ -232,7 +228,7 @@ mod tests {
         for cam in bad {
             assert!(matches!(cam.scan(&s, &pose, &mut rng), Err(SynthError::InvalidSettings(_))), "{cam:?}");
         }
-        let nan = Matrix4::from_element(f64::NAN);
+        let nan = Isometry3::translation(f64::NAN, 0.0, 0.0);
         assert!(small().scan(&s, &nan, &mut rng).is_err());
     }
 }

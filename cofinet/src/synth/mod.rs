@@ -19,7 +19,7 @@ mod sequence;
 pub use camera::DepthCamera;
 pub use overlap::overlap_ratio;
 pub use pair::{PairSettings, SyntheticPair, make_pair};
-pub use pose::{camera_pose, rigid_inverse, transform_points};
+pub use pose::camera_pose;
 pub use primitives::{Cylinder, OrientedBox, Plane, Primitive, Rect};
 pub use room::RoomSettings;
 pub use scene::Scene;

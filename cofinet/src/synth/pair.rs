@@ -2,13 +2,13 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{Matrix4, Point3};
+use nalgebra::{Isometry3, Point3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::camera::DepthCamera;
 use super::overlap::overlap_ratio;
-use super::pose::{camera_pose, rigid_inverse};
+use super::pose::camera_pose;
 use super::room::RoomSettings;
 use super::scene::Scene;
 use super::{Result, SynthError, check_range, uniform};
@@ -100,15 +100,15 @@ pub struct SyntheticPair {
     /// Target fragment (frame of its first view).
     pub tgt: Vec<[f32; 3]>,
     /// Ground-truth motion: `tgt = gt * src`.
-    pub gt: Matrix4<f64>,
+    pub gt: Isometry3<f64>,
     /// Fraction of src points within the overlap radius of tgt under `gt`.
     pub overlap: f64,
     /// Seed the pair was generated from.
     pub seed: u64,
     /// Sensor-to-world pose of the src reference view.
-    pub src_pose: Matrix4<f64>,
+    pub src_pose: Isometry3<f64>,
     /// Sensor-to-world pose of the tgt reference view.
-    pub tgt_pose: Matrix4<f64>,
+    pub tgt_pose: Isometry3<f64>,
 }
 
 /// A camera position with heading, pitch and roll (radians).
@@ -121,8 +121,8 @@ pub(super) struct Viewpoint {
 }
 
 impl Viewpoint {
-    /// Sensor-to-world matrix.
-    pub(super) fn pose(&self) -> Matrix4<f64> {
+    /// Sensor-to-world pose.
+    pub(super) fn pose(&self) -> Isometry3<f64> {
         camera_pose(self.pos, self.yaw, self.pitch, self.roll)
     }
 }
@@ -159,7 +159,7 @@ fn fragment_poses(
     start: Viewpoint,
     s: &PairSettings,
     rng: &mut ChaCha8Rng,
-) -> Vec<Matrix4<f64>> {
+) -> Vec<Isometry3<f64>> {
     let turn = s.view_turn_deg.to_radians();
     let heading = uniform(rng, -PI, PI);
     let mut vp = start;
@@ -247,7 +247,7 @@ pub fn make_pair(seed: u64, settings: &PairSettings) -> Result<SyntheticPair> {
         }
         let poses = fragment_poses(&scene, bounds, vp, settings, &mut rng);
         let tgt = cam.scan_fragment(&scene, &poses, &mut rng)?;
-        let gt = rigid_inverse(&poses[0]) * src_pose;
+        let gt = poses[0].inverse() * src_pose;
         let overlap = overlap_ratio(&src, &tgt, &gt, settings.overlap_radius)?;
         if (min..=max).contains(&overlap) && tgt.len() >= MIN_POINTS {
             return Ok(SyntheticPair { src, tgt, gt, overlap, seed, src_pose, tgt_pose: poses[0] });
@@ -263,7 +263,8 @@ pub fn make_pair(seed: u64, settings: &PairSettings) -> Result<SyntheticPair> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::transform_points;
+    use crate::geometry::se3::apply_all;
+    use nalgebra::Matrix4;
 
     /// Fast settings: small sensor, two views per fragment.
     fn quick() -> PairSettings {
@@ -290,8 +291,8 @@ mod tests {
             assert!((0.3..=0.8).contains(&p.overlap), "seed {seed}: {}", p.overlap);
             let again = overlap_ratio(&p.src, &p.tgt, &p.gt, 0.05).expect("overlap");
             assert!((again - p.overlap).abs() < 1e-12);
-            assert!((p.gt - Matrix4::identity()).norm() > 0.05, "gt is identity");
-            assert!((p.tgt_pose * p.gt - p.src_pose).norm() < 1e-9);
+            assert!((p.gt.to_homogeneous() - Matrix4::identity()).norm() > 0.05, "gt is identity");
+            assert!(((p.tgt_pose * p.gt).to_homogeneous() - p.src_pose.to_homogeneous()).norm() < 1e-9);
         }
     }
 
@@ -300,16 +301,16 @@ mod tests {
         let mut s = quick();
         s.camera = s.camera.noise_free();
         let p = make_pair(5, &s).expect("pair");
-        let moved = transform_points(&p.src, &p.gt);
+        let moved = apply_all(&p.gt, &p.src);
         // kd-tree check: tight radius still finds most of the overlap, a 0.3 m error destroys it
         let tight = overlap_ratio(&p.src, &p.tgt, &p.gt, 0.03).expect("overlap");
         let mut off = p.gt;
-        off[(0, 3)] += 0.3;
+        off.translation.x += 0.3;
         let wrong = overlap_ratio(&p.src, &p.tgt, &off, 0.03).expect("overlap");
         assert!(tight > 0.2 && wrong < tight / 2.0, "tight {tight}, wrong {wrong}");
         // moved src points, seen from the tgt camera, are on the scene surfaces
         let scene = Scene::room(ChaCha8Rng::seed_from_u64(5).random(), &s.room).expect("room");
-        let world = transform_points(&moved, &p.tgt_pose);
+        let world = apply_all(&p.tgt_pose, &moved);
         let worst = world
             .iter()
             .map(|q| scene.surface_distance(&Point3::new(q[0] as f64, q[1] as f64, q[2] as f64)))

@@ -2,13 +2,12 @@
 //! per frame in its own sensor frame, and the pose of every frame in the frame of the first (what odometry
 //! estimates).
 
-use nalgebra::{Matrix4, Point3};
+use nalgebra::{Isometry3, Point3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::camera::DepthCamera;
 use super::pair::{is_free, sample_viewpoint};
-use super::pose::rigid_inverse;
 use super::room::RoomSettings;
 use super::scene::Scene;
 use super::{Result, SynthError, uniform};
@@ -40,7 +39,7 @@ pub struct Sequence {
     /// The scans, each in its own sensor frame (metres).
     pub frames: Vec<Vec<[f32; 3]>>,
     /// Pose of each frame in the frame of frame 0 (`P_0 = I`): maps frame i's points into frame 0.
-    pub poses: Vec<Matrix4<f64>>,
+    pub poses: Vec<Isometry3<f64>>,
 }
 
 /// Fewest points a frame must have.
@@ -82,9 +81,9 @@ pub fn make_sequence(seed: u64, settings: &SequenceSettings) -> Result<Sequence>
             vp.yaw += 3.0 * turn;
         }
     }
-    let first = rigid_inverse(&world[0]);
-    let mut poses: Vec<Matrix4<f64>> = world.iter().map(|w| first * w).collect();
-    poses[0] = Matrix4::identity(); // exactly, not up to rounding
+    let first = world[0].inverse();
+    let mut poses: Vec<Isometry3<f64>> = world.iter().map(|w| first * w).collect();
+    poses[0] = Isometry3::identity(); // exactly, not up to rounding
     Ok(Sequence { frames, poses })
 }
 
@@ -103,8 +102,8 @@ mod tests {
         let (a, b) = (make_sequence(3, &quick()).expect("sequence"), make_sequence(3, &quick()).expect("sequence"));
         assert_eq!(a, b);
         assert_eq!(a.frames.len(), 5);
-        assert_eq!(a.poses[0], Matrix4::identity());
-        assert_ne!(a.poses[4], Matrix4::identity());
+        assert_eq!(a.poses[0], Isometry3::identity());
+        assert_ne!(a.poses[4], Isometry3::identity());
     }
 
     /// The true relative pose of consecutive frames maps one onto the other: they overlap strongly under
@@ -113,10 +112,10 @@ mod tests {
     fn consecutive_frames_overlap_under_the_true_motion() {
         let s = make_sequence(4, &quick()).expect("sequence");
         for i in 1..s.frames.len() {
-            let motion = rigid_inverse(&s.poses[i - 1]) * s.poses[i]; // frame i -> frame i - 1
+            let motion = s.poses[i - 1].inverse() * s.poses[i]; // frame i -> frame i - 1
             let ov = overlap_ratio(&s.frames[i], &s.frames[i - 1], &motion, 0.05).expect("overlap");
             assert!(ov > 0.5, "frames {} -> {}: overlap {ov}", i, i - 1);
-            let still = overlap_ratio(&s.frames[i], &s.frames[i - 1], &Matrix4::identity(), 0.01).expect("overlap");
+            let still = overlap_ratio(&s.frames[i], &s.frames[i - 1], &Isometry3::identity(), 0.01).expect("overlap");
             assert!(still < ov, "frames {} -> {}: the motion adds nothing ({still} vs {ov})", i, i - 1);
         }
     }

@@ -89,7 +89,7 @@ impl Registrar {
         &self,
         src: &[[f32; 3]],
         tgt: &[[f32; 3]],
-        guess: &nalgebra::Matrix4<f64>,
+        guess: &nalgebra::Isometry3<f64>,
     ) -> Result<Registration, RegistrarError> {
         let t = Instant::now();
         let prepared = self.prepare(src, tgt)?.with_guess(guess);

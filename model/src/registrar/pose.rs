@@ -10,13 +10,14 @@ use super::result::{Refinement, Registration};
 use super::settings::{PoseEstimator, RegistrarSettings};
 use super::verdict::{Doubt, Support, Verdict};
 use crate::pipeline::{MatchOutput, StageTimings};
+use cofinet::geometry::se3::same_pose;
 use cofinet::registration::{
     IcpMetric, IcpResult, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
     weighted_sample_without_replacement,
 };
 use cofinet_protocol::{Correspondence, MatchSource, PoseSource};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Matrix4, Matrix6, Point3, Vector6};
+use nalgebra::{Isometry3, Matrix6, Point3, Vector6};
 use std::time::Instant;
 
 /// One set of correspondences (prepared points, paired by index) and where it comes from.
@@ -30,7 +31,7 @@ struct MatchSet {
 
 /// A pose fitted to one set (prepared units), before refinement.
 struct Estimate {
-    transform: Matrix4<f64>,
+    transform: Isometry3<f64>,
     inlier_rmse: f64,
     /// The consistency clique it was fitted on (clique estimator).
     clique: Option<usize>,
@@ -41,7 +42,7 @@ const ICP_POINTS: usize = 6000;
 
 /// A pose that may be returned, refined, with the overlap that verifies it (prepared units).
 struct Candidate {
-    transform: Matrix4<f64>,
+    transform: Isometry3<f64>,
     refined: Option<IcpResult>,
     inlier_rmse: f64,
     clique: Option<usize>,
@@ -141,10 +142,10 @@ impl RegistrarSettings {
         let step = src_pts.len().div_ceil(ICP_POINTS).max(1);
         let icp_src: Vec<[f32; 3]> = src_pts.iter().step_by(step).copied().collect();
         let within = self.estimator.inlier_distance().unwrap_or(distance);
-        let refine = |initial: &Matrix4<f64>, always: bool| -> Option<IcpResult> {
+        let refine = |initial: &Isometry3<f64>, always: bool| -> Option<IcpResult> {
             (self.icp.is_some() || always).then(|| target.align(&icp_src, initial, &icp_settings).ok()).flatten()
         };
-        let verified = |initial: Matrix4<f64>, refined: Option<IcpResult>, e: (f64, Option<usize>), source| {
+        let verified = |initial: Isometry3<f64>, refined: Option<IcpResult>, e: (f64, Option<usize>), source| {
             let transform = refined.as_ref().map_or(initial, |r| r.transform);
             let overlap = target.overlap(src_pts, &transform, verify_at);
             let agree = all.map_or(0, |s| count_within(&s.src, &s.tgt, &transform, within));
@@ -184,7 +185,7 @@ impl RegistrarSettings {
             None => {
                 let found = sets.iter().map(|s| s.src.len()).max().unwrap_or(0);
                 let d = doubt.unwrap_or(Doubt::TooFewCorrespondences { found, required: 3 });
-                (Matrix4::identity(), None, Verdict::NotConfident(d), None, 0.0, PoseSource::default())
+                (Isometry3::identity(), None, Verdict::NotConfident(d), None, 0.0, PoseSource::default())
             }
         };
         // Step 5: the information matrix of the pose, within the refinement distance.
@@ -260,16 +261,10 @@ impl RegistrarSettings {
     }
 }
 
-/// Whether two poses move a point at 1 m from the origin less than `tol` apart (rotation and translation).
-fn same_pose(a: &Matrix4<f64>, b: &Matrix4<f64>, tol: f64) -> bool {
-    let d = a - b;
-    d.fixed_view::<3, 3>(0, 0).norm() + d.fixed_view::<3, 1>(0, 3).norm() < tol
-}
-
 /// Correspondences within `distance` of each other under `t`.
-fn count_within(src: &[[f32; 3]], tgt: &[[f32; 3]], t: &Matrix4<f64>, distance: f64) -> usize {
+fn count_within(src: &[[f32; 3]], tgt: &[[f32; 3]], t: &Isometry3<f64>, distance: f64) -> usize {
     let p = |v: &[f32; 3]| Point3::new(v[0] as f64, v[1] as f64, v[2] as f64);
-    src.iter().zip(tgt).filter(|(s, q)| (t.transform_point(&p(s)) - p(q)).norm() <= distance).count()
+    src.iter().zip(tgt).filter(|(s, q)| (t * p(s) - p(q)).norm() <= distance).count()
 }
 
 /// Sum over the source points with a target point within `distance` under `transform` (prepared units) of
@@ -277,7 +272,7 @@ fn count_within(src: &[[f32; 3]], tgt: &[[f32; 3]], t: &Matrix4<f64>, distance: 
 pub fn information_matrix(
     src: &[[f32; 3]],
     tgt: &[[f32; 3]],
-    transform: &Matrix4<f64>,
+    transform: &Isometry3<f64>,
     distance: f64,
     scale: f64,
 ) -> Matrix6<f64> {
@@ -285,7 +280,7 @@ pub fn information_matrix(
     let Ok(tree) = ImmutableKdTree::<f32, 3>::new_from_slice(tgt) else { return info };
     let r2 = (distance * distance) as f32;
     for p in src {
-        let moved = transform.transform_point(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+        let moved = transform * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
         let nn = tree
             .query(&[moved.x as f32, moved.y as f32, moved.z as f32])
             .nearest_one::<SquaredEuclidean<f32>>()
@@ -319,7 +314,7 @@ mod tests {
     #[test]
     fn information_matrix_of_two_points_by_hand() {
         let pts = [[1.0f32, 0.0, 0.0], [0.0, 1.0, 0.0]];
-        let info = information_matrix(&pts, &pts, &Matrix4::identity(), 0.1, 1.0);
+        let info = information_matrix(&pts, &pts, &Isometry3::identity(), 0.1, 1.0);
         // Rotation block: sum of |q|^2 I - q q^T = diag(1, 1, 2); translation block: 2 I; coupling: [q]x terms.
         let want = Matrix6::from_row_slice(&[
             1.0, 0.0, 0.0, 0.0, 0.0, 1.0, //
@@ -331,10 +326,10 @@ mod tests {
         ]);
         assert_eq!(info, want);
         // A scale divides the target coordinates: the rotation block by scale^2, the coupling by scale.
-        let half = information_matrix(&pts, &pts, &Matrix4::identity(), 0.1, 2.0);
+        let half = information_matrix(&pts, &pts, &Isometry3::identity(), 0.1, 2.0);
         assert_eq!((half[(2, 2)], half[(2, 3)], half[(3, 3)]), (0.5, -0.5, 2.0));
         // Nothing within the distance: zero.
-        let far = information_matrix(&pts, &[[5.0, 5.0, 5.0]], &Matrix4::identity(), 0.1, 1.0);
+        let far = information_matrix(&pts, &[[5.0, 5.0, 5.0]], &Isometry3::identity(), 0.1, 1.0);
         assert_eq!(far, Matrix6::zeros());
     }
 }

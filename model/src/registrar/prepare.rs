@@ -10,7 +10,7 @@ use cofinet::features::{FeatureMatch, GeometricSettings, geometric_correspondenc
 use cofinet::geometry::se3::{scale_points, scale_translation};
 use cofinet::geometry::{self, Pyramid, first_non_finite, grid_subsample_with_first, voxel};
 use cofinet_protocol::MatchSource;
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -40,7 +40,7 @@ pub struct PreparedPair {
     /// Points of the source and the target dropped for a non-finite coordinate.
     pub dropped: [usize; 2],
     /// An initial estimate of the transform in the prepared units (see [`Self::with_guess`]).
-    pub guess: Option<Matrix4<f64>>,
+    pub guess: Option<Isometry3<f64>>,
     /// The FPFH settings when the preset's matches are geometric or both; `None`: learned only.
     geometric_settings: Option<GeometricSettings>,
     /// The FPFH correspondences and the time they took, once computed.
@@ -75,18 +75,18 @@ impl PreparedPair {
     /// The pair with an initial estimate of the transform (source into target, the input's units), e.g. a
     /// motion prediction: the pose stage refines it by ICP beside the learned matcher's pose and keeps
     /// whichever fits the clouds better.
-    pub fn with_guess(mut self, guess: &Matrix4<f64>) -> Self {
+    pub fn with_guess(mut self, guess: &Isometry3<f64>) -> Self {
         self.guess = Some(self.to_prepared_units(guess));
         self
     }
 
     /// A transform of the input's units in the prepared (scaled) units: the translation times `scale`.
-    pub fn to_prepared_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+    pub fn to_prepared_units(&self, t: &Isometry3<f64>) -> Isometry3<f64> {
         scale_translation(t, self.scale as f64)
     }
 
     /// A transform of the prepared units in the input's: the translation divided by `scale`.
-    pub fn to_input_units(&self, t: &Matrix4<f64>) -> Matrix4<f64> {
+    pub fn to_input_units(&self, t: &Isometry3<f64>) -> Isometry3<f64> {
         scale_translation(t, 1.0 / self.scale as f64)
     }
 }

@@ -2,13 +2,13 @@
 
 use super::verdict::{Support, Verdict};
 use cofinet_protocol::{Correspondence, FixedText, PoseSource, ResponseFlags, ResponseHeader, StageTimings};
-use nalgebra::{Matrix4, Matrix6};
+use nalgebra::{Isometry3, Matrix6};
 
 /// The result of one registration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Registration {
     /// Maps src into tgt: tgt = T * src.
-    pub transform: Matrix4<f64>,
+    pub transform: Isometry3<f64>,
     /// Correspondences that fed the estimator (sampled learned ones, geometric ones, or both) within its
     /// inlier distance under `transform`.
     pub inliers: usize,
@@ -57,7 +57,10 @@ impl Registration {
         let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
         let rmse = self.refinement.map_or(self.inlier_rmse, |r| r.inlier_rmse);
         ResponseHeader {
-            transform: std::array::from_fn(|k| self.transform[(k / 4, k % 4)]),
+            transform: {
+                let m = self.transform.to_homogeneous();
+                std::array::from_fn(|k| m[(k / 4, k % 4)])
+            },
             inliers: count(self.support.inliers),
             fitness: self.support.fitness as f32,
             inlier_rmse: rmse as f32,

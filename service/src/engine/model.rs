@@ -3,6 +3,7 @@
 
 use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
+use cofinet::geometry::se3;
 use cofinet_model::backend::{DeviceChoice, select};
 use cofinet_model::registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
 use cofinet_protocol::{Estimator, Preset, RegisterOptions};
@@ -131,7 +132,7 @@ impl CpuStages for ModelStages {
         let s = self.settings_for(&input.options)?;
         let prepared = s.prepare(input.src, input.tgt).map_err(rejected)?;
         Ok(match input.options.guess {
-            Some(g) => prepared.with_guess(&Matrix4::from_row_slice(&g)),
+            Some(g) => prepared.with_guess(&se3::from_matrix(&Matrix4::from_row_slice(&g))),
             None => prepared,
         })
     }

@@ -9,7 +9,8 @@
 use super::{NamedCloud, PairSource, TrainPair};
 use crate::error::DataError;
 use cofinet::geometry::grid_subsample;
-use nalgebra::Matrix4;
+use cofinet::geometry::se3;
+use nalgebra::{Isometry3, Matrix4};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -31,9 +32,9 @@ pub struct FolderPair {
 }
 
 impl FolderPair {
-    /// The ground truth as a matrix.
-    pub fn gt(&self) -> Matrix4<f64> {
-        Matrix4::from_fn(|r, c| self.t_src_to_tgt[r][c])
+    /// The ground truth (the nearest rigid transform to the stored matrix).
+    pub fn gt(&self) -> Isometry3<f64> {
+        se3::from_matrix(&Matrix4::from_fn(|r, c| self.t_src_to_tgt[r][c]))
     }
 }
 
@@ -252,7 +253,7 @@ mod tests {
         let p = &source.pairs()[0];
         assert_eq!(source.pairs().len(), 1);
         assert_eq!(p.name, "3dmatch_7-scenes-demo_001_to_000");
-        assert_eq!((p.src.clone(), p.tgt.clone(), p.gt), (b, a, t));
+        assert_eq!((p.src.clone(), p.tgt.clone(), p.gt), (b, a, Isometry3::translation(-1.0, 0.0, 0.0)));
         // A folder with neither layout says so.
         let empty = root.join("empty");
         std::fs::create_dir_all(&empty).expect("empty dir");

@@ -17,7 +17,7 @@ pub use list::ListSource;
 pub use synthetic::SyntheticSource;
 
 use crate::error::DataError;
-use nalgebra::Matrix4;
+use nalgebra::Isometry3;
 
 /// One registration pair with ground truth `tgt = gt * src` (metres).
 #[derive(Debug, Clone, PartialEq)]
@@ -29,7 +29,7 @@ pub struct TrainPair {
     /// Target points.
     pub tgt: Vec<[f32; 3]>,
     /// Maps src into tgt.
-    pub gt: Matrix4<f64>,
+    pub gt: Isometry3<f64>,
 }
 
 /// A cloud with its name (the file name without extension).

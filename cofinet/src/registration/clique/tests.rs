@@ -1,18 +1,18 @@
 //! The clique estimator on synthetic correspondences.
 
 use super::*;
-use crate::geometry::se3::{rotation, rotation_angle_deg, translation};
+use crate::eval::metrics::{rre_deg, rte};
 use proptest::prelude::*;
 use rand::RngExt;
 
 /// `n` correspondences of which `inliers` map through a random pose with noise of about `noise` metres; the
 /// rest are uniform in a 3 m box.
-fn scene(n: usize, inliers: usize, noise: f32, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
+fn scene(n: usize, inliers: usize, noise: f32, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Isometry3<f64>) {
     crate::registration::test_scenes::scene(n, inliers, seed, |rng| rng.random_range(-noise..noise))
 }
 
-fn errors(t: &Matrix4<f64>, gt: &Matrix4<f64>) -> (f64, f64) {
-    (rotation_angle_deg(&rotation(t), &rotation(gt)), (translation(t) - translation(gt)).norm())
+fn errors(t: &Isometry3<f64>, gt: &Isometry3<f64>) -> (f64, f64) {
+    (rre_deg(t, gt), rte(t, gt))
 }
 
 proptest! {

@@ -1,12 +1,12 @@
 //! RANSAC tests on synthetic correspondences.
 
 use super::*;
-use crate::geometry::se3::{rotation, rotation_angle_deg, translation};
+use crate::eval::metrics::{rre_deg, rte};
 use rand::Rng;
 
 /// Synthetic correspondences: `inlier_fraction` of them map through the ground
 /// truth with ~1 cm Gaussian noise, the rest are uniform in a 3 m box.
-fn scene(n: usize, inlier_fraction: f64, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Matrix4<f64>) {
+fn scene(n: usize, inlier_fraction: f64, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Isometry3<f64>) {
     let inliers = (inlier_fraction * n as f64).ceil() as usize;
     crate::registration::test_scenes::scene(n, inliers, seed, |rng| 0.01 * gaussian(rng))
 }
@@ -22,8 +22,7 @@ fn gaussian<R: Rng>(rng: &mut R) -> f32 {
 fn recovers_pose_with_90_percent_outliers() {
     let (src, tgt, gt) = scene(5000, 0.1, 1);
     let r = ransac(&src, &tgt, &RansacSettings::default()).expect("ransac");
-    let rot_err = rotation_angle_deg(&rotation(&r.transform), &rotation(&gt));
-    let t_err = (translation(&r.transform) - translation(&gt)).norm();
+    let (rot_err, t_err) = (rre_deg(&r.transform, &gt), rte(&r.transform, &gt));
     assert!(rot_err < 1.0 && t_err < 0.02, "rot {rot_err} deg, t {t_err} m");
     assert!(r.inlier_count >= 450 && r.inlier_count == r.inliers.len(), "{}", r.inlier_count);
     assert!((r.fitness - r.inlier_count as f64 / 5000.0).abs() < 1e-12);
@@ -56,7 +55,7 @@ fn open3d_preset_runs_every_iteration() {
     let (src, tgt, gt) = scene(500, 0.5, 4);
     let r = ransac(&src, &tgt, &RansacSettings::open3d_benchmark()).expect("ransac");
     assert_eq!(r.iterations, 50_000);
-    assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&gt)) < 2.0);
+    assert!(rre_deg(&r.transform, &gt) < 2.0);
 }
 
 #[test]
@@ -71,7 +70,7 @@ fn early_exit_in_the_easy_case() {
 fn kitti_preset_uses_four_point_samples() {
     let (src, tgt, gt) = scene(1000, 0.3, 6);
     let r = ransac(&src, &tgt, &RansacSettings::kitti()).expect("ransac");
-    assert!(rotation_angle_deg(&rotation(&r.transform), &rotation(&gt)) < 2.0);
+    assert!(rre_deg(&r.transform, &gt) < 2.0);
 }
 
 #[test]
@@ -101,7 +100,7 @@ fn rejects_bad_input() {
 
 #[test]
 fn candidate_order_is_count_then_sse_then_index() {
-    let c = |index, count, sse| Candidate { index, count, sse, transform: Matrix4::identity() };
+    let c = |index, count, sse| Candidate { index, count, sse, transform: Isometry3::identity() };
     assert!(c(5, 10, 1.0).better_than(&c(1, 9, 0.1)));
     assert!(c(5, 10, 0.5).better_than(&c(1, 10, 1.0)));
     assert!(c(1, 10, 0.5).better_than(&c(5, 10, 0.5)));

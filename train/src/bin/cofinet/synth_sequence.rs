@@ -34,7 +34,8 @@ pub(crate) fn synth_sequence(a: SynthSequenceArgs) -> Result<(), TrainError> {
             .map_err(|e| TrainError::io(&path, e))?;
     }
     let gt = a.out.join("poses_gt.txt");
-    cofinet_io::write_kitti_poses(&gt, &seq.poses).map_err(|e| TrainError::io(&gt, e))?;
+    let poses: Vec<_> = seq.poses.iter().map(|p| p.to_homogeneous()).collect();
+    cofinet_io::write_kitti_poses(&gt, &poses).map_err(|e| TrainError::io(&gt, e))?;
     let points: usize = seq.frames.iter().map(Vec::len).sum();
     println!(
         "{} frames ({} points on average) and {} written to {}",
