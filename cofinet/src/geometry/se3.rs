@@ -48,21 +48,24 @@ pub fn apply(t: &Isometry3<f64>, p: [f32; 3]) -> [f32; 3] {
 
 /// Applies `t` to every point of a slice, returning new points.
 pub fn apply_all(t: &Isometry3<f64>, points: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    let m = t.to_homogeneous();
-    points.iter().map(|&p| apply_homogeneous(&m, p)).collect()
+    let map = point_map(t);
+    points.iter().map(|&p| map(p)).collect()
 }
 
 /// Applies `t` to every point of a slice in place.
 pub fn apply_in_place(t: &Isometry3<f64>, points: &mut [[f32; 3]]) {
-    let m = t.to_homogeneous();
-    points.iter_mut().for_each(|p| *p = apply_homogeneous(&m, *p));
+    let map = point_map(t);
+    points.iter_mut().for_each(|p| *p = map(*p));
 }
 
-/// `m * p` for a rigid homogeneous `m` (a rotation matrix is cheaper per point than a quaternion).
-fn apply_homogeneous(m: &Matrix4<f64>, p: [f32; 3]) -> [f32; 3] {
-    let v = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-    let q = m.fixed_view::<3, 3>(0, 0) * v + m.fixed_view::<3, 1>(0, 3);
-    [q.x as f32, q.y as f32, q.z as f32]
+/// `t` as a function on points, for loops over many (its rotation as a matrix: cheaper per point than the
+/// quaternion [`apply`] uses).
+pub fn point_map(t: &Isometry3<f64>) -> impl Fn([f32; 3]) -> [f32; 3] + Sync + Copy {
+    let (r, c) = (rotation_matrix(t), t.translation.vector);
+    move |p| {
+        let q = r * Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) + c;
+        [q.x as f32, q.y as f32, q.z as f32]
+    }
 }
 
 /// The transform between the same two clouds both scaled by `f`: the rotation kept, the translation times `f`.

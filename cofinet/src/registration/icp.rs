@@ -2,7 +2,7 @@
 //! (point-to-point) or one Gauss-Newton step on the distances along the target normals (point-to-plane).
 
 use super::{RegistrationError, kabsch};
-use crate::geometry::se3::{apply, exp_so3, from_rotation_translation};
+use crate::geometry::se3::{exp_so3, from_rotation_translation, point_map};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
@@ -80,11 +80,9 @@ impl<'a> IcpTarget<'a> {
 
     /// Source points with a target point within `distance` under `transform`.
     pub fn overlap(&self, src: &[[f32; 3]], transform: &Isometry3<f64>, distance: f32) -> usize {
-        let r2 = distance * distance;
+        let (r2, map) = (distance * distance, point_map(transform));
         src.par_iter()
-            .filter(|p| {
-                self.tree.query(&apply(transform, **p)).nearest_one::<SquaredEuclidean<f32>>().execute().distance <= r2
-            })
+            .filter(|p| self.tree.query(&map(**p)).nearest_one::<SquaredEuclidean<f32>>().execute().distance <= r2)
             .count()
     }
 
@@ -111,10 +109,11 @@ impl<'a> IcpTarget<'a> {
         let mut iterations = 0;
         // Nearest target of every moved source point within the distance: (src index, tgt index, d^2).
         let matches = |t: &Isometry3<f64>| -> Vec<(usize, usize, f32)> {
+            let apply = point_map(t);
             src.par_iter()
                 .enumerate()
                 .filter_map(|(i, p)| {
-                    let nn = tree.query(&apply(t, *p)).nearest_one::<SquaredEuclidean<f32>>().execute();
+                    let nn = tree.query(&apply(*p)).nearest_one::<SquaredEuclidean<f32>>().execute();
                     (nn.distance < r2).then_some((i, nn.item as usize, nn.distance))
                 })
                 .collect()
@@ -195,10 +194,11 @@ fn plane_step(
     t: &Isometry3<f64>,
 ) -> Option<Isometry3<f64>> {
     // Normal equations: (sum J^T J) x = -sum J^T r, J = [Tp x n, n]  // (6, 6), (6,)
+    let apply = point_map(t);
     let (a, b) = m
         .par_iter()
         .map(|&(i, j, _)| {
-            let p = v64(apply(t, src[i]));
+            let p = v64(apply(src[i]));
             let n = normals[j];
             let r = n.dot(&(p - v64(tgt[j])));
             let c = p.cross(&n);
