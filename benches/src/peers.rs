@@ -8,9 +8,9 @@ use crate::error::{BenchError, client, io};
 use crate::report::Report;
 use crate::table::Table;
 use cofinet::eval::{PairKind, rre_deg, rte};
-use cofinet::geometry::se3::from_matrix;
+use cofinet::geometry::se3::from_rows;
 use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
-use nalgebra::{Isometry3, Matrix4};
+use nalgebra::Isometry3;
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -117,7 +117,7 @@ fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
             kind: PairKind::from_name(e.get("kind").and_then(Value::as_str).unwrap_or("indoor-rgbd")),
             src: dir.join(s("src")?),
             tgt: dir.join(s("tgt")?),
-            gt: from_matrix(&Matrix4::from_fn(|r, c| rows[r][c])),
+            gt: from_rows(&rows),
         });
     }
     Ok(out)
@@ -193,7 +193,7 @@ impl Peers {
             .map_err(|e2| BenchError::Child(format!("peer on {}: {e2}: {line:?}", e.name)))?;
         let rows: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone())
             .map_err(|_| BenchError::Child(format!("peer on {}: no transform", e.name)))?;
-        Ok((from_matrix(&Matrix4::from_fn(|r, c| rows[r][c])), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
+        Ok((from_rows(&rows), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
     }
 }
 
@@ -274,7 +274,7 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
                     let t = Instant::now();
                     let r = c.register(&src, &tgt, opts).map_err(client(format!("{name} on {}", e.name)))?;
                     let wall = t.elapsed().as_secs_f64();
-                    let est = from_matrix(&Matrix4::from_fn(|a, b| r.transform[a][b]));
+                    let est = from_rows(&r.transform);
                     Outcome { confident: Some(r.confident), ..outcome(e, &src, &est, r.service_us as f64 / 1e6, wall) }
                 }
                 Method::Python(peer) => {

@@ -3,7 +3,7 @@
 
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
 use cofinet::geometry::se3;
-use nalgebra::{Isometry3, Matrix4};
+use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -11,7 +11,7 @@ use std::time::Instant;
 
 /// The transform of an answer as a rigid one (the wire carries its homogeneous matrix).
 pub fn rigid_transform(r: &Registration) -> Isometry3<f64> {
-    se3::from_matrix(&Matrix4::from_fn(|i, j| r.transform[i][j]))
+    se3::from_rows(&r.transform)
 }
 
 /// One pair of files to register: `src` onto `tgt`.

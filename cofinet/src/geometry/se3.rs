@@ -32,6 +32,11 @@ pub fn from_matrix(m: &Matrix4<f64>) -> Isometry3<f64> {
     from_rotation_translation(&if exact { r } else { orthonormalize(&r) }, &t)
 }
 
+/// [`from_matrix`] of a homogeneous matrix given as its rows (the wire's and JSON's `[[f64; 4]; 4]`).
+pub fn from_rows(rows: &[[f64; 4]; 4]) -> Isometry3<f64> {
+    from_matrix(&Matrix4::from_fn(|r, c| rows[r][c]))
+}
+
 /// Whether two poses are the same within `tol`: the Frobenius norm of the difference of their rotation
 /// matrices plus the distance of their translations (how far apart they move a point 1 m from the origin,
 /// at most).

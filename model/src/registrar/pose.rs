@@ -10,7 +10,7 @@ use super::result::{Refinement, Registration};
 use super::settings::{PoseEstimator, RegistrarSettings};
 use super::verdict::{Doubt, Support, Verdict};
 use crate::pipeline::{MatchOutput, StageTimings};
-use cofinet::geometry::se3::same_pose;
+use cofinet::geometry::se3::{point_map, same_pose};
 use cofinet::registration::{
     IcpMetric, IcpResult, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
     weighted_sample_without_replacement,
@@ -278,13 +278,9 @@ pub fn information_matrix(
 ) -> Matrix6<f64> {
     let mut info = Matrix6::zeros();
     let Ok(tree) = ImmutableKdTree::<f32, 3>::new_from_slice(tgt) else { return info };
-    let r2 = (distance * distance) as f32;
+    let (r2, moved) = ((distance * distance) as f32, point_map(transform));
     for p in src {
-        let moved = transform * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        let nn = tree
-            .query(&[moved.x as f32, moved.y as f32, moved.z as f32])
-            .nearest_one::<SquaredEuclidean<f32>>()
-            .execute();
+        let nn = tree.query(&moved(*p)).nearest_one::<SquaredEuclidean<f32>>().execute();
         if nn.distance > r2 {
             continue;
         }

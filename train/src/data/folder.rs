@@ -10,7 +10,7 @@ use super::{NamedCloud, PairSource, TrainPair};
 use crate::error::DataError;
 use cofinet::geometry::grid_subsample;
 use cofinet::geometry::se3;
-use nalgebra::{Isometry3, Matrix4};
+use nalgebra::Isometry3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -34,7 +34,7 @@ pub struct FolderPair {
 impl FolderPair {
     /// The ground truth (the nearest rigid transform to the stored matrix).
     pub fn gt(&self) -> Isometry3<f64> {
-        se3::from_matrix(&Matrix4::from_fn(|r, c| self.t_src_to_tgt[r][c]))
+        se3::from_rows(&self.t_src_to_tgt)
     }
 }
 
@@ -220,6 +220,7 @@ impl PairSource for FolderSource {
 mod tests {
     use super::*;
     use cofinet_io::{GtLogEntry, PlyFormat, write_gt_log, write_ply};
+    use nalgebra::Matrix4;
 
     /// A two-fragment scene in the original benchmark's layout: fragments in `scene/`, gt.log in
     /// `scene-evalution/`; record "0 1" makes fragment 1 the source.
