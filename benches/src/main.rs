@@ -126,6 +126,8 @@ enum Command {
 fn main() {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
+    // The network and the service run with the allocator policy the daemon uses.
+    cofinet_model::host::memory::retain_freed_memory();
     let reps = if cli.quick { 3 } else { 7 };
     let device = cli.device.to_ascii_lowercase();
     let mut save_as: Option<String> = None;

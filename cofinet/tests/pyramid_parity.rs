@@ -1,6 +1,6 @@
 //! Pyramid parity against the reference implementation on the 3DMatch parity pair
-//! (`parity_3dmatch.npz`): point counts, subsampled points as sets, and neighbours / pools / upsamples as
-//! sets per row, exact except at genuine distance ties on the truncation boundary.
+//! (`parity_3dmatch.npz`): point counts, subsampled points as sets, neighbours and pools as sets per row and
+//! the nearest upsample node, exact except at genuine distance ties on the truncation boundary.
 
 mod common;
 
@@ -106,26 +106,23 @@ fn neighbors_pools_upsamples_match_when_fed_the_reference_points() {
             let ties =
                 compare_neighbors(&format!("pools_l{l}"), &level.pools, (&shape, &pools), &fed[l + 1].0, &fed[l].0);
             report.push(format!("pools_l{l}: {ties} tie rows"));
+            // The upsamples keep the reference's column 0 (the nearest node, the only column used): it
+            // agrees except at exact ties.
             let (shape, ups) = ints(data, &format!("upsamples_l{l}"));
-            let ties = compare_neighbors(
-                &format!("upsamples_l{l}"),
-                &level.upsamples,
-                (&shape, &ups),
-                &fed[l].0,
-                &fed[l + 1].0,
-            );
-            report.push(format!("upsamples_l{l}: {ties} tie rows"));
-            // The nearest upsample node (the only column used) agrees except at exact ties.
             let n = level.upsamples.rows;
-            let mismatches = (0..n)
-                .filter(|&i| level.upsamples.row(i)[0] as i64 != ups[i * shape[1]])
-                .filter(|&i| {
+            assert_eq!((n, level.upsamples.cols), (shape[0], 1), "upsamples_l{l}: shape");
+            let differing: Vec<usize> =
+                (0..n).filter(|&i| level.upsamples.row(i)[0] as i64 != ups[i * shape[1]]).collect();
+            let beyond_ties = differing
+                .iter()
+                .filter(|&&i| {
                     let a = dist2(fed[l].0[i], fed[l + 1].0[level.upsamples.row(i)[0] as usize]);
                     let b = dist2(fed[l].0[i], fed[l + 1].0[ups[i * shape[1]] as usize]);
                     a != b
                 })
                 .count();
-            assert_eq!(mismatches, 0, "upsamples_l{l}: nearest node differs beyond ties");
+            assert_eq!(beyond_ties, 0, "upsamples_l{l}: nearest node differs beyond ties");
+            report.push(format!("upsamples_l{l}: {} tie rows", differing.len()));
         }
     }
     eprintln!("pyramid parity: {}", report.join(", "));

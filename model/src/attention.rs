@@ -2,7 +2,9 @@
 //! a conv-IN-ReLU-conv MLP on [x; message] returning a residual delta, and the self / cross (sequential) /
 //! self pattern shared by the coarse nodes and the local patches.
 
-use crate::layers::{Conv1x1, Conv1x1Config, instance_norm};
+use crate::host::attention::{multi_head, norm_relu};
+use crate::host::dense::Rows;
+use crate::layers::{Conv1x1, Conv1x1Config, NORM_EPS, host_fast_path, instance_norm};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use burn::tensor::module::attention;
@@ -81,6 +83,26 @@ impl AttentionalPropagation {
         let h = self.mlp.conv1.forward(Tensor::cat(vec![x, message], 2)); // (B, N, 2b)
         self.mlp.conv2.forward(relu(instance_norm(h, 1)))
     }
+
+    /// The host version of [`AttentionalPropagation::forward`] on the rows of `batch` items: x (B * N, b)
+    /// attends to s (B * M, b) -> delta (B * N, b).
+    pub(crate) fn forward_host(&self, x: &Rows, s: &Rows, batch: usize) -> Rows {
+        // Step 1: projections; softmax(q k^T / sqrt(d)) v per item and head; merge.
+        let q = self.attn.proj[0].forward_host(x); // (B N, b)
+        let k = self.attn.proj[1].forward_host(s); // (B M, b)
+        let v = self.attn.proj[2].forward_host(s); // (B M, b)
+        let message = self.attn.merge.forward_host(&multi_head(&q, &k, &v, batch, HEADS)); // (B N, b)
+        // Step 2: delta = conv2(relu(IN(conv1([x; message])))).
+        let mut cat =
+            Rows { data: Vec::with_capacity(x.data.len() + message.data.len()), width: x.width + message.width };
+        for (a, m) in x.data.chunks_exact(x.width).zip(message.data.chunks_exact(message.width)) {
+            cat.data.extend_from_slice(a);
+            cat.data.extend_from_slice(m);
+        }
+        let mut h = self.mlp.conv1.forward_host(&cat); // (B N, 2b)
+        norm_relu(&mut h, batch, NORM_EPS);
+        self.mlp.conv2.forward_host(&h)
+    }
 }
 
 /// Self / cross / self attention with a final projection, weights shared between the two sides.
@@ -102,6 +124,9 @@ pub fn self_cross_self(
     s: Tensor<3>,
     t: Tensor<3>,
 ) -> AttentionOutput {
+    if host_fast_path(&s.device()) {
+        return self_cross_self_host(sattn1, cattn, sattn2, final_proj, s, t);
+    }
     let s1 = s.clone() + sattn1.forward(s.clone(), s);
     let t1 = t.clone() + sattn1.forward(t.clone(), t);
     let s2 = s1.clone() + cattn.forward(s1.clone(), t1.clone());
@@ -111,4 +136,34 @@ pub fn self_cross_self(
     let s4 = final_proj.forward(s3.clone());
     let t4 = final_proj.forward(t3.clone());
     AttentionOutput { src: [s1, s2, s3, s4], tgt: [t1, t2, t3, t4] }
+}
+
+/// [`self_cross_self`] on the host: the same steps on row-major buffers, the eight results made tensors at
+/// the end.
+fn self_cross_self_host(
+    sattn1: &AttentionalPropagation,
+    cattn: &AttentionalPropagation,
+    sattn2: &AttentionalPropagation,
+    final_proj: &Conv1x1,
+    s: Tensor<3>,
+    t: Tensor<3>,
+) -> AttentionOutput {
+    let device = s.device();
+    let ([batch, n, width], [_, m, _]) = (s.dims(), t.dims());
+    let rows = |x: Tensor<3>, len: usize| Rows::from_tensor(x.reshape([batch * len, width]));
+    let step = |x: &Rows, module: &AttentionalPropagation, source: &Rows| {
+        let mut y = module.forward_host(x, source, batch);
+        y.data.iter_mut().zip(&x.data).for_each(|(v, &x)| *v += x);
+        y
+    };
+    let (s0, t0) = (rows(s, n), rows(t, m));
+    let s1 = step(&s0, sattn1, &s0);
+    let t1 = step(&t0, sattn1, &t0);
+    let s2 = step(&s1, cattn, &t1);
+    let t2 = step(&t1, cattn, &s2);
+    let s3 = step(&s2, sattn2, &s2);
+    let t3 = step(&t2, sattn2, &t2);
+    let (s4, t4) = (final_proj.forward_host(&s3), final_proj.forward_host(&t3));
+    let tensors = |x: [Rows; 4], len: usize| x.map(|r| r.into_tensor(&device).reshape([batch, len, width]));
+    AttentionOutput { src: tensors([s1, s2, s3, s4], n), tgt: tensors([t1, t2, t3, t4], m) }
 }

@@ -96,6 +96,15 @@ impl Conv1x1 {
         Self { weight: copy(&self.weight), bias: copy(&self.bias) }
     }
 
+    /// The host version of [`Conv1x1::forward`]: (N, C_in) -> (N, C_out).
+    pub(crate) fn forward_host(&self, x: &Rows) -> Rows {
+        let [c_out, _, _] = self.weight.dims();
+        let mut y = dense::linear(x, &crate::readback::to_host(self.weight.val()), c_out);
+        let bias = crate::readback::to_host(self.bias.val());
+        y.data.chunks_exact_mut(c_out.max(1)).for_each(|row| row.iter_mut().zip(&bias).for_each(|(v, b)| *v += b));
+        y
+    }
+
     /// (..., C_in) -> (..., C_out)
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         let [c_out, c_in, _] = self.weight.dims();

@@ -68,10 +68,7 @@ impl SupportIndex {
 
     /// The largest number of strict-radius neighbours of any query.
     fn count_widest(&self, queries: &[[f32; 3]], query_lengths: &[usize], r2: f32) -> usize {
-        let mut cloud_of = Vec::with_capacity(queries.len());
-        for (b, &len) in query_lengths.iter().enumerate() {
-            cloud_of.extend(std::iter::repeat_n(b, len));
-        }
+        let cloud_of = cloud_of(query_lengths);
         queries
             .par_iter()
             .zip(cloud_of.par_iter())
@@ -103,12 +100,11 @@ impl SupportIndex {
         }
         let limit = width;
         // Step 1: which cloud each query belongs to.
-        let mut cloud_of = Vec::with_capacity(queries.len());
-        for (b, &len) in query_lengths.iter().enumerate() {
-            cloud_of.extend(std::iter::repeat_n(b, len));
-        }
+        let cloud_of = cloud_of(query_lengths);
         // Step 2: the `limit` nearest within the strict radius, in (distance, index) order, written straight
-        // into rows of width `limit`.
+        // into rows of width `limit`. Each hit becomes one (distance, index) key: the bits of a non-negative
+        // f32 order as the value, so sorting the u64 keys sorts by distance, then index (ties at the
+        // truncation boundary resolve by index; the reference's unstable sort resolves them either way).
         let mut data = vec![self.shadow; queries.len() * width];
         let counts: Vec<usize> = data
             .par_chunks_mut(width)
@@ -116,16 +112,10 @@ impl SupportIndex {
             .map_init(Vec::new, |hits: &mut Vec<u64>, (row, (q, &b))| {
                 let Some(Some((tree, offset, _))) = self.trees.get(b) else { return 0 };
                 hits.clear();
-                // The `limit` nearest inside the radius: kiddo shrinks the search ball to the current worst of
-                // them, which prunes most of the tree (ties at the boundary may resolve either way, as in the
-                // reference's unstable sort). Each hit becomes one (distance, index) key: the bits of a
-                // non-negative f32 order as the value, so sorting the u64 keys sorts by distance, then index.
-                let Some(k) = std::num::NonZero::new(limit) else { return 0 };
                 hits.extend(
                     tree.query(q)
-                        .nearest_n::<SquaredEuclidean<f32>>(k)
-                        .within(r2)
-                        .exclusive_boundaries()
+                        .within::<SquaredEuclidean<f32>>(r2)
+                        .unsorted()
                         .execute()
                         .into_iter()
                         .filter(|h| h.distance < r2)
@@ -135,10 +125,7 @@ impl SupportIndex {
                     hits.select_nth_unstable(limit);
                     hits.truncate(limit);
                 }
-                // kiddo returns the nearest by distance already; only exact ties may need reordering.
-                if !hits.is_sorted() {
-                    hits.sort_unstable();
-                }
+                hits.sort_unstable();
                 for (slot, &h) in row.iter_mut().zip(hits.iter()) {
                     *slot = h as u32;
                 }
@@ -152,6 +139,30 @@ impl SupportIndex {
         }
         Neighbors { rows: queries.len(), cols, data, shadow: self.shadow }
     }
+
+    /// The nearest support of each of the stacked `queries` (cloud b among support cloud b) if it lies
+    /// strictly within `radius`, else the shadow index: a (queries, 1) matrix.
+    pub fn nearest(&self, queries: &[[f32; 3]], query_lengths: &[usize], radius: f32) -> Neighbors {
+        let r2 = radius * radius;
+        let cloud_of = cloud_of(query_lengths);
+        let data = queries
+            .par_iter()
+            .zip(cloud_of.par_iter())
+            .map(|(q, &b)| match self.trees.get(b) {
+                Some(Some((tree, offset, _))) => {
+                    let hit = tree.query(q).nearest_one::<SquaredEuclidean<f32>>().execute();
+                    if hit.distance < r2 { hit.item + offset } else { self.shadow }
+                }
+                _ => self.shadow,
+            })
+            .collect();
+        Neighbors { rows: queries.len(), cols: 1, data, shadow: self.shadow }
+    }
+}
+
+/// The cloud of each row of a stacked array split by `lengths`.
+fn cloud_of(lengths: &[usize]) -> Vec<usize> {
+    lengths.iter().enumerate().flat_map(|(b, &len)| std::iter::repeat_n(b, len)).collect()
 }
 
 /// Radius neighbours for stacked batches: queries of cloud `b` are searched among supports of cloud `b` only
@@ -200,6 +211,28 @@ mod tests {
         let n = batch_radius_neighbors(&pts, &pts, &[50], &[50], 10.0, 7);
         assert_eq!(n.cols, 7);
         assert_eq!(n.row(0), &[0, 1, 2, 3, 4, 5, 6]);
+    }
+
+    #[test]
+    fn nearest_is_the_first_column_within_the_radius() {
+        // Two clouds of scattered points; queries of the second cloud find only its supports.
+        let pts: Vec<[f32; 3]> =
+            (0..60).map(|i| [(i * 37 % 11) as f32 * 0.3, (i * 13 % 7) as f32 * 0.2, 0.0]).collect();
+        let queries: Vec<[f32; 3]> = (0..40).map(|i| [i as f32 * 0.09, (i % 5) as f32 * 0.25, 0.1]).collect();
+        let index = SupportIndex::new(&pts, &[25, 35]);
+        for radius in [0.15, 0.4, 10.0] {
+            let nearest = index.nearest(&queries, &[15, 25], radius);
+            let all = index.search(&queries, &[15, 25], radius, 60);
+            assert_eq!((nearest.rows, nearest.cols, nearest.shadow), (40, 1, 60));
+            // The same support or, at a tie, another at the same distance.
+            let dist = |i: usize, j: u32| {
+                (j != 60).then(|| (0..3).map(|k| (queries[i][k] - pts[j as usize][k]).powi(2)).sum::<f32>())
+            };
+            for i in 0..40 {
+                assert_eq!(dist(i, nearest.row(i)[0]), dist(i, all.row(i)[0]), "query {i} at radius {radius}");
+            }
+        }
+        assert!(index.nearest(&queries, &[15, 25], 0.15).data.contains(&60), "some query has none in 0.15");
     }
 
     #[test]

@@ -56,8 +56,9 @@ pub struct Level {
     /// For each next-level point, radius-r_l neighbours among this level's points, (N_{l+1}, limit_l),
     /// shadow N_l. Empty at the last level.
     pub pools: Neighbors,
-    /// For each point of this level, radius-2r_l neighbours among next-level points, (N_l, limit_l),
-    /// shadow N_{l+1}; only column 0 (the nearest) is used. Empty at the last level.
+    /// For each point of this level, the nearest next-level point within radius 2r_l, (N_l, 1), shadow
+    /// N_{l+1} where there is none: column 0 of the reference's radius-2r_l neighbours, the only column
+    /// the decoder reads. Empty at the last level.
     pub upsamples: Neighbors,
 }
 
@@ -122,7 +123,7 @@ impl Pyramid {
                 let (pools, upsamples) = match level_points.get(l + 1) {
                     Some((next, next_lengths)) => rayon::join(
                         || index[l].search(next, next_lengths, r, limit),
-                        || index[l + 1].search(points, lengths, 2.0 * r, limit),
+                        || index[l + 1].nearest(points, lengths, 2.0 * r),
                     ),
                     None => (Neighbors::empty(points.len() as u32), Neighbors::empty(0)),
                 };

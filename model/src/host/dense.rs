@@ -45,8 +45,18 @@ pub(crate) enum RhsLayout {
 /// Products of at least this many multiply-adds are split over the rayon threads.
 const PARALLEL_MULTIPLY_ADDS: usize = 1 << 21;
 
-/// dst (M, N) = lhs (M, K) x rhs (K, N), all row-major except `rhs` as `layout` says.
+/// dst (M, N) = lhs (M, K) x rhs (K, N), all row-major except `rhs` as `layout` says; large products are
+/// split over the rayon threads.
 pub(crate) fn matmul(dst: &mut [f32], lhs: &[f32], k: usize, rhs: &[f32], n: usize, layout: RhsLayout) {
+    product(dst, lhs, k, rhs, n, layout, true);
+}
+
+/// [`matmul`] on the calling thread alone, for products computed many at a time in parallel jobs.
+pub(crate) fn matmul_serial(dst: &mut [f32], lhs: &[f32], k: usize, rhs: &[f32], n: usize, layout: RhsLayout) {
+    product(dst, lhs, k, rhs, n, layout, false);
+}
+
+fn product(dst: &mut [f32], lhs: &[f32], k: usize, rhs: &[f32], n: usize, layout: RhsLayout, may_split: bool) {
     let m = lhs.len() / k.max(1);
     assert!(lhs.len() == m * k && dst.len() == m * n && rhs.len() == k * n, "matmul: inconsistent shapes");
     if m == 0 || n == 0 {
@@ -60,8 +70,11 @@ pub(crate) fn matmul(dst: &mut [f32], lhs: &[f32], k: usize, rhs: &[f32], n: usi
         RhsLayout::RowMajor => (1, n as isize),
         RhsLayout::Transposed => (k as isize, 1),
     };
-    let parallelism =
-        if m * n * k >= PARALLEL_MULTIPLY_ADDS { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
+    let parallelism = if may_split && m * n * k >= PARALLEL_MULTIPLY_ADDS {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
     // SAFETY: the three buffers hold exactly M * N, M * K and K * N values (asserted above), and the strides
     // address them row-major (lhs, dst) or as `layout` says (rhs); dst does not alias the inputs (&mut).
     unsafe {

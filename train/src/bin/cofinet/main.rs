@@ -51,6 +51,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    cofinet_model::host::memory::retain_freed_memory();
     let result = match cli.command {
         Command::Train(a) => train::train(*a),
         Command::Eval(a) => eval::eval(a),
