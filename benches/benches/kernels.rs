@@ -11,7 +11,6 @@ use cofinet::features::{GeometricSettings, estimate_normals, fpfh, mutual_matche
 use cofinet::geometry::{Pyramid, PyramidSettings};
 use cofinet::registration::{CliqueSettings, RansacSettings, clique_pose, ransac};
 use cofinet_benches::data::{correspondences, parity_pair, ransac_correspondences};
-use cofinet_model::attention::self_cross_self;
 use cofinet_model::host::sinkhorn::fine_log_ot_host;
 use cofinet_model::inputs::PyramidTensors;
 use cofinet_model::{CoFiNet, ModelConfig};
@@ -68,8 +67,7 @@ fn kernels(c: &mut Criterion) {
     let t = Tensor::<3>::from_data(TensorData::new(noise(n_tgt * width, 3), [1, n_tgt, width]), &device); // (1, m', b)
     c.bench_function(&format!("coarse attention ({n_src} + {n_tgt} nodes, width {width})"), |b| {
         b.iter(|| {
-            let out =
-                self_cross_self(&model.sattn1, &model.cattn, &model.sattn2, &model.final_proj, s.clone(), t.clone());
+            let out = model.coarse_attention().forward(s.clone(), t.clone());
             black_box((out.src[3].clone().into_data(), out.tgt[3].clone().into_data()))
         })
     });

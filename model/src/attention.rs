@@ -114,56 +114,60 @@ pub struct AttentionOutput {
     pub tgt: [Tensor<3>; 4],
 }
 
-/// Runs the reference's order: S += A1(S,S); T += A1(T,T); S += Ac(S,T); T += Ac(T,S_new); S += A2(S,S);
-/// T += A2(T,T); then the final projection on both.
-pub fn self_cross_self(
-    sattn1: &AttentionalPropagation,
-    cattn: &AttentionalPropagation,
-    sattn2: &AttentionalPropagation,
-    final_proj: &Conv1x1,
-    s: Tensor<3>,
-    t: Tensor<3>,
-) -> AttentionOutput {
-    if host_fast_path(&s.device()) {
-        return self_cross_self_host(sattn1, cattn, sattn2, final_proj, s, t);
-    }
-    let s1 = s.clone() + sattn1.forward(s.clone(), s);
-    let t1 = t.clone() + sattn1.forward(t.clone(), t);
-    let s2 = s1.clone() + cattn.forward(s1.clone(), t1.clone());
-    let t2 = t1.clone() + cattn.forward(t1.clone(), s2.clone());
-    let s3 = s2.clone() + sattn2.forward(s2.clone(), s2.clone());
-    let t3 = t2.clone() + sattn2.forward(t2.clone(), t2.clone());
-    let s4 = final_proj.forward(s3.clone());
-    let t4 = final_proj.forward(t3.clone());
-    AttentionOutput { src: [s1, s2, s3, s4], tgt: [t1, t2, t3, t4] }
+/// The modules of one self / cross / self stack (the coarse nodes' or the local patches'), borrowed from
+/// the network; weights are shared between the two sides.
+#[derive(Debug, Clone, Copy)]
+pub struct SelfCrossSelf<'a> {
+    /// Self-attention before the cross step.
+    pub sattn1: &'a AttentionalPropagation,
+    /// Cross-attention.
+    pub cattn: &'a AttentionalPropagation,
+    /// Self-attention after the cross step.
+    pub sattn2: &'a AttentionalPropagation,
+    /// Final projection.
+    pub final_proj: &'a Conv1x1,
 }
 
-/// [`self_cross_self`] on the host: the same steps on row-major buffers, the eight results made tensors at
-/// the end.
-fn self_cross_self_host(
-    sattn1: &AttentionalPropagation,
-    cattn: &AttentionalPropagation,
-    sattn2: &AttentionalPropagation,
-    final_proj: &Conv1x1,
-    s: Tensor<3>,
-    t: Tensor<3>,
-) -> AttentionOutput {
-    let device = s.device();
-    let ([batch, n, width], [_, m, _]) = (s.dims(), t.dims());
-    let rows = |x: Tensor<3>, len: usize| Rows::from_tensor(x.reshape([batch * len, width]));
-    let step = |x: &Rows, module: &AttentionalPropagation, source: &Rows| {
-        let mut y = module.forward_host(x, source, batch);
-        y.data.iter_mut().zip(&x.data).for_each(|(v, &x)| *v += x);
-        y
-    };
-    let (s0, t0) = (rows(s, n), rows(t, m));
-    let s1 = step(&s0, sattn1, &s0);
-    let t1 = step(&t0, sattn1, &t0);
-    let s2 = step(&s1, cattn, &t1);
-    let t2 = step(&t1, cattn, &s2);
-    let s3 = step(&s2, sattn2, &s2);
-    let t3 = step(&t2, sattn2, &t2);
-    let (s4, t4) = (final_proj.forward_host(&s3), final_proj.forward_host(&t3));
-    let tensors = |x: [Rows; 4], len: usize| x.map(|r| r.into_tensor(&device).reshape([batch, len, width]));
-    AttentionOutput { src: tensors([s1, s2, s3, s4], n), tgt: tensors([t1, t2, t3, t4], m) }
+impl SelfCrossSelf<'_> {
+    /// Runs the reference's order: S += A1(S,S); T += A1(T,T); S += Ac(S,T); T += Ac(T,S_new); S += A2(S,S);
+    /// T += A2(T,T); then the final projection on both. s (B, N, b), t (B, M, b).
+    pub fn forward(self, s: Tensor<3>, t: Tensor<3>) -> AttentionOutput {
+        if host_fast_path(&s.device()) {
+            return self.forward_host(s, t);
+        }
+        let Self { sattn1, cattn, sattn2, final_proj } = self;
+        let s1 = s.clone() + sattn1.forward(s.clone(), s);
+        let t1 = t.clone() + sattn1.forward(t.clone(), t);
+        let s2 = s1.clone() + cattn.forward(s1.clone(), t1.clone());
+        let t2 = t1.clone() + cattn.forward(t1.clone(), s2.clone());
+        let s3 = s2.clone() + sattn2.forward(s2.clone(), s2.clone());
+        let t3 = t2.clone() + sattn2.forward(t2.clone(), t2.clone());
+        let s4 = final_proj.forward(s3.clone());
+        let t4 = final_proj.forward(t3.clone());
+        AttentionOutput { src: [s1, s2, s3, s4], tgt: [t1, t2, t3, t4] }
+    }
+
+    /// [`SelfCrossSelf::forward`] on the host: the same steps on row-major buffers, the eight results made
+    /// tensors at the end.
+    fn forward_host(self, s: Tensor<3>, t: Tensor<3>) -> AttentionOutput {
+        let Self { sattn1, cattn, sattn2, final_proj } = self;
+        let device = s.device();
+        let ([batch, n, width], [_, m, _]) = (s.dims(), t.dims());
+        let rows = |x: Tensor<3>, len: usize| Rows::from_tensor(x.reshape([batch * len, width]));
+        let step = |x: &Rows, module: &AttentionalPropagation, source: &Rows| {
+            let mut y = module.forward_host(x, source, batch);
+            y.data.iter_mut().zip(&x.data).for_each(|(v, &x)| *v += x);
+            y
+        };
+        let (s0, t0) = (rows(s, n), rows(t, m));
+        let s1 = step(&s0, sattn1, &s0);
+        let t1 = step(&t0, sattn1, &t0);
+        let s2 = step(&s1, cattn, &t1);
+        let t2 = step(&t1, cattn, &s2);
+        let s3 = step(&s2, sattn2, &s2);
+        let t3 = step(&t2, sattn2, &t2);
+        let (s4, t4) = (final_proj.forward_host(&s3), final_proj.forward_host(&t3));
+        let tensors = |x: [Rows; 4], len: usize| x.map(|r| r.into_tensor(&device).reshape([batch, len, width]));
+        AttentionOutput { src: tensors([s1, s2, s3, s4], n), tgt: tensors([t1, t2, t3, t4], m) }
+    }
 }

@@ -1,6 +1,6 @@
 //! The CoFiNet network: parameters laid out as the official state dict, and its forward pass stage by stage.
 
-use crate::attention::{AttentionOutput, AttentionalPropagation, self_cross_self};
+use crate::attention::{AttentionOutput, AttentionalPropagation, SelfCrossSelf};
 use crate::config::ModelConfig;
 use crate::decoder::{Decoder, DecoderOutput};
 use crate::encoder::{Encoder, EncoderBlock, EncoderOutput};
@@ -137,6 +137,21 @@ impl CoFiNet {
         }
     }
 
+    /// The coarse nodes' self / cross / self attention.
+    pub fn coarse_attention(&self) -> SelfCrossSelf<'_> {
+        SelfCrossSelf { sattn1: &self.sattn1, cattn: &self.cattn, sattn2: &self.sattn2, final_proj: &self.final_proj }
+    }
+
+    /// The local patches' self / cross / self attention.
+    pub fn local_attention(&self) -> SelfCrossSelf<'_> {
+        SelfCrossSelf {
+            sattn1: &self.l_sattn1,
+            cattn: &self.l_cattn,
+            sattn2: &self.l_sattn2,
+            final_proj: &self.l_final_proj,
+        }
+    }
+
     /// Encoder on the stacked pyramid.
     pub fn encode(&self, p: &PyramidTensors) -> EncoderOutput {
         self.encoder.forward(p)
@@ -148,7 +163,7 @@ impl CoFiNet {
         // Step 1: split src / tgt nodes, self / cross / self attention.
         let s = nodes.clone().slice([0..n_src, 0..b]).unsqueeze::<3>(); // (1, n', b)
         let t = nodes.slice([n_src..n, 0..b]).unsqueeze::<3>(); // (1, m', b)
-        let attention = self_cross_self(&self.sattn1, &self.cattn, &self.sattn2, &self.final_proj, s, t);
+        let attention = self.coarse_attention().forward(s, t);
         // Step 2: similarity and optimal transport with the learnable slack.
         let s = attention.src[3].clone().squeeze_dim::<2>(0);
         let t = attention.tgt[3].clone().squeeze_dim::<2>(0);
@@ -190,7 +205,7 @@ impl CoFiNet {
         let s = gather(&patches.src_ids, 0);
         let t = gather(&patches.tgt_ids, n_src);
         // Step 2: local self / cross / self attention (no masking, as the reference).
-        let attention = self_cross_self(&self.l_sattn1, &self.l_cattn, &self.l_sattn2, &self.l_final_proj, s, t);
+        let attention = self.local_attention().forward(s, t);
         // Step 3: scores, muted padding, fine OT with zero slack.
         let scores = attention.src[3].clone().matmul(attention.tgt[3].clone().swap_dims(1, 2)) / (c as f64).sqrt(); // (K, k, k)
         let mask = Tensor::<3, Bool>::from_data(TensorData::new(patches.score_mask(), [kk, k, k]), &device);
