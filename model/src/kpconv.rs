@@ -122,7 +122,8 @@ pub struct Neighborhood<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::host::kpconv::{KernelPoints, Query, aggregate, aggregate_avx2, wide_lanes};
+    use crate::host::kpconv::{KernelPoints, Query, aggregate, aggregate_avx2};
+    use crate::host::wide_lanes;
     use rand::SeedableRng;
 
     /// The fused host path and the chunked device path give the same convolution.

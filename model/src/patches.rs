@@ -29,7 +29,7 @@ pub fn point_to_node(points: &[[f32; 3]], nodes: &[[f32; 3]]) -> Vec<usize> {
             .map(|j| nodes.get(j).map_or(f32::INFINITY, |n| n[0] * n[0] + n[1] * n[1] + n[2] * n[2]))
             .collect(),
     };
-    let wide = crate::host::kpconv::wide_lanes();
+    let wide = crate::host::wide_lanes();
     points
         .par_iter()
         .map(|p| {

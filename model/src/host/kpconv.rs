@@ -3,6 +3,7 @@
 //! `crate::kpconv::KPConv`, which calls this on the CPU without autodiff.
 
 use crate::host::dense::{RhsLayout, Rows, matmul};
+use crate::host::wide_lanes;
 use crate::kpconv::Neighborhood;
 use rayon::prelude::*;
 
@@ -64,19 +65,6 @@ pub(crate) struct Query<'a> {
     pub q: [f32; 3],
     pub row: &'a [u32],
     pub shadow: u32,
-}
-
-/// Whether the aggregation may use 256-bit lanes (AVX2 + FMA, detected at run time; the crate is built for
-/// baseline x86-64, whose 128-bit lanes halve the throughput of the per-channel sums).
-pub(crate) fn wide_lanes() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// [`aggregate`] compiled for AVX2 + FMA (the same operations in the same order, so the same result).

@@ -12,7 +12,7 @@ pub fn fine_log_ot_host(scores: &[f32], k: usize, iters: usize) -> Vec<f32> {
     let w = k + 1;
     let count = scores.len() / (k * k).max(1);
     let mut out = vec![0.0f32; count * w * w];
-    let wide = crate::host::kpconv::wide_lanes();
+    let wide = crate::host::wide_lanes();
     out.par_chunks_mut(w * w).enumerate().for_each(|(p, log_p)| {
         let s = &scores[p * k * k..(p + 1) * k * k];
         if wide {

@@ -1,7 +1,7 @@
 //! Row softmax of the host attention: an exp written as plain lane-wise arithmetic, so the compiler
 //! vectorises a whole row of it, and an AVX2 + FMA build of the row loop picked at run time.
 
-use crate::host::kpconv::wide_lanes;
+use crate::host::wide_lanes;
 
 /// Lanes of the row reductions (max and sum): eight partial results, one 256-bit register.
 const LANES: usize = 8;
