@@ -1,7 +1,7 @@
 //! The two point clouds of a job: owned, or a view of the shared memory the client wrote them into. The
 //! server thread never reads the points; the pipeline's first stage copies them out of shared memory once
-//! ([`Clouds::into_owned`], through the kernel, so that a length running past the client's memory is an
-//! error and not a fault) and every check and stage reads that copy, so a client writing its request after
+//! ([`Clouds::into_owned`], checked against the client's mapping and with its faults caught, so that a
+//! length running past the client's memory is an error and not a crash) and every check and stage reads that copy, so a client writing its request after
 //! sending it cannot change what was checked. The copies go into buffers of finished jobs ([`Spare`]).
 
 use crate::shared_read::{Unreadable, copy_clouds};

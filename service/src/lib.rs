@@ -10,8 +10,10 @@ mod cleanup;
 pub mod cli;
 pub mod clouds;
 mod config;
+mod dead_node_watch;
 pub mod engine;
 mod error;
+mod fault_guard;
 pub mod pipeline;
 mod server;
 mod shared_read;
@@ -20,6 +22,7 @@ pub mod validate;
 
 pub use cleanup::remove_dead_nodes;
 pub use config::{Config, ConfigError, Limits};
+pub use dead_node_watch::DeadNodeWatch;
 pub use error::ServiceError;
 pub use server::{RunSummary, StopReason, run};
 pub use stats::Stats;

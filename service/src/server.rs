@@ -7,7 +7,7 @@ use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
 use crate::pipeline::{Job, JobResult, Pipeline, Refused, WakerFactory};
 use crate::validate::{Rejection, check_header};
-use crate::{Config, Stats};
+use crate::{Config, DeadNodeWatch, Stats};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, FixedText, IpcError, PROTOCOL_VERSION, RequestHeader, ResponseFlags,
     ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
@@ -149,6 +149,9 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         .map_err(ipc_err("opening the reply event service"))?;
     let reply = reply_service.notifier_builder().create().map_err(ipc_err("creating the reply notifier"))?;
 
+    // Dead clients are looked for on a thread of their own: the listing takes milliseconds that this
+    // loop would not answer in.
+    let watch = DeadNodeWatch::start(iox.clone(), Duration::from_millis(config.housekeeping_ms))?;
     let mut pipeline = Pipeline::start(engine, limits.queue_depth, waker_factory(iox.clone(), names.wake.clone()))?;
     let info = pipeline.info().clone();
     info!(
@@ -230,7 +233,9 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             // skips the scan of iceoryx2's node files.
             let clients =
                 register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
-            if clients > 0 || !state.in_flight.is_empty() {
+            let watching = clients > 0 || !state.in_flight.is_empty();
+            watch.arm(watching);
+            if watching && watch.take_dead_seen() {
                 // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead
                 // client's requests with its node, and a request it sent just before it died is still to
                 // be served.
@@ -238,6 +243,8 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
                 state.receive_requests();
                 state.mark_gone();
                 dead.remove();
+            } else if watching {
+                state.mark_gone();
             }
             if let Some(idle) = config.idle_timeout()
                 && state.in_flight.is_empty()

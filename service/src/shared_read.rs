@@ -3,10 +3,14 @@
 //! that runs past the client's data segment (or a segment the client shrank after sending) would make a
 //! plain copy fault and kill the service, and one that runs into a neighbouring mapping would read memory
 //! that is not the client's. So a range must lie within one readable mapping of this process (the client's
-//! segment, as `/proc/self/maps` lists it), and the copy goes through the kernel (`process_vm_readv(2)` on
-//! this process, or `pread(2)` on `/proc/self/mem` where a seccomp profile refuses that call), which
-//! reports an unreadable range as an error instead of faulting, should the mapping change meanwhile.
+//! segment, as `/proc/self/maps` lists it), and the copy survives a fault: a memory copy with a fault
+//! handler ([`fault_guard`](crate::fault_guard)) that turns a page past the file's end, or a hole, into
+//! a refused request; where that handler cannot be installed, through the kernel (`process_vm_readv(2)`
+//! on this process, or `pread(2)` on `/proc/self/mem` where a seccomp profile refuses that call), which
+//! reports an unreadable range as an error. The kernel's copy pins every page it reads, which makes it
+//! several times slower than the memory copy.
 
+use crate::fault_guard;
 use std::fmt;
 use std::ops::Range as Span;
 use std::sync::Mutex;
@@ -22,20 +26,26 @@ impl fmt::Display for Unreadable {
     }
 }
 
-/// Copies the `n` points at `ptr` into `out` (emptied first, its allocation reused), or [`Unreadable`]
-/// when any byte of them is not mapped readable.
-#[cfg(test)]
-pub(crate) fn copy_points(ptr: *const [f32; 3], n: usize, out: &mut Vec<[f32; 3]>) -> Result<(), Unreadable> {
-    copy_clouds([(ptr, n, out)])
-}
-
 /// `n` points at a pointer of this process, and the buffer they are copied into.
 pub(crate) type Range<'a> = (*const [f32; 3], usize, &'a mut Vec<[f32; 3]>);
 
+/// How a range is copied once it is known to lie within one mapping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Copier {
+    /// A memory copy whose faults are caught ([`fault_guard`]).
+    Guarded,
+    /// Through the kernel, which reports an unreadable range as an error.
+    Kernel,
+}
+
 /// Copies each range of points (`n` points at a pointer) into its buffer (emptied first, its allocation
-/// reused): one system call for all of them where every byte is readable, or [`Unreadable`] when any is
-/// not.
+/// reused), or [`Unreadable`] when any byte of them is not readable.
 pub(crate) fn copy_clouds<const K: usize>(ranges: [Range<'_>; K]) -> Result<(), Unreadable> {
+    let copier = if fault_guard::install() { Copier::Guarded } else { Copier::Kernel };
+    copy_clouds_with(copier, ranges)
+}
+
+fn copy_clouds_with<const K: usize>(copier: Copier, ranges: [Range<'_>; K]) -> Result<(), Unreadable> {
     let mut ranges = ranges;
     let mut total = 0usize;
     for (ptr, n, out) in &mut ranges {
@@ -47,19 +57,35 @@ pub(crate) fn copy_clouds<const K: usize>(ranges: [Range<'_>; K]) -> Result<(), 
         out.clear();
         out.try_reserve_exact(*n).map_err(|_| Unreadable)?;
     }
-    let iov = |ptr: *mut libc::c_void, n: usize| libc::iovec { iov_base: ptr, iov_len: n * size_of::<[f32; 3]>() };
-    let local = ranges.each_mut().map(|(_, n, out)| iov(out.as_mut_ptr().cast(), *n));
-    let remote = ranges.each_ref().map(|(ptr, n, _)| iov(ptr.cast_mut().cast(), *n));
-    // SAFETY: each local iovec covers capacity reserved above; the kernel checks the remote ranges.
-    let whole = unsafe { read_self_vectored(&local, &remote) };
-    for (ptr, n, out) in ranges {
-        if whole != Some(total) {
-            // A partial read, a fault, or no such system call: range by range, in pieces.
-            copy_in_pieces(ptr, n, out)?;
+    match copier {
+        Copier::Guarded => {
+            for (ptr, n, out) in ranges {
+                // SAFETY: `out` has room for the range (reserved above); the source lies within one
+                // mapping, the client's segment, and a page of it that faults fails the copy.
+                if !unsafe { fault_guard::copy(out.as_mut_ptr().cast(), ptr.cast(), n * size_of::<[f32; 3]>()) } {
+                    return Err(Unreadable);
+                }
+                // SAFETY: every byte of the range was written, and every bit pattern is a valid `f32`.
+                unsafe { out.set_len(n) };
+            }
         }
-        // SAFETY: all of the range's bytes were written (by the one call or piece by piece), and every
-        // bit pattern is a valid `f32`.
-        unsafe { out.set_len(n) };
+        Copier::Kernel => {
+            let iov =
+                |ptr: *mut libc::c_void, n: usize| libc::iovec { iov_base: ptr, iov_len: n * size_of::<[f32; 3]>() };
+            let local = ranges.each_mut().map(|(_, n, out)| iov(out.as_mut_ptr().cast(), *n));
+            let remote = ranges.each_ref().map(|(ptr, n, _)| iov(ptr.cast_mut().cast(), *n));
+            // SAFETY: each local iovec covers capacity reserved above; the kernel checks the remote ranges.
+            let whole = unsafe { read_self_vectored(&local, &remote) };
+            for (ptr, n, out) in ranges {
+                if whole != Some(total) {
+                    // A partial read, a fault, or no such system call: range by range, in pieces.
+                    copy_in_pieces(ptr, n, out)?;
+                }
+                // SAFETY: all of the range's bytes were written (by the one call or piece by piece), and
+                // every bit pattern is a valid `f32`.
+                unsafe { out.set_len(n) };
+            }
+        }
     }
     Ok(())
 }
@@ -69,8 +95,8 @@ static MAPPINGS: Mutex<Option<(Instant, Vec<Span<usize>>)>> = Mutex::new(None);
 
 /// How long a listing of the mappings is trusted for ranges that fit it. A range that does not fit is
 /// checked against a fresh listing at once, so a client segment mapped since is found; one unmapped and
-/// replaced at the same address by a smaller mapping goes unseen for at most this long (the kernel copy
-/// still never faults).
+/// replaced at the same address by a smaller mapping goes unseen for at most this long (the copy then
+/// still survives a hole or a page past a file's end, and reads a neighbouring mapping at worst).
 const MAPPINGS_FRESH: Duration = Duration::from_secs(1);
 
 /// Whether the `len` bytes at `start` lie within one readable mapping of this process.
@@ -185,19 +211,27 @@ unsafe fn read_proc_mem(to: *mut u8, from: *const u8, len: usize) -> std::io::Re
 mod tests {
     use super::*;
 
+    /// Both ways of copying, the memory copy first (its handler installed).
+    fn copiers() -> [Copier; 2] {
+        assert!(fault_guard::install());
+        [Copier::Guarded, Copier::Kernel]
+    }
+
     #[test]
     fn readable_points_are_copied_and_unmapped_ones_refused() {
         let v: Vec<[f32; 3]> = (0..5000).map(|i| [i as f32, 1.0, -2.0]).collect();
-        let copy = |ptr, n| {
-            let mut out = vec![[9.0; 3]; 3];
-            copy_points(ptr, n, &mut out).map(|()| out)
-        };
-        assert_eq!(copy(v.as_ptr(), v.len()), Ok(v.clone()));
-        assert_eq!(copy(v[17..].as_ptr(), 100).as_deref(), Ok(&v[17..117]));
-        assert_eq!(copy(std::ptr::dangling(), 0), Ok(Vec::new()));
-        let low = std::ptr::null::<[f32; 3]>().wrapping_add(400);
-        assert_eq!(copy(low, 10), Err(Unreadable), "the first pages are never mapped");
-        assert_eq!(copy(v.as_ptr(), usize::MAX / 4), Err(Unreadable), "a range past the address space");
+        for copier in copiers() {
+            let copy = |ptr, n| {
+                let mut out = vec![[9.0; 3]; 3];
+                copy_clouds_with(copier, [(ptr, n, &mut out)]).map(|()| out)
+            };
+            assert_eq!(copy(v.as_ptr(), v.len()), Ok(v.clone()));
+            assert_eq!(copy(v[17..].as_ptr(), 100).as_deref(), Ok(&v[17..117]));
+            assert_eq!(copy(std::ptr::dangling(), 0), Ok(Vec::new()));
+            let low = std::ptr::null::<[f32; 3]>().wrapping_add(400);
+            assert_eq!(copy(low, 10), Err(Unreadable), "the first pages are never mapped");
+            assert_eq!(copy(v.as_ptr(), usize::MAX / 4), Err(Unreadable), "a range past the address space");
+        }
     }
 
     #[test]
@@ -219,9 +253,12 @@ mod tests {
         let start = base.cast::<[f32; 3]>().cast_const();
         let mut out = Vec::new();
         let first = 2 * page / 12;
-        assert_eq!(copy_clouds([(start, first, &mut out)]), Ok(()), "within the first mapping");
-        assert_eq!(out.len(), first);
-        assert_eq!(copy_clouds([(start, first + 10, &mut out)]), Err(Unreadable), "into the second one");
+        for copier in copiers() {
+            assert_eq!(copy_clouds_with(copier, [(start, first, &mut out)]), Ok(()), "within the first mapping");
+            assert_eq!(out.len(), first);
+            let r = copy_clouds_with(copier, [(start, first + 10, &mut out)]);
+            assert_eq!(r, Err(Unreadable), "into the second one");
+        }
         // SAFETY: the mapping made above, no longer used.
         unsafe { libc::munmap(base, 3 * page) };
     }
@@ -229,12 +266,44 @@ mod tests {
     #[test]
     fn two_ranges_are_copied_in_one_call_and_a_bad_one_fails_the_copy() {
         let v: Vec<[f32; 3]> = (0..3000).map(|i| [i as f32, 0.5, 7.0]).collect();
-        let (mut a, mut b) = (vec![[9.0; 3]; 2], Vec::new());
-        assert_eq!(copy_clouds([(v.as_ptr(), 1000, &mut a), (v[1000..].as_ptr(), 2000, &mut b)]), Ok(()));
-        assert_eq!((&a[..], &b[..]), (&v[..1000], &v[1000..]));
         let low = std::ptr::null::<[f32; 3]>().wrapping_add(400);
-        assert_eq!(copy_clouds([(v.as_ptr(), 10, &mut a), (low, 10, &mut b)]), Err(Unreadable));
-        assert_eq!(copy_clouds([(low, 10, &mut a), (v.as_ptr(), 10, &mut b)]), Err(Unreadable));
+        for copier in copiers() {
+            let (mut a, mut b) = (vec![[9.0; 3]; 2], Vec::new());
+            let both = copy_clouds_with(copier, [(v.as_ptr(), 1000, &mut a), (v[1000..].as_ptr(), 2000, &mut b)]);
+            assert_eq!(both, Ok(()));
+            assert_eq!((&a[..], &b[..]), (&v[..1000], &v[1000..]));
+            assert_eq!(copy_clouds_with(copier, [(v.as_ptr(), 10, &mut a), (low, 10, &mut b)]), Err(Unreadable));
+            assert_eq!(copy_clouds_with(copier, [(low, 10, &mut a), (v.as_ptr(), 10, &mut b)]), Err(Unreadable));
+        }
+    }
+
+    /// A segment the client cut after sending: its mapping is as long as before, the pages past the
+    /// file's end fault. Both copiers refuse the range and the process lives on (each on a segment of
+    /// its own: the memory copy leaves zeros where the pages faulted).
+    #[test]
+    fn a_segment_cut_after_sending_is_refused() {
+        let page = 4096;
+        for copier in copiers() {
+            // SAFETY: a fresh memfd of three pages, mapped shared, filled, then cut to one page.
+            let base = unsafe {
+                let fd = libc::memfd_create(c"shared-read-test".as_ptr(), 0);
+                assert!(fd >= 0);
+                assert_eq!(libc::ftruncate(fd, 3 * page as libc::off_t), 0);
+                let prot = libc::PROT_READ | libc::PROT_WRITE;
+                let p = libc::mmap(std::ptr::null_mut(), 3 * page, prot, libc::MAP_SHARED, fd, 0);
+                assert_ne!(p, libc::MAP_FAILED);
+                std::ptr::write_bytes(p.cast::<u8>(), 0, 3 * page);
+                assert_eq!(libc::ftruncate(fd, page as libc::off_t), 0);
+                libc::close(fd);
+                p
+            };
+            let start = base.cast::<[f32; 3]>().cast_const();
+            let mut out = Vec::new();
+            assert_eq!(copy_clouds_with(copier, [(start, page / 12, &mut out)]), Ok(()), "the page still in the file");
+            assert_eq!(copy_clouds_with(copier, [(start, 3 * page / 12, &mut out)]), Err(Unreadable), "{copier:?}");
+            // SAFETY: the mapping made above, no longer used.
+            unsafe { libc::munmap(base, 3 * page) };
+        }
     }
 
     #[test]

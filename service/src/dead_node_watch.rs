@@ -1,0 +1,160 @@
+//! A thread that looks for dead iceoryx2 nodes, so that the server thread does not. Listing the nodes
+//! opens and locks files of every node under the iceoryx2 root (a millisecond or more with a few hundred
+//! nodes on the machine), and a server thread doing that answers nobody meanwhile. The watch only reports
+//! that a dead node exists; the server thread then finds, takes in what is queued and cleans in that
+//! order ([`DeadNodes`](crate::cleanup::DeadNodes)), as before.
+
+use iceoryx2::node::NodeState;
+use iceoryx2::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What the server thread and the watch thread share.
+#[derive(Default)]
+struct Flags {
+    /// Look (the server has clients or work in flight); an idle service lists nothing.
+    armed: AtomicBool,
+    /// A dead node was seen since the server last asked.
+    dead_seen: AtomicBool,
+    stop: AtomicBool,
+}
+
+/// The watch thread: lists the nodes every `interval` while armed. Stopped and joined on drop.
+///
+/// ```
+/// use cofinet_service::DeadNodeWatch;
+/// use std::time::Duration;
+/// let config = iceoryx2::config::Config::default();
+/// let watch = DeadNodeWatch::start(config, Duration::from_millis(10))?;
+/// watch.arm(true);
+/// let _any_dead = watch.take_dead_seen();
+/// # Ok::<(), std::io::Error>(())
+/// ```
+pub struct DeadNodeWatch {
+    flags: Arc<Flags>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl DeadNodeWatch {
+    /// Starts the thread on the nodes of `config` (the service's iceoryx2 configuration), unarmed.
+    pub fn start(config: iceoryx2::config::Config, interval: Duration) -> std::io::Result<Self> {
+        let flags = Arc::new(Flags::default());
+        let shared = flags.clone();
+        let thread = std::thread::Builder::new().name("dead-node-watch".into()).spawn(move || {
+            lower_priority();
+            loop {
+                std::thread::park_timeout(interval);
+                if shared.stop.load(Ordering::Acquire) {
+                    return;
+                }
+                if shared.armed.load(Ordering::Acquire) && any_dead(&config) {
+                    shared.dead_seen.store(true, Ordering::Release);
+                }
+            }
+        })?;
+        Ok(Self { flags, thread: Some(thread) })
+    }
+
+    /// Whether the thread lists the nodes (on while there is anyone who could die).
+    pub fn arm(&self, on: bool) {
+        self.flags.armed.store(on, Ordering::Release);
+    }
+
+    /// Whether a dead node was seen since the last call.
+    pub fn take_dead_seen(&self) -> bool {
+        self.flags.dead_seen.swap(false, Ordering::AcqRel)
+    }
+}
+
+impl Drop for DeadNodeWatch {
+    fn drop(&mut self) {
+        self.flags.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            t.thread().unpark();
+            let _ = t.join();
+        }
+    }
+}
+
+/// Whether any node under `config` is dead now.
+fn any_dead(config: &iceoryx2::config::Config) -> bool {
+    let mut dead = false;
+    let listed = Node::<ipc::Service>::list(config, |state| {
+        if matches!(state, NodeState::Dead(_)) {
+            dead = true;
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    if let Err(e) = listed {
+        tracing::debug!(error = ?e, "could not list the iceoryx2 nodes");
+    }
+    dead
+}
+
+/// Housekeeping yields to the request path: this thread's nice value goes up by 10 (Linux; an
+/// unprivileged thread may always lower its own priority).
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: plain system calls on this thread's own id.
+    unsafe {
+        let tid = libc::gettid();
+        let now = libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t);
+        libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, (now + 10).min(19));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    const CHILD: &str = "COFINET_DEAD_NODE_WATCH_CHILD";
+
+    fn seen_within(watch: &DeadNodeWatch, limit: Duration) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < limit {
+            if watch.take_dead_seen() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
+    }
+
+    /// The test binary runs this test once more as a child (the environment names the prefix), which
+    /// creates a node and aborts: its node is left behind dead.
+    #[test]
+    fn a_dead_node_is_seen_while_armed_and_not_while_disarmed() {
+        if let Ok(prefix) = std::env::var(CHILD) {
+            let config = cofinet_protocol::iox_config(Some(&prefix)).expect("a valid prefix");
+            let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("a node");
+            std::mem::forget(node);
+            std::process::abort();
+        }
+        let prefix = format!("cdw{}x", std::process::id());
+        let config = cofinet_protocol::iox_config(Some(&prefix)).expect("a valid prefix");
+        let watch = DeadNodeWatch::start(config.clone(), Duration::from_millis(5)).expect("the watch thread");
+        let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("a live node");
+        watch.arm(true);
+        assert!(!seen_within(&watch, Duration::from_millis(100)), "a live node is not dead");
+
+        let status = std::process::Command::new(std::env::current_exe().expect("the test binary"))
+            .args(["--exact", "dead_node_watch::tests::a_dead_node_is_seen_while_armed_and_not_while_disarmed"])
+            .env(CHILD, &prefix)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .expect("the child");
+        assert!(!status.success(), "the child aborts");
+        watch.arm(false);
+        assert!(!seen_within(&watch, Duration::from_millis(100)), "disarmed, nothing is listed");
+        watch.arm(true);
+        assert!(seen_within(&watch, Duration::from_secs(5)), "the child's node is dead");
+        assert_eq!(crate::remove_dead_nodes(&node), 1, "one dead node, the child's");
+        assert!(!seen_within(&watch, Duration::from_millis(100)), "none left after the cleanup");
+    }
+}
