@@ -7,28 +7,45 @@
 use iceoryx2::node::NodeState;
 use iceoryx2::prelude::*;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
+
+/// How often the watch lists the nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Pace {
+    /// Not at all: nobody is connected, nobody can die.
+    Off,
+    /// Every interval: requests are coming or in flight.
+    Often,
+    /// Every [`SELDOM`] intervals: clients are connected but quiet, and a dead one holds nothing but
+    /// its slot.
+    Seldom,
+}
+
+/// Intervals between two listings at [`Pace::Seldom`].
+pub const SELDOM: u32 = 10;
 
 /// What the server thread and the watch thread share.
 #[derive(Default)]
 struct Flags {
-    /// Look (the server has clients or work in flight); an idle service lists nothing.
-    armed: AtomicBool,
+    /// A [`Pace`] as `u8`.
+    pace: AtomicU8,
     /// A dead node was seen since the server last asked.
     dead_seen: AtomicBool,
     stop: AtomicBool,
 }
 
-/// The watch thread: lists the nodes every `interval` while armed. Stopped and joined on drop.
+/// The watch thread: lists the nodes every `interval` or more seldom, at the [`Pace`] the server sets.
+/// Stopped and joined on drop.
 ///
 /// ```
-/// use cofinet_service::DeadNodeWatch;
+/// use cofinet_service::{DeadNodeWatch, Pace};
 /// use std::time::Duration;
 /// let config = iceoryx2::config::Config::default();
 /// let watch = DeadNodeWatch::start(config, Duration::from_millis(10))?;
-/// watch.arm(true);
+/// watch.set_pace(Pace::Often);
 /// let _any_dead = watch.take_dead_seen();
 /// # Ok::<(), std::io::Error>(())
 /// ```
@@ -38,28 +55,38 @@ pub struct DeadNodeWatch {
 }
 
 impl DeadNodeWatch {
-    /// Starts the thread on the nodes of `config` (the service's iceoryx2 configuration), unarmed.
+    /// Starts the thread on the nodes of `config` (the service's iceoryx2 configuration), at [`Pace::Off`].
     pub fn start(config: iceoryx2::config::Config, interval: Duration) -> std::io::Result<Self> {
         let flags = Arc::new(Flags::default());
         let shared = flags.clone();
         let thread = std::thread::Builder::new().name("dead-node-watch".into()).spawn(move || {
             lower_priority();
+            let mut since = 0u32;
             loop {
                 std::thread::park_timeout(interval);
                 if shared.stop.load(Ordering::Acquire) {
                     return;
                 }
-                if shared.armed.load(Ordering::Acquire) && any_dead(&config) {
-                    shared.dead_seen.store(true, Ordering::Release);
+                since = since.saturating_add(1);
+                let due = match shared.pace.load(Ordering::Acquire) {
+                    p if p == Pace::Often as u8 => true,
+                    p if p == Pace::Seldom as u8 => since >= SELDOM,
+                    _ => false,
+                };
+                if due {
+                    since = 0;
+                    if any_dead(&config) {
+                        shared.dead_seen.store(true, Ordering::Release);
+                    }
                 }
             }
         })?;
         Ok(Self { flags, thread: Some(thread) })
     }
 
-    /// Whether the thread lists the nodes (on while there is anyone who could die).
-    pub fn arm(&self, on: bool) {
-        self.flags.armed.store(on, Ordering::Release);
+    /// How often the thread lists the nodes from now on.
+    pub fn set_pace(&self, pace: Pace) {
+        self.flags.pace.store(pace as u8, Ordering::Release);
     }
 
     /// Whether a dead node was seen since the last call.
@@ -128,7 +155,7 @@ mod tests {
     /// The test binary runs this test once more as a child (the environment names the prefix), which
     /// creates a node and aborts: its node is left behind dead.
     #[test]
-    fn a_dead_node_is_seen_while_armed_and_not_while_disarmed() {
+    fn a_dead_node_is_seen_at_the_pace_set() {
         if let Ok(prefix) = std::env::var(CHILD) {
             let config = cofinet_protocol::iox_config(Some(&prefix)).expect("a valid prefix");
             let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("a node");
@@ -139,22 +166,30 @@ mod tests {
         let config = cofinet_protocol::iox_config(Some(&prefix)).expect("a valid prefix");
         let watch = DeadNodeWatch::start(config.clone(), Duration::from_millis(5)).expect("the watch thread");
         let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("a live node");
-        watch.arm(true);
+        watch.set_pace(Pace::Often);
         assert!(!seen_within(&watch, Duration::from_millis(100)), "a live node is not dead");
 
         let status = std::process::Command::new(std::env::current_exe().expect("the test binary"))
-            .args(["--exact", "dead_node_watch::tests::a_dead_node_is_seen_while_armed_and_not_while_disarmed"])
+            .args(["--exact", "dead_node_watch::tests::a_dead_node_is_seen_at_the_pace_set"])
             .env(CHILD, &prefix)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .status()
             .expect("the child");
         assert!(!status.success(), "the child aborts");
-        watch.arm(false);
-        assert!(!seen_within(&watch, Duration::from_millis(100)), "disarmed, nothing is listed");
-        watch.arm(true);
+        watch.set_pace(Pace::Off);
+        assert!(!seen_within(&watch, Duration::from_millis(100)), "at Pace::Off nothing is listed");
+        watch.set_pace(Pace::Seldom);
         assert!(seen_within(&watch, Duration::from_secs(5)), "the child's node is dead");
+        // The next listing comes SELDOM intervals after that one (half of them, for a loaded machine).
+        let start = Instant::now();
+        assert!(seen_within(&watch, Duration::from_secs(5)), "and still dead");
+        assert!(start.elapsed() >= Duration::from_millis(5) * SELDOM / 2, "seldom: {:?}", start.elapsed());
+        watch.set_pace(Pace::Often);
         assert_eq!(crate::remove_dead_nodes(&node), 1, "one dead node, the child's");
+        // A listing that ran during the removal may still have seen it.
+        std::thread::sleep(Duration::from_millis(100));
+        watch.take_dead_seen();
         assert!(!seen_within(&watch, Duration::from_millis(100)), "none left after the cleanup");
     }
 }

@@ -22,7 +22,7 @@ pub mod validate;
 
 pub use cleanup::remove_dead_nodes;
 pub use config::{Config, ConfigError, Limits};
-pub use dead_node_watch::DeadNodeWatch;
+pub use dead_node_watch::{DeadNodeWatch, Pace};
 pub use error::ServiceError;
 pub use server::{RunSummary, StopReason, run};
 pub use stats::Stats;

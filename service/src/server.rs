@@ -7,7 +7,7 @@ use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
 use crate::pipeline::{Job, JobResult, Pipeline, Refused, WakerFactory};
 use crate::validate::{Rejection, check_header};
-use crate::{Config, DeadNodeWatch, Stats};
+use crate::{Config, DeadNodeWatch, Pace, Stats};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, FixedText, IpcError, PROTOCOL_VERSION, RequestHeader, ResponseFlags,
     ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
@@ -88,6 +88,9 @@ struct Loop<'a> {
 /// Status clients (health probes, `cofinet-client status`) the services admit beyond `max_clients`: a
 /// probe opens no register client, so it finds a slot when every register slot is taken.
 const STATUS_PROBES: usize = 8;
+
+/// Housekeeping intervals without a request after which the dead-node watch slows down ([`Pace::Seldom`]).
+const QUIET: u32 = 10;
 
 /// Serves until SIGINT/SIGTERM (then drains) or the idle timeout. Builds every iceoryx2 resource, cleans
 /// those of dead nodes first, and starts the pipeline on `engine`.
@@ -230,11 +233,17 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
             last_housekeeping = Instant::now();
             // A client that died stays among a service's clients until its node is cleaned up, so with no
             // client on either service and nothing in flight there is nothing to clean, and an idle service
-            // skips the scan of iceoryx2's node files.
+            // skips the scan of iceoryx2's node files; clients that have been quiet for a while are looked
+            // at every few intervals only.
             let clients =
                 register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
             let watching = clients > 0 || !state.in_flight.is_empty();
-            watch.arm(watching);
+            let quiet = state.in_flight.is_empty() && state.last_activity.elapsed() >= QUIET * housekeeping;
+            watch.set_pace(match (watching, quiet) {
+                (false, _) => Pace::Off,
+                (true, false) => Pace::Often,
+                (true, true) => Pace::Seldom,
+            });
             if watching && watch.take_dead_seen() {
                 // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead
                 // client's requests with its node, and a request it sent just before it died is still to
