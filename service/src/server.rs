@@ -89,8 +89,9 @@ struct Loop<'a> {
 /// probe opens no register client, so it finds a slot when every register slot is taken.
 const STATUS_PROBES: usize = 8;
 
-/// Housekeeping intervals without a request after which the dead-node watch slows down ([`Pace::Seldom`]).
-const QUIET: u32 = 10;
+/// Housekeeping intervals without a request after which the dead-node watch slows down ([`Pace::Seldom`]):
+/// a client that dies with nothing in flight holds only its slot.
+const QUIET: u32 = 2;
 
 /// Serves until SIGINT/SIGTERM (then drains) or the idle timeout. Builds every iceoryx2 resource, cleans
 /// those of dead nodes first, and starts the pipeline on `engine`.
