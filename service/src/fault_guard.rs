@@ -30,6 +30,7 @@ const SIGNALS: [libc::c_int; 2] = [libc::SIGBUS, libc::SIGSEGV];
 
 /// Installs the handler for SIGBUS and SIGSEGV once per process; whether it is in place.
 pub(crate) fn install() -> bool {
+    // SAFETY: `get_or_init` runs it once.
     PREVIOUS.get_or_init(|| unsafe { install_now() }).is_some()
 }
 
@@ -55,6 +56,7 @@ unsafe fn install_now() -> Option<[libc::sigaction; 2]> {
         // SAFETY: installs `action`; on failure the ones installed so far are put back.
         if unsafe { libc::sigaction(*sig, &action, std::ptr::null_mut()) } != 0 {
             for (s, old) in SIGNALS.iter().zip(&previous).take(k) {
+                // SAFETY: puts back the action read above.
                 unsafe { libc::sigaction(*s, old, std::ptr::null_mut()) };
             }
             return None;
@@ -130,6 +132,7 @@ unsafe fn pass_on(sig: libc::c_int, info: *mut libc::siginfo_t, context: *mut li
             // SAFETY: a zeroed action is SIG_DFL with an empty mask.
             let mut default: libc::sigaction = unsafe { std::mem::zeroed() };
             default.sa_sigaction = libc::SIG_DFL;
+            // SAFETY: restores the default action of `sig`; returning re-runs the faulting instruction.
             unsafe { libc::sigaction(sig, &default, std::ptr::null_mut()) };
         }
     }
