@@ -7,7 +7,7 @@ use std::time::Duration;
 /// Removes the resources of every dead node under `node`'s configuration (a SIGKILLed client or an
 /// earlier service instance) and returns how many were cleaned.
 pub fn remove_dead_nodes(node: &Node<ipc::Service>) -> u64 {
-    DeadNodes::find(node).remove()
+    DeadNodes::find(node.config()).remove()
 }
 
 /// The nodes found dead at one moment, to be cleaned later. A node found dead has sent every request it
@@ -17,10 +17,10 @@ pub fn remove_dead_nodes(node: &Node<ipc::Service>) -> u64 {
 pub struct DeadNodes(Vec<DeadNodeView<ipc::Service>>);
 
 impl DeadNodes {
-    /// The nodes under `node`'s configuration that are dead now.
-    pub fn find(node: &Node<ipc::Service>) -> Self {
+    /// The nodes under `config` (a node's iceoryx2 configuration) that are dead now.
+    pub fn find(config: &iceoryx2::config::Config) -> Self {
         let mut dead = Vec::new();
-        let listed = Node::<ipc::Service>::list(node.config(), |state| {
+        let listed = Node::<ipc::Service>::list(config, |state| {
             if let NodeState::Dead(view) = state {
                 dead.push(view);
             }
@@ -30,6 +30,11 @@ impl DeadNodes {
             tracing::debug!(error = ?e, "could not list the iceoryx2 nodes");
         }
         Self(dead)
+    }
+
+    /// Whether none was found.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
     }
 
     /// Removes their resources; returns how many were cleaned.

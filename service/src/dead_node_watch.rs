@@ -2,10 +2,9 @@
 //! opens and locks files of every node under the iceoryx2 root (a millisecond or more with a few hundred
 //! nodes on the machine), and a server thread doing that answers nobody meanwhile. The watch only reports
 //! that a dead node exists; the server thread then finds, takes in what is queued and cleans in that
-//! order ([`DeadNodes`](crate::cleanup::DeadNodes)), as before.
+//! order ([`DeadNodes`]), as before.
 
-use iceoryx2::node::NodeState;
-use iceoryx2::prelude::*;
+use crate::cleanup::DeadNodes;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::thread::JoinHandle;
@@ -75,7 +74,7 @@ impl DeadNodeWatch {
                 };
                 if due {
                     since = 0;
-                    if any_dead(&config) {
+                    if !DeadNodes::find(&config).is_empty() {
                         shared.dead_seen.store(true, Ordering::Release);
                     }
                 }
@@ -105,23 +104,6 @@ impl Drop for DeadNodeWatch {
     }
 }
 
-/// Whether any node under `config` is dead now.
-fn any_dead(config: &iceoryx2::config::Config) -> bool {
-    let mut dead = false;
-    let listed = Node::<ipc::Service>::list(config, |state| {
-        if matches!(state, NodeState::Dead(_)) {
-            dead = true;
-            CallbackProgression::Stop
-        } else {
-            CallbackProgression::Continue
-        }
-    });
-    if let Err(e) = listed {
-        tracing::debug!(error = ?e, "could not list the iceoryx2 nodes");
-    }
-    dead
-}
-
 /// Housekeeping yields to the request path: this thread's nice value goes up by 10 (Linux; an
 /// unprivileged thread may always lower its own priority).
 fn lower_priority() {
@@ -137,6 +119,8 @@ fn lower_priority() {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::run_as_child;
+    use iceoryx2::prelude::*;
     use std::time::Instant;
 
     const CHILD: &str = "COFINET_DEAD_NODE_WATCH_CHILD";
@@ -169,13 +153,7 @@ mod tests {
         watch.set_pace(Pace::Often);
         assert!(!seen_within(&watch, Duration::from_millis(100)), "a live node is not dead");
 
-        let status = std::process::Command::new(std::env::current_exe().expect("the test binary"))
-            .args(["--exact", "dead_node_watch::tests::a_dead_node_is_seen_at_the_pace_set"])
-            .env(CHILD, &prefix)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .status()
-            .expect("the child");
+        let status = run_as_child("dead_node_watch::tests::a_dead_node_is_seen_at_the_pace_set", CHILD, &prefix);
         assert!(!status.success(), "the child aborts");
         watch.set_pace(Pace::Off);
         assert!(!seen_within(&watch, Duration::from_millis(100)), "at Pace::Off nothing is listed");

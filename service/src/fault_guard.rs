@@ -141,30 +141,13 @@ unsafe fn pass_on(sig: libc::c_int, info: *mut libc::siginfo_t, context: *mut li
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::{run_as_child, truncated_mapping};
     use std::os::unix::process::ExitStatusExt;
-
-    /// Three pages of a file mapped shared, the file then cut to one page.
-    fn truncated_mapping() -> (*mut u8, usize) {
-        let page = PAGE.load(Ordering::Relaxed);
-        // SAFETY: a fresh memfd, sized, mapped and cut; nothing else uses it.
-        unsafe {
-            let fd = libc::memfd_create(c"fault-guard-test".as_ptr(), 0);
-            assert!(fd >= 0);
-            assert_eq!(libc::ftruncate(fd, (3 * page) as libc::off_t), 0);
-            let p =
-                libc::mmap(std::ptr::null_mut(), 3 * page, libc::PROT_READ | libc::PROT_WRITE, libc::MAP_SHARED, fd, 0);
-            assert_ne!(p, libc::MAP_FAILED);
-            std::ptr::write_bytes(p.cast::<u8>(), 7, 3 * page);
-            assert_eq!(libc::ftruncate(fd, page as libc::off_t), 0);
-            libc::close(fd);
-            (p.cast(), page)
-        }
-    }
 
     #[test]
     fn a_segment_cut_under_the_copy_is_reported_and_survived() {
         assert!(install());
-        let (p, page) = truncated_mapping();
+        let (p, page) = truncated_mapping(7);
         let mut out = vec![0u8; 3 * page];
         // SAFETY: `out` holds the bytes; the source is the test's own mapping.
         assert!(unsafe { copy(out.as_mut_ptr(), p, page) }, "the page within the file reads");
@@ -207,19 +190,13 @@ mod tests {
     fn a_fault_outside_a_copy_still_kills_the_process() {
         if std::env::var_os(CHILD).is_some() {
             assert!(install());
-            let (p, page) = truncated_mapping();
+            let (p, page) = truncated_mapping(7);
             // SAFETY: deliberately not: this read faults and the process dies.
             let v = unsafe { std::ptr::read_volatile(p.add(2 * page)) };
             println!("read {v}");
             return;
         }
-        let status = std::process::Command::new(std::env::current_exe().expect("the test binary"))
-            .args(["--exact", "fault_guard::tests::a_fault_outside_a_copy_still_kills_the_process"])
-            .env(CHILD, "1")
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .status()
-            .expect("the child");
+        let status = run_as_child("fault_guard::tests::a_fault_outside_a_copy_still_kills_the_process", CHILD, "1");
         assert_eq!(status.signal(), Some(libc::SIGBUS), "{status:?}");
     }
 }

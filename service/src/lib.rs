@@ -18,6 +18,8 @@ pub mod pipeline;
 mod server;
 mod shared_read;
 mod stats;
+#[cfg(test)]
+mod test_support;
 pub mod validate;
 
 pub use cleanup::remove_dead_nodes;

@@ -249,7 +249,7 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
                 // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead
                 // client's requests with its node, and a request it sent just before it died is still to
                 // be served.
-                let dead = DeadNodes::find(&node);
+                let dead = DeadNodes::find(node.config());
                 state.receive_requests();
                 state.mark_gone();
                 dead.remove();

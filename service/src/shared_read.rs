@@ -282,27 +282,14 @@ mod tests {
     /// its own: the memory copy leaves zeros where the pages faulted).
     #[test]
     fn a_segment_cut_after_sending_is_refused() {
-        let page = 4096;
         for copier in copiers() {
-            // SAFETY: a fresh memfd of three pages, mapped shared, filled, then cut to one page.
-            let base = unsafe {
-                let fd = libc::memfd_create(c"shared-read-test".as_ptr(), 0);
-                assert!(fd >= 0);
-                assert_eq!(libc::ftruncate(fd, 3 * page as libc::off_t), 0);
-                let prot = libc::PROT_READ | libc::PROT_WRITE;
-                let p = libc::mmap(std::ptr::null_mut(), 3 * page, prot, libc::MAP_SHARED, fd, 0);
-                assert_ne!(p, libc::MAP_FAILED);
-                std::ptr::write_bytes(p.cast::<u8>(), 0, 3 * page);
-                assert_eq!(libc::ftruncate(fd, page as libc::off_t), 0);
-                libc::close(fd);
-                p
-            };
+            let (base, page) = crate::test_support::truncated_mapping(0);
             let start = base.cast::<[f32; 3]>().cast_const();
             let mut out = Vec::new();
             assert_eq!(copy_clouds_with(copier, [(start, page / 12, &mut out)]), Ok(()), "the page still in the file");
             assert_eq!(copy_clouds_with(copier, [(start, 3 * page / 12, &mut out)]), Err(Unreadable), "{copier:?}");
             // SAFETY: the mapping made above, no longer used.
-            unsafe { libc::munmap(base, 3 * page) };
+            unsafe { libc::munmap(base.cast(), 3 * page) };
         }
     }
 
