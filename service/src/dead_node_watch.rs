@@ -153,9 +153,13 @@ mod tests {
         watch.set_pace(Pace::Often);
         assert!(!seen_within(&watch, Duration::from_millis(100)), "a live node is not dead");
 
+        // Off before the child dies: a listing at Often could otherwise see its node dead first. One that was
+        // under way when the pace changed has finished after 50 ms and saw no dead node.
+        watch.set_pace(Pace::Off);
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(!watch.take_dead_seen(), "no dead node before the child");
         let status = run_as_child("dead_node_watch::tests::a_dead_node_is_seen_at_the_pace_set", CHILD, &prefix);
         assert!(!status.success(), "the child aborts");
-        watch.set_pace(Pace::Off);
         assert!(!seen_within(&watch, Duration::from_millis(100)), "at Pace::Off nothing is listed");
         watch.set_pace(Pace::Seldom);
         assert!(seen_within(&watch, Duration::from_secs(5)), "the child's node is dead");
