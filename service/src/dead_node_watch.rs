@@ -6,13 +6,12 @@
 
 use crate::cleanup::DeadNodes;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// How often the watch lists the nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
 pub enum Pace {
     /// Not at all: nobody is connected, nobody can die.
     Off,
@@ -26,11 +25,22 @@ pub enum Pace {
 /// Intervals between two listings at [`Pace::Seldom`].
 pub const SELDOM: u32 = 10;
 
+impl Pace {
+    /// Intervals between two listings; 0: none.
+    fn intervals(self) -> u32 {
+        match self {
+            Pace::Off => 0,
+            Pace::Often => 1,
+            Pace::Seldom => SELDOM,
+        }
+    }
+}
+
 /// What the server thread and the watch thread share.
 #[derive(Default)]
 struct Flags {
-    /// A [`Pace`] as `u8`.
-    pace: AtomicU8,
+    /// [`Pace::intervals`] of the pace set.
+    every: AtomicU32,
     /// A dead node was seen since the server last asked.
     dead_seen: AtomicBool,
     stop: AtomicBool,
@@ -67,12 +77,8 @@ impl DeadNodeWatch {
                     return;
                 }
                 since = since.saturating_add(1);
-                let due = match shared.pace.load(Ordering::Acquire) {
-                    p if p == Pace::Often as u8 => true,
-                    p if p == Pace::Seldom as u8 => since >= SELDOM,
-                    _ => false,
-                };
-                if due {
+                let every = shared.every.load(Ordering::Acquire);
+                if every > 0 && since >= every {
                     since = 0;
                     if !DeadNodes::find(&config).is_empty() {
                         shared.dead_seen.store(true, Ordering::Release);
@@ -85,7 +91,7 @@ impl DeadNodeWatch {
 
     /// How often the thread lists the nodes from now on.
     pub fn set_pace(&self, pace: Pace) {
-        self.flags.pace.store(pace as u8, Ordering::Release);
+        self.flags.every.store(pace.intervals(), Ordering::Release);
     }
 
     /// Whether a dead node was seen since the last call.
