@@ -1,6 +1,7 @@
 //! `cofinet-bench`: timings of the core stages and of the network (on the CPU or the GPU), next to the
 //! reference's figures, and the latency harness of the service (transport, e2e, stages).
 
+mod benchmark;
 mod child;
 mod core;
 use cofinet_benches::data;
@@ -9,6 +10,7 @@ mod error;
 mod fleet;
 mod latency;
 mod network;
+mod peer_process;
 mod peers;
 mod plot;
 mod producer;
@@ -23,6 +25,8 @@ mod uds;
 mod wire;
 
 use clap::{Parser, Subcommand};
+use cofinet_client::{MatchSource, Preset};
+use cofinet_model::backend::DeviceChoice;
 use error::BenchError;
 use std::path::PathBuf;
 
@@ -41,8 +45,8 @@ struct Cli {
     quick: bool,
     /// Device of the network (network, e2e, stages): cpu, gpu (any wgpu adapter) or auto. Results other than
     /// the CPU's are written as <subcommand>-<device>.{json,md}, next to the CPU's.
-    #[arg(long, global = true, default_value = "cpu")]
-    device: String,
+    #[arg(long, global = true, default_value = "cpu", value_parser = device_choice())]
+    device: DeviceChoice,
 }
 
 #[derive(Subcommand)]
@@ -100,6 +104,49 @@ enum Command {
         #[arg(long)]
         name: Option<String>,
     },
+    /// The 3DMatch / 3DLoMatch benchmark of DIR (`fragments/<scene>/cloud_bin_N.ply`, `3DMatch/<scene>/` and
+    /// `3DLoMatch/<scene>/` with gt.log and gt.info; e.g. ../shared/data/3dmatch-dev) through the service:
+    /// every pair registered, two in flight, resumable (pairs already in --out are skipped), est.log written
+    /// per scene, and scored by the benchmark's rule beside any other est.log.
+    ///
+    /// Example: cofinet-bench benchmark ../shared/data/3dmatch-dev --compare authors=cofinet_official_est.log
+    Benchmark {
+        /// The benchmark's folder.
+        dir: PathBuf,
+        /// Score this est.log beside ours (repeatable): a file name found in each scene's gt.log folder, or
+        /// a results folder of this bench (another run's --out).
+        #[arg(long, value_name = "NAME=FILE", value_parser = benchmark::parse_compare)]
+        compare: Vec<(String, PathBuf)>,
+        /// Only the scenes whose name contains this (e.g. hotel3).
+        #[arg(long, value_name = "TEXT")]
+        scenes: Option<String>,
+        /// Results folder (default ~/.cache/cofinet/benchmark/<preset or default>[-<matches>]).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Which correspondences feed the pose (default: the preset's).
+        #[arg(long, value_parser = cofinet_client::choice::choice(MatchSource::ALL, MatchSource::name))]
+        matches: Option<MatchSource>,
+        /// The preset of the requests and of the weights (default: the service's).
+        #[arg(long, value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        preset: Option<Preset>,
+        /// Weights for the service the bench starts (a .safetensors of `cofinet export`, or the authors'
+        /// best_3dmatch.pth with --preset indoor_3dmatch); default: the embedded weights.
+        #[arg(long, value_name = "FILE", conflicts_with = "service")]
+        weights: Option<PathBuf>,
+        /// Register through the running service of this prefix (e.g. a node's DaemonSet, "cofinet") instead
+        /// of starting one.
+        #[arg(long, value_name = "PREFIX")]
+        service: Option<String>,
+        /// Only every N-th pair from the K-th (K/N): one machine's part; join the parts with --merge.
+        #[arg(long, value_name = "K/N", conflicts_with = "merge")]
+        shard: Option<cofinet_client::batch::Shard>,
+        /// Results folders of shards to join into --out and score as one run (registers nothing).
+        #[arg(long, value_name = "DIR", num_args = 1..)]
+        merge: Vec<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        no_progress: bool,
+    },
     /// (internal) The service's server loop, for transport/e2e/stages.
     #[command(hide = true)]
     Serve {
@@ -109,8 +156,12 @@ enum Command {
         queue_depth: usize,
         #[arg(long, default_value_t = 600)]
         idle_timeout: u64,
-        #[arg(long, default_value = "cpu")]
-        device: String,
+        /// Weights of the model engine (default: the embedded ones; the device is the global --device).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// The preset of those weights.
+        #[arg(long, value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        preset: Option<Preset>,
     },
     /// (internal) The Unix-socket echo server of `transport`.
     #[command(hide = true)]
@@ -129,30 +180,66 @@ fn main() {
     // The network and the service run with the allocator policy the daemon uses.
     cofinet_model::host::memory::retain_freed_memory();
     let reps = if cli.quick { 3 } else { 7 };
-    let device = cli.device.to_ascii_lowercase();
+    let device = cli.device.name();
     let mut save_as: Option<String> = None;
     let (name, result): (&str, Result<report::Report, BenchError>) = match cli.command {
         Command::Core => ("core", core::run(reps).map_err(BenchError::Data)),
         Command::Network { reference, python } => {
             let peer =
                 reference.as_deref().map(|dir| reference::ReferencePeer::new(dir, python.as_deref())).transpose();
-            ("network", peer.and_then(|peer| network::run(reps.min(3), &device, peer.as_ref())))
+            ("network", peer.and_then(|peer| network::run(reps.min(3), device, peer.as_ref())))
         }
         // With the Python client the rounds differ (five paths): its results sit beside the four-path ones.
         Command::Transport { python: Some(python) } => ("transport-python", transport::run(cli.quick, Some(&python))),
         Command::Transport { python: None } => ("transport", transport::run(cli.quick, None)),
         Command::E2e { rate, producers, requests } => {
-            ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, &device))
+            ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, device))
         }
         Command::Peers { pairs_dir, python, name } => {
             save_as = name.map(|n| format!("peers-{n}"));
             ("peers", peers::run(&pairs_dir, python, !cli.quick))
         }
         Command::Stages { requests } => {
-            ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }), &device))
+            ("stages", stages::run(requests.unwrap_or(if cli.quick { 3 } else { 10 }), device))
         }
-        Command::Serve { engine, queue_depth, idle_timeout, device } => {
-            return exit(serve::run(&engine, queue_depth, idle_timeout, &device));
+        Command::Benchmark {
+            dir,
+            compare,
+            scenes,
+            out,
+            matches,
+            preset,
+            weights,
+            service,
+            shard,
+            merge,
+            no_progress,
+        } => {
+            let default = format!(
+                "{}{}",
+                preset.map_or("default", |p| p.name()),
+                matches.map(|m| format!("-{}", m.name())).unwrap_or_default()
+            );
+            let out = out.unwrap_or_else(|| benchmark::default_out(&default));
+            let plan = benchmark::Plan {
+                dir,
+                scenes,
+                out,
+                compare,
+                shard,
+                merge,
+                matches,
+                preset,
+                weights,
+                service,
+                quiet: no_progress,
+            };
+            ("benchmark", benchmark::check_dir(&plan.dir).and_then(|()| benchmark::run(&plan)))
+        }
+        Command::Serve { engine, queue_depth, idle_timeout, weights, preset } => {
+            let device = device.to_string();
+            let serve = serve::Serve { engine, queue_depth, idle_timeout_s: idle_timeout, device, weights, preset };
+            return exit(serve::run(&serve));
         }
         Command::UdsEcho { socket } => return exit(uds::serve(&socket)),
         Command::Producer(args) => return exit(producer::run(&args)),
@@ -181,10 +268,65 @@ fn main() {
     }
 }
 
+/// `--device`: its names in `--help`, the value typed.
+fn device_choice() -> impl clap::builder::TypedValueParser<Value = DeviceChoice> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(["cpu", "gpu", "auto"]).try_map(|s| s.parse::<DeviceChoice>())
+}
+
 /// Exit status of an internal subcommand.
 fn exit(result: Result<(), BenchError>) {
     if let Err(e) = result {
         eprintln!("cofinet-bench: {e}");
         std::process::exit(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::{CommandFactory, Parser};
+
+    /// Every option of every subcommand (the internal ones too) parses into its typed field: one command
+    /// line a subcommand with all its options, each given a value it accepts (its first possible value,
+    /// else "1", which every number, path and name here accepts). A field whose parser yields another type
+    /// than the field's panics in `try_parse_from`; a refused value is an error.
+    #[test]
+    fn every_option_of_every_subcommand_parses_into_its_type() {
+        let cli = Cli::command();
+        let globals: Vec<String> = cli
+            .get_arguments()
+            .filter(|a| a.get_long().is_some_and(|l| l != "help" && l != "version"))
+            .flat_map(|a| args_for(a))
+            .collect();
+        for sub in cli.get_subcommands() {
+            let mut argv = vec!["cofinet-bench".to_string(), sub.get_name().to_string()];
+            for a in sub.get_arguments() {
+                if a.is_positional() {
+                    argv.push(value_for(a));
+                } else if a.get_long().is_some_and(|l| l != "help") {
+                    argv.extend(args_for(a));
+                }
+            }
+            argv.extend(globals.iter().cloned());
+            let parsed = std::panic::catch_unwind(|| Cli::try_parse_from(&argv).map(|_| ()));
+            match parsed {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => panic!("{argv:?} is refused: {e}"),
+                Err(_) => panic!("{argv:?} panics while parsing"),
+            }
+        }
+    }
+
+    fn value_for(a: &clap::Arg) -> String {
+        a.get_possible_values().first().map_or_else(|| "1".to_string(), |v| v.get_name().to_string())
+    }
+
+    fn args_for(a: &clap::Arg) -> Vec<String> {
+        let flag = format!("--{}", a.get_long().unwrap_or_default());
+        match a.get_action().takes_values() {
+            true => vec![flag, value_for(a)],
+            false => vec![flag],
+        }
     }
 }

@@ -5,6 +5,7 @@
 
 use crate::child::Namespace;
 use crate::error::{BenchError, client, io};
+use crate::peer_process::PeerProcess;
 use crate::report::Report;
 use crate::table::Table;
 use cofinet::eval::{PairKind, rre_deg, rte};
@@ -12,17 +13,16 @@ use cofinet::geometry::se3::from_rows;
 use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
 use nalgebra::Isometry3;
 use serde_json::{Value, json};
-use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// The Python peers: one job per stdin line (`{"method": "open3d" | "kiss", "src", "tgt", "voxel", "scale",
-/// "iterations", "confidence"}`), one answer line each (`{"transform", "seconds"}`). `seconds` runs from
+/// The Python peers' `handle` ([`PeerProcess`]): a job `{"method": "open3d" | "kiss", "src", "tgt", "voxel",
+/// "scale", "iterations", "confidence"}`, its answer `{"transform", "seconds"}`. `seconds` runs from
 /// the clouds in memory to the pose (Open3D: voxel grid, normals, FPFH, RANSAC; KISS-Matcher: its whole
 /// `estimate`), as the service's own time does; file reading is outside it.
 const PEER_SCRIPT: &str = r#"
-import json, sys, time
+import time
 import numpy as np
 import open3d as o3d
 import kiss_matcher
@@ -51,12 +51,12 @@ def kiss(job, src, tgt):
     t[:3, :3] = np.asarray(sol.rotation)
     t[:3, 3] = np.asarray(sol.translation).ravel() / k
     return t
-for line in sys.stdin:
-    job = json.loads(line)
+def handle(job):
     src, tgt = o3d.io.read_point_cloud(job["src"]), o3d.io.read_point_cloud(job["tgt"])
     t = time.perf_counter()
     pose = open3d(job, src, tgt) if job["method"] == "open3d" else kiss(job, src, tgt)
-    print(json.dumps({"transform": pose.tolist(), "seconds": time.perf_counter() - t}), flush=True)
+    return {"transform": pose.tolist(), "seconds": time.perf_counter() - t}
+serve(handle)
 "#;
 
 /// A pair of the folder.
@@ -80,6 +80,23 @@ struct Outcome {
     compute_s: f64,
     /// As the bench saw it: the client's round trip, the Python peer's job from request to answer line.
     wall_s: f64,
+    /// The method gave no pose for this pair (an error, a crash, no answer in time): not registered.
+    failed: bool,
+}
+
+impl Outcome {
+    /// A pair the method gave no pose for, after `wall_s` seconds.
+    fn failed(wall_s: f64) -> Self {
+        Self {
+            rre: f64::NAN,
+            rte: f64::NAN,
+            registered: false,
+            confident: None,
+            compute_s: f64::NAN,
+            wall_s,
+            failed: true,
+        }
+    }
 }
 
 /// Open3D's tutorial voxel by kind: 5 cm rooms, 5 mm for the 15 cm bunny, 30 cm LiDAR.
@@ -148,12 +165,6 @@ fn peers_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
     Ok(python)
 }
 
-/// The Python peers' process, kept for the whole run (one import).
-struct Peers {
-    child: std::process::Child,
-    out: BufReader<std::process::ChildStdout>,
-}
-
 /// A Python peer's configuration.
 #[derive(Clone, Copy)]
 enum Peer {
@@ -161,47 +172,26 @@ enum Peer {
     Kiss,
 }
 
-impl Peers {
-    fn start(python: &Path) -> Result<Self, BenchError> {
-        let mut child = Command::new(python)
-            .args(["-c", PEER_SCRIPT])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .map_err(io(format!("starting {}", python.display())))?;
-        let out = BufReader::new(child.stdout.take().ok_or_else(|| BenchError::Child("no stdout".into()))?);
-        Ok(Self { child, out })
-    }
+/// Longest a Python peer may take over one pair before it counts as failed there (and is restarted).
+const PEER_LIMIT: Duration = Duration::from_secs(900);
 
-    /// Registers one pair; the transform, the peer's own seconds and the job's wall seconds.
-    fn register(&mut self, e: &Entry, peer: Peer) -> Result<(Isometry3<f64>, f64, f64), BenchError> {
-        let job = match peer {
-            Peer::Open3d { iterations, confidence } => json!({"method": "open3d", "src": e.src, "tgt": e.tgt,
-                "voxel": open3d_voxel(e.kind), "iterations": iterations, "confidence": confidence}),
-            Peer::Kiss => {
-                let (voxel, scale) = kiss_voxel(e.kind);
-                json!({"method": "kiss", "src": e.src, "tgt": e.tgt, "voxel": voxel, "scale": scale})
-            }
-        };
-        let t = Instant::now();
-        let stdin = self.child.stdin.as_mut().ok_or_else(|| BenchError::Child("no stdin".into()))?;
-        writeln!(stdin, "{job}").map_err(io("writing to the Python peers"))?;
-        let mut line = String::new();
-        self.out.read_line(&mut line).map_err(io("reading from the Python peers"))?;
-        let wall = t.elapsed().as_secs_f64();
-        let v: Value = serde_json::from_str(&line)
-            .map_err(|e2| BenchError::Child(format!("peer on {}: {e2}: {line:?}", e.name)))?;
-        let rows: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone())
-            .map_err(|_| BenchError::Child(format!("peer on {}: no transform", e.name)))?;
-        Ok((from_rows(&rows), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
-    }
-}
-
-impl Drop for Peers {
-    fn drop(&mut self) {
-        drop(self.child.stdin.take());
-        let _ = self.child.wait();
-    }
+/// Registers one pair with a Python peer: the transform, the peer's own seconds and the job's wall seconds,
+/// or why the peer gave none.
+fn ask_peer(peers: &mut PeerProcess, e: &Entry, peer: Peer) -> Result<(Isometry3<f64>, f64, f64), String> {
+    let job = match peer {
+        Peer::Open3d { iterations, confidence } => json!({"method": "open3d", "src": e.src, "tgt": e.tgt,
+            "voxel": open3d_voxel(e.kind), "iterations": iterations, "confidence": confidence}),
+        Peer::Kiss => {
+            let (voxel, scale) = kiss_voxel(e.kind);
+            json!({"method": "kiss", "src": e.src, "tgt": e.tgt, "voxel": voxel, "scale": scale})
+        }
+    };
+    let t = Instant::now();
+    let v = peers.ask(&job, PEER_LIMIT)?;
+    let wall = t.elapsed().as_secs_f64();
+    let rows: [[f64; 4]; 4] = serde_json::from_value(v["transform"].clone())
+        .map_err(|_| format!("an answer without a 4x4 transform: {v}"))?;
+    Ok((from_rows(&rows), v["seconds"].as_f64().unwrap_or(f64::NAN), wall))
 }
 
 /// A method of the comparison.
@@ -214,7 +204,8 @@ enum Method {
 
 fn outcome(e: &Entry, src: &[[f32; 3]], est: &Isometry3<f64>, compute_s: f64, wall_s: f64) -> Outcome {
     let registered = e.kind.registered(src, est, &e.gt);
-    Outcome { rre: rre_deg(est, &e.gt), rte: rte(est, &e.gt), registered, confident: None, compute_s, wall_s }
+    let (rre, rte) = (rre_deg(est, &e.gt), rte(est, &e.gt));
+    Outcome { rre, rte, registered, confident: None, compute_s, wall_s, failed: false }
 }
 
 /// The service's pose-stage variants: each estimator on each correspondence source.
@@ -239,7 +230,9 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
     let entries = read_pairs(dir)?;
     let python = peers_python(python)?;
     let versions = crate::python::versions(&python, &[("open3d", "Open3D"), ("kiss_matcher", "kiss-matcher")]);
-    let mut peers = Peers::start(&python)?;
+    let log = python_log();
+    eprintln!("peers: the Python peers' own output goes to {}", log.display());
+    let mut peers = PeerProcess::new(&python, PEER_SCRIPT, &log);
     let ns = Namespace::new("peers");
     let args: Vec<String> = ["--engine", "model", "--idle-timeout", "900"].map(String::from).to_vec();
     let _service = ns.start_service(&args, Duration::from_secs(180))?;
@@ -269,18 +262,29 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
         let read = |p: &Path| cofinet_io::read_points(p).map_err(|x| BenchError::Data(format!("{}: {x}", p.display())));
         let (src, tgt) = (read(&e.src)?, read(&e.tgt)?);
         for (k, (name, method)) in methods.iter().enumerate() {
+            let t = Instant::now();
             let o = match method {
-                Method::Service(opts) => {
-                    let t = Instant::now();
-                    let r = c.register(&src, &tgt, opts).map_err(client(format!("{name} on {}", e.name)))?;
-                    let wall = t.elapsed().as_secs_f64();
-                    let est = from_rows(&r.transform);
-                    Outcome { confident: Some(r.confident), ..outcome(e, &src, &est, r.service_us as f64 / 1e6, wall) }
-                }
-                Method::Python(peer) => {
-                    let (est, seconds, wall) = peers.register(e, *peer)?;
-                    outcome(e, &src, &est, seconds, wall)
-                }
+                Method::Service(opts) => match c.register(&src, &tgt, opts) {
+                    Ok(r) => {
+                        let wall = t.elapsed().as_secs_f64();
+                        let est = from_rows(&r.transform);
+                        Outcome {
+                            confident: Some(r.confident),
+                            ..outcome(e, &src, &est, r.service_us as f64 / 1e6, wall)
+                        }
+                    }
+                    Err(x) => {
+                        eprintln!("peers: {name} failed on {}: {x}", e.name);
+                        Outcome::failed(t.elapsed().as_secs_f64())
+                    }
+                },
+                Method::Python(peer) => match ask_peer(&mut peers, e, *peer) {
+                    Ok((est, seconds, wall)) => outcome(e, &src, &est, seconds, wall),
+                    Err(x) => {
+                        eprintln!("peers: {name} failed on {}: {x}", e.name);
+                        Outcome::failed(t.elapsed().as_secs_f64())
+                    }
+                },
             };
             results[k].push(o);
         }
@@ -303,8 +307,34 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
     })
 }
 
+/// The median of the finite values (a failed pair has no compute time).
 fn median(v: Vec<f64>) -> Option<f64> {
-    cofinet::eval::Percentiles::median(&v)
+    let finite: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    cofinet::eval::Percentiles::median(&finite)
+}
+
+/// Where the Python peers' own output goes: beside their virtual environment, one file a run.
+fn python_log() -> PathBuf {
+    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
+    let dir = home.join(".cache/cofinet");
+    let _ = std::fs::create_dir_all(&dir);
+    let log = dir.join("peers-python.log");
+    let _ = std::fs::remove_file(&log);
+    log
+}
+
+/// "R of N", and how many of the N the method failed on, if any.
+fn registered<'a>(of: impl IntoIterator<Item = &'a Outcome>) -> String {
+    let (mut n, mut ok, mut failed) = (0, 0, 0);
+    for o in of {
+        n += 1;
+        ok += usize::from(o.registered);
+        failed += usize::from(o.failed);
+    }
+    match failed {
+        0 => format!("{ok} of {n}"),
+        f => format!("{ok} of {n} ({f} failed)"),
+    }
 }
 
 fn kinds_of(entries: &[Entry]) -> Vec<PairKind> {
@@ -359,7 +389,7 @@ fn summary(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Table
                 json!(kind),
                 json!(criterion),
                 json!(name),
-                json!(format!("{} of {}", ok.len(), of.len())),
+                json!(registered(&of)),
                 confident,
                 json!(median(ok.iter().map(|o| o.rre).collect()).map(|v| format!("{v:.2}"))),
                 json!(median(ok.iter().map(|o| o.rte).collect()).map(|v| format!("{v:.3}"))),
@@ -408,7 +438,7 @@ fn ablation(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Tabl
         }
         let right = res.iter().filter(|o| o.confident == Some(true) && o.registered).count();
         let wrong = res.iter().filter(|o| o.confident == Some(true) && !o.registered).count();
-        row.push(json!(format!("{} of {}", res.iter().filter(|o| o.registered).count(), res.len())));
+        row.push(json!(registered(res)));
         row.push(json!(format!("{right} / {wrong}")));
         row.push(seconds(median(res.iter().map(|o| o.compute_s).collect())));
         t.push(row);
@@ -435,6 +465,10 @@ fn per_pair(entries: &[Entry], names: &[&str], results: &[Vec<Outcome>]) -> Tabl
                 Some(true) => ", confident",
                 _ => "",
             };
+            if o.failed {
+                row.push(json!("failed"));
+                continue;
+            }
             row.push(json!(format!(
                 "{:.2} / {:.3} / {}{flag} / {:.2}",
                 o.rre,

@@ -59,9 +59,12 @@ pub fn peak_rss_mib() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// `benches/results/` of the source checkout.
+/// Where reports go: `$COFINET_BENCH_RESULTS`, else `benches/results/` of the source checkout.
 pub fn results_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("results")
+    match std::env::var_os("COFINET_BENCH_RESULTS").filter(|d| !d.is_empty()) {
+        Some(dir) => PathBuf::from(dir),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("results"),
+    }
 }
 
 impl Report {

@@ -24,6 +24,47 @@ pub struct BatchPair {
     pub gt: Option<Isometry3<f64>>,
 }
 
+/// One of `count` parts of a pair set: every `count`-th pair from the `index`-th (1-based), so that shards
+/// on several machines together register each pair once. Written `K/N`.
+///
+/// ```
+/// use cofinet_client::batch::Shard;
+/// let s: Shard = "2/3".parse().expect("a shard");
+/// assert_eq!((0..7).filter(|&i| s.takes(i)).collect::<Vec<_>>(), [1, 4]);
+/// assert!("0/3".parse::<Shard>().is_err() && "4/3".parse::<Shard>().is_err() && "1".parse::<Shard>().is_err());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    index: usize,
+    count: usize,
+}
+
+impl Shard {
+    /// Whether the pair at `position` (0-based, in the set's order) belongs to this shard.
+    pub fn takes(&self, position: usize) -> bool {
+        position % self.count == self.index - 1
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("shard {s:?}: expected K/N with 1 <= K <= N (e.g. 2/8)");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
 /// The pairs of `input` and the number of distinct fragments.
 pub fn read_pairs(input: &Path) -> Result<(Vec<BatchPair>, usize), String> {
     let pairs = if input.join("pairs.json").is_file() {

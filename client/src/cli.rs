@@ -1,5 +1,6 @@
 //! The `cofinet-client` command line (in the library so that test crates can build the same binary).
 
+use crate::choice::choice;
 use crate::spawn::{AUTO_IDLE_TIMEOUT_S, spawn_service};
 use crate::{
     Client, ClientError, ClientOptions, Estimator, MatchSource, PoseSource, Preset, RegisterOptions, Registration,
@@ -67,8 +68,8 @@ struct RegisterArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
-    /// Preset: indoor_3dmatch, outdoor_kitti (default: the service's).
-    #[arg(long)]
+    /// Preset (default: the service's).
+    #[arg(long, value_parser = choice(Preset::ALL, Preset::name))]
     preset: Option<Preset>,
     /// Input voxel size in metres.
     #[arg(long)]
@@ -78,11 +79,11 @@ struct RegisterArgs {
     samples: Option<u32>,
     /// Which correspondences feed the pose estimator: learned (the network's), geometric (FPFH) or both,
     /// whose poses compete on overlap (default: the service's preset; the shipped one uses both).
-    #[arg(long, value_parser = ["learned", "geometric", "both"])]
+    #[arg(long, value_parser = choice(MatchSource::ALL, MatchSource::name))]
     matches: Option<MatchSource>,
     /// The pose estimator: ransac, or clique (cliques of the pairwise-consistency graph), at the preset's
     /// inlier distance (default: the preset's; the shipped one uses cliques).
-    #[arg(long, value_parser = ["ransac", "clique"])]
+    #[arg(long, value_parser = choice(Estimator::ALL, Estimator::name))]
     estimator: Option<Estimator>,
     /// Refine the estimated pose by point-to-plane ICP (the shipped weights' preset does by default; the
     /// reference presets do not).
@@ -132,8 +133,8 @@ struct OdometryArgs {
     /// Requests in flight at once (the service queues them).
     #[arg(long, default_value_t = 2)]
     in_flight: usize,
-    /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
-    #[arg(long)]
+    /// Preset (default: the service's).
+    #[arg(long, value_parser = choice(Preset::ALL, Preset::name))]
     preset: Option<Preset>,
     /// Input voxel size in metres.
     #[arg(long)]
@@ -157,9 +158,13 @@ struct BatchArgs {
     /// Requests in flight at once.
     #[arg(long, default_value_t = 2)]
     in_flight: usize,
-    /// Preset: indoor_3dmatch, indoor_light, outdoor_kitti (default: the service's).
-    #[arg(long)]
+    /// Preset (default: the service's).
+    #[arg(long, value_parser = choice(Preset::ALL, Preset::name))]
     preset: Option<Preset>,
+    /// Only every N-th pair, from the K-th (K/N, e.g. 2/8): one of N machines' part of a large set; the
+    /// parts' est.log records together cover every pair once.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<crate::batch::Shard>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -238,10 +243,13 @@ impl StatusArgs {
 
 impl BatchArgs {
     fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
-        let Self { pairs, out, in_flight, preset, json, quiet } = self;
+        let Self { pairs, out, in_flight, preset, shard, json, quiet } = self;
         let options = &ctx.options;
         let opts = RegisterOptions { preset: *preset, ..RegisterOptions::default() };
-        let (set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
+        let (mut set, fragments) = crate::batch::read_pairs(pairs).map_err(Failure)?;
+        if let Some(shard) = shard {
+            set = set.into_iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, p)| p).collect();
+        }
         let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
         let bar = progress(set.len(), *quiet);
         let jobs: Vec<crate::pool::Job> = set.iter().map(|p| p.job.clone()).collect();

@@ -9,6 +9,11 @@ use cofinet_protocol::{
 };
 use std::time::{Duration, Instant};
 
+/// How many times [`Client::register`] sends a request again whose channel closed while the service kept
+/// answering. Each of those closes is a request of a client that left, dropped by the service (one per
+/// such request in this port's slot); a client's share of the queue bounds how many it left.
+pub const MAX_RESENDS: u32 = 4;
+
 /// A connection to the registration service.
 ///
 /// Every call waits at most [`ClientOptions::timeout`]. After a timeout or a lost service the next call
@@ -69,25 +74,48 @@ impl Client {
 
     /// Registers `src` onto `tgt` (copies both into shared memory: one memcpy each).
     ///
-    /// A request whose channel closes while the service still answers status queries is sent once more on
-    /// a fresh connection: iceoryx2 0.10 keys response channels by the client port's slot, and a client
-    /// that took over the slot of one that left with a request in flight can see that request's channel
-    /// close under its own.
+    /// A request whose channel closes while the service still answers status queries is sent again on
+    /// the same port (see [`MAX_RESENDS`]).
     pub fn register(
         &mut self,
         src: &[[f32; 3]],
         tgt: &[[f32; 3]],
         options: &RegisterOptions,
     ) -> Result<Registration, ClientError> {
-        let send = |c: &mut Self| {
-            c.register_with(src.len(), tgt.len(), options, |w| {
-                w.extend_from_slice(src);
-                w.extend_from_slice(tgt);
-            })
-        };
-        match send(self) {
-            Err(ClientError::Disconnected { .. }) if self.answers_within(Duration::from_secs(1)) => send(self),
-            other => other,
+        self.register_with(src.len(), tgt.len(), options, |w| {
+            w.extend_from_slice(src);
+            w.extend_from_slice(tgt);
+        })
+    }
+
+    /// Runs `send` (one request, its answer awaited) and sends it again, on the same port, while its
+    /// channel closes under a service that still answers.
+    ///
+    /// iceoryx2 0.10 keys a request's channel by the client port's slot, a channel number and a request
+    /// number that every port starts from 0, with no generation (upstream issue #1905). A port that takes
+    /// over the slot of a client that left with requests in flight gets the numbers of that client's
+    /// first requests, and when the service drops one of those the channel of ours with the same numbers
+    /// reads as closed: the service then skips our request as one whose client left. The port's next
+    /// request has the next number, so a request sent again on the same port no longer collides (a
+    /// fresh connection could land in another such slot and collide again).
+    fn resend_while_closed(
+        &mut self,
+        mut send: impl FnMut(&mut Self) -> Result<Registration, ClientError>,
+    ) -> Result<Registration, ClientError> {
+        let mut closed = 0;
+        loop {
+            match send(self) {
+                Err(ClientError::Disconnected { service }) => {
+                    if !self.answers_within(Duration::from_secs(1)) {
+                        return Err(self.broken(ClientError::Disconnected { service }));
+                    }
+                    closed += 1;
+                    if closed > MAX_RESENDS {
+                        return Err(self.broken(ClientError::ChannelClosed { service, times: closed }));
+                    }
+                }
+                other => return other,
+            }
         }
     }
 
@@ -102,13 +130,25 @@ impl Client {
 
     /// Zero-copy registration without zeroing: `fill` writes exactly `n_src` source points, then `n_tgt`
     /// target points through a [`PointWriter`] straight into the loaned request buffer. Nothing is sent
-    /// (and [`ClientError::Input`] returned) if it wrote a different number.
+    /// (and [`ClientError::Input`] returned) if it wrote a different number. `fill` runs once more for each
+    /// time the request is sent again (see [`Client::register`]).
     pub fn register_with(
         &mut self,
         n_src: usize,
         n_tgt: usize,
         options: &RegisterOptions,
-        fill: impl FnOnce(&mut PointWriter<'_>),
+        mut fill: impl FnMut(&mut PointWriter<'_>),
+    ) -> Result<Registration, ClientError> {
+        self.resend_while_closed(|c| c.send_filled(n_src, n_tgt, options, &mut fill))
+    }
+
+    /// One send of [`Client::register_with`] and its answer.
+    fn send_filled(
+        &mut self,
+        n_src: usize,
+        n_tgt: usize,
+        options: &RegisterOptions,
+        fill: &mut impl FnMut(&mut PointWriter<'_>),
     ) -> Result<Registration, ClientError> {
         let header = self.header(n_src, n_tgt, options)?;
         let conn = self.connection()?;
@@ -131,7 +171,8 @@ impl Client {
     }
 
     /// Zero-copy registration: `coordinate(i)` is called once for every float `i` in order (source points
-    /// first, `x y z` each, then the target points) and writes straight into the loaned request buffer.
+    /// first, `x y z` each, then the target points) and writes straight into the loaned request buffer
+    /// (from the start again if the request is sent again, see [`Client::register`]).
     ///
     /// ```no_run
     /// # let mut client = cofinet_client::Client::connect(Default::default())?;
@@ -156,24 +197,27 @@ impl Client {
     }
 
     /// Zero-copy registration with slices: `fill(src, tgt)` writes the points into the loaned request
-    /// buffer (zero-initialised).
+    /// buffer (zero-initialised); it runs once more for each time the request is sent again (see
+    /// [`Client::register`]).
     pub fn register_in_place(
         &mut self,
         n_src: usize,
         n_tgt: usize,
         options: &RegisterOptions,
-        fill: impl FnOnce(&mut [[f32; 3]], &mut [[f32; 3]]),
+        mut fill: impl FnMut(&mut [[f32; 3]], &mut [[f32; 3]]),
     ) -> Result<Registration, ClientError> {
-        let header = self.header(n_src, n_tgt, options)?;
-        let conn = self.connection()?;
-        let mut request =
-            conn.register()?.loan_slice((n_src + n_tgt) * FLOATS_PER_POINT).map_err(ipc("loaning the request"))?;
-        *request.user_header_mut() = header;
-        let (points, _) = request.payload_mut().as_chunks_mut::<FLOATS_PER_POINT>();
-        let (src, tgt) = points.split_at_mut(n_src);
-        fill(src, tgt);
-        let pending = request.send().map_err(|e| self.broken(ipc("sending the request")(e)))?;
-        self.wait_registration(header.request_id, pending)
+        self.resend_while_closed(|c| {
+            let header = c.header(n_src, n_tgt, options)?;
+            let conn = c.connection()?;
+            let mut request =
+                conn.register()?.loan_slice((n_src + n_tgt) * FLOATS_PER_POINT).map_err(ipc("loaning the request"))?;
+            *request.user_header_mut() = header;
+            let (points, _) = request.payload_mut().as_chunks_mut::<FLOATS_PER_POINT>();
+            let (src, tgt) = points.split_at_mut(n_src);
+            fill(src, tgt);
+            let pending = request.send().map_err(|e| c.broken(ipc("sending the request")(e)))?;
+            c.wait_registration(header.request_id, pending)
+        })
     }
 
     /// Sends `header` as given (only `reply_to` is set) with `payload`: for tests and tools that need to
@@ -181,7 +225,11 @@ impl Client {
     #[doc(hidden)]
     pub fn register_raw(&mut self, mut header: RequestHeader, payload: &[f32]) -> Result<Registration, ClientError> {
         header.reply_to = self.connection()?.reply_to();
-        self.send_and_wait(header, payload.len(), |i| payload[i])
+        // Sent once: a closed channel drops the connection, as any other failure does.
+        self.send_and_wait(header, payload.len(), |i| payload[i]).map_err(|e| match e {
+            e @ ClientError::Disconnected { .. } => self.broken(e),
+            e => e,
+        })
     }
 
     /// Asks the service for its status (liveness: any answer; readiness: [`ServiceStatus::ready`]).
@@ -288,7 +336,9 @@ impl Client {
                 continue;
             }
             if !connected {
-                return Err(self.broken(ClientError::Disconnected { service }));
+                // Kept connected: the caller asks whether the service is still there and, if it is, sends
+                // again on this port (`resend_while_closed`).
+                return Err(ClientError::Disconnected { service });
             }
             if !self.nap(deadline) {
                 return Err(self.broken(ClientError::Timeout { service, after: timeout }));

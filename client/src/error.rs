@@ -36,6 +36,15 @@ pub enum ClientError {
         /// The service name.
         service: String,
     },
+    /// The request's channel kept closing while the service went on answering: the request was sent
+    /// again on the same port each time ([`crate::Client::register`]), and closed every time.
+    #[error("the request's channel closed {times} times while {service} kept answering")]
+    ChannelClosed {
+        /// The service name.
+        service: String,
+        /// How many sends closed.
+        times: u32,
+    },
     /// The service answered with a failure status.
     #[error("service answered {code}: {message}")]
     Rejected {

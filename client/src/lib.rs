@@ -15,6 +15,8 @@
 #[cfg(feature = "cli")]
 pub mod batch;
 #[cfg(feature = "cli")]
+pub mod choice;
+#[cfg(feature = "cli")]
 pub mod cli;
 mod client;
 mod connection;
@@ -31,7 +33,7 @@ pub mod spawn;
 mod status;
 mod writer;
 
-pub use client::Client;
+pub use client::{Client, MAX_RESENDS};
 pub use cofinet_protocol::{
     Correspondence, Estimator, MatchSource, PoseSource, Preset, RegisterOptions, StageTimings, StatusCode,
 };

@@ -15,6 +15,17 @@ pub enum DeviceChoice {
     Gpu,
 }
 
+impl DeviceChoice {
+    /// The canonical name (`auto`, `cpu`, `gpu`), which parses back.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Cpu => "cpu",
+            Self::Gpu => "gpu",
+        }
+    }
+}
+
 impl std::str::FromStr for DeviceChoice {
     type Err = BackendError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

@@ -123,6 +123,11 @@ def _rigid(guess) -> np.ndarray:
     return g
 
 
+# How many times `Client.register` sends a request again whose channel closed while the service kept
+# answering (as the Rust client's MAX_RESENDS).
+MAX_RESENDS = 4
+
+
 class _Connection:
     """Ports on the service's four iceoryx2 services, and their node. ``status_only``: no register client, so
     the connection needs none of the service's ``max_clients`` slots (it reserves a few status slots for
@@ -312,6 +317,38 @@ class Client:
             guess = _rigid(guess)
             flags |= w.FLAG_GUESS
 
+        options = (flags, preset, voxel_size, samples, matches, estimator, deadline, guess)
+        # A channel that closes while the service still answers was closed by a request of a client that
+        # left from this port's slot (iceoryx2 issue #1905): sent again on the same port, whose next request
+        # number no longer collides, as the Rust client does.
+        for _ in range(MAX_RESENDS):
+            try:
+                return self._register_once(src, tgt, options)
+            except Disconnected:
+                if not self._answers_within(1.0):
+                    self._conn = None
+                    raise
+        try:
+            return self._register_once(src, tgt, options)
+        except Disconnected:
+            self._conn = None
+            raise
+
+    def _answers_within(self, limit: float) -> bool:
+        """Whether the service answers a status query within `limit` seconds (at most the timeout)."""
+        timeout, self.timeout = self.timeout, min(self.timeout, limit)
+        try:
+            self.status()
+            return True
+        except ClientError:
+            return False
+        finally:
+            self.timeout = timeout
+
+    def _register_once(self, src, tgt, options) -> Registration:
+        """One send of :meth:`register` and its answer; a closed channel raises Disconnected with the
+        connection kept."""
+        flags, preset, voxel_size, samples, matches, estimator, deadline, guess = options
         conn = self._connection()
         floats = 3 * (len(src) + len(tgt))
         try:
@@ -380,7 +417,8 @@ class Client:
 
     def _wait(self, conn: _Connection, pending, service: str, timed: bool, request_id: int | None = None):
         """The first response to `pending`: polled within the spin window, then sleeping on the reply event
-        between polls. On a timeout or a lost service the connection is dropped: the next call reconnects.
+        between polls. On a timeout or a closed channel the connection is dropped (the next call reconnects),
+        except a registration's on a closed channel, which `register` may send again on.
         `service` names the service in errors; `timed`: the round trip sets the next spin window (the
         registrations' do, the status queries' do not); with `request_id`, answers to other requests are
         dropped."""
@@ -416,7 +454,10 @@ class Client:
                 os.sched_yield()  # the core goes to the service when it needs it
                 continue
             if not connected:
-                self._conn = None  # released with the last reference to its pending request
+                if request_id is None:
+                    self._conn = None  # released with the last reference to its pending request
+                # A registration's connection is kept: `register` asks whether the service is still
+                # there and sends again on the same port if it is.
                 raise Disconnected(service)
             if now >= deadline:
                 self._conn = None

@@ -1,18 +1,19 @@
 //! A client process that sends the demo pair of a seed under fixed request ids (`register_raw`), so that
-//! several processes can send the same ids at once. `t-raw-client SEED COUNT` uses the ids 1..=COUNT and
-//! prints one JSON line per answer: `{"request_id": .., "transform": [[..]; 4]}`; the namespace comes from
-//! `COFINET_SERVICE_PREFIX` and `COFINET_IOX2_PREFIX`, as for `t-client`.
+//! several processes can send the same ids at once. `t-raw-client SEED COUNT [TIMEOUT_S]` uses the ids
+//! 1..=COUNT, waits at most TIMEOUT_S (default 180) for each answer and prints one JSON line per answer:
+//! `{"request_id": .., "transform": [[..]; 4]}`; the namespace comes from `COFINET_SERVICE_PREFIX` and
+//! `COFINET_IOX2_PREFIX`, as for `t-client`.
 
 use cofinet_client::{Client, ClientOptions};
 use cofinet_protocol::RequestHeader;
 use std::process::ExitCode;
 use std::time::Duration;
 
-fn run(seed: u64, count: u64) -> Result<(), String> {
+fn run(seed: u64, count: u64, timeout_s: u64) -> Result<(), String> {
     let options = ClientOptions {
         prefix: std::env::var("COFINET_SERVICE_PREFIX").ok(),
         iox_prefix: std::env::var("COFINET_IOX2_PREFIX").ok(),
-        timeout: Duration::from_secs(180),
+        timeout: Duration::from_secs(timeout_s),
         ..ClientOptions::default()
     };
     let mut client = Client::connect(options).map_err(|e| format!("connecting: {e}"))?;
@@ -30,11 +31,15 @@ fn run(seed: u64, count: u64) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let [seed, count] = args[..] else {
-        eprintln!("usage: t-raw-client SEED COUNT");
-        return ExitCode::FAILURE;
+    let (seed, count, timeout_s) = match args[..] {
+        [seed, count] => (seed, count, 180),
+        [seed, count, timeout_s] => (seed, count, timeout_s),
+        _ => {
+            eprintln!("usage: t-raw-client SEED COUNT [TIMEOUT_S]");
+            return ExitCode::FAILURE;
+        }
     };
-    match run(seed, count) {
+    match run(seed, count, timeout_s) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("t-raw-client: {e}");
