@@ -285,41 +285,65 @@ fn exit(result: Result<(), BenchError>) {
 #[cfg(test)]
 mod tests {
     use super::Cli;
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
     use clap::{CommandFactory, Parser};
 
-    /// Every option of every subcommand (the internal ones too) parses into its typed field: one command
-    /// line a subcommand with all its options, each given a value it accepts (its first possible value,
-    /// else "1", which every number, path and name here accepts). A field whose parser yields another type
-    /// than the field's panics in `try_parse_from`; a refused value is an error.
+    /// Every option of every subcommand (the internal ones too) parses into its typed field: each
+    /// subcommand's options go on one command line, each with a value it accepts (its first possible value,
+    /// else a sample for its value name), and an option that conflicts with another goes on a command line
+    /// of its own. A field whose parser yields another type than the field's panics in `try_parse_from`.
     #[test]
     fn every_option_of_every_subcommand_parses_into_its_type() {
         let cli = Cli::command();
-        let globals: Vec<String> = cli
+        let globals: Vec<Vec<String>> = cli
             .get_arguments()
             .filter(|a| a.get_long().is_some_and(|l| l != "help" && l != "version"))
-            .flat_map(|a| args_for(a))
+            .map(args_for)
             .collect();
         for sub in cli.get_subcommands() {
-            let mut argv = vec!["cofinet-bench".to_string(), sub.get_name().to_string()];
-            for a in sub.get_arguments() {
-                if a.is_positional() {
-                    argv.push(value_for(a));
-                } else if a.get_long().is_some_and(|l| l != "help") {
-                    argv.extend(args_for(a));
+            let positionals: Vec<String> = sub.get_arguments().filter(|a| a.is_positional()).map(value_for).collect();
+            let options: Vec<Vec<String>> = sub
+                .get_arguments()
+                .filter(|a| !a.is_positional() && a.get_long().is_some_and(|l| l != "help"))
+                .map(args_for)
+                .chain(globals.iter().cloned())
+                .collect();
+            let mut lines = vec![options];
+            while let Some(mut line) = lines.pop() {
+                let mut argv = vec!["cofinet-bench".to_string(), sub.get_name().to_string()];
+                argv.extend(positionals.iter().cloned());
+                argv.extend(line.iter().flatten().cloned());
+                let parsed = std::panic::catch_unwind(|| Cli::try_parse_from(&argv).map(|_| ()));
+                match parsed {
+                    Ok(Ok(())) => {}
+                    Ok(Err(e)) if e.kind() == ErrorKind::ArgumentConflict && line.len() > 1 => {
+                        // The option named first in the conflict moves to a command line of its own.
+                        let Some(ContextValue::String(named)) = e.get(ContextKind::InvalidArg) else {
+                            panic!("{argv:?}: {e}");
+                        };
+                        let flag = named.split_whitespace().next().unwrap_or_default().to_string();
+                        let k = line.iter().position(|o| o[0] == flag).unwrap_or_else(|| panic!("{argv:?}: {e}"));
+                        let alone = line.remove(k);
+                        lines.push(line);
+                        lines.push(vec![alone]);
+                    }
+                    Ok(Err(e)) => panic!("{argv:?} is refused: {e}"),
+                    Err(_) => panic!("{argv:?} panics while parsing"),
                 }
-            }
-            argv.extend(globals.iter().cloned());
-            let parsed = std::panic::catch_unwind(|| Cli::try_parse_from(&argv).map(|_| ()));
-            match parsed {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => panic!("{argv:?} is refused: {e}"),
-                Err(_) => panic!("{argv:?} panics while parsing"),
             }
         }
     }
 
     fn value_for(a: &clap::Arg) -> String {
-        a.get_possible_values().first().map_or_else(|| "1".to_string(), |v| v.get_name().to_string())
+        if let Some(v) = a.get_possible_values().first() {
+            return v.get_name().to_string();
+        }
+        let name = a.get_value_names().and_then(|n| n.first()).map(|n| n.as_str().to_owned()).unwrap_or_default();
+        match name.as_str() {
+            "NAME=FILE" => "a=b".into(),
+            "K/N" => "1/2".into(),
+            _ => "1".into(),
+        }
     }
 
     fn args_for(a: &clap::Arg) -> Vec<String> {

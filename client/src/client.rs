@@ -224,11 +224,10 @@ impl Client {
     /// send what [`Client::register`] would refuse to build (wrong counts, another version).
     #[doc(hidden)]
     pub fn register_raw(&mut self, mut header: RequestHeader, payload: &[f32]) -> Result<Registration, ClientError> {
-        header.reply_to = self.connection()?.reply_to();
-        // Sent once: a closed channel drops the connection, as any other failure does.
-        self.send_and_wait(header, payload.len(), |i| payload[i]).map_err(|e| match e {
-            e @ ClientError::Disconnected { .. } => self.broken(e),
-            e => e,
+        // Sent again as given, as `register` does, when its channel closes under a live service.
+        self.resend_while_closed(|c| {
+            header.reply_to = c.connection()?.reply_to();
+            c.send_and_wait(header, payload.len(), |i| payload[i])
         })
     }
 

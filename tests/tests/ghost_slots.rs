@@ -112,7 +112,7 @@ fn a_raw_client_in_a_ghost_slot_gets_its_own_answer() {
         )
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    for round in 0..5 {
+    for round in 0..ROUNDS {
         wait_idle(&env);
         let mut ghosts: Vec<Proc> = (0..4).map(|i| raw(20 + i, 1)).collect();
         for g in &mut ghosts {

@@ -1,8 +1,8 @@
 //! `benchmark`: the 3DMatch / 3DLoMatch benchmark through the service, as a client runs it. Every pair of
 //! each scene's `gt.log` is registered (two requests in flight, a progress bar), its answer appended to the
-//! scene's `results.jsonl` under `--out` (a run resumes: pairs already there are skipped), the scene's
-//! `est.log` written, and everything scored by the benchmark's rule ([`score`]) beside any other est.log
-//! (`--compare NAME=FILE`). `--shard K/N` registers every N-th pair (one machine's part); `--merge` joins the
+//! scene's `results.jsonl` under `--out` (a run resumes: pairs already answered with a pose are skipped),
+//! the scene's `est.log` written, and everything scored by the benchmark's rule ([`score`]) beside any other
+//! est.log (`--compare NAME=FILE`). `--shard K/N` registers every N-th pair (one machine's part); `--merge` joins the
 //! parts' results folders and scores them as one run.
 
 mod layout;
@@ -96,7 +96,8 @@ fn register_missing(plan: &Plan, scenes: &[Scene]) -> Result<(), BenchError> {
         for (k, p) in scene.pairs.iter().enumerate() {
             let mine = plan.shard.is_none_or(|sh| sh.takes(position));
             position += 1;
-            if mine && !done.contains_key(&(p.src, p.tgt)) {
+            // A pair the service gave no pose for (a timeout, a stopped run) is sent again.
+            if mine && done.get(&(p.src, p.tgt)).is_none_or(|r| r.transform.is_none()) {
                 todo.push((s, k));
             }
         }
