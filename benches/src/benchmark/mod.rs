@@ -238,6 +238,25 @@ fn fixed(v: Option<f64>, digits: usize) -> Value {
     json!(v.map(|x| format!("{x:.digits$}")))
 }
 
+/// One row of the table; the request times, IR / FMR and the flag only for `ours` (an est.log has none).
+fn row(benchmark: &str, scene: &str, method: &str, s: &Score, ours: bool) -> Vec<Value> {
+    let (right, wrong) = s.confident;
+    let only_ours = |v: Value| if ours { v } else { json!("-") };
+    vec![
+        json!(benchmark),
+        json!(scene),
+        json!(method),
+        json!(recall(s)),
+        json!(s.estimated),
+        fixed(median(s.errors.iter().map(|e| e.0)), 2),
+        fixed(median(s.errors.iter().map(|e| e.1)), 3),
+        only_ours(fixed(median(s.ms.iter().copied()), 0)),
+        only_ours(fixed(s.inlier_ratio(), 3)),
+        only_ours(fixed(s.fmr(), 3)),
+        only_ours(json!(format!("{right} / {wrong}"))),
+    ]
+}
+
 /// The table: per benchmark, each scene and all, our row and each compared est.log's.
 fn report(plan: &Plan, scenes: &[Scene], ours: &[Score], others: &[(String, Vec<Option<Score>>)]) -> Report {
     let mut t = Table::new(
@@ -276,39 +295,14 @@ fn report(plan: &Plan, scenes: &[Scene], ours: &[Score], others: &[(String, Vec<
         for (scene, members) in &groups {
             let mut mine = Score::default();
             members.iter().for_each(|&i| mine.add(&ours[i]));
-            let (right, wrong) = mine.confident;
-            t.push(vec![
-                json!(benchmark),
-                json!(scene),
-                json!(ours_name),
-                json!(recall(&mine)),
-                json!(mine.estimated),
-                fixed(median(mine.errors.iter().map(|e| e.0)), 2),
-                fixed(median(mine.errors.iter().map(|e| e.1)), 3),
-                fixed(median(mine.ms.iter().copied()), 0),
-                fixed(mine.inlier_ratio(), 3),
-                fixed(mine.fmr(), 3),
-                json!(format!("{right} / {wrong}")),
-            ]);
+            t.push(row(benchmark, scene, &ours_name, &mine, true));
             for (name, per_scene) in others {
                 if members.iter().any(|&i| per_scene[i].is_none()) {
                     continue;
                 }
                 let mut s = Score::default();
                 members.iter().filter_map(|&i| per_scene[i].as_ref()).for_each(|x| s.add(x));
-                t.push(vec![
-                    json!(benchmark),
-                    json!(scene),
-                    json!(name),
-                    json!(recall(&s)),
-                    json!(s.estimated),
-                    fixed(median(s.errors.iter().map(|e| e.0)), 2),
-                    fixed(median(s.errors.iter().map(|e| e.1)), 3),
-                    json!("-"),
-                    json!("-"),
-                    json!("-"),
-                    json!("-"),
-                ]);
+                t.push(row(benchmark, scene, name, &s, false));
             }
         }
     }
@@ -326,7 +320,6 @@ fn report(plan: &Plan, scenes: &[Scene], ours: &[Score], others: &[(String, Vec<
     ));
     let mut facts = vec![
         ("data".into(), plan.dir.display().to_string()),
-        ("results".into(), plan.out.display().to_string()),
         (
             "service".into(),
             match (&plan.service, &plan.weights) {
