@@ -321,18 +321,14 @@ class Client:
         # A channel that closes while the service still answers was closed by a request of a client that
         # left from this port's slot (iceoryx2 issue #1905): sent again on the same port, whose next request
         # number no longer collides, as the Rust client does.
-        for _ in range(MAX_RESENDS):
+        for sent in range(MAX_RESENDS + 1):
             try:
                 return self._register_once(src, tgt, options)
             except Disconnected:
-                if not self._answers_within(1.0):
+                if sent == MAX_RESENDS or not self._answers_within(1.0):
                     self._conn = None
                     raise
-        try:
-            return self._register_once(src, tgt, options)
-        except Disconnected:
-            self._conn = None
-            raise
+        raise AssertionError("unreachable: the last send returns or raises")
 
     def _answers_within(self, limit: float) -> bool:
         """Whether the service answers a status query within `limit` seconds (at most the timeout)."""
