@@ -143,6 +143,17 @@ enum Command {
         /// Results folders of shards to join into --out and score as one run (registers nothing).
         #[arg(long, value_name = "DIR", num_args = 1..)]
         merge: Vec<PathBuf>,
+        /// Choose a confidence rule on the answers of these scenes (comma-separated parts of scene names,
+        /// e.g. redkitchen,home_at) and score it beside the service's flag on every scene.
+        #[arg(long, value_name = "SCENES", value_delimiter = ',')]
+        calibrate: Vec<String>,
+        /// The precision the rule chosen by --calibrate must reach on its scenes.
+        #[arg(long, default_value_t = 0.99, requires = "calibrate")]
+        precision: f64,
+        /// Ask for no ICP refinement (the confidence flag then rests on the estimator's pose alone); results
+        /// go to a folder of their own.
+        #[arg(long)]
+        no_icp: bool,
         /// No progress bar.
         #[arg(long)]
         no_progress: bool,
@@ -213,12 +224,16 @@ fn main() {
             service,
             shard,
             merge,
+            no_icp,
+            calibrate,
+            precision,
             no_progress,
         } => {
             let default = format!(
-                "{}{}",
+                "{}{}{}",
                 preset.map_or("default", |p| p.name()),
-                matches.map(|m| format!("-{}", m.name())).unwrap_or_default()
+                matches.map(|m| format!("-{}", m.name())).unwrap_or_default(),
+                if no_icp { "-no-icp" } else { "" }
             );
             let out = out.unwrap_or_else(|| benchmark::default_out(&default));
             let plan = benchmark::Plan {
@@ -230,6 +245,8 @@ fn main() {
                 merge,
                 matches,
                 preset,
+                icp: no_icp.then_some(false),
+                calibrate: (!calibrate.is_empty()).then(|| benchmark::Calibration { scenes: calibrate, precision }),
                 weights,
                 service,
                 quiet: no_progress,

@@ -548,6 +548,7 @@ fn registration_json(r: &Registration) -> Value {
         "confidence": r.confidence,
         "confident": r.confident,
         "late": r.late,
+        "geometric_agrees": r.geometric_agrees,
         "doubt": r.doubt,
         "information": r.information,
         "dropped": { "src": r.dropped[0], "tgt": r.dropped[1] },

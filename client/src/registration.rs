@@ -22,6 +22,9 @@ pub struct Registration {
     pub confident: bool,
     /// Answered after the request's deadline (the engine had started in time and finished late).
     pub late: bool,
+    /// Learned and geometric correspondences both fed the estimator, and the candidate of the geometric
+    /// ones alone ends at this pose (one of the confidence rule's checks).
+    pub geometric_agrees: bool,
     /// Why not, when not confident (e.g. "not registered: no pose hypothesis passed the estimator's checks").
     pub doubt: Option<String>,
     /// 6x6 information matrix of the pose over (rotation about x, y, z; translation x, y, z), metres, in the
@@ -57,6 +60,7 @@ impl Registration {
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
             late: h.has(ResponseFlags::LATE),
+            geometric_agrees: h.has(ResponseFlags::GEOMETRIC_AGREES),
             doubt: (!h.has(ResponseFlags::CONFIDENT) && !h.message.as_str().is_empty())
                 .then(|| h.message.as_str().to_owned()),
             information: std::array::from_fn(|i| std::array::from_fn(|j| h.information[i * 6 + j])),

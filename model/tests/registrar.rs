@@ -243,13 +243,61 @@ fn geometric_matches_register_where_the_learned_ones_fail() {
     let (rre, _) = pose_error(&learned.transform, &pair.gt);
     assert!(rre > 10.0, "an untrained network should not register this pair ({rre} deg)");
     assert!(!learned.confident(), "{:?}", learned.verdict);
+    assert_eq!(learned.support.geometric_agrees, None, "one source: no agreement to check");
     for matches in [MatchSource::Geometric, MatchSource::Both] {
         let reg = with(matches);
         let (rre, rte) = pose_error(&reg.transform, &pair.gt);
         assert!(rre < 2.0 && rte < 0.05, "{matches:?}: {rre} deg, {rte} m");
         assert_eq!(reg.pose_source, PoseSource::Geometric, "{matches:?}");
         assert!(reg.geometric_matches > 100 && reg.support.clique.is_some_and(|c| c >= 3), "{:?}", reg.support);
+        let agrees = (matches == MatchSource::Both).then_some(true);
+        assert_eq!(reg.support.geometric_agrees, agrees, "{matches:?}: the geometric candidate is the pose");
     }
+}
+
+/// With both sources, a pose the geometric correspondences' own candidate does not reach is not confident
+/// under a rule that asks for their agreement: the untrained network's learned matches are replaced by ones
+/// that all agree with a wrong motion, so the learned candidate (far more agreeing correspondences) wins on
+/// evidence against the geometric one, which still finds the true pose.
+#[test]
+fn a_pose_the_geometric_candidate_does_not_reach_is_not_confirmed() {
+    use cofinet_model::registrar::{ConfidenceRule, MatchSource, PoseSource};
+    let pair = make_pair(3, &PairSettings::default()).expect("synthetic pair");
+    let base = small_registrar().settings().clone();
+    let settings = RegistrarSettings {
+        matches: MatchSource::Both,
+        estimator: base.clique_estimator(),
+        icp: None,
+        confidence: ConfidenceRule { require_geometric_agreement: true, ..ConfidenceRule::INDOOR_LIGHT },
+        ..base
+    };
+    let r = Registrar::from_model(CoFiNet::new(&settings.model, 0, &Device::flex()), settings, &Device::flex());
+    let prepared = r.prepare(&pair.src, &pair.tgt).expect("prepare");
+    let mut matches = r.run_network(&prepared).expect("network");
+    // Every learned correspondence pairs a source point with a target point within a voxel of it under
+    // a motion 0.4 m away from the truth (the floor and the walls along it still meet under it).
+    let wrong = pair.gt * nalgebra::Isometry3::translation(0.4, 0.0, 0.0);
+    let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(&prepared.tgt).expect("tree");
+    let close = r.settings().voxel_size.powi(2);
+    let (mut src, mut tgt) = (Vec::new(), Vec::new());
+    for (i, p) in prepared.src.iter().enumerate() {
+        let q = cofinet::geometry::se3::apply(&wrong, *p);
+        let nearest = tree.query(&q).nearest_one::<kiddo::SquaredEuclidean<f32>>().execute();
+        if nearest.distance <= close {
+            src.push(i);
+            tgt.push(nearest.item as usize);
+        }
+    }
+    assert!(src.len() > 200, "the wrong motion keeps {} source points on the target", src.len());
+    let fine = &mut matches.fine;
+    fine.conf = vec![1.0; src.len()];
+    fine.slots = vec![[0, 0]; src.len()];
+    (fine.src, fine.tgt) = (src, tgt);
+    let reg = r.estimate_pose(&prepared, &matches).expect("pose");
+    assert_eq!(reg.pose_source, PoseSource::Learned, "{:?}", reg.support);
+    assert_eq!(reg.support.geometric_agrees, Some(false), "{:?}", reg.support);
+    assert!(!reg.confident(), "{:?}", reg.verdict);
+    assert!(reg.verdict.doubt().map(ToString::to_string).unwrap_or_default().contains("another pose"));
 }
 
 /// Turning refinement off does not make a pose confident: the overlap the rule checks is measured whether
@@ -260,7 +308,13 @@ fn a_pose_without_icp_is_still_checked_for_overlap() {
     use cofinet_model::registrar::{ConfidenceRule, MatchSource};
     let pair = make_pair(8, &PairSettings::default()).expect("synthetic pair");
     let base = small_registrar().settings().clone();
-    let demanding = ConfidenceRule { min_inliers: 0, min_inlier_fraction: 0.0, min_clique: 0, min_fitness: 0.99 };
+    let demanding = ConfidenceRule {
+        min_inliers: 0,
+        min_inlier_fraction: 0.0,
+        min_clique: 0,
+        min_fitness: 0.99,
+        require_geometric_agreement: false,
+    };
     for (icp, confidence) in
         [(None, demanding), (Some(base.default_icp()), demanding), (None, ConfidenceRule::INDOOR_LIGHT)]
     {

@@ -14,6 +14,9 @@ impl ResponseFlags {
     /// The answer came after the request's deadline: the engine had started on it in time and was not
     /// interrupted. The pose is as good as any other.
     pub const LATE: u32 = 2;
+    /// Learned and geometric correspondences both fed the estimator, and the candidate fitted on the
+    /// geometric ones alone ends at the returned pose.
+    pub const GEOMETRIC_AGREES: u32 = 4;
 }
 
 /// Header of one response. The `[Correspondence]` payload holds `n_correspondences` entries.

@@ -56,6 +56,9 @@ class Registration:
     doubt: str | None
     #: Answered after the request's ``deadline`` (the engine had started in time and finished late).
     late: bool
+    #: Learned and geometric correspondences both fed the estimator, and the candidate of the geometric ones
+    #: alone ends at this pose (one of the confidence rule's checks).
+    geometric_agrees: bool
     #: Which candidate the transform is: ``learned``, ``geometric``, ``both`` (the estimator's pose on those
     #: correspondences) or ``guess`` (the request's guess refined by ICP, only with ``guess=``).
     pose_source: str
@@ -499,6 +502,7 @@ def _decode(request_id: int, response) -> Registration:
         transform=np.array(h.transform[:], dtype=np.float64).reshape(4, 4),
         confident=confident,
         late=bool(h.flags & w.FLAG_LATE),
+        geometric_agrees=bool(h.flags & w.FLAG_GEOMETRIC_AGREES),
         confidence=h.confidence,
         inliers=h.inliers,
         fitness=h.fitness,

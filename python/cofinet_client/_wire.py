@@ -18,6 +18,7 @@ FLAG_GUESS = 1 << 4
 # Response flags (protocol/src/response.rs).
 FLAG_CONFIDENT = 1
 FLAG_LATE = 1 << 1
+FLAG_GEOMETRIC_AGREES = 1 << 2
 
 PRESETS = {"default": 0, "indoor_3dmatch": 1, "outdoor_kitti": 2, "indoor_light": 3}
 # protocol/src/match_source.rs, estimator.rs and pose_source.rs.

@@ -75,6 +75,9 @@ pub enum SourceKind {
     /// The reference's pair list (--info, e.g. configs/indoor/train_info.pkl) over its fragments under --data
     /// (e.g. data/indoor, holding train/<scene>/cloud_bin_K.pth), pairs with overlap >= 0.3, loaded one at a time.
     List,
+    /// Fragment pairs of 3DMatch scenes (--data DIR with fragments/<scene>/cloud_bin_N.ply and .info.txt poses,
+    /// --scenes), both directions of every pair overlapping more than 10 %.
+    Fragments,
 }
 
 /// Where a run's pairs come from; stored in its checkpoints, so that a resume reads the same data.
@@ -91,6 +94,9 @@ pub struct SourceSpec {
     pub sequences: Vec<String>,
     /// Pair list of `list`.
     pub info: Option<std::path::PathBuf>,
+    /// Scenes of `fragments` (each a substring of one scene folder's name).
+    #[serde(default)]
+    pub scenes: Vec<String>,
 }
 
 /// Everything a training run needs.
@@ -136,8 +142,11 @@ pub struct TrainConfig {
     pub checkpoint_every: u64,
     /// Validate every N steps (0 = never).
     pub validate_every: u64,
-    /// Held-in synthetic pairs used for validation.
+    /// Pairs used for validation: the first of the training source, or spread over `validate_scenes`.
     pub validate_pairs: usize,
+    /// Scenes of a `fragments` source validated on instead of training pairs (never trained on: they must
+    /// not be among the source's scenes).
+    pub validate_scenes: Vec<String>,
     /// RANSAC iterations during validation (the benchmark uses 50k).
     pub validate_ransac_iters: usize,
     /// Random rotation augmentation.
@@ -184,6 +193,7 @@ impl Default for TrainConfig {
             checkpoint_every: 100,
             validate_every: 200,
             validate_pairs: 4,
+            validate_scenes: Vec::new(),
             validate_ransac_iters: 10_000,
             rotate: true,
             noise: 0.005,

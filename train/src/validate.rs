@@ -42,6 +42,8 @@ pub struct PairResult {
     pub clique: Option<usize>,
     /// Verified overlap of the pose (ICP's fitness when ICP ran).
     pub fitness: f64,
+    /// With both correspondence sources: whether the geometric candidate ends at the pose.
+    pub geometric_agrees: Option<bool>,
     /// Which candidate won (`learned`, `geometric`, `both`, `guess`).
     pub pose_source: String,
     /// Wall time, seconds.
@@ -122,6 +124,7 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         inlier_fraction: 0.0,
         clique: None,
         fitness: 0.0,
+        geometric_agrees: None,
         pose_source: String::new(),
         secs: t.elapsed().as_secs_f64(),
         error: Some(e),
@@ -147,6 +150,7 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         inlier_fraction: reg.support.inlier_fraction,
         clique: reg.support.clique,
         fitness: reg.support.fitness,
+        geometric_agrees: reg.support.geometric_agrees,
         pose_source: reg.pose_source.name().into(),
         secs: t.elapsed().as_secs_f64(),
         error: reg.verdict.doubt().filter(|d| !d.has_pose()).map(ToString::to_string),

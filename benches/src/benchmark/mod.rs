@@ -5,6 +5,7 @@
 //! est.log (`--compare NAME=FILE`). `--shard K/N` registers every N-th pair (one machine's part); `--merge` joins the
 //! parts' results folders and scores them as one run.
 
+mod confidence;
 mod layout;
 mod record;
 mod score;
@@ -17,6 +18,7 @@ use cofinet::eval::inlier_ratio;
 use cofinet_client::batch::Shard;
 use cofinet_client::pool::{Job, register_all, rigid_transform};
 use cofinet_client::{ClientOptions, MatchSource, Preset, RegisterOptions};
+pub use confidence::Calibration;
 use layout::Scene;
 use score::Score;
 use serde_json::{Value, json};
@@ -45,10 +47,14 @@ pub struct Plan {
     pub matches: Option<MatchSource>,
     /// The preset of the request and of the service's weights.
     pub preset: Option<Preset>,
+    /// ICP refinement of the request (`Some(false)`: none; default: the preset's).
+    pub icp: Option<bool>,
     /// A weights file for the service the bench starts (default: the embedded weights).
     pub weights: Option<PathBuf>,
     /// Register through the running service with this prefix instead of starting one.
     pub service: Option<String>,
+    /// Choose a confidence rule on some scenes' answers and score it on every scene.
+    pub calibrate: Option<Calibration>,
     /// No progress bar.
     pub quiet: bool,
 }
@@ -61,11 +67,13 @@ pub fn run(plan: &Plan) -> Result<Report, BenchError> {
     } else {
         merge(plan, &scenes)?;
     }
-    let mut ours = Vec::new();
+    let (mut ours, mut judged) = (Vec::new(), Vec::new());
     for scene in &scenes {
         let records = record::read(&record::results_path(&plan.out, scene))?;
         record::write_est_log(&plan.out, scene, &records)?;
         ours.push(score::score_records(scene, &records));
+        let both_sources = plan.matches.is_none_or(|m| m == MatchSource::Both);
+        judged.push(score::judged(scene, &records, both_sources));
     }
     let mut others: Vec<(String, Vec<Option<Score>>)> = Vec::new();
     for (name, file) in &plan.compare {
@@ -83,7 +91,17 @@ pub fn run(plan: &Plan) -> Result<Report, BenchError> {
             .collect::<Result<Vec<_>, _>>()?;
         others.push((name.clone(), per_scene));
     }
-    Ok(report(plan, &scenes, &ours, &others))
+    let mut report = report(plan, &scenes, &ours, &others);
+    let calibration = plan.calibrate.as_ref().map(|c| (c, confidence::chosen(c, &scenes, &judged)));
+    if let Some((c, rule)) = &calibration {
+        let chosen = match rule {
+            Some(r) => confidence::describe(&r.rule()),
+            None => format!("no rule of the grid reaches precision {}", c.precision),
+        };
+        report.facts.push((format!("rule chosen on {} at precision {}", c.scenes.join(", "), c.precision), chosen));
+    }
+    report.tables.push(confidence::table(&scenes, &judged, calibration.as_ref().map(|(c, r)| (*c, *r))));
+    Ok(report)
 }
 
 /// Registers every pair of `scenes` (of the shard) that has no record yet.
@@ -133,6 +151,7 @@ fn register_missing(plan: &Plan, scenes: &[Scene]) -> Result<(), BenchError> {
     let request = RegisterOptions {
         preset: plan.preset,
         matches: plan.matches,
+        icp: plan.icp,
         return_correspondences: true,
         ..RegisterOptions::default()
     };
@@ -158,6 +177,7 @@ fn register_missing(plan: &Plan, scenes: &[Scene]) -> Result<(), BenchError> {
                 confident: reg.confident,
                 ms: d.latency_ms,
                 inlier_ratio: learned_inlier_ratio(&jobs[d.job], reg, &p.gt),
+                support: Some(record::Support::of(reg)),
                 error: None,
             },
             Err(e) => record::Record {
@@ -167,6 +187,7 @@ fn register_missing(plan: &Plan, scenes: &[Scene]) -> Result<(), BenchError> {
                 confident: false,
                 ms: d.latency_ms,
                 inlier_ratio: None,
+                support: None,
                 error: Some(e.clone()),
             },
         };
@@ -331,9 +352,10 @@ fn report(plan: &Plan, scenes: &[Scene], ours: &[Score], others: &[(String, Vec<
         (
             "request".into(),
             format!(
-                "preset {}, matches {}",
+                "preset {}, matches {}, ICP {}",
                 plan.preset.map_or("(the service's)", |p| p.name()),
-                plan.matches.map_or("(the preset's)", |m| m.name())
+                plan.matches.map_or("(the preset's)", |m| m.name()),
+                plan.icp.map_or("(the preset's)", |on| if on { "on" } else { "off" })
             ),
         ),
     ];

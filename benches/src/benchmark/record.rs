@@ -26,8 +26,74 @@ pub struct Record {
     pub ms: f64,
     /// Inlier ratio of the learned correspondences under the true pose (at 10 cm), when any were returned.
     pub inlier_ratio: Option<f64>,
+    /// What the pose rests on, as the service reports it (records written before it was kept have none).
+    pub support: Option<Support>,
     /// Why there is no pose.
     pub error: Option<String>,
+}
+
+/// The support of an answered pose: what the confidence rule judges.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Support {
+    /// Correspondences that fed the estimator and agree with the pose.
+    pub inliers: u32,
+    /// `inliers` over the correspondences that fed the estimator.
+    pub inlier_fraction: f64,
+    /// The verified overlap of the pose.
+    pub overlap: f64,
+    /// The consistency clique the pose was fitted on (0 without the clique estimator).
+    pub clique: u32,
+    /// Which candidate the pose is.
+    pub pose_source: Option<&'static str>,
+    /// Whether the geometric correspondences' own candidate ends at the pose (the service's flag bit).
+    pub geometric_agrees: bool,
+    /// The pose's 6x6 information matrix, row-major.
+    pub information: [f64; 36],
+}
+
+impl Support {
+    /// The support of a service's answer.
+    pub fn of(reg: &cofinet_client::Registration) -> Self {
+        Self {
+            inliers: reg.inliers,
+            inlier_fraction: f64::from(reg.confidence),
+            overlap: f64::from(reg.fitness),
+            clique: reg.clique,
+            pose_source: reg.pose_source.map(|p| p.name()),
+            geometric_agrees: reg.geometric_agrees,
+            information: std::array::from_fn(|k| reg.information[k / 6][k % 6]),
+        }
+    }
+
+    fn to_json(self) -> Value {
+        json!({
+            "inliers": self.inliers,
+            "inlier_fraction": self.inlier_fraction,
+            "overlap": self.overlap,
+            "clique": self.clique,
+            "pose_source": self.pose_source,
+            "geometric_agrees": self.geometric_agrees,
+            "information": self.information.to_vec(),
+        })
+    }
+
+    fn from_json(v: &Value) -> Option<Self> {
+        Some(Self {
+            inliers: u32::try_from(v["inliers"].as_u64()?).ok()?,
+            inlier_fraction: v["inlier_fraction"].as_f64()?,
+            overlap: v["overlap"].as_f64()?,
+            clique: u32::try_from(v["clique"].as_u64()?).ok()?,
+            pose_source: v["pose_source"]
+                .as_str()
+                .and_then(|n| cofinet_client::PoseSource::ALL.iter().find(|p| p.name() == n))
+                .map(|p| p.name()),
+            geometric_agrees: v["geometric_agrees"].as_bool().unwrap_or(false),
+            information: match v["information"].as_array() {
+                Some(m) if m.len() == 36 => std::array::from_fn(|k| m[k].as_f64().unwrap_or(0.0)),
+                _ => [0.0; 36],
+            },
+        })
+    }
 }
 
 impl Record {
@@ -39,6 +105,7 @@ impl Record {
             "confident": self.confident,
             "ms": self.ms,
             "inlier_ratio": self.inlier_ratio,
+            "support": self.support.map(Support::to_json),
             "error": self.error,
         })
     }
@@ -58,6 +125,7 @@ impl Record {
             confident: v["confident"].as_bool().unwrap_or(false),
             ms: v["ms"].as_f64().unwrap_or(f64::NAN),
             inlier_ratio: v["inlier_ratio"].as_f64(),
+            support: Support::from_json(&v["support"]),
             error: v["error"].as_str().map(str::to_owned),
         })
     }

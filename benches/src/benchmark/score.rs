@@ -6,6 +6,8 @@
 use super::layout::Scene;
 use super::record::Records;
 use cofinet::eval::{registration_success, rre_deg, rte};
+use cofinet_model::registrar::Support;
+use cofinet_model::registrar::calibration::Judged;
 use nalgebra::Isometry3;
 use std::collections::BTreeMap;
 
@@ -111,6 +113,25 @@ pub fn score_records(scene: &Scene, records: &Records) -> Score {
         }
     }
     s
+}
+
+/// The scored pairs of `scene` that have a record: the service's flag, and the pose as a confidence rule sees
+/// it (the support the service reported, none without a pose; right when registered by the benchmark's rule).
+/// `both_sources`: learned and geometric correspondences fed the estimator (the geometric agreement applies).
+pub fn judged(scene: &Scene, records: &Records, both_sources: bool) -> Vec<(bool, Judged)> {
+    let mut out = Vec::new();
+    for (k, p) in scene.pairs.iter().enumerate().filter(|(_, p)| p.scored()) {
+        let Some(r) = records.get(&(p.src, p.tgt)) else { continue };
+        let support = r.transform.and(r.support).map(|s| Support {
+            inliers: s.inliers as usize,
+            inlier_fraction: s.inlier_fraction,
+            clique: (s.clique > 0).then_some(s.clique as usize),
+            fitness: s.overlap,
+            geometric_agrees: both_sources.then_some(s.geometric_agrees),
+        });
+        out.push((r.confident, Judged { support, right: r.transform.is_some_and(|t| registered(scene, k, &t)) }));
+    }
+    out
 }
 
 #[cfg(test)]

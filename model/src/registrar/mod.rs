@@ -10,6 +10,7 @@
 //! deterministically) and refuses clouds whose scale does not fit the preset; a pair that does not
 //! register is a [`Registration`] whose [`Verdict`] says why, not an error.
 
+pub mod calibration;
 mod error;
 mod pose;
 mod prepare;

@@ -37,6 +37,10 @@ struct Estimate {
     clique: Option<usize>,
 }
 
+/// Two candidates end at the same pose when their transforms differ by less than this many verification
+/// distances (rotation-matrix difference plus translation difference, as `same_pose` measures).
+const AGREE: f64 = 4.0;
+
 /// Source points ICP aligns at most (a regular subsample; the verification uses every point).
 const ICP_POINTS: usize = 6000;
 
@@ -123,11 +127,17 @@ impl RegistrarSettings {
                 },
             }
         }
-        // A pose another candidate already holds goes (the union often gives the pose of one of its parts).
+        // A pose another candidate already holds goes (the union often gives the pose of one of its parts);
+        // `held_by` keeps which candidate holds each source's pose.
         let mut distinct: Vec<(PoseSource, Estimate)> = Vec::with_capacity(estimates.len());
+        let mut held_by: Vec<(PoseSource, usize)> = Vec::with_capacity(estimates.len());
         for (source, e) in estimates {
-            if distinct.iter().all(|(_, d)| !same_pose(&d.transform, &e.transform, tolerance)) {
-                distinct.push((source, e));
+            match distinct.iter().position(|(_, d)| same_pose(&d.transform, &e.transform, tolerance)) {
+                Some(k) => held_by.push((source, k)),
+                None => {
+                    held_by.push((source, distinct.len()));
+                    distinct.push((source, e));
+                }
             }
         }
         // Step 3: each candidate (and the guess) refined by ICP on a subsample of the source, then verified on
@@ -160,7 +170,20 @@ impl RegistrarSettings {
             candidates.push(verified(guess, refine(&guess, true), (0.0, None), PoseSource::Guess));
         }
         // Step 4: the most joint evidence wins: overlap times agreeing correspondences (ties: the earlier).
-        let chosen = candidates.into_iter().reduce(|a, b| if b.evidence() > a.evidence() { b } else { a });
+        // With both sources, whether the geometric correspondences' own candidate ends at the chosen pose.
+        let best = (0..candidates.len())
+            .reduce(|a, b| if candidates[b].evidence() > candidates[a].evidence() { b } else { a });
+        let geometric_agrees = (sets.len() > 1).then(|| {
+            let geometric = held_by.iter().find(|(s, _)| *s == PoseSource::Geometric).map(|&(_, k)| k);
+            match (geometric, best) {
+                (Some(g), Some(b)) => {
+                    g == b
+                        || same_pose(&candidates[g].transform, &candidates[b].transform, AGREE * f64::from(verify_at))
+                }
+                _ => false,
+            }
+        });
+        let chosen = best.map(|b| candidates.swap_remove(b));
         let (transform, refinement, verdict, support, inlier_rmse, pose_source) = match chosen {
             Some(c) => {
                 let scale = prepared.scale as f64;
@@ -179,6 +202,7 @@ impl RegistrarSettings {
                     inlier_fraction: if total == 0 { 0.0 } else { c.agree as f64 / total as f64 },
                     clique: c.clique,
                     fitness,
+                    geometric_agrees,
                 };
                 (c.transform, refinement, self.confidence.judge(&support), Some(support), c.inlier_rmse, c.source)
             }
@@ -209,7 +233,13 @@ impl RegistrarSettings {
         let pyramid = prepared.prepare_us + prepared.pyramid_us;
         let total = pyramid + matches.timings.network().max(prepared.features_us()) + pose_us;
         let timings = StageTimings { pyramid, ransac: pose_us, total, ..matches.timings };
-        let support = support.unwrap_or(Support { inliers: 0, inlier_fraction: 0.0, clique: None, fitness: 0.0 });
+        let support = support.unwrap_or(Support {
+            inliers: 0,
+            inlier_fraction: 0.0,
+            clique: None,
+            fitness: 0.0,
+            geometric_agrees: None,
+        });
         Ok(Registration {
             transform,
             inliers: support.inliers,

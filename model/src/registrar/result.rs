@@ -65,7 +65,8 @@ impl Registration {
             fitness: self.support.fitness as f32,
             inlier_rmse: rmse as f32,
             confidence: self.support.inlier_fraction as f32,
-            flags: if self.confident() { ResponseFlags::CONFIDENT } else { 0 },
+            flags: if self.confident() { ResponseFlags::CONFIDENT } else { 0 }
+                | if self.support.geometric_agrees == Some(true) { ResponseFlags::GEOMETRIC_AGREES } else { 0 },
             timings: self.timings,
             message: FixedText::new(&self.verdict.doubt().map(ToString::to_string).unwrap_or_default()),
             information: std::array::from_fn(|k| self.information[(k / 6, k % 6)]),

@@ -5,7 +5,7 @@
 use cofinet::registration::RegistrationError;
 
 /// When a pose counts as confident. Every check must hold, whether ICP ran or not; the numbers are
-/// calibrated on held-in pairs (`cofinet calibrate`, see `weights/README.md`).
+/// calibrated on registrations whose truth is known (`registrar::calibration`, see `weights/README.md`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfidenceRule {
     /// At least this many of the correspondences that fed the estimator agree with the pose.
@@ -18,19 +18,35 @@ pub struct ConfidenceRule {
     /// At least this fraction of the prepared source points has a target point within the refinement
     /// distance under the pose (the overlap the pose implies; ICP's fitness when ICP refined it).
     pub min_fitness: f64,
+    /// When geometric correspondences fed the estimator beside the learned ones: their own candidate must
+    /// reach the pose (see [`Support::geometric_agrees`]).
+    pub require_geometric_agreement: bool,
 }
 
 impl ConfidenceRule {
     /// The rule of the `indoor_light` preset (the shipped weights, learned and geometric correspondences,
-    /// cliques, ICP within one voxel), chosen by `cofinet calibrate` on held-in pairs (`weights/README.md`).
-    pub const INDOOR_LIGHT: Self =
-        Self { min_inliers: 30, min_inlier_fraction: 0.01, min_clique: 20, min_fitness: 0.14 };
+    /// cliques, ICP within one voxel): the rule of the calibration grid with the highest recall at precision
+    /// 0.99 on the service's answers on the benchmark pairs of two 3DMatch scenes
+    /// (`cofinet-bench benchmark --calibrate`, `weights/README.md`).
+    pub const INDOOR_LIGHT: Self = Self {
+        min_inliers: 50,
+        min_inlier_fraction: 0.03,
+        min_clique: 20,
+        min_fitness: 0.2,
+        require_geometric_agreement: true,
+    };
 }
 
 impl Default for ConfidenceRule {
     /// The rule of the reference presets (no ICP, so support by correspondences only); not calibrated.
     fn default() -> Self {
-        Self { min_inliers: 20, min_inlier_fraction: 0.05, min_clique: 0, min_fitness: 0.0 }
+        Self {
+            min_inliers: 20,
+            min_inlier_fraction: 0.05,
+            min_clique: 0,
+            min_fitness: 0.0,
+            require_geometric_agreement: false,
+        }
     }
 }
 
@@ -46,13 +62,18 @@ pub struct Support {
     /// Fraction of the prepared source points within the refinement distance of the target under the pose
     /// (measured whether or not ICP ran).
     pub fitness: f64,
+    /// With learned and geometric correspondences: whether the candidate fitted on the geometric ones alone
+    /// (FPFH, no training behind it) ends at the same pose. `None` when one source fed the estimator.
+    pub geometric_agrees: Option<bool>,
 }
 
 impl ConfidenceRule {
     /// The verdict on a pose with this support.
     pub fn judge(&self, s: &Support) -> Verdict {
         let small_clique = s.clique.is_some_and(|c| c < self.min_clique);
+        let unconfirmed = self.require_geometric_agreement && s.geometric_agrees == Some(false);
         if s.inliers < self.min_inliers
+            || unconfirmed
             || s.inlier_fraction < self.min_inlier_fraction
             || small_clique
             || s.fitness < self.min_fitness
@@ -121,9 +142,12 @@ impl std::fmt::Display for Doubt {
                     "not confident: {} inliers (rule >= {}), inlier fraction {:.3} (>= {:.3}), overlap {:.3} (>= {:.3})",
                     s.inliers, r.min_inliers, s.inlier_fraction, r.min_inlier_fraction, s.fitness, r.min_fitness
                 )?;
-                match s.clique {
-                    Some(c) => write!(f, ", clique {c} (>= {})", r.min_clique),
-                    None => Ok(()),
+                if let Some(c) = s.clique {
+                    write!(f, ", clique {c} (>= {})", r.min_clique)?;
+                }
+                match (r.require_geometric_agreement, s.geometric_agrees) {
+                    (true, Some(false)) => write!(f, ", the geometric correspondences' candidate reaches another pose"),
+                    _ => Ok(()),
                 }
             }
         }
@@ -159,13 +183,26 @@ mod tests {
     use super::*;
 
     fn support(inliers: usize, inlier_fraction: f64, fitness: f64) -> Support {
-        Support { inliers, inlier_fraction, clique: None, fitness }
+        Support { inliers, inlier_fraction, clique: None, fitness, geometric_agrees: None }
     }
 
     #[test]
     fn every_check_of_the_rule_must_hold() {
-        let rule = ConfidenceRule { min_inliers: 30, min_inlier_fraction: 0.1, min_clique: 12, min_fitness: 0.2 };
+        let rule = ConfidenceRule {
+            min_inliers: 30,
+            min_inlier_fraction: 0.1,
+            min_clique: 12,
+            min_fitness: 0.2,
+            require_geometric_agreement: true,
+        };
         assert!(rule.judge(&support(40, 0.2, 0.3)).is_confident(), "no clique: the clique check does not apply");
+        let agrees = |a: bool| Support { geometric_agrees: Some(a), ..support(40, 0.2, 0.3) };
+        assert!(rule.judge(&agrees(true)).is_confident());
+        let unconfirmed = rule.judge(&agrees(false));
+        assert!(!unconfirmed.is_confident());
+        assert!(unconfirmed.doubt().map(ToString::to_string).unwrap_or_default().contains("another pose"));
+        let lenient = ConfidenceRule { require_geometric_agreement: false, ..rule };
+        assert!(lenient.judge(&agrees(false)).is_confident(), "the check applies only when the rule asks");
         let clique = |c: usize| Support { clique: Some(c), ..support(40, 0.2, 0.3) };
         assert!(rule.judge(&clique(12)).is_confident());
         for weak in [support(29, 0.2, 0.3), support(40, 0.09, 0.3), support(40, 0.2, 0.19), clique(11)] {

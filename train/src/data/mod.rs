@@ -1,9 +1,10 @@
 //! Where training pairs come from: endless synthetic rooms, a folder of PLY pairs with `pairs.json` (or the
-//! 3DMatch benchmark layout), the reference's pair lists (`.pkl`) over its fragments, KITTI odometry
+//! 3DMatch benchmark layout), fragment pairs of 3DMatch scenes with their poses, the reference's pair lists (`.pkl`) over its fragments, KITTI odometry
 //! sequences, or pairs cut from single real scans. Every source is deterministic in the index.
 
 mod crops;
 mod folder;
+mod fragments;
 mod kitti;
 mod list;
 mod synthetic;
@@ -12,6 +13,7 @@ pub use crops::{CropSettings, CropSource};
 pub use folder::{
     FolderPair, FolderSource, cloud_name, distinct_clouds, read_benchmark_layout, read_entries, read_pairs_json,
 };
+pub use fragments::{FragmentPair, FragmentSource, MIN_OVERLAP, choose_scenes, read_fragment_pose};
 pub use kitti::{KittiSource, MIN_PAIR_DISTANCE_M};
 pub use list::ListSource;
 pub use synthetic::SyntheticSource;

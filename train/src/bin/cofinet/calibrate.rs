@@ -25,7 +25,7 @@ pub(crate) struct CalibrateArgs {
 }
 
 pub(crate) fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
-    use cofinet_train::calibrate::{choose, score, sweep};
+    use cofinet_train::calibrate::{choose, judged, score, sweep};
     let settings = settings_for(&a.weights, None);
     let (model, pairs) = load_inputs(&a.weights, &a.pairs, None, &a.kinds, &settings, 1.0)?;
     let current = settings.confidence;
@@ -35,9 +35,10 @@ pub(crate) fn calibrate(a: CalibrateArgs) -> Result<(), TrainError> {
         bar.inc(1);
     });
     bar.finish_and_clear();
-    let scored = sweep(&report.pairs);
+    let judged = judged(&report.pairs);
+    let scored = sweep(&judged);
     let chosen = choose(&scored, a.precision);
-    let now = score(&current, &report.pairs);
+    let now = score(&current, &judged);
     if a.json {
         let mut best: Vec<_> = scored.iter().filter(|s| s.precision() >= a.precision).copied().collect();
         best.sort_by(|x, y| y.recall().total_cmp(&x.recall()));

@@ -2,8 +2,8 @@
 
 use cofinet_train::config::{SourceKind, SourceSpec, TrainConfig};
 use cofinet_train::data::{
-    CropSettings, CropSource, FolderSource, KittiSource, ListSource, MixedSource, NamedCloud, PairSource,
-    SyntheticSource, TrainPair, distinct_clouds,
+    CropSettings, CropSource, FolderSource, FragmentSource, KittiSource, ListSource, MIN_OVERLAP, MixedSource,
+    NamedCloud, PairSource, SyntheticSource, TrainPair, choose_scenes, distinct_clouds,
 };
 use cofinet_train::error::TrainError;
 use std::path::{Path, PathBuf};
@@ -15,7 +15,8 @@ pub(crate) struct SourceArgs {
     /// checkpoint, with its --data, --kinds, --sequences and --info).
     #[arg(long, value_enum)]
     pub(crate) source: Option<SourceKind>,
-    /// Pairs folder (pairs.json, or the 3DMatch benchmark layout) for --source folder / crops / mixed.
+    /// Pairs folder (pairs.json, or the 3DMatch benchmark layout) for --source folder / crops / mixed; for
+    /// --source fragments the folder holding fragments/<scene>/ (e.g. ../shared/data/3dmatch-dev).
     #[arg(long)]
     pub(crate) data: Option<PathBuf>,
     /// Pair kinds to use from pairs.json (comma-separated; empty = all).
@@ -24,6 +25,14 @@ pub(crate) struct SourceArgs {
     /// KITTI sequences for --source kitti (the seed trains on 00-05, validates on 06-07).
     #[arg(long, default_value = "00,01,02,03,04,05", value_delimiter = ',')]
     pub(crate) sequences: Vec<String>,
+    /// Scenes of --source fragments (comma-separated; each a part of one scene folder's name, e.g.
+    /// redkitchen,home_at).
+    #[arg(long, value_delimiter = ',')]
+    pub(crate) scenes: Vec<String>,
+    /// Validate on fragment pairs of these scenes (--source fragments) instead of on training pairs, e.g.
+    /// hotel3; they must not be among --scenes.
+    #[arg(long, value_delimiter = ',')]
+    pub(crate) validate_scenes: Option<Vec<String>>,
     /// Pair list (.pkl of src, tgt, rot, trans, overlap) for --source list; paths in it are relative to --data.
     #[arg(long)]
     pub(crate) info: Option<PathBuf>,
@@ -52,6 +61,7 @@ impl SourceArgs {
                 kinds: self.kinds.clone(),
                 sequences: self.sequences.clone(),
                 info: self.info.clone(),
+                scenes: self.scenes.clone(),
             },
         }
     }
@@ -63,6 +73,9 @@ impl SourceArgs {
         }
         if let Some(r) = self.synth_overlap {
             cfg.synth_overlap = r;
+        }
+        if let Some(v) = &self.validate_scenes {
+            cfg.validate_scenes = v.iter().filter(|n| !n.is_empty()).cloned().collect();
         }
         if let Some(h) = &self.hold_out {
             cfg.crop_hold_out = Some(h.iter().filter(|n| !n.is_empty()).cloned().collect());
@@ -92,6 +105,10 @@ pub(crate) fn source_for(a: &SourceSpec, cfg: &TrainConfig) -> Result<Box<dyn Pa
             })?;
             Box::new(ListSource::open(&need_dir()?, info, cfg.voxel, 0.3)?)
         }
+        SourceKind::Fragments => Box::new(
+            FragmentSource::open(&need_dir()?, &a.scenes, cfg.voxel, cfg.overlap_radius(), MIN_OVERLAP)?
+                .shuffled(cfg.seed),
+        ),
         SourceKind::Crops => {
             Box::new(CropSource::new(crop_clouds(&need_dir()?, &a.kinds, cfg)?, crop_settings(cfg), cfg.seed)?)
         }
@@ -136,8 +153,28 @@ fn crop_settings(cfg: &TrainConfig) -> CropSettings {
     CropSettings { offset: (cfg.crop_offset[0], cfg.crop_offset[1]), ..CropSettings::default() }
 }
 
-/// Held-in validation pairs: the first synthetic training pairs (or the folder's first pairs).
-pub(crate) fn validation_pairs(source: &dyn PairSource, n: usize) -> Result<Vec<TrainPair>, TrainError> {
-    let n = source.len().map_or(n, |l| l.min(n));
-    (0..n as u64).map(|i| source.pair(i).map_err(TrainError::from)).collect()
+/// Validation pairs: with `validate_scenes`, pairs spread over the fragment pairs of those scenes (never
+/// among the training scenes); else the first training pairs (held-in).
+pub(crate) fn validation_pairs(
+    spec: &SourceSpec,
+    cfg: &TrainConfig,
+    source: &dyn PairSource,
+) -> Result<Vec<TrainPair>, TrainError> {
+    let n = cfg.validate_pairs;
+    if cfg.validate_scenes.is_empty() {
+        let n = source.len().map_or(n, |l| l.min(n));
+        return (0..n as u64).map(|i| source.pair(i).map_err(TrainError::from)).collect();
+    }
+    let dir = match (spec.kind, &spec.data) {
+        (SourceKind::Fragments, Some(d)) => d,
+        _ => return Err(TrainError::Config("--validate-scenes needs --source fragments with --data".into())),
+    };
+    let validation = choose_scenes(dir, &cfg.validate_scenes)?;
+    let training = choose_scenes(dir, &spec.scenes)?;
+    if let Some(both) = validation.iter().find(|s| training.contains(s)) {
+        return Err(TrainError::Config(format!("scene {both} is both trained and validated on")));
+    }
+    let held = FragmentSource::open(dir, &cfg.validate_scenes, cfg.voxel, cfg.overlap_radius(), MIN_OVERLAP)?;
+    eprintln!("validation: {n} of {}", held.describe());
+    Ok(held.spread(n)?)
 }

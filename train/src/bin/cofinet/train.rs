@@ -43,7 +43,7 @@ pub(crate) struct TrainArgs {
     /// Validate every N steps (0 = never).
     #[arg(long)]
     validate_every: Option<u64>,
-    /// Number of held-in synthetic validation pairs.
+    /// Number of validation pairs (held-in training pairs, or spread over --validate-scenes).
     #[arg(long)]
     validate_pairs: Option<usize>,
     /// Seed of model init, data and sampling.
@@ -126,7 +126,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<(), TrainError> {
     cfg.source = Some(spec.clone());
     let source = source_for(&spec, &cfg)?;
     eprintln!("data: {}", source.describe());
-    let val = validation_pairs(source.as_ref(), cfg.validate_pairs)?;
+    let val = validation_pairs(&spec, &cfg, source.as_ref())?;
     let trainer = match (&a.resume, &a.init) {
         (Some(p), _) => {
             let mut t = checkpoint::resume(p, source, a.steps)?;
