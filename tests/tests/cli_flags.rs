@@ -161,3 +161,24 @@ fn every_documented_option_runs_through_the_binary() {
     }
     assert!(missing.is_empty(), "options in --help that no invocation runs: {missing:?}");
 }
+
+/// The README's list of `register --json` keys (its "scripts" row, a key and what it holds when) is exactly the
+/// top-level keys of `register --demo --json`.
+#[test]
+fn the_readme_names_the_json_keys_register_prints() {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).expect("README");
+    let row = readme.lines().find(|l| l.starts_with("| scripts | `--json`:")).expect("the README's scripts row");
+    let listed: BTreeSet<String> = row
+        .trim_start_matches("| scripts | `--json`:")
+        .trim_end_matches('|')
+        .split(',')
+        .filter_map(|k| k.split_whitespace().next().map(str::to_owned))
+        .collect();
+    let env = Env::new("json-keys");
+    let _echo = env.start_service(&["--engine", "echo"]);
+    let (status, out, err) = client(&env, &s(&["register", "--demo", "--json"]));
+    assert!(status.success(), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON document");
+    let keys: BTreeSet<String> = v.as_object().expect("an object").keys().cloned().collect();
+    assert_eq!(listed, keys, "the README's --json keys against the output's");
+}
