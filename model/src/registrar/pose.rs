@@ -1,7 +1,8 @@
 //! Stage 3, on the CPU after the device: the correspondences that feed the estimator (N learned ones sampled
 //! by c_global, the geometric ones of the prepared pair, or both), a pose from each set (RANSAC, consistency
-//! cliques or Kabsch), every candidate refined by point-to-plane ICP, the one with the larger verified
-//! overlap kept, the verdict of the confidence rule and the information matrix. A pair whose
+//! cliques or Kabsch), every candidate refined by point-to-plane ICP, the one with the most joint evidence
+//! (verified overlap times agreeing correspondences) kept, whether the geometric candidate reaches it, the
+//! verdict of the confidence rule and the information matrix. A pair whose
 //! correspondences admit no pose comes back not confident, with the identity and the reason.
 
 use super::error::RegistrarError;
