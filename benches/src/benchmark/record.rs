@@ -210,14 +210,24 @@ mod tests {
             confident: true,
             ms: 12.5,
             inlier_ratio: Some(0.25),
+            support: Some(Support {
+                inliers: 40,
+                inlier_fraction: 0.05,
+                overlap: 0.3,
+                clique: 22,
+                pose_source: Some("geometric"),
+                geometric_agrees: true,
+                information: std::array::from_fn(|k| k as f64),
+            }),
             error: None,
         };
         let back = Record::from_json(&r.to_json()).expect("reads back");
         assert_eq!((back.src, back.tgt, back.confident, back.ms, back.inlier_ratio), (7, 2, true, 12.5, Some(0.25)));
+        assert_eq!(back.support, r.support);
         let d = back.transform.expect("a pose").to_homogeneous() - t.to_homogeneous();
         assert!(d.abs().max() < 1e-12, "{d}");
-        let failed = Record { transform: None, error: Some("busy".into()), ..r };
+        let failed = Record { transform: None, support: None, error: Some("busy".into()), ..r };
         let back = Record::from_json(&failed.to_json()).expect("reads back");
-        assert!(back.transform.is_none() && back.error.as_deref() == Some("busy"));
+        assert!(back.transform.is_none() && back.support.is_none() && back.error.as_deref() == Some("busy"));
     }
 }

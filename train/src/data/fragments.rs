@@ -249,7 +249,7 @@ impl PairSource for FragmentSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet::geometry::se3::{apply, same_pose};
+    use cofinet::geometry::se3::same_pose;
 
     fn dev() -> Option<PathBuf> {
         let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/3dmatch-dev");
