@@ -246,7 +246,7 @@ fn main() {
                 matches,
                 preset,
                 icp: no_icp.then_some(false),
-                calibrate: (!calibrate.is_empty()).then(|| benchmark::Calibration { scenes: calibrate, precision }),
+                calibrate: (!calibrate.is_empty()).then_some(benchmark::Calibration { scenes: calibrate, precision }),
                 weights,
                 service,
                 quiet: no_progress,
