@@ -119,3 +119,82 @@ pub fn plot_losses(points: &[(u64, f32)], path: &Path, window: usize) -> Result<
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
+
+/// One `val.csv` row: step, then IR, FMR and RR.
+pub type ValidationPoint = (u64, [f64; 3]);
+
+/// Reads (step, [IR, FMR, RR]) from a `val.csv` (no file: none).
+pub fn read_validation(path: &Path) -> Result<Vec<ValidationPoint>, TrainError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(TrainError::io(path, e)),
+    };
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let v = |k: usize| f.get(k)?.parse::<f64>().ok();
+            Some((f.first()?.parse().ok()?, [v(2)?, v(3)?, v(4)?]))
+        })
+        .collect())
+}
+
+/// Draws the validation metrics (IR, FMR, RR on the validation pairs) against the step into a PNG with
+/// labelled axes: x from the first to the last validated step, y from 0 to 1.
+pub fn plot_validation(points: &[ValidationPoint], path: &Path) -> Result<(), TrainError> {
+    let err = |e: &dyn std::fmt::Display| TrainError::io(path, e);
+    let (Some(first), Some(last)) = (points.first(), points.last()) else { return Ok(()) };
+    if !figures::register_font() {
+        return Err(err(&"the embedded font does not parse"));
+    }
+    let x = first.0 as f64..(last.0 as f64).max(first.0 as f64 + 1.0);
+    let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = figures::chart(&root, "Validation", x, 0.0..1.0).map_err(|e| err(&e))?;
+    figures::mesh(&mut chart, ("step", "fraction"), 10, 0).map_err(|e| err(&e))?;
+    let series = [
+        ("IR (inlier ratio)", RGBColor(20, 60, 160)),
+        ("FMR (IR > 5 %)", RGBColor(200, 120, 20)),
+        ("RR (RMSE <= 0.2 m)", RGBColor(30, 140, 60)),
+    ];
+    for (k, (label, colour)) in series.into_iter().enumerate() {
+        let line = points.iter().map(|p| (p.0 as f64, p.1[k]));
+        chart
+            .draw_series(LineSeries::new(line, colour.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(figures::swatch(colour, 4));
+        chart
+            .draw_series(points.iter().map(|p| Circle::new((p.0 as f64, p.1[k]), 3, colour.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    figures::legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_rows_read_back_and_plot() {
+        let dir = std::env::temp_dir().join(format!("cofinet-val-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let csv = dir.join("val.csv");
+        std::fs::write(
+            &csv,
+            "step,pairs,inlier_ratio,fmr,rr,rre_deg,rte_m\n300,20,0.1,0.5,0.25,3.0,0.08\n600,20,0.2,0.6,0.3,,\n",
+        )
+        .expect("csv");
+        let points = read_validation(&csv).expect("read");
+        assert_eq!(points, vec![(300, [0.1, 0.5, 0.25]), (600, [0.2, 0.6, 0.3])]);
+        let png = dir.join("validation.png");
+        plot_validation(&points, &png).expect("plot");
+        assert!(std::fs::metadata(&png).expect("a PNG").len() > 1000);
+        assert!(read_validation(&dir.join("none.csv")).expect("no file").is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -4,7 +4,7 @@
 use crate::checkpoint;
 use crate::data::TrainPair;
 use crate::error::TrainError;
-use crate::log::{RunLog, plot_losses, read_losses};
+use crate::log::{RunLog, plot_losses, plot_validation, read_losses, read_validation};
 use crate::memory::peak_rss_mib;
 use crate::trainer::Trainer;
 use crate::validate::{EvalSummary, evaluate, registrar_settings};
@@ -90,12 +90,15 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
                 v.pairs, v.inlier_ratio, v.fmr, v.rr
             ));
             validation = Some(v);
+            // Plotted at once, so a run stopped at any point leaves its picture.
+            plot_validation(&read_validation(&out.join("val.csv"))?, &out.join("validation.png"))?;
         }
     }
     bar.finish();
-    // Step 3: the loss plot over the whole run (all invocations).
+    // Step 3: the loss and validation plots over the whole run (all invocations).
     let all = read_losses(&out.join("train.csv"))?;
     plot_losses(&all, &out.join("loss.png"), 20)?;
+    plot_validation(&read_validation(&out.join("val.csv"))?, &out.join("validation.png"))?;
     let steps = trainer.step() - start_step;
     Ok(RunSummary {
         steps,

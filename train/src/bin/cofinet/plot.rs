@@ -14,6 +14,9 @@ pub(crate) struct PlotArgs {
     /// Moving-average window in steps (the dark line).
     #[arg(long, default_value_t = 50)]
     window: usize,
+    /// Also draw a val.csv written by `cofinet train` (IR, FMR and RR against the step) into this PNG.
+    #[arg(long, value_names = ["VAL_CSV", "PNG"], num_args = 2)]
+    val: Option<Vec<PathBuf>>,
 }
 
 pub(crate) fn plot(a: PlotArgs) -> Result<(), TrainError> {
@@ -28,5 +31,10 @@ pub(crate) fn plot(a: PlotArgs) -> Result<(), TrainError> {
         1.05 * max,
         a.window
     );
+    if let Some([csv, png]) = a.val.as_deref() {
+        let points = cofinet_train::log::read_validation(csv)?;
+        cofinet_train::log::plot_validation(&points, png)?;
+        println!("wrote {} ({} validations, x steps, y IR / FMR / RR from 0 to 1)", png.display(), points.len());
+    }
     Ok(())
 }

@@ -165,6 +165,9 @@ pub(crate) fn train(a: TrainArgs) -> Result<(), TrainError> {
     if let Some(c) = &s.checkpoint {
         println!("checkpoint: {}", c.display());
     }
-    println!("logs: {0}/train.csv {0}/val.csv, plot {0}/loss.png (x: steps from 0, y: loss from 0)", a.out.display());
+    println!(
+        "logs: {0}/train.csv {0}/val.csv, plots {0}/loss.png (x: steps from 0, y: loss from 0) and {0}/validation.png",
+        a.out.display()
+    );
     Ok(())
 }
