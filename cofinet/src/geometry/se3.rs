@@ -1,15 +1,12 @@
 //! Rigid transforms as `nalgebra::Isometry3<f64>`, and what nalgebra leaves to us: applying one to `[f32; 3]`
 //! points, building one from a rotation matrix or from a homogeneous matrix read from a file or the wire,
-//! so(3) maps on rotation matrices, random poses.
+//! random poses. The so(3) exponential and logarithm are nalgebra's (`Rotation3::new`, `scaled_axis`).
 //!
 //! Convention: a transform maps source coordinates into target coordinates, `tgt = T * src`; `a * b` applies
 //! `b` first, then `a`.
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, RngExt};
-
-/// Rotation angles below this (radians) use first-order series in `exp`/`log`.
-const SMALL_ANGLE: f64 = 1e-10;
 
 /// Rigid transform from a proper rotation matrix and a translation (`r` is taken as orthonormal).
 pub fn from_rotation_translation(r: &Matrix3<f64>, t: &Vector3<f64>) -> Isometry3<f64> {
@@ -83,45 +80,12 @@ pub fn scale_points(points: &[[f32; 3]], f: f32) -> Vec<[f32; 3]> {
     points.iter().map(|p| p.map(|v| v * f)).collect()
 }
 
-/// Rotation from a unit axis and an angle in radians (the axis is normalised here).
+/// Rotation from an axis and an angle in radians (the axis is normalised here; a zero axis gives the identity).
 pub fn from_axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
-    let n = axis.norm();
-    if n == 0.0 {
-        return Matrix3::identity();
+    match nalgebra::Unit::try_new(*axis, 0.0) {
+        Some(a) => Rotation3::from_axis_angle(&a, angle).into_inner(),
+        None => Matrix3::identity(),
     }
-    exp_so3(&(axis * (angle / n)))
-}
-
-/// Skew-symmetric (cross-product) matrix of `w`.
-pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
-}
-
-/// Exponential map so(3) -> SO(3): rotation vector (axis * angle) to matrix (Rodrigues).
-pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
-    let theta = w.norm();
-    let k = hat(w);
-    // Series coefficients sin(t)/t and (1-cos(t))/t^2, first-order near zero.
-    let (a, b) =
-        if theta < SMALL_ANGLE { (1.0, 0.5) } else { (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta)) };
-    Matrix3::identity() + k * a + k * k * b
-}
-
-/// Logarithm SO(3) -> so(3): rotation vector with angle in [0, pi].
-///
-/// Goes through a unit quaternion (Shepperd's method inside nalgebra), which
-/// stays accurate near 0 and near pi. The input is assumed orthonormal.
-pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
-    let q = quaternion(r);
-    let v = q.imag();
-    let s = v.norm();
-    if s < SMALL_ANGLE {
-        // First order: angle ~ 2|v|, axis v/|v|.
-        return v * 2.0;
-    }
-    // w >= 0 here, so the angle 2*atan2(s, w) lies in [0, pi].
-    let angle = 2.0 * s.atan2(q.w);
-    v * (angle / s)
 }
 
 /// Unit quaternion of a rotation matrix, sign chosen so that `w >= 0`.
@@ -215,12 +179,8 @@ mod tests {
     }
 
     #[test]
-    fn exp_log_special_angles() {
-        // Identity, tiny, and exactly pi about z.
-        for w in [Vector3::zeros(), Vector3::new(1e-12, 0.0, 0.0), Vector3::new(0.0, 0.0, std::f64::consts::PI)] {
-            let r = exp_so3(&w);
-            assert!((exp_so3(&log_so3(&r)) - r).amax() < 1e-9);
-        }
+    fn axis_angle_rotations() {
+        assert_eq!(from_axis_angle(&Vector3::zeros(), 1.0), Matrix3::identity());
         let rz = from_axis_angle(&Vector3::z(), std::f64::consts::FRAC_PI_2);
         assert!((rotation_angle_deg_of(&rz) - 90.0).abs() < 1e-9);
         let x = apply(&from_rotation_translation(&rz, &Vector3::zeros()), [1.0, 0.0, 0.0]);
@@ -257,14 +217,6 @@ mod tests {
     }
 
     proptest! {
-        #[test]
-        fn exp_of_log_is_identity_map(seed in any::<u64>()) {
-            let r = rotation_matrix(&rigid(seed));
-            let w = log_so3(&r);
-            prop_assert!(w.norm() <= std::f64::consts::PI + 1e-12);
-            prop_assert!((exp_so3(&w) - r).amax() < 1e-9);
-        }
-
         #[test]
         fn apply_all_agrees_with_the_isometry(seed in any::<u64>(), p in prop::array::uniform3(-10.0f32..10.0)) {
             let t = rigid(seed);

@@ -2,7 +2,7 @@
 //! (point-to-point) or one Gauss-Newton step on the distances along the target normals (point-to-plane).
 
 use super::{RegistrationError, kabsch};
-use crate::geometry::se3::{exp_so3, from_rotation_translation, point_map};
+use crate::geometry::se3::{from_rotation_translation, point_map};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
@@ -207,7 +207,9 @@ fn plane_step(
         })
         .reduce(|| (Matrix6::zeros(), Vector6::zeros()), |x, y| (x.0 + y.0, x.1 + y.1));
     let x = a.cholesky()?.solve(&(-b));
-    let step = from_rotation_translation(&exp_so3(&Vector3::new(x[0], x[1], x[2])), &Vector3::new(x[3], x[4], x[5]));
+    // The so(3) exponential of the rotation part (nalgebra's Rodrigues).
+    let rotation = nalgebra::Rotation3::new(Vector3::new(x[0], x[1], x[2])).into_inner();
+    let step = from_rotation_translation(&rotation, &Vector3::new(x[3], x[4], x[5]));
     Some(step * t)
 }
 

@@ -251,11 +251,6 @@ mod tests {
     use super::*;
     use cofinet::geometry::se3::same_pose;
 
-    fn dev() -> Option<PathBuf> {
-        let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/3dmatch-dev");
-        d.join("fragments").is_dir().then_some(d)
-    }
-
     /// A scene of two fragments cut from one wall, posed in the scene: the pair's ground truth maps the src
     /// points onto the tgt points, the overlap is the shared share, and a name matching no scene is an error.
     #[test]
@@ -298,14 +293,14 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
-    /// On the benchmark's own scene, the poses give the gt.log transforms, and pairs above the floor are the
-    /// benchmark's 3DMatch and 3DLoMatch pairs (overlaps from its gt_overlap.log), up to the overlap radius.
+    /// On the benchmark's own scene, at the training voxel and tau_p, the poses give the gt.log transforms,
+    /// and the pairs above the floor hold the benchmark's 3DMatch and 3DLoMatch pairs.
     #[test]
-    #[ignore = "reads ../shared/data/3dmatch-dev; run with --ignored where it is present"]
+    #[cfg_attr(not(shared_data), ignore = "needs the benchmark data in ../shared")]
     fn the_poses_give_the_benchmarks_ground_truth_and_pairs() {
-        let Some(dir) = dev() else { panic!("../shared/data/3dmatch-dev is absent") };
+        let dir = PathBuf::from(env!("COFINET_SHARED_DIR")).join("data/3dmatch-dev");
         let scene = "sun3d-hotel_umd-maryland_hotel3";
-        let source = FragmentSource::open(&dir, &["hotel3".into()], 0.025, 0.0375, MIN_OVERLAP).expect("open");
+        let source = FragmentSource::open(&dir, &["hotel3".into()], 0.05, 0.075, MIN_OVERLAP).expect("open");
         // Ground truth: every gt.log record i j equals inv(P_i) P_j.
         let mut benchmark = std::collections::HashSet::new();
         for bench in ["3DMatch", "3DLoMatch"] {
@@ -331,8 +326,8 @@ mod tests {
             .map(|(_, s, t)| (s, t))
             .collect();
         let both = ours.intersection(&benchmark).count();
-        let union = ours.union(&benchmark).count();
-        eprintln!("ours {} benchmark {} both {both}", ours.len(), benchmark.len());
-        assert!(both as f64 >= 0.8 * union as f64, "ours {} benchmark {} both {both}", ours.len(), benchmark.len());
+        // Every benchmark pair is ours; ours add pairs near the floor (a coarser voxel, a wider radius).
+        assert_eq!(both, benchmark.len(), "ours {} benchmark {}", ours.len(), benchmark.len());
+        assert!(ours.len() <= 2 * benchmark.len(), "ours {} benchmark {}", ours.len(), benchmark.len());
     }
 }
