@@ -95,10 +95,9 @@ pub fn run(trainer: &mut Trainer, out: &Path, val_pairs: &[TrainPair], quiet: bo
         }
     }
     bar.finish();
-    // Step 3: the loss and validation plots over the whole run (all invocations).
+    // Step 3: the loss plot over the whole run (all invocations; the validation plot is drawn at each one).
     let all = read_losses(&out.join("train.csv"))?;
     plot_losses(&all, &out.join("loss.png"), 20)?;
-    plot_validation(&read_validation(&out.join("val.csv"))?, &out.join("validation.png"))?;
     let steps = trainer.step() - start_step;
     Ok(RunSummary {
         steps,

@@ -47,30 +47,24 @@ pub fn describe(rule: &ConfidenceRule) -> String {
     )
 }
 
-/// Flagged / right / wrong / registered and precision / recall of the service's flags (`flags`) or a rule.
-fn cells(s: &Scored) -> Vec<Value> {
+/// Flagged, right, wrong, registered, precision and recall of a split of the poses.
+fn cells(flagged: usize, right: usize, registered: usize) -> Vec<Value> {
+    let precision = if flagged == 0 { 1.0 } else { right as f64 / flagged as f64 };
+    let recall = if registered == 0 { 0.0 } else { right as f64 / registered as f64 };
     vec![
-        json!(s.flagged),
-        json!(s.right),
-        json!(s.flagged - s.right),
-        json!(s.registered),
-        json!(format!("{:.3}", s.precision())),
-        json!(format!("{:.3}", s.recall())),
+        json!(flagged),
+        json!(right),
+        json!(flagged - right),
+        json!(registered),
+        json!(format!("{precision:.3}")),
+        json!(format!("{recall:.3}")),
     ]
 }
 
-/// The service's own flags scored like a rule.
-fn flags_scored(flags: &[(bool, bool)]) -> Scored {
-    Scored {
-        min_inliers: 0,
-        min_inlier_fraction: 0.0,
-        min_clique: 0,
-        min_fitness: 0.0,
-        require_geometric_agreement: false,
-        flagged: flags.iter().filter(|f| f.0).count(),
-        right: flags.iter().filter(|f| f.0 && f.1).count(),
-        registered: flags.iter().filter(|f| f.1).count(),
-    }
+/// The service's own flags, (flagged, right) per pose: flagged, right and registered counts.
+fn flag_counts(flags: &[(bool, bool)]) -> (usize, usize, usize) {
+    let count = |f: fn(&(bool, bool)) -> bool| flags.iter().filter(|x| f(x)).count();
+    (count(|f| f.0), count(|f| f.0 && f.1), count(|f| f.1))
 }
 
 /// The table: per benchmark, each scene and all, the service's flag and (calibrating) the chosen rule.
@@ -96,12 +90,14 @@ pub fn table(
             let f: Vec<(bool, bool)> =
                 members.iter().flat_map(|&i| judged[i].iter().map(|p| (p.0, p.1.right))).collect();
             let mut row = vec![json!(benchmark), json!(label), json!("the service's flag")];
-            row.extend(cells(&flags_scored(&f)));
+            let (flagged, right, registered) = flag_counts(&f);
+            row.extend(cells(flagged, right, registered));
             t.push(row);
             if let Some((_, Some(rule))) = calibration {
                 let j: Vec<Judged> = members.iter().flat_map(|&i| judged[i].iter().map(|p| p.1)).collect();
                 let mut row = vec![json!(benchmark), json!(label), json!("chosen")];
-                row.extend(cells(&score(&rule.rule(), &j)));
+                let s = score(&rule.rule(), &j);
+                row.extend(cells(s.flagged, s.right, s.registered));
                 t.push(row);
             }
         }
@@ -120,8 +116,8 @@ mod tests {
 
     #[test]
     fn the_service_flags_score_like_a_rule() {
-        let s = flags_scored(&[(true, true), (true, false), (false, true), (false, false)]);
-        assert_eq!((s.flagged, s.right, s.registered), (2, 1, 2));
-        assert_eq!((s.precision(), s.recall()), (0.5, 0.5));
+        let (flagged, right, registered) = flag_counts(&[(true, true), (true, false), (false, true), (false, false)]);
+        assert_eq!((flagged, right, registered), (2, 1, 2));
+        assert_eq!(cells(flagged, right, registered)[4..], [json!("0.500"), json!("0.500")]);
     }
 }

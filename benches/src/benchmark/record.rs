@@ -47,8 +47,6 @@ pub struct Support {
     pub pose_source: Option<&'static str>,
     /// Whether the geometric correspondences' own candidate ends at the pose (the service's flag bit).
     pub geometric_agrees: bool,
-    /// The pose's 6x6 information matrix, row-major.
-    pub information: [f64; 36],
 }
 
 impl Support {
@@ -61,7 +59,6 @@ impl Support {
             clique: reg.clique,
             pose_source: reg.pose_source.map(|p| p.name()),
             geometric_agrees: reg.geometric_agrees,
-            information: std::array::from_fn(|k| reg.information[k / 6][k % 6]),
         }
     }
 
@@ -73,7 +70,6 @@ impl Support {
             "clique": self.clique,
             "pose_source": self.pose_source,
             "geometric_agrees": self.geometric_agrees,
-            "information": self.information.to_vec(),
         })
     }
 
@@ -88,10 +84,6 @@ impl Support {
                 .and_then(|n| cofinet_client::PoseSource::ALL.iter().find(|p| p.name() == n))
                 .map(|p| p.name()),
             geometric_agrees: v["geometric_agrees"].as_bool().unwrap_or(false),
-            information: match v["information"].as_array() {
-                Some(m) if m.len() == 36 => std::array::from_fn(|k| m[k].as_f64().unwrap_or(0.0)),
-                _ => [0.0; 36],
-            },
         })
     }
 }
@@ -217,7 +209,6 @@ mod tests {
                 clique: 22,
                 pose_source: Some("geometric"),
                 geometric_agrees: true,
-                information: std::array::from_fn(|k| k as f64),
             }),
             error: None,
         };
