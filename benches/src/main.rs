@@ -10,6 +10,7 @@ mod error;
 mod fleet;
 mod latency;
 mod network;
+mod odometry;
 mod peer_process;
 mod peers;
 mod plot;
@@ -180,6 +181,23 @@ enum Command {
         #[arg(long)]
         socket: PathBuf,
     },
+    /// A scan sequence through the odometry front-end (tracking here, lost scans registered by a model
+    /// service of this build) beside KISS-ICP on the same scans, alternating: scans a second, each stage's
+    /// median, the trajectories' distance (and ATE / RPE with --gt).
+    Odometry {
+        /// A folder of scans or a list file, as `cofinet-client odometry` takes.
+        input: PathBuf,
+        /// True poses (KITTI lines, one a scan).
+        #[arg(long, value_name = "POSES.txt")]
+        gt: Option<PathBuf>,
+        /// A Python with kiss-icp and open3d (default: $COFINET_KISS_ICP_PYTHON, else the virtual
+        /// environment under ~/.cache/cofinet/peers-venv, where pip installs them when missing).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// Preset of the full registrations.
+        #[arg(long, default_value = "outdoor_kitti", value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        preset: Preset,
+    },
     /// (internal) One producer process of `e2e`.
     #[command(hide = true)]
     Producer(producer::ProducerArgs),
@@ -205,6 +223,10 @@ fn main() {
         Command::Transport { python: None } => ("transport", transport::run(cli.quick, None)),
         Command::E2e { rate, producers, requests } => {
             ("e2e", e2e::run(cli.quick, &e2e::E2ePlan { producers, requests, rate }, device))
+        }
+        Command::Odometry { input, gt, python, preset } => {
+            let runs = if cli.quick { 1 } else { 3 };
+            ("odometry", odometry::run(&odometry::OdometryBench { input, gt, python, runs, preset }))
         }
         Command::Peers { pairs_dir, python, name } => {
             save_as = name.map(|n| format!("peers-{n}"));

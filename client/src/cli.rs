@@ -33,11 +33,13 @@ struct Args {
 enum Cmd {
     /// Registers SRC onto TGT (ply, pcd, KITTI bin, npy) and prints the transform (tgt = T * src).
     Register(RegisterArgs),
-    /// Odometry: registers each scan of a sequence onto the previous one (natural file order: 000009 before
-    /// 000010), several requests in flight, and writes the chained poses (scan i in the frame of scan 0).
-    /// A step that is not confident keeps the previous motion and is marked in OUT.steps.csv.
+    /// Odometry: tracks each scan of a sequence against a local map (scan-to-map ICP, as KISS-ICP) in
+    /// this process, in natural file order (000009 before 000010); a scan the tracker loses is registered
+    /// onto the previous one by the service from no prior, and tracking restarts there. Keyframes every
+    /// few metres; earlier keyframes near one are registered onto it by the service, and the confident
+    /// answers are loop edges of the pose graph (--g2o). OUT.steps.csv says how each scan got its pose.
     ///
-    /// Example: cofinet-client odometry sequences/00/velodyne --out poses.txt --preset outdoor_kitti
+    /// Example: cofinet-client odometry sequences/00/velodyne --out poses.txt --g2o graph.g2o
     Odometry(OdometryArgs),
     /// Registers every pair of a pair set, several in flight, and writes the 3DMatch est.log (the
     /// benchmark tools' input) and OUT.jsonl (one JSON result a pair, with RRE / RTE where the set has
@@ -130,13 +132,37 @@ struct OdometryArgs {
     /// True poses (KITTI format, one line per scan): print ATE and RPE.
     #[arg(long, value_name = "POSES_GT.txt")]
     gt: Option<PathBuf>,
-    /// Requests in flight at once (the service queues them).
-    #[arg(long, default_value_t = 2)]
-    in_flight: usize,
-    /// Preset (default: the service's).
+    /// Also write the pose graph as g2o (VERTEX_SE3:QUAT a scan, EDGE_SE3:QUAT an odometry step or a
+    /// loop closure, with its information matrix): g2o, gtsam's readG2o and Ceres load it.
+    #[arg(long, value_name = "GRAPH.g2o")]
+    g2o: Option<PathBuf>,
+    /// The sensor's range in metres: farther points are dropped, and the tracker's voxel is a hundredth
+    /// of it (default: the first scan's farthest point, at most 100).
+    #[arg(long, value_name = "METRES")]
+    max_range: Option<f32>,
+    /// A keyframe every this many metres travelled (default: 10 tracker voxels, 10 m for a 100 m
+    /// sensor).
+    #[arg(long, value_name = "METRES")]
+    keyframe_spacing: Option<f64>,
+    /// Register keyframes within this distance of a new keyframe onto it, as loop closures (default: two
+    /// keyframe spacings).
+    #[arg(long, value_name = "METRES")]
+    loop_radius: Option<f64>,
+    /// ... and at least this many scans before it.
+    #[arg(long, default_value_t = 100, value_name = "SCANS")]
+    loop_min_gap: usize,
+    /// Register every scan onto the previous one by the service instead of tracking: for sensors whose
+    /// scans track poorly point to point, such as a depth camera's narrow view of walls and floor.
+    #[arg(long)]
+    register_every_scan: bool,
+    /// Scan times, seconds, one a line (KITTI's times.txt): a step after a gap of more than half a second
+    /// is registered by the service rather than tracked on the motion model.
+    #[arg(long, value_name = "TIMES.txt")]
+    times: Option<PathBuf>,
+    /// Preset of the full registrations (default: the service's).
     #[arg(long, value_parser = choice(Preset::ALL, Preset::name))]
     preset: Option<Preset>,
-    /// Input voxel size in metres.
+    /// Input voxel size of the full registrations, in metres.
     #[arg(long)]
     voxel: Option<f32>,
     /// Print the summary as JSON.
@@ -323,61 +349,113 @@ impl BatchArgs {
 
 impl OdometryArgs {
     fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
-        let Self { input, out, format, gt, in_flight, preset, voxel, json, quiet } = self;
-        let options = &ctx.options;
-        let opts = RegisterOptions { preset: *preset, voxel_size: *voxel, ..RegisterOptions::default() };
+        let Self {
+            input,
+            out,
+            format,
+            gt,
+            g2o,
+            max_range,
+            keyframe_spacing,
+            loop_radius,
+            loop_min_gap,
+            register_every_scan,
+            times,
+            preset,
+            voxel,
+            json,
+            quiet,
+        } = self;
+        use crate::odometry::Action;
         let scans = crate::odometry::list_scans(input).map_err(Failure)?;
+        let times = times.as_ref().map(|t| crate::odometry::read_times(t, scans.len())).transpose().map_err(Failure)?;
+        let settings = crate::odometry::OdometrySettings {
+            max_range: *max_range,
+            keyframe_spacing: *keyframe_spacing,
+            loop_radius: *loop_radius,
+            loop_min_gap: *loop_min_gap,
+            register: RegisterOptions { preset: *preset, voxel_size: *voxel, ..RegisterOptions::default() },
+            register_every_scan: *register_every_scan,
+            times,
+        };
         let gt = gt
             .as_ref()
             .map(|p| cofinet_io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
             .transpose()?
-            .map(|poses| poses.iter().map(cofinet::geometry::se3::from_matrix).collect::<Vec<_>>());
-        let (_, spawned) = connect_or_spawn(options, ctx.no_spawn)?;
-        let bar = progress(scans.len() - 1, *quiet);
-        let mut failed = 0;
-        let run = crate::odometry::run(&scans, options, &opts, *in_flight, |step| {
-            failed += usize::from(!step.confident());
-            bar.set_message(format!("{failed} not confident"));
+            .map(|poses| crate::odometry::rigid_poses(&poses));
+        // Full registrations need the service: started now, so that the first lost scan does not wait.
+        let (_, spawned) = connect_or_spawn(&ctx.options, ctx.no_spawn)?;
+        let bar = progress(scans.len(), *quiet);
+        let mut lost = 0;
+        let run = crate::odometry::run(&scans, &ctx.options, &settings, |r| {
+            lost += usize::from(matches!(r.action, Action::Registered | Action::Predicted));
+            bar.set_message(format!("{lost} re-registered"));
             bar.inc(1);
         })
         .map_err(Failure)?;
         bar.finish_and_clear();
         let csv = run.write(out, *format).map_err(Failure)?;
-        let (p50, p99) = run.latency_p50_p99();
+        if let Some(g) = g2o {
+            run.write_g2o(g).map_err(|e| Failure(format!("writing {}: {e}", g.display())))?;
+        }
         let errors = gt.map(|g| run.errors(&g)).transpose().map_err(Failure)?;
+        let [read, voxelise, predict, icp, map] = run.stage_medians_us();
+        let mut v = json!({
+            "scans": run.scans.len(),
+            "tracked": run.count(Action::Tracked), "registered": run.count(Action::Registered),
+            "predicted": run.count(Action::Predicted),
+            "keyframes": run.keyframes.len(), "loop_candidates": run.loop_candidates, "loop_edges": run.loops.len(),
+            "wall_s": run.wall_s, "scans_per_s": run.scans_per_s(),
+            "stage_median_us": { "read": read, "voxelise": voxelise, "predict": predict, "icp": icp, "map": map },
+            "tracker": { "max_range_m": run.tracker.max_range, "voxel_m": run.tracker.voxel },
+            "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
+            "g2o": g2o.as_ref().map(|g| g.display().to_string()),
+            "service_spawned": spawned,
+        });
+        if let Some((ate, rpe)) = errors {
+            v["ate_m"] = json!(ate);
+            v["rpe"] =
+                json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
+        }
         if *json {
-            let mut v = json!({
-                "scans": run.scans.len(), "steps": run.steps.len(), "not_confident": run.failures(),
-                "latency_ms": { "p50": p50, "p99": p99 }, "wall_s": run.wall_s,
-                "scans_per_s": run.steps.len() as f64 / run.wall_s.max(1e-9),
-                "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
-                "service_spawned": spawned,
-            });
-            if let Some((ate, rpe)) = errors {
-                v["ate_m"] = json!(ate);
-                v["rpe"] =
-                    json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
-            }
             println!("{v:#}");
-        } else {
+            return Ok(ExitCode::SUCCESS);
+        }
+        println!(
+            "{} scans in {:.2} s ({:.1} scans/s): {} tracked, {} re-registered by the service, {} kept the prediction",
+            run.scans.len(),
+            run.wall_s,
+            run.scans_per_s(),
+            run.count(Action::Tracked),
+            run.count(Action::Registered),
+            run.count(Action::Predicted)
+        );
+        println!(
+            "median per scan: read {:.1} ms, voxelise {:.1} ms, predict {:.3} ms, ICP {:.1} ms, map {:.1} ms (voxel {:.2} m)",
+            read as f64 / 1e3,
+            voxelise as f64 / 1e3,
+            predict as f64 / 1e3,
+            icp as f64 / 1e3,
+            map as f64 / 1e3,
+            run.tracker.voxel
+        );
+        println!(
+            "{} keyframes, {} loop candidates registered, {} loop edges",
+            run.keyframes.len(),
+            run.loop_candidates,
+            run.loops.len()
+        );
+        if let Some((ate, rpe)) = errors {
             println!(
-                "{} scans, {} steps in {:.1} s ({:.2} scans/s), {} not confident (kept the previous motion)",
-                run.scans.len(),
-                run.steps.len(),
-                run.wall_s,
-                run.steps.len() as f64 / run.wall_s.max(1e-9),
-                run.failures()
+                "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
+                ate * 1e3,
+                rpe.translation_rmse_m * 1e3,
+                rpe.rotation_mean_deg
             );
-            println!("latency per step: p50 {p50:.0} ms, p99 {p99:.0} ms");
-            if let Some((ate, rpe)) = errors {
-                println!(
-                    "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
-                    ate * 1e3,
-                    rpe.translation_rmse_m * 1e3,
-                    rpe.rotation_mean_deg
-                );
-            }
-            println!("poses: {}  steps: {}", out.display(), csv.display());
+        }
+        println!("poses: {}  steps: {}", out.display(), csv.display());
+        if let Some(g) = g2o {
+            println!("pose graph: {}", g.display());
         }
         Ok(ExitCode::SUCCESS)
     }

@@ -5,6 +5,7 @@
 //! - [`geometry`]: voxel grids, radius neighbours, the KPConv pyramid, rigid transforms on points.
 //! - [`features`]: normals and FPFH descriptors, mutual matches in feature space.
 //! - [`registration`]: Kabsch/SVD, RANSAC and consistency-graph cliques on correspondences, ICP.
+//! - [`odometry`]: scan-to-map tracking of LiDAR sequences (KISS-ICP), keyframes and loop candidates.
 //! - [`eval`]: Inlier Ratio, Feature Matching Recall, Registration Recall, RRE, RTE.
 //! - [`synth`]: procedural indoor scenes and a simulated depth camera with exact ground truth.
 //!
@@ -14,5 +15,6 @@
 pub mod eval;
 pub mod features;
 pub mod geometry;
+pub mod odometry;
 pub mod registration;
 pub mod synth;

@@ -11,12 +11,14 @@
 //! - KITTI velodyne `.bin`: [`read_kitti_bin`], [`write_kitti_bin`].
 //! - NumPy `.npy` / `.npz`: [`read_npy`], [`write_npy`], [`read_npz`], [`read_npz_array`].
 //! - 3DMatch benchmark `gt.log` / `gt.info`: [`read_gt_log`], [`read_gt_info`].
+//! - Pose graphs: g2o `VERTEX_SE3:QUAT` / `EDGE_SE3:QUAT` [`write_g2o`].
 //! - Trajectories: KITTI odometry poses [`read_kitti_poses`], [`write_kitti_poses`]; TUM [`encode_tum_poses`].
 //!
 //! [`read_points`] picks a point reader from the file extension.
 
 mod bytes;
 mod error;
+mod g2o;
 mod kitti;
 pub mod lzf;
 mod npy;
@@ -35,6 +37,7 @@ mod test_util;
 use std::path::Path;
 
 pub use error::IoError;
+pub use g2o::{G2oEdge, encode_g2o, write_g2o};
 pub use kitti::{decode_kitti_bin, encode_kitti_bin, read_kitti_bin, read_kitti_bin_with_intensity, write_kitti_bin};
 pub use npy::{NpyArray, NpyData, decode_npy, encode_npy, read_npy, read_npy_points, write_npy};
 pub use npz::{read_npz, read_npz_array, write_npz};

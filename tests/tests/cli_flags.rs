@@ -57,6 +57,8 @@ fn every_documented_option_runs_through_the_binary() {
     let gt = dir.join("gt.txt");
     let gt_lines: Vec<String> = (0..3).map(|i| format!("1 0 0 {} 0 1 0 0 0 0 1 0", -0.05 * i as f64)).collect();
     std::fs::write(&gt, gt_lines.join("\n") + "\n").expect("write gt");
+    let times = dir.join("times.txt");
+    std::fs::write(&times, "0.0\n0.1\n1.5\n").expect("write times");
     let list = dir.join("pairs.txt");
     std::fs::write(&list, format!("{} {}\n{} {}\n", path(&src), path(&tgt), path(&tgt), path(&src))).expect("list");
     let init = "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1";
@@ -82,7 +84,26 @@ fn every_documented_option_runs_through_the_binary() {
         },
         s(&["--no-spawn", "odometry", &path(&seq), "--out", &out("poses.txt"), "--quiet"]),
         s(&["--no-spawn", "odometry", &path(&seq), "--out", &out("poses.tum"), "--format", "tum", "--gt", &path(&gt)]),
-        s(&["--no-spawn", "odometry", &path(&seq), "--out", &out("p2.txt"), "--in-flight", "1", "--json"]),
+        s(&[
+            "--no-spawn",
+            "odometry",
+            &path(&seq),
+            "--out",
+            &out("p2.txt"),
+            "--json",
+            "--g2o",
+            &out("p2.g2o"),
+            "--max-range",
+            "8",
+            "--keyframe-spacing",
+            "0.1",
+            "--loop-radius",
+            "2",
+            "--loop-min-gap",
+            "2",
+        ]),
+        s(&["--no-spawn", "odometry", &path(&seq), "--out", &out("p4.txt"), "--register-every-scan"]),
+        s(&["--no-spawn", "odometry", &path(&seq), "--out", &out("p5.txt"), "--times", &path(&times)]),
         s(&[
             "--no-spawn",
             "odometry",

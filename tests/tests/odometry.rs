@@ -1,5 +1,6 @@
-//! `cofinet-client odometry` through the model service on a generated sequence with ground truth: the
-//! trajectory file has one KITTI pose per scan, every step is answered, and the ATE stays bounded.
+//! `cofinet-client odometry --register-every-scan` through the model service on a generated depth-camera
+//! sequence with ground truth: the trajectory file has one KITTI pose per scan, every scan is registered by
+//! the service, and the ATE stays bounded. (Tracking is checked on real LiDAR scans, `odometry_kitti.rs`.)
 
 use cofinet::synth::{SequenceSettings, make_sequence};
 use cofinet_tests::{Env, Proc};
@@ -25,7 +26,7 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
     let out = env.dir.join("poses.txt");
     let mut p = Proc::new(
         env.command("t-client")
-            .args(["--no-spawn", "--timeout", "120", "odometry"])
+            .args(["--no-spawn", "--timeout", "120", "odometry", "--register-every-scan"])
             .arg(&dir)
             .arg("--out")
             .arg(&out)
@@ -42,12 +43,12 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"));
     eprintln!("odometry: {v:#}");
     assert_eq!(v["scans"], frames);
-    assert_eq!(v["steps"], frames - 1);
+    assert_eq!(v["registered"], frames - 1, "every scan after the first registered by the service");
     let poses = cofinet_io::read_kitti_poses(&out).expect("the pose file reads back");
     assert_eq!(poses.len(), frames);
     assert_eq!(poses[0], nalgebra::Matrix4::identity());
     let csv = std::fs::read_to_string(env.dir.join("poses.txt.steps.csv")).expect("steps file");
-    assert_eq!(csv.lines().count(), frames, "a header and one line per step: {csv}");
+    assert_eq!(csv.lines().count(), frames + 1, "a header and one line per scan: {csv}");
     let ate = v["ate_m"].as_f64().expect("ATE");
     assert!(ate < 0.05, "ATE {ate} m over a {:.2} m walk", 0.12 * (frames - 1) as f64);
 }
