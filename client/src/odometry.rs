@@ -215,7 +215,7 @@ pub fn run(
         let loops = s.spawn(move || register_loops(scans, options, &settings.register, loop_rx));
         let mut front = Front::new(options, settings);
         for (i, (points, read_us)) in scan_rx.iter().enumerate() {
-            let record = front.step(i, points?, read_us, &loop_tx)?;
+            let record = front.step(i, points?, read_us, &loop_tx);
             on_scan(&record);
             front.records.push(record);
         }
@@ -261,22 +261,14 @@ impl<'a> Front<'a> {
     }
 
     /// Scan `i`: track it, register it where the tracker lost it, offer it as a keyframe.
-    fn step(
-        &mut self,
-        i: usize,
-        points: Vec<[f32; 3]>,
-        read_us: u64,
-        loops: &mpsc::Sender<LoopJob>,
-    ) -> Result<ScanRecord, String> {
+    fn step(&mut self, i: usize, points: Vec<[f32; 3]>, read_us: u64, loops: &mpsc::Sender<LoopJob>) -> ScanRecord {
         let settings = self.settings;
-        let tracker: &mut Tracker = self.tracker.get_or_insert_with(|| {
+        if self.tracker.is_none() {
             let range = settings.max_range.unwrap_or_else(|| scan_range(&points).min(100.0));
-            Tracker::new(TrackerConfig::for_range(range.max(1e-3)))
-        });
-        if i == 0 {
-            let spacing = settings.keyframe_spacing.unwrap_or(10.0 * tracker.config().voxel as f64);
-            self.keyframes = Keyframes::new(spacing);
+            self.tracker = Some(Tracker::new(TrackerConfig::for_range(range.max(1e-3))));
+            self.keyframes = Keyframes::new(self.keyframes_spacing());
         }
+        let tracker = self.tracker.as_mut().expect("made above");
         let time = settings.times.as_ref().and_then(|t| t.get(i).copied());
         let step = if settings.register_every_scan && i > 0 { None } else { Some(tracker.track(&points, time)) };
         let mut record = ScanRecord {
@@ -314,7 +306,7 @@ impl<'a> Front<'a> {
             }
         }
         self.previous = points;
-        Ok(record)
+        record
     }
 
     /// The service's registration of scan `i` onto the previous scan, where tracking did not give its pose.
@@ -362,6 +354,7 @@ impl<'a> Front<'a> {
         }
     }
 
+    /// `--keyframe-spacing`, else 10 tracker voxels.
     fn keyframes_spacing(&self) -> f64 {
         self.settings
             .keyframe_spacing
@@ -454,18 +447,12 @@ impl Odometry {
 
     /// Writes the pose graph as g2o: a node per scan, an odometry edge per step, the loop edges.
     pub fn write_g2o(&self, path: &Path) -> Result<(), String> {
-        let to_g2o = |e: &Edge| cofinet_io::G2oEdge {
-            from: e.from,
-            to: e.to,
-            measurement: e.measurement.to_homogeneous(),
-            information: std::array::from_fn(|a| std::array::from_fn(|b| e.information[(a, b)])),
-        };
         let edges: Vec<cofinet_io::G2oEdge> = self
             .records
             .iter()
             .filter_map(|r| r.edge.as_ref())
             .chain(self.loops.iter().map(|l| &l.edge))
-            .map(to_g2o)
+            .map(g2o_edge)
             .collect();
         cofinet_io::write_g2o(path, &self.matrices(), &edges).map_err(|e| e.to_string())
     }
@@ -514,6 +501,16 @@ impl Odometry {
 
 fn total_us(t: &StageTimes) -> u64 {
     t.voxelise_us + t.predict_us + t.icp_us + t.map_us
+}
+
+/// An edge as the g2o writer takes it.
+pub fn g2o_edge(e: &Edge) -> cofinet_io::G2oEdge {
+    cofinet_io::G2oEdge {
+        from: e.from,
+        to: e.to,
+        measurement: e.measurement.to_homogeneous(),
+        information: std::array::from_fn(|a| std::array::from_fn(|b| e.information[(a, b)])),
+    }
 }
 
 /// Scan times: one number of seconds a line (KITTI's `times.txt`), one line a scan.

@@ -133,6 +133,23 @@ impl Env {
             .collect()
     }
 
+    /// Runs `t-client --no-spawn --timeout 120 ARGS` (ARGS ending in `--json`) to its end, at most 300 s,
+    /// and returns the JSON it printed.
+    pub fn client_json<S: AsRef<std::ffi::OsStr>>(&self, args: impl IntoIterator<Item = S>) -> serde_json::Value {
+        let child = self
+            .command("t-client")
+            .args(["--no-spawn", "--timeout", "120"])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start t-client");
+        let mut p = Proc::new(child);
+        assert!(p.wait_exit(Duration::from_secs(300)).is_some(), "t-client hangs");
+        let (stdout, stderr) = p.output();
+        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"))
+    }
+
     /// Starts the service with extra flags and waits until it is ready.
     pub fn start_service(&self, flags: &[&str]) -> Proc {
         self.start_service_at(&bin("t-service"), flags)
@@ -290,6 +307,19 @@ impl Drop for Proc {
     fn drop(&mut self) {
         self.kill();
     }
+}
+
+/// The 22 consecutive LiDAR scans of `tests/data/kitti-raw-sequence`, in order.
+pub fn kitti_sequence() -> Vec<PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/kitti-raw-sequence");
+    let mut scans: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("the test scans")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "pcd"))
+        .collect();
+    scans.sort();
+    assert_eq!(scans.len(), 22, "{}", dir.display());
+    scans
 }
 
 /// The demo pair of `seed` (small settings so tests stay fast).

@@ -3,9 +3,7 @@
 //! the service, and the ATE stays bounded. (Tracking is checked on real LiDAR scans, `odometry_kitti.rs`.)
 
 use cofinet::synth::{SequenceSettings, make_sequence};
-use cofinet_tests::{Env, Proc};
-use std::process::Stdio;
-use std::time::Duration;
+use cofinet_tests::Env;
 
 #[test]
 fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
@@ -24,23 +22,9 @@ fn odometry_on_a_generated_sequence_writes_kitti_poses_with_a_bounded_ate() {
     cofinet_io::write_kitti_poses(&gt, &poses).expect("write gt");
     let _service = env.start_service(&["--engine", "model"]);
     let out = env.dir.join("poses.txt");
-    let mut p = Proc::new(
-        env.command("t-client")
-            .args(["--no-spawn", "--timeout", "120", "odometry", "--register-every-scan"])
-            .arg(&dir)
-            .arg("--out")
-            .arg(&out)
-            .arg("--gt")
-            .arg(&gt)
-            .args(["--json", "--quiet"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start t-client"),
-    );
-    assert!(p.wait_exit(Duration::from_secs(300)).is_some(), "odometry hangs");
-    let (stdout, stderr) = p.output();
-    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"));
+    let flags = ["odometry", "--register-every-scan", "--json", "--quiet", "--out"];
+    let gt_flag = ["--gt".as_ref(), gt.as_os_str(), dir.as_os_str()];
+    let v = env.client_json(flags.iter().map(std::ffi::OsStr::new).chain([out.as_os_str()]).chain(gt_flag));
     eprintln!("odometry: {v:#}");
     assert_eq!(v["scans"], frames);
     assert_eq!(v["registered"], frames - 1, "every scan after the first registered by the service");

@@ -3,11 +3,10 @@
 //! install gtsam`). Ignored in a plain `cargo test` (`.ci/run` runs them, `-- --ignored g2o_`).
 
 use cofinet::odometry::Edge;
-use cofinet_tests::{Env, Proc};
+use cofinet_tests::Env;
 use nalgebra::{Isometry3, Matrix6, Vector3};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::Command;
 
 /// Loads a g2o file in gtsam, fixes node 0, optimises; writes the optimised poses (KITTI lines) and returns
 /// gtsam's account: nodes, factors, error before and after.
@@ -63,15 +62,7 @@ fn g2o_a_synthetic_loop_with_known_drift_closes_in_gtsam() {
     let closing = truth[0].inverse() * truth[39];
     edges.push(Edge::from_left_information(0, 39, closing, &(info * 10.0), &closing));
     let g2o = env.dir.join("loop.g2o");
-    let edges: Vec<cofinet_io::G2oEdge> = edges
-        .iter()
-        .map(|e| cofinet_io::G2oEdge {
-            from: e.from,
-            to: e.to,
-            measurement: e.measurement.to_homogeneous(),
-            information: std::array::from_fn(|a| std::array::from_fn(|b| e.information[(a, b)])),
-        })
-        .collect();
+    let edges: Vec<cofinet_io::G2oEdge> = edges.iter().map(cofinet_client::odometry::g2o_edge).collect();
     cofinet_io::write_g2o(&g2o, &chained.iter().map(Isometry3::to_homogeneous).collect::<Vec<_>>(), &edges)
         .expect("write g2o");
     let out = env.dir.join("optimised.txt");
@@ -94,36 +85,17 @@ fn g2o_a_synthetic_loop_with_known_drift_closes_in_gtsam() {
 fn g2o_the_graph_of_real_scans_driven_there_and_back_loads_and_optimises_in_gtsam() {
     let env = Env::new("g2o-real");
     let _service = env.start_service(&["--engine", "model"]);
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/kitti-raw-sequence");
-    let mut scans: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("scans")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "pcd"))
-        .collect();
-    scans.sort();
+    let scans = cofinet_tests::kitti_sequence();
     // Out and back over the same 22 scans: the way back passes the keyframes of the way out.
     let there_and_back: Vec<&PathBuf> = scans.iter().chain(scans.iter().rev().skip(1)).collect();
     let list = env.dir.join("scans.txt");
     std::fs::write(&list, there_and_back.iter().map(|p| format!("{}\n", p.display())).collect::<String>())
         .expect("list");
     let (out, g2o) = (env.dir.join("poses.txt"), env.dir.join("graph.g2o"));
-    let mut p = Proc::new(
-        env.command("t-client")
-            .args(["--no-spawn", "--timeout", "120", "odometry", "--preset", "outdoor_kitti", "--json", "--quiet"])
-            .args(["--keyframe-spacing", "4", "--loop-min-gap", "10"])
-            .arg(&list)
-            .arg("--out")
-            .arg(&out)
-            .arg("--g2o")
-            .arg(&g2o)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start t-client"),
-    );
-    assert!(p.wait_exit(Duration::from_secs(300)).is_some(), "odometry hangs");
-    let (stdout, stderr) = p.output();
-    let run: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"));
+    let flags = ["odometry", "--preset", "outdoor_kitti", "--json", "--quiet", "--keyframe-spacing", "4"];
+    let more = ["--loop-min-gap".as_ref(), "10".as_ref(), list.as_os_str(), "--out".as_ref(), out.as_os_str()];
+    let graph = ["--g2o".as_ref(), g2o.as_os_str()];
+    let run = env.client_json(flags.iter().map(std::ffi::OsStr::new).chain(more).chain(graph));
     eprintln!("odometry: {run}");
     let loops = run["loop_edges"].as_u64().expect("loop edges");
     assert!(loops >= 1, "the way back closes loops onto the way out: {run}");

@@ -4,23 +4,9 @@
 //! tracker and registered by the service from no prior, the next step is tracked again, and every pose
 //! agrees with the undisturbed run's.
 
-use cofinet_tests::{Env, Proc};
+use cofinet_tests::Env;
 use nalgebra::{Isometry3, Vector3};
-use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::time::Duration;
-
-fn sequence() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/kitti-raw-sequence");
-    let mut scans: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("the test scans")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "pcd"))
-        .collect();
-    scans.sort();
-    assert_eq!(scans.len(), 22);
-    scans
-}
+use std::path::PathBuf;
 
 /// Runs `odometry` on the scans listed in a file; returns the poses and each scan's action.
 fn odometry(env: &Env, name: &str, scans: &[PathBuf]) -> (Vec<Isometry3<f64>>, Vec<String>) {
@@ -28,20 +14,8 @@ fn odometry(env: &Env, name: &str, scans: &[PathBuf]) -> (Vec<Isometry3<f64>>, V
     let text: String = scans.iter().map(|p| format!("{}\n", p.display())).collect();
     std::fs::write(&list, text).expect("list");
     let out = env.dir.join(format!("{name}.poses"));
-    let mut p = Proc::new(
-        env.command("t-client")
-            .args(["--no-spawn", "--timeout", "120", "odometry", "--preset", "outdoor_kitti", "--json", "--quiet"])
-            .arg(&list)
-            .arg("--out")
-            .arg(&out)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start t-client"),
-    );
-    assert!(p.wait_exit(Duration::from_secs(300)).is_some(), "odometry hangs");
-    let (stdout, stderr) = p.output();
-    assert!(serde_json::from_str::<serde_json::Value>(&stdout).is_ok(), "{stdout} {stderr}");
+    let flags = ["odometry", "--preset", "outdoor_kitti", "--json", "--quiet", "--out"];
+    env.client_json(flags.iter().map(std::ffi::OsStr::new).chain([out.as_os_str(), list.as_os_str()]));
     let poses =
         cofinet_io::read_kitti_poses(&out).expect("poses").iter().map(cofinet::geometry::se3::from_matrix).collect();
     let csv = std::fs::read_to_string(env.dir.join(format!("{name}.poses.steps.csv"))).expect("steps");
@@ -65,7 +39,7 @@ fn assert_near(what: &str, a: &Isometry3<f64>, b: &Isometry3<f64>) {
 fn dropped_scans_and_a_turned_sensor_are_registered_by_the_service_and_tracking_resumes() {
     let env = Env::new("odometry-recovery");
     let _service = env.start_service(&["--engine", "model"]);
-    let scans = sequence();
+    let scans = cofinet_tests::kitti_sequence();
     let (reference, actions) = odometry(&env, "reference", &scans);
     assert!(actions[1..].iter().all(|a| a == "tracked"), "the undisturbed sequence is tracked throughout: {actions:?}");
 
