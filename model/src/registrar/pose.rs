@@ -10,6 +10,7 @@ use super::prepare::PreparedPair;
 use super::result::{Refinement, Registration};
 use super::settings::{PoseEstimator, RegistrarSettings};
 use super::verdict::{Doubt, Support, Verdict};
+use crate::fine::FineMatches;
 use crate::pipeline::{MatchOutput, StageTimings};
 use cofinet::geometry::se3::{point_map, same_pose};
 use cofinet::registration::{
@@ -65,6 +66,23 @@ impl Candidate {
     }
 }
 
+/// The distinct candidate poses, which candidate holds each source's pose, and why a set admitted none.
+struct Candidates {
+    distinct: Vec<(PoseSource, Estimate)>,
+    held_by: Vec<(PoseSource, usize)>,
+    doubt: Option<Doubt>,
+}
+
+/// The chosen candidate's pose, refinement, verdict and support (none when no set admitted a pose).
+struct Outcome {
+    transform: Isometry3<f64>,
+    refinement: Option<Refinement>,
+    verdict: Verdict,
+    support: Option<Support>,
+    inlier_rmse: f64,
+    pose_source: PoseSource,
+}
+
 impl RegistrarSettings {
     /// The CPU part after the device: the correspondence sets, a pose from each, refinement, the verified
     /// choice and its verdict. Errors only for failures that are not about the pair (invalid settings,
@@ -74,10 +92,34 @@ impl RegistrarSettings {
         prepared: &PreparedPair,
         matches: &MatchOutput,
     ) -> Result<Registration, RegistrarError> {
-        let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
         let t = Instant::now();
-        let fine = &matches.fine;
-        // Step 1: the correspondence sets: N learned ones by c_global, the geometric ones, and their union.
+        let sets = self.match_sets(prepared, &matches.fine);
+        // Every correspondence once (the union, or the one set), for the support of the chosen pose.
+        let all = sets.last().filter(|s| s.source == PoseSource::Both).or(sets.first());
+        let Candidates { distinct, held_by, doubt } = self.candidate_poses(&sets)?;
+        let verify_at = self.icp.as_ref().map_or_else(|| self.default_icp(), Clone::clone).max_correspondence_distance;
+        let candidates = self.verified_candidates(prepared, &distinct, all)?;
+        let outcome = match self.choose(candidates, &held_by, sets.len() > 1, verify_at) {
+            Some((c, geometric_agrees)) => self.judged(prepared, c, all, geometric_agrees),
+            None => {
+                let found = sets.iter().map(|s| s.src.len()).max().unwrap_or(0);
+                let d = doubt.unwrap_or(Doubt::TooFewCorrespondences { found, required: 3 });
+                Outcome {
+                    transform: Isometry3::identity(),
+                    refinement: None,
+                    verdict: Verdict::NotConfident(d),
+                    support: None,
+                    inlier_rmse: 0.0,
+                    pose_source: PoseSource::default(),
+                }
+            }
+        };
+        Ok(self.registration(prepared, matches, outcome, t.elapsed().as_micros() as u64))
+    }
+
+    /// Step 1: the correspondence sets: N learned ones by c_global, the geometric ones, and their union.
+    fn match_sets(&self, prepared: &PreparedPair, fine: &FineMatches) -> Vec<MatchSet> {
+        let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
         let mut sets: Vec<MatchSet> = Vec::with_capacity(3);
         if self.matches != MatchSource::Geometric {
             let pick = weighted_sample_without_replacement(&fine.conf, self.samples, self.seed);
@@ -106,14 +148,18 @@ impl RegistrarSettings {
             };
             sets.push(both);
         }
-        // Every correspondence once (the union, or the one set), for the support of the chosen pose.
-        let all = sets.last().filter(|s| s.source == PoseSource::Both).or(sets.first());
-        // Step 2: a pose from each set; a set that admits none says why. When the learned and the geometric
-        // poses agree, the union would give that pose again: it is not estimated.
+        sets
+    }
+
+    /// Step 2: a pose from each set; a set that admits none says why. When the learned and the geometric
+    /// poses agree, the union would give that pose again: it is not estimated. A pose another candidate
+    /// already holds goes (the union often gives the pose of one of its parts); `held_by` keeps which
+    /// candidate holds each source's pose.
+    fn candidate_poses(&self, sets: &[MatchSet]) -> Result<Candidates, RegistrarError> {
         let tolerance = self.estimator.inlier_distance().unwrap_or(self.voxel_size as f64);
         let mut estimates: Vec<(PoseSource, Estimate)> = Vec::new();
         let mut doubt: Option<Doubt> = None;
-        for set in &sets {
+        for set in sets {
             let agreed = |e: &[(PoseSource, Estimate)]| {
                 e.len() == 2 && same_pose(&e[0].1.transform, &e[1].1.transform, tolerance)
             };
@@ -128,8 +174,6 @@ impl RegistrarSettings {
                 },
             }
         }
-        // A pose another candidate already holds goes (the union often gives the pose of one of its parts);
-        // `held_by` keeps which candidate holds each source's pose.
         let mut distinct: Vec<(PoseSource, Estimate)> = Vec::with_capacity(estimates.len());
         let mut held_by: Vec<(PoseSource, usize)> = Vec::with_capacity(estimates.len());
         for (source, e) in estimates {
@@ -141,10 +185,19 @@ impl RegistrarSettings {
                 }
             }
         }
-        // Step 3: each candidate (and the guess) refined by ICP on a subsample of the source, then verified on
-        // all of it: its overlap with the target at the ICP distance (the default ICP's when the preset has
-        // none, so that fitness means the same either way) and the correspondences it agrees with.
-        let distance = self.refinement_distance();
+        Ok(Candidates { distinct, held_by, doubt })
+    }
+
+    /// Step 3: each candidate (and the guess) refined by ICP on a subsample of the source, then verified on
+    /// all of it: its overlap with the target at the ICP distance (the default ICP's when the preset has
+    /// none, so that the overlap means the same either way) and the correspondences it agrees with.
+    fn verified_candidates(
+        &self,
+        prepared: &PreparedPair,
+        distinct: &[(PoseSource, Estimate)],
+        all: Option<&MatchSet>,
+    ) -> Result<Vec<Candidate>, RegistrarError> {
+        let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
         let icp_settings = self.icp.clone().unwrap_or_else(|| self.default_icp());
         let verify_at = icp_settings.max_correspondence_distance;
         let metric =
@@ -152,7 +205,7 @@ impl RegistrarSettings {
         let target = IcpTarget::new(tgt_pts, metric).map_err(RegistrarError::Pose)?;
         let step = src_pts.len().div_ceil(ICP_POINTS).max(1);
         let icp_src: Vec<[f32; 3]> = src_pts.iter().step_by(step).copied().collect();
-        let within = self.estimator.inlier_distance().unwrap_or(distance);
+        let within = self.estimator.inlier_distance().unwrap_or(self.refinement_distance());
         let refine = |initial: &Isometry3<f64>, always: bool| -> Option<IcpResult> {
             (self.icp.is_some() || always).then(|| target.align(&icp_src, initial, &icp_settings).ok()).flatten()
         };
@@ -170,57 +223,73 @@ impl RegistrarSettings {
             // The guess is refined whatever the preset says: it is a prediction, not a fit.
             candidates.push(verified(guess, refine(&guess, true), (0.0, None), PoseSource::Guess));
         }
-        // Step 4: the most joint evidence wins: overlap times agreeing correspondences (ties: the earlier).
-        // With both sources, whether the geometric correspondences' own candidate ends at the chosen pose.
+        Ok(candidates)
+    }
+
+    /// Step 4: the most joint evidence wins: overlap times agreeing correspondences (ties: the earlier).
+    /// With both sources, whether the geometric correspondences' own candidate ends at the chosen pose.
+    fn choose(
+        &self,
+        mut candidates: Vec<Candidate>,
+        held_by: &[(PoseSource, usize)],
+        both_sources: bool,
+        verify_at: f32,
+    ) -> Option<(Candidate, Option<bool>)> {
         let best = (0..candidates.len())
-            .reduce(|a, b| if candidates[b].evidence() > candidates[a].evidence() { b } else { a });
-        let geometric_agrees = (sets.len() > 1).then(|| {
+            .reduce(|a, b| if candidates[b].evidence() > candidates[a].evidence() { b } else { a })?;
+        let geometric_agrees = both_sources.then(|| {
             let geometric = held_by.iter().find(|(s, _)| *s == PoseSource::Geometric).map(|&(_, k)| k);
-            match (geometric, best) {
-                (Some(g), Some(b)) => {
-                    g == b
-                        || same_pose(&candidates[g].transform, &candidates[b].transform, AGREE * f64::from(verify_at))
-                }
-                _ => false,
-            }
+            geometric.is_some_and(|g| {
+                g == best
+                    || same_pose(&candidates[g].transform, &candidates[best].transform, AGREE * f64::from(verify_at))
+            })
         });
-        let chosen = best.map(|b| candidates.swap_remove(b));
-        let (transform, refinement, verdict, support, inlier_rmse, pose_source) = match chosen {
-            Some(c) => {
-                let scale = prepared.scale as f64;
-                let fitness = c.overlap as f64 / src_pts.len().max(1) as f64;
-                let refinement = c.refined.as_ref().map(|r| Refinement {
-                    inliers: c.overlap,
-                    fitness,
-                    inlier_rmse: r.inlier_rmse / scale,
-                    iterations: r.iterations,
-                });
-                // `fitness` is the verified overlap whether ICP ran or not: refinement turned off cannot
-                // make a pose confident.
-                let total = all.map_or(0, |s| s.src.len());
-                let support = Support {
-                    inliers: c.agree,
-                    inlier_fraction: if total == 0 { 0.0 } else { c.agree as f64 / total as f64 },
-                    clique: c.clique,
-                    fitness,
-                    geometric_agrees,
-                };
-                (c.transform, refinement, self.confidence.judge(&support), Some(support), c.inlier_rmse, c.source)
-            }
-            None => {
-                let found = sets.iter().map(|s| s.src.len()).max().unwrap_or(0);
-                let d = doubt.unwrap_or(Doubt::TooFewCorrespondences { found, required: 3 });
-                (Isometry3::identity(), None, Verdict::NotConfident(d), None, 0.0, PoseSource::default())
-            }
+        Some((candidates.swap_remove(best), geometric_agrees))
+    }
+
+    /// The chosen candidate's support and the confidence rule's verdict on it. The overlap is the verified
+    /// one whether ICP ran or not: refinement turned off cannot make a pose confident.
+    fn judged(
+        &self,
+        prepared: &PreparedPair,
+        c: Candidate,
+        all: Option<&MatchSet>,
+        geometric_agrees: Option<bool>,
+    ) -> Outcome {
+        let overlap = c.overlap as f64 / prepared.src.len().max(1) as f64;
+        let refinement = c.refined.as_ref().map(|r| Refinement {
+            inliers: c.overlap,
+            fitness: overlap,
+            inlier_rmse: r.inlier_rmse / prepared.scale as f64,
+            iterations: r.iterations,
+        });
+        let total = all.map_or(0, |s| s.src.len());
+        let support = Support {
+            inliers: c.agree,
+            inlier_fraction: if total == 0 { 0.0 } else { c.agree as f64 / total as f64 },
+            clique: c.clique,
+            fitness: overlap,
+            geometric_agrees,
         };
-        // Step 5: the information matrix of the pose, within the refinement distance.
-        let information = match support {
-            Some(_) => information_matrix(src_pts, tgt_pts, &transform, distance, prepared.scale as f64),
+        Outcome {
+            transform: c.transform,
+            refinement,
+            verdict: self.confidence.judge(&support),
+            support: Some(support),
+            inlier_rmse: c.inlier_rmse,
+            pose_source: c.source,
+        }
+    }
+
+    /// Steps 5 and 6: the information matrix of the pose within the refinement distance, then the answer
+    /// in the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
+    fn registration(&self, prepared: &PreparedPair, matches: &MatchOutput, o: Outcome, pose_us: u64) -> Registration {
+        let (src_pts, tgt_pts, fine) = (&prepared.src, &prepared.tgt, &matches.fine);
+        let scale = prepared.scale as f64;
+        let information = match o.support {
+            Some(_) => information_matrix(src_pts, tgt_pts, &o.transform, self.refinement_distance(), scale),
             None => Matrix6::zeros(),
         };
-        let pose_us = t.elapsed().as_micros() as u64;
-        // Step 6: back to the input's units (object and LiDAR scans were scaled), indices into the clouds as given.
-        let (transform, inlier_rmse) = (prepared.to_input_units(&transform), inlier_rmse / prepared.scale as f64);
         let correspondences = self.return_correspondences.then(|| {
             (0..fine.len())
                 .map(|i| Correspondence {
@@ -230,34 +299,34 @@ impl RegistrarSettings {
                 })
                 .collect()
         });
-        // The geometric correspondences ran beside the network (or here, above, when nothing started them).
+        // The geometric correspondences ran beside the network (or in step 1, when nothing started them).
         let pyramid = prepared.prepare_us + prepared.pyramid_us;
         let total = pyramid + matches.timings.network().max(prepared.features_us()) + pose_us;
         let timings = StageTimings { pyramid, ransac: pose_us, total, ..matches.timings };
-        let support = support.unwrap_or(Support {
+        let support = o.support.unwrap_or(Support {
             inliers: 0,
             inlier_fraction: 0.0,
             clique: None,
             fitness: 0.0,
             geometric_agrees: None,
         });
-        Ok(Registration {
-            transform,
+        Registration {
+            transform: prepared.to_input_units(&o.transform),
             inliers: support.inliers,
             fitness: support.inlier_fraction,
-            inlier_rmse,
-            refinement,
+            inlier_rmse: o.inlier_rmse / scale,
+            refinement: o.refinement,
             num_correspondences: fine.len(),
             geometric_matches: prepared.geometric().len(),
             correspondences,
             points_used: [src_pts.len(), tgt_pts.len()],
             support,
-            verdict,
+            verdict: o.verdict,
             information,
             dropped: prepared.dropped,
-            pose_source,
+            pose_source: o.pose_source,
             timings,
-        })
+        }
     }
 }
 
