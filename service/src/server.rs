@@ -7,13 +7,14 @@ use crate::engine::{Engine, RegisterOutput};
 use crate::error::{ServiceError, ipc_err};
 use crate::pipeline::{Job, JobResult, Pipeline, Refused, WakerFactory};
 use crate::validate::{Rejection, check_header};
-use crate::{Config, DeadNodeWatch, Pace, Stats};
+use crate::{Config, DeadNodeWatch, Limits, Pace, Stats};
 use cofinet_protocol::{
     Correspondence, FLOATS_PER_POINT, FixedText, IpcError, PROTOCOL_VERSION, RequestHeader, ResponseFlags,
     ResponseHeader, ServiceNames, StatusCode, StatusReport, StatusRequest, iox_config,
 };
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::identifiers::UniqueClientId;
+use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
@@ -34,6 +35,9 @@ type RegService = iceoryx2::service::port_factory::request_response::PortFactory
     ResponseHeader,
 >;
 type StatusServer = Server<ipc::Service, StatusRequest, (), StatusReport, ()>;
+type StatusService =
+    iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, StatusRequest, (), StatusReport, ()>;
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
 /// Why [`run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,58 +108,11 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
     iox.defaults.request_response.server_expired_connection_buffer = (2 * config.limits.queue_depth).max(128);
     let node = NodeBuilder::new().config(&iox).create::<ipc::Service>().map_err(ipc_err("creating the node"))?;
     remove_dead_nodes(&node);
-
-    let limits = &config.limits;
-    let max_nodes = limits.max_clients + STATUS_PROBES + 8;
-    let register = node
-        .service_builder(&ServiceNames::iox(&names.register)?)
-        .request_response::<[f32], [Correspondence]>()
-        .request_user_header::<RequestHeader>()
-        .response_user_header::<ResponseHeader>()
-        .max_clients(limits.max_clients)
-        .max_servers(1)
-        .max_nodes(max_nodes)
-        .open_or_create()
-        .map_err(ipc_err("opening the register service"))?;
-    let server = register
-        .server_builder()
-        .initial_max_slice_len(1024)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .create()
-        .map_err(|e| {
-            IpcError::new("creating the register server (is another cofinet-service serving this prefix?)", &e)
-        })?;
-    let status_service = node
-        .service_builder(&ServiceNames::iox(&names.status)?)
-        .request_response::<StatusRequest, StatusReport>()
-        .max_clients(limits.max_clients + STATUS_PROBES)
-        .max_servers(1)
-        .max_nodes(max_nodes)
-        .open_or_create()
-        .map_err(ipc_err("opening the status service"))?;
-    let status = status_service.server_builder().create().map_err(ipc_err("creating the status server"))?;
-    let wake = node
-        .service_builder(&ServiceNames::iox(&names.wake)?)
-        .event()
-        .max_notifiers(limits.max_clients + STATUS_PROBES + 4)
-        .max_listeners(2)
-        .max_nodes(max_nodes)
-        .open_or_create()
-        .map_err(ipc_err("opening the wake event service"))?;
-    let wake_listener = wake.listener_builder().create().map_err(ipc_err("creating the wake listener"))?;
-    let reply_service = node
-        .service_builder(&ServiceNames::iox(&names.reply)?)
-        .event()
-        .max_listeners(limits.max_clients + STATUS_PROBES + 4)
-        .max_notifiers(4)
-        .max_nodes(max_nodes)
-        .open_or_create()
-        .map_err(ipc_err("opening the reply event service"))?;
-    let reply = reply_service.notifier_builder().create().map_err(ipc_err("creating the reply notifier"))?;
-
+    let ports = Ports::open(&node, &names, &config.limits)?;
     // Dead clients are looked for on a thread of their own: the listing takes milliseconds that this
     // loop would not answer in.
     let watch = DeadNodeWatch::start(iox.clone(), Duration::from_millis(config.housekeeping_ms))?;
+    let limits = &config.limits;
     let mut pipeline = Pipeline::start(engine, limits.queue_depth, waker_factory(iox.clone(), names.wake.clone()))?;
     let info = pipeline.info().clone();
     info!(
@@ -163,18 +120,12 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         max_points = limits.max_points, max_clients = limits.max_clients, queue_depth = limits.queue_depth,
         "cofinet-service ready on {}", names.register
     );
-
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(ipc_err("creating the waitset"))?;
-    let _wake_guard = waitset.attach_notification(&wake_listener).map_err(ipc_err("attaching the listener"))?;
-    let housekeeping = Duration::from_millis(config.housekeeping_ms);
-    let _tick = waitset.attach_interval(housekeeping).map_err(ipc_err("attaching the interval"))?;
-
     let mut state = Loop {
         config,
-        register: &register,
-        server: &server,
-        status: &status,
-        reply: &reply,
+        register: &ports.register,
+        server: &ports.server,
+        status: &ports.status,
+        reply: &ports.reply,
         pipeline: &mut pipeline,
         in_flight: HashMap::new(),
         connected: Vec::with_capacity(limits.max_clients),
@@ -184,103 +135,212 @@ pub fn run(config: &Config, engine: Box<dyn Engine>) -> Result<RunSummary, Servi
         last_activity: Instant::now(),
         draining: false,
     };
+    let reason = serve(&mut state, &ports, &node, &watch)?;
+    info!(?reason, in_flight = state.in_flight.len(), "stopping: draining in-flight requests");
+    let left = state.drain(Duration::from_secs(config.drain_timeout_s));
+    let summary = RunSummary { reason, ok: state.stats.ok, failed: state.stats.failed, abandoned: left.len() };
+    drop(state);
+    release(pipeline, left, config.drain_timeout_s);
+    info!(ok = summary.ok, failed = summary.failed, abandoned = summary.abandoned, "cofinet-service stopped");
+    Ok(summary)
+}
+
+/// The service's iceoryx2 ports: the register service and its server, the status service and its server,
+/// the wake event's listener (clients and the finish thread wake the loop) and the reply event's notifier
+/// (the loop wakes waiting clients). The event services are kept for as long as their ports.
+struct Ports {
+    register: RegService,
+    server: RegServer,
+    status_service: StatusService,
+    status: StatusServer,
+    _wake: EventService,
+    wake_listener: Listener<ipc::Service>,
+    _reply: EventService,
+    reply: Notifier<ipc::Service>,
+}
+
+impl Ports {
+    fn open(node: &Node<ipc::Service>, names: &ServiceNames, limits: &Limits) -> Result<Self, ServiceError> {
+        let max_nodes = limits.max_clients + STATUS_PROBES + 8;
+        let register = node
+            .service_builder(&ServiceNames::iox(&names.register)?)
+            .request_response::<[f32], [Correspondence]>()
+            .request_user_header::<RequestHeader>()
+            .response_user_header::<ResponseHeader>()
+            .max_clients(limits.max_clients)
+            .max_servers(1)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(ipc_err("opening the register service"))?;
+        let server = register
+            .server_builder()
+            .initial_max_slice_len(1024)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| {
+                IpcError::new("creating the register server (is another cofinet-service serving this prefix?)", &e)
+            })?;
+        let status_service = node
+            .service_builder(&ServiceNames::iox(&names.status)?)
+            .request_response::<StatusRequest, StatusReport>()
+            .max_clients(limits.max_clients + STATUS_PROBES)
+            .max_servers(1)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(ipc_err("opening the status service"))?;
+        let status = status_service.server_builder().create().map_err(ipc_err("creating the status server"))?;
+        let wake = node
+            .service_builder(&ServiceNames::iox(&names.wake)?)
+            .event()
+            .max_notifiers(limits.max_clients + STATUS_PROBES + 4)
+            .max_listeners(2)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(ipc_err("opening the wake event service"))?;
+        let wake_listener = wake.listener_builder().create().map_err(ipc_err("creating the wake listener"))?;
+        let reply_service = node
+            .service_builder(&ServiceNames::iox(&names.reply)?)
+            .event()
+            .max_listeners(limits.max_clients + STATUS_PROBES + 4)
+            .max_notifiers(4)
+            .max_nodes(max_nodes)
+            .open_or_create()
+            .map_err(ipc_err("opening the reply event service"))?;
+        let reply = reply_service.notifier_builder().create().map_err(ipc_err("creating the reply notifier"))?;
+        let (_wake, _reply) = (wake, reply_service);
+        Ok(Self { register, server, status_service, status, _wake, wake_listener, _reply, reply })
+    }
+}
+
+/// The loop: wait for a signal or the housekeeping interval, handle what is pending, keep house; until
+/// SIGINT/SIGTERM or the idle timeout.
+fn serve(
+    state: &mut Loop<'_>,
+    ports: &Ports,
+    node: &Node<ipc::Service>,
+    watch: &DeadNodeWatch,
+) -> Result<StopReason, ServiceError> {
+    let config = state.config;
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(ipc_err("creating the waitset"))?;
+    let _wake_guard = waitset.attach_notification(&ports.wake_listener).map_err(ipc_err("attaching the listener"))?;
+    let housekeeping = Duration::from_millis(config.housekeeping_ms);
+    let _tick = waitset.attach_interval(housekeeping).map_err(ipc_err("attaching the interval"))?;
     let mut last_housekeeping = Instant::now();
     let spin = Duration::from_micros(config.spin_us);
     // The last piece of work. While it is within `spin` (the polling left only for a housekeeping tick) the
     // WaitSet is asked for signals alone (zero timeout), so sustained traffic never meets a sleeping loop.
     let mut last_work = Instant::now().checked_sub(spin).unwrap_or_else(Instant::now);
-    let reason = loop {
+    loop {
         let timeout = if last_work.elapsed() < spin { Duration::ZERO } else { Duration::MAX };
         let run = waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
             .map_err(ipc_err("waiting on the waitset"))?;
         match run {
-            WaitSetRunResult::TerminationRequest => break StopReason::Signal,
+            WaitSetRunResult::TerminationRequest => return Ok(StopReason::Signal),
             // Any signal that interrupts the wait (SIGSTOP/SIGCONT, a debugger or profiler attaching)
             // ends up here; SIGINT and SIGTERM are reported as TerminationRequest by the next call.
             WaitSetRunResult::Interrupt => continue,
             _ => {}
         }
-        // Handle what is pending; keep polling for `spin` after the last piece of work (not after a wake
-        // that brought none, such as an idle housekeeping tick), so a request that follows soon skips a
-        // wake-up. The listener is drained once, when the polling ends (or the WaitSet wakes at once
-        // again), and everything is looked at once more after that drain, so no notification is lost:
-        // one after the drain wakes the next wait.
-        // Under sustained traffic the polling ends at every housekeeping tick, so the housekeeping and the
-        // WaitSet's check for SIGINT/SIGTERM still run.
+        let poll = Poll { spin, housekeeping, last_housekeeping };
+        poll.pump(state, &ports.wake_listener, &mut last_work);
+        if last_housekeeping.elapsed() >= housekeeping {
+            last_housekeeping = Instant::now();
+            if let Some(reason) = keep_house(state, ports, node, watch) {
+                return Ok(reason);
+            }
+        }
+    }
+}
+
+/// How long the loop keeps polling after work, and when it last kept house.
+struct Poll {
+    spin: Duration,
+    housekeeping: Duration,
+    last_housekeeping: Instant,
+}
+
+impl Poll {
+    /// Handles what is pending; keeps polling for `spin` after the last piece of work (not after a wake
+    /// that brought none, such as an idle housekeeping tick), so a request that follows soon skips a
+    /// wake-up. The listener is drained once, when the polling ends (or the WaitSet wakes at once again),
+    /// and everything is looked at once more after that drain, so no notification is lost: one after the
+    /// drain wakes the next wait. Under sustained traffic the polling ends at every housekeeping tick, so
+    /// the housekeeping and the WaitSet's check for SIGINT/SIGTERM still run.
+    fn pump(&self, state: &mut Loop<'_>, wake_listener: &Listener<ipc::Service>, last_work: &mut Instant) {
         loop {
             let worked = state.pump();
             if worked {
-                last_work = Instant::now();
+                *last_work = Instant::now();
             }
-            let tick = last_housekeeping.elapsed() >= housekeeping;
-            if tick || (!worked && last_work.elapsed() >= spin) {
+            let tick = self.last_housekeeping.elapsed() >= self.housekeeping;
+            if tick || (!worked && last_work.elapsed() >= self.spin) {
                 if let Err(e) = wake_listener.try_wait(|_| {}) {
                     warn!("draining the wake listener failed: {e:?}");
                 }
                 if state.pump() {
-                    last_work = Instant::now();
+                    *last_work = Instant::now();
                     if !tick {
                         continue;
                     }
                 }
-                break;
+                return;
             }
             if !worked {
                 std::thread::yield_now();
             }
         }
-        if last_housekeeping.elapsed() >= housekeeping {
-            last_housekeeping = Instant::now();
-            // A client that died stays among a service's clients until its node is cleaned up, so with no
-            // client on either service and nothing in flight there is nothing to clean, and an idle service
-            // skips the scan of iceoryx2's node files; clients that have been quiet for a while are looked
-            // at every few intervals only.
-            let clients =
-                register.dynamic_config().number_of_clients() + status_service.dynamic_config().number_of_clients();
-            let watching = clients > 0 || !state.in_flight.is_empty();
-            let quiet = state.in_flight.is_empty() && state.last_activity.elapsed() >= QUIET * housekeeping;
-            watch.set_pace(match (watching, quiet) {
-                (false, _) => Pace::Off,
-                (true, false) => Pace::Often,
-                (true, true) => Pace::Seldom,
-            });
-            if watching && watch.take_dead_seen() {
-                // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead
-                // client's requests with its node, and a request it sent just before it died is still to
-                // be served.
-                let dead = DeadNodes::find(node.config());
-                state.receive_requests();
-                state.mark_gone();
-                dead.remove();
-            } else if watching {
-                state.mark_gone();
-            }
-            if let Some(idle) = config.idle_timeout()
-                && state.in_flight.is_empty()
-                && state.last_activity.elapsed() >= idle
-            {
-                break StopReason::IdleTimeout;
-            }
-        }
-    };
-    info!(?reason, in_flight = state.in_flight.len(), "stopping: draining in-flight requests");
-    let left = state.drain(Duration::from_secs(config.drain_timeout_s));
-    let abandoned = left.len();
-    let summary = RunSummary { reason, ok: state.stats.ok, failed: state.stats.failed, abandoned };
-    drop(state);
-    if abandoned == 0 {
+    }
+}
+
+/// One housekeeping tick: the dead-node watch's pace, dead clients' cleanup, the idle timeout.
+fn keep_house(
+    state: &mut Loop<'_>,
+    ports: &Ports,
+    node: &Node<ipc::Service>,
+    watch: &DeadNodeWatch,
+) -> Option<StopReason> {
+    let config = state.config;
+    let housekeeping = Duration::from_millis(config.housekeeping_ms);
+    // A client that died stays among a service's clients until its node is cleaned up, so with no client on
+    // either service and nothing in flight there is nothing to clean, and an idle service skips the scan of
+    // iceoryx2's node files; clients that have been quiet for a while are looked at every few intervals only.
+    let clients =
+        ports.register.dynamic_config().number_of_clients() + ports.status_service.dynamic_config().number_of_clients();
+    let watching = clients > 0 || !state.in_flight.is_empty();
+    let quiet = state.in_flight.is_empty() && state.last_activity.elapsed() >= QUIET * housekeeping;
+    watch.set_pace(match (watching, quiet) {
+        (false, _) => Pace::Off,
+        (true, false) => Pace::Often,
+        (true, true) => Pace::Seldom,
+    });
+    if watching && watch.take_dead_seen() {
+        // Find the dead first, then take in what is queued, then clean: the cleanup removes a dead client's
+        // requests with its node, and a request it sent just before it died is still to be served.
+        let dead = DeadNodes::find(node.config());
+        state.receive_requests();
+        state.mark_gone();
+        dead.remove();
+    } else if watching {
+        state.mark_gone();
+    }
+    let idle = config.idle_timeout()?;
+    (state.in_flight.is_empty() && state.last_activity.elapsed() >= idle).then_some(StopReason::IdleTimeout)
+}
+
+/// Stops the pipeline. Requests left unanswered after the drain keep their shared memory mapped while an
+/// engine call may still read them.
+fn release(mut pipeline: Pipeline, left: Vec<InFlight>, drain_timeout_s: u64) {
+    if left.is_empty() {
         pipeline.shutdown();
-    } else if pipeline.cancel(Duration::from_secs(config.drain_timeout_s.max(1))) {
+    } else if pipeline.cancel(Duration::from_secs(drain_timeout_s.max(1))) {
         // No thread reads the abandoned requests' shared memory any more.
         drop(left);
     } else {
         // An engine call is still reading them: keep their memory mapped until the process exits.
-        warn!(abandoned, "the engine is still busy; its requests' shared memory stays mapped until exit");
+        warn!(abandoned = left.len(), "the engine is still busy; its requests' shared memory stays mapped until exit");
         std::mem::forget(left);
     }
-    info!(ok = summary.ok, failed = summary.failed, abandoned, "cofinet-service stopped");
-    Ok(summary)
 }
 
 /// The finish thread's waker: its own node and a notifier on the wake service.
