@@ -141,6 +141,7 @@ pub fn run(bench: &OdometryBench) -> Result<Report, BenchError> {
     Ok(report(bench, &scans, &run, &kiss_poses, &kiss_facts, (median(ours), median(theirs)), gt.as_deref(), &versions))
 }
 
+/// The rates, our stages and actions, the two trajectories' distance and, with true poses, their errors.
 #[allow(clippy::too_many_arguments)]
 fn report(
     bench: &OdometryBench,
@@ -159,21 +160,6 @@ fn report(
     );
     rate.push(vec![json!("cofinet-rs front-end"), json!(ours_rate), json!(1e3 / ours_rate)]);
     rate.push(vec![json!(format!("KISS-ICP ({versions})")), json!(kiss_rate), json!(1e3 / kiss_rate)]);
-    let [read, voxelise, predict, icp, map] = run.stage_medians_us();
-    let mut stages =
-        Table::new("cofinet-rs: median per scan, milliseconds", &["read", "voxelise", "predict", "icp", "map"]);
-    stages.push([read, voxelise, predict, icp, map].iter().map(|&us| json!(us as f64 / 1e3)).collect());
-    let mut how = Table::new(
-        "cofinet-rs: how each scan got its pose",
-        &["tracked", "registered_by_the_service", "kept_the_prediction", "keyframes", "loop_edges"],
-    );
-    how.push(vec![
-        json!(run.count(Action::Tracked)),
-        json!(run.count(Action::Registered)),
-        json!(run.count(Action::Predicted)),
-        json!(run.keyframes.len()),
-        json!(run.loops.len()),
-    ]);
     let (max_m, end_m, end_deg) = apart(&poses, kiss_poses);
     let mut between = Table::new(
         "the two trajectories",
@@ -181,48 +167,64 @@ fn report(
     );
     let path: f64 = kiss_poses.windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).sum();
     between.push(vec![json!(end_m), json!(end_deg), json!(max_m), json!(path)]);
+    let [stages, how] = our_tables(run);
     let mut tables = vec![rate, stages, how, between];
-    if let Some(gt) = gt.filter(|g| g.len() == poses.len()) {
-        let first = gt[0].inverse();
-        let gt: Vec<Isometry3<f64>> = gt.iter().map(|p| first * p).collect();
-        let mut truth =
-            Table::new("against the true poses", &["method", "ate_m", "rpe_translation_m", "rpe_rotation_deg"]);
-        for (name, p) in [("cofinet-rs front-end", &poses), ("KISS-ICP", &kiss_poses.to_vec())] {
-            let (ate, rpe) = (ate_rmse(p, &gt), rpe(p, &gt));
-            truth.push(vec![
-                json!(name),
-                json!(ate),
-                json!(rpe.map(|r| r.translation_rmse_m)),
-                json!(rpe.map(|r| r.rotation_mean_deg)),
-            ]);
-        }
-        tables.push(truth);
-    }
+    tables.extend(gt.filter(|g| g.len() == poses.len()).map(|gt| truth_table(&poses, kiss_poses, gt)));
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let ours = format!(
+        "cofinet_client::odometry (what `cofinet-client odometry` runs): tracking in this process (voxel {:.2} m, max range {:.0} m), lost scans registered by a model service of this build ({} preset), all on the CPU",
+        run.tracker.voxel,
+        run.tracker.max_range,
+        bench.preset.name()
+    );
+    let theirs = format!(
+        "{versions}: its KissICP class at its defaults (voxel {} m, max range {} m, no deskewing), scans read with Open3D",
+        kiss_facts["voxel_m"], kiss_facts["max_range_m"]
+    );
     Report {
         title: "odometry: the cofinet-rs front-end and KISS-ICP on the same scans, same run".into(),
         facts: vec![
             ("scans".into(), format!("{} scans of {}", scans.len(), bench.input.display())),
             ("machine".into(), format!("{threads} hardware threads")),
-            (
-                "cofinet-rs".into(),
-                format!(
-                    "cofinet_client::odometry (what `cofinet-client odometry` runs): tracking in this process (voxel {:.2} m, max range {:.0} m), lost scans registered by a model service of this build ({} preset), all on the CPU",
-                    run.tracker.voxel,
-                    run.tracker.max_range,
-                    bench.preset.name()
-                ),
-            ),
-            (
-                "KISS-ICP".into(),
-                format!(
-                    "{versions}: its KissICP class at its defaults (voxel {} m, max range {} m, no deskewing), scans read with Open3D",
-                    kiss_facts["voxel_m"], kiss_facts["max_range_m"]
-                ),
-            ),
+            ("cofinet-rs".into(), ours),
+            ("KISS-ICP".into(), theirs),
             ("runs".into(), format!("{} of each, alternating", bench.runs.max(1))),
         ],
         rows: Vec::new(),
         tables,
     }
+}
+
+/// Our median per stage, and how each scan got its pose.
+fn our_tables(run: &Odometry) -> [Table; 2] {
+    let mut stages =
+        Table::new("cofinet-rs: median per scan, milliseconds", &["read", "voxelise", "predict", "icp", "map"]);
+    stages.push(run.stage_medians_us().iter().map(|&us| json!(us as f64 / 1e3)).collect());
+    let columns = ["tracked", "registered_by_the_service", "kept_the_prediction", "keyframes", "loop_edges"];
+    let mut how = Table::new("cofinet-rs: how each scan got its pose", &columns);
+    how.push(vec![
+        json!(run.count(Action::Tracked)),
+        json!(run.count(Action::Registered)),
+        json!(run.count(Action::Predicted)),
+        json!(run.keyframes.len()),
+        json!(run.loops.len()),
+    ]);
+    [stages, how]
+}
+
+/// ATE and RPE of both trajectories against the truth (expressed in the first scan's frame, as they are).
+fn truth_table(ours: &[Isometry3<f64>], kiss: &[Isometry3<f64>], gt: &[Isometry3<f64>]) -> Table {
+    let first = gt[0].inverse();
+    let gt: Vec<Isometry3<f64>> = gt.iter().map(|p| first * p).collect();
+    let mut truth = Table::new("against the true poses", &["method", "ate_m", "rpe_translation_m", "rpe_rotation_deg"]);
+    for (name, p) in [("cofinet-rs front-end", ours), ("KISS-ICP", kiss)] {
+        let (ate, rpe) = (ate_rmse(p, &gt), rpe(p, &gt));
+        truth.push(vec![
+            json!(name),
+            json!(ate),
+            json!(rpe.map(|r| r.translation_rmse_m)),
+            json!(rpe.map(|r| r.rotation_mean_deg)),
+        ]);
+    }
+    truth
 }

@@ -349,43 +349,18 @@ impl BatchArgs {
 
 impl OdometryArgs {
     fn run(&self, ctx: &Context) -> Result<ExitCode, Failure> {
-        let Self {
-            input,
-            out,
-            format,
-            gt,
-            g2o,
-            max_range,
-            keyframe_spacing,
-            loop_radius,
-            loop_min_gap,
-            register_every_scan,
-            times,
-            preset,
-            voxel,
-            json,
-            quiet,
-        } = self;
         use crate::odometry::Action;
-        let scans = crate::odometry::list_scans(input).map_err(Failure)?;
-        let times = times.as_ref().map(|t| crate::odometry::read_times(t, scans.len())).transpose().map_err(Failure)?;
-        let settings = crate::odometry::OdometrySettings {
-            max_range: *max_range,
-            keyframe_spacing: *keyframe_spacing,
-            loop_radius: *loop_radius,
-            loop_min_gap: *loop_min_gap,
-            register: RegisterOptions { preset: *preset, voxel_size: *voxel, ..RegisterOptions::default() },
-            register_every_scan: *register_every_scan,
-            times,
-        };
-        let gt = gt
+        let scans = crate::odometry::list_scans(&self.input).map_err(Failure)?;
+        let settings = self.settings(scans.len())?;
+        let gt = self
+            .gt
             .as_ref()
             .map(|p| cofinet_io::read_kitti_poses(p).map_err(|e| Failure::from(("reading the true poses", e))))
             .transpose()?
             .map(|poses| crate::odometry::rigid_poses(&poses));
         // Full registrations need the service: started now, so that the first lost scan does not wait.
         let (_, spawned) = connect_or_spawn(&ctx.options, ctx.no_spawn)?;
-        let bar = progress(scans.len(), *quiet);
+        let bar = progress(scans.len(), self.quiet);
         let mut lost = 0;
         let run = crate::odometry::run(&scans, &ctx.options, &settings, |r| {
             lost += usize::from(matches!(r.action, Action::Registered | Action::Predicted));
@@ -394,11 +369,41 @@ impl OdometryArgs {
         })
         .map_err(Failure)?;
         bar.finish_and_clear();
-        let csv = run.write(out, *format).map_err(Failure)?;
-        if let Some(g) = g2o {
+        let csv = run.write(&self.out, self.format).map_err(Failure)?;
+        if let Some(g) = &self.g2o {
             run.write_g2o(g).map_err(|e| Failure(format!("writing {}: {e}", g.display())))?;
         }
         let errors = gt.map(|g| run.errors(&g)).transpose().map_err(Failure)?;
+        if self.json {
+            println!("{:#}", self.summary_json(&run, &csv, errors.as_ref(), spawned));
+        } else {
+            self.print_summary(&run, &csv, errors.as_ref());
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// The run's settings from the flags (the times file read against the scan count).
+    fn settings(&self, scans: usize) -> Result<crate::odometry::OdometrySettings, Failure> {
+        let times = self.times.as_ref().map(|t| crate::odometry::read_times(t, scans)).transpose().map_err(Failure)?;
+        Ok(crate::odometry::OdometrySettings {
+            max_range: self.max_range,
+            keyframe_spacing: self.keyframe_spacing,
+            loop_radius: self.loop_radius,
+            loop_min_gap: self.loop_min_gap,
+            register: RegisterOptions { preset: self.preset, voxel_size: self.voxel, ..RegisterOptions::default() },
+            register_every_scan: self.register_every_scan,
+            times,
+        })
+    }
+
+    fn summary_json(
+        &self,
+        run: &crate::odometry::Odometry,
+        csv: &Path,
+        errors: Option<&(f64, cofinet::eval::trajectory::RelativeError)>,
+        spawned: bool,
+    ) -> Value {
+        use crate::odometry::Action;
         let [read, voxelise, predict, icp, map] = run.stage_medians_us();
         let mut v = json!({
             "scans": run.scans.len(),
@@ -408,8 +413,8 @@ impl OdometryArgs {
             "wall_s": run.wall_s, "scans_per_s": run.scans_per_s(),
             "stage_median_us": { "read": read, "voxelise": voxelise, "predict": predict, "icp": icp, "map": map },
             "tracker": { "max_range_m": run.tracker.max_range, "voxel_m": run.tracker.voxel },
-            "poses": out.display().to_string(), "steps_csv": csv.display().to_string(),
-            "g2o": g2o.as_ref().map(|g| g.display().to_string()),
+            "poses": self.out.display().to_string(), "steps_csv": csv.display().to_string(),
+            "g2o": self.g2o.as_ref().map(|g| g.display().to_string()),
             "service_spawned": spawned,
         });
         if let Some((ate, rpe)) = errors {
@@ -417,47 +422,39 @@ impl OdometryArgs {
             v["rpe"] =
                 json!({ "translation_rmse_m": rpe.translation_rmse_m, "rotation_mean_deg": rpe.rotation_mean_deg });
         }
-        if *json {
-            println!("{v:#}");
-            return Ok(ExitCode::SUCCESS);
-        }
+        v
+    }
+
+    fn print_summary(
+        &self,
+        run: &crate::odometry::Odometry,
+        csv: &Path,
+        errors: Option<&(f64, cofinet::eval::trajectory::RelativeError)>,
+    ) {
+        use crate::odometry::Action;
+        let (tracked, registered) = (run.count(Action::Tracked), run.count(Action::Registered));
         println!(
-            "{} scans in {:.2} s ({:.1} scans/s): {} tracked, {} re-registered by the service, {} kept the prediction",
+            "{} scans in {:.2} s ({:.1} scans/s): {tracked} tracked, {registered} re-registered by the service, {} kept the prediction",
             run.scans.len(),
             run.wall_s,
             run.scans_per_s(),
-            run.count(Action::Tracked),
-            run.count(Action::Registered),
             run.count(Action::Predicted)
         );
+        let ms = run.stage_medians_us().map(|us| us as f64 / 1e3);
         println!(
             "median per scan: read {:.1} ms, voxelise {:.1} ms, predict {:.3} ms, ICP {:.1} ms, map {:.1} ms (voxel {:.2} m)",
-            read as f64 / 1e3,
-            voxelise as f64 / 1e3,
-            predict as f64 / 1e3,
-            icp as f64 / 1e3,
-            map as f64 / 1e3,
-            run.tracker.voxel
+            ms[0], ms[1], ms[2], ms[3], ms[4], run.tracker.voxel
         );
-        println!(
-            "{} keyframes, {} loop candidates registered, {} loop edges",
-            run.keyframes.len(),
-            run.loop_candidates,
-            run.loops.len()
-        );
+        let (keyframes, loops) = (run.keyframes.len(), run.loops.len());
+        println!("{keyframes} keyframes, {} loop candidates registered, {loops} loop edges", run.loop_candidates);
         if let Some((ate, rpe)) = errors {
-            println!(
-                "ATE {:.1} mm; RPE per step {:.1} mm, {:.3} deg",
-                ate * 1e3,
-                rpe.translation_rmse_m * 1e3,
-                rpe.rotation_mean_deg
-            );
+            let (ate_mm, rpe_mm) = (ate * 1e3, rpe.translation_rmse_m * 1e3);
+            println!("ATE {ate_mm:.1} mm; RPE per step {rpe_mm:.1} mm, {:.3} deg", rpe.rotation_mean_deg);
         }
-        println!("poses: {}  steps: {}", out.display(), csv.display());
-        if let Some(g) = g2o {
+        println!("poses: {}  steps: {}", self.out.display(), csv.display());
+        if let Some(g) = &self.g2o {
             println!("pose graph: {}", g.display());
         }
-        Ok(ExitCode::SUCCESS)
     }
 }
 
