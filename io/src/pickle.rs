@@ -238,216 +238,261 @@ impl Machine<'_> {
     fn run(&mut self) -> Result<usize, Fault> {
         loop {
             let op = self.take(1, "an opcode")?[0];
-            match op {
-                0x80 => {
-                    let proto = self.take(1, "PROTO")?[0];
-                    if proto > 5 {
-                        return Err(Fault::Unsupported(format!("pickle protocol {proto}")));
-                    }
-                }
-                0x95 => {
-                    self.take(8, "FRAME")?;
-                }
-                b'.' => return self.pop(),
-                b'(' => self.stack.push(Slot::Mark),
-                b'0' => {
-                    self.stack.pop().ok_or_else(|| Fault::Data("POP on an empty stack".into()))?;
-                }
-                b'1' => {
-                    self.pop_mark()?;
-                }
-                b'2' => {
-                    let t = self.top()?;
-                    self.stack.push(Slot::Ref(t));
-                }
-                b'N' => self.value(PyObject::None),
-                0x88 => self.value(PyObject::Bool(true)),
-                0x89 => self.value(PyObject::Bool(false)),
-                b'J' => {
-                    let v = self.uint(4, "BININT")? as u32 as i32;
-                    self.value(PyObject::Int(v.into()));
-                }
-                b'K' => {
-                    let v = self.uint(1, "BININT1")?;
-                    self.value(PyObject::Int(v as i64));
-                }
-                b'M' => {
-                    let v = self.uint(2, "BININT2")?;
-                    self.value(PyObject::Int(v as i64));
-                }
-                0x8a | 0x8b => {
-                    let n = if op == 0x8a { self.uint(1, "LONG1")? } else { self.uint(4, "LONG4")? };
-                    let b = self.sized(n, "LONG1")?;
-                    if b.len() > 8 {
-                        return Err(Fault::Unsupported(format!("an int of {} bytes", b.len())));
-                    }
-                    // Little-endian two's complement, sign-extended.
-                    let neg = b.last().is_some_and(|&x| x & 0x80 != 0);
-                    let mut raw = [if neg { 0xff } else { 0 }; 8];
-                    raw[..b.len()].copy_from_slice(&b);
-                    self.value(PyObject::Int(i64::from_le_bytes(raw)));
-                }
-                b'I' | b'L' => {
-                    let s = self.line("INT")?;
-                    let s = s.trim_end_matches('L');
-                    let v = match s {
-                        "00" => PyObject::Bool(false),
-                        "01" => PyObject::Bool(true),
-                        _ => PyObject::Int(s.parse().map_err(|_| Fault::Data(format!("bad int literal {s:?}")))?),
-                    };
-                    self.value(v);
-                }
-                b'G' => {
-                    let b = self.take(8, "BINFLOAT")?;
-                    let v = f64::from_be_bytes(b.try_into().expect("8 bytes"));
-                    self.value(PyObject::Float(v));
-                }
-                b'F' => {
-                    let s = self.line("FLOAT")?;
-                    self.value(PyObject::Float(
-                        s.parse().map_err(|_| Fault::Data(format!("bad float literal {s:?}")))?,
-                    ));
-                }
-                b'X' | 0x8c | 0x8d => {
-                    let n = match op {
-                        b'X' => self.uint(4, "BINUNICODE")?,
-                        0x8c => self.uint(1, "SHORT_BINUNICODE")?,
-                        _ => self.uint(8, "BINUNICODE8")?,
-                    };
-                    let b = self.sized(n, "a string")?;
-                    let s = String::from_utf8(b).map_err(|_| Fault::Data("a pickled str is not UTF-8".into()))?;
-                    self.value(PyObject::Str(s));
-                }
-                b'V' => {
-                    let s = self.line("UNICODE")?;
-                    self.value(PyObject::Str(s));
-                }
-                b'T' | b'U' | b'B' | b'C' | 0x8e | 0x96 => {
-                    let n = match op {
-                        b'T' | b'B' => self.uint(4, "BINBYTES")?,
-                        b'U' | b'C' => self.uint(1, "SHORT_BINBYTES")?,
-                        _ => self.uint(8, "BINBYTES8")?,
-                    };
-                    let b = self.sized(n, "bytes")?;
-                    self.value(PyObject::Bytes(b));
-                }
-                0x98 => {} // READONLY_BUFFER: in-band buffers are plain bytes here.
-                0x97 => return Err(Fault::Unsupported("out-of-band buffers (pickle protocol 5 NEXT_BUFFER)".into())),
-                b']' => self.push(Node::List(Vec::new())),
-                b'l' => {
-                    let items = self.pop_mark()?;
-                    self.push(Node::List(items));
-                }
-                b')' => self.push(Node::Tuple(Vec::new())),
-                b't' => {
-                    let items = self.pop_mark()?;
-                    self.push(Node::Tuple(items));
-                }
-                0x85..=0x87 => {
-                    let n = usize::from(op - 0x84);
-                    let mut items = (0..n).map(|_| self.pop()).collect::<Result<Vec<_>, _>>()?;
-                    items.reverse();
-                    self.push(Node::Tuple(items));
-                }
-                b'}' => self.push(Node::Dict(Vec::new())),
-                b'd' => {
-                    let items = self.pop_mark()?;
-                    let pairs = pairs_of(&items)?;
-                    self.push(Node::Dict(pairs));
-                }
-                0x8f => self.push(Node::Set(Vec::new())),
-                0x91 => {
-                    let items = self.pop_mark()?;
-                    self.push(Node::Set(items));
-                }
-                b'a' => {
-                    let v = self.pop()?;
-                    let l = self.top()?;
-                    self.extend(l, vec![v])?;
-                }
-                b'e' | 0x90 => {
-                    let items = self.pop_mark()?;
-                    let l = self.top()?;
-                    self.extend(l, items)?;
-                }
-                b's' => {
-                    let v = self.pop()?;
-                    let k = self.pop()?;
-                    let d = self.top()?;
-                    self.set_items(d, vec![(k, v)])?;
-                }
-                b'u' => {
-                    let items = self.pop_mark()?;
-                    let pairs = pairs_of(&items)?;
-                    let d = self.top()?;
-                    self.set_items(d, pairs)?;
-                }
-                b'c' => {
-                    let module = self.line("GLOBAL")?;
-                    let name = self.line("GLOBAL")?;
-                    self.push(Node::Global(format!("{module}.{name}")));
-                }
-                0x93 => {
-                    let name = self.pop()?;
-                    let module = self.pop()?;
-                    let (module, name) = (self.text(module)?, self.text(name)?);
-                    self.push(Node::Global(format!("{module}.{name}")));
-                }
-                b'R' | 0x81 => {
-                    let args = self.pop()?;
-                    let func = self.pop()?;
-                    let node = self.call(func, args)?;
-                    self.push(node);
-                }
-                0x92 => {
-                    let _kwargs = self.pop()?;
-                    let args = self.pop()?;
-                    let class = self.pop()?;
-                    let node = self.call(class, args)?;
-                    self.push(node);
-                }
-                b'b' => {
-                    let state = self.pop()?;
-                    let obj = self.top()?;
-                    self.build(obj, state)?;
-                }
-                b'p' => {
-                    let id = self.line("PUT")?.parse().map_err(|_| Fault::Data("bad PUT index".into()))?;
-                    let t = self.top()?;
-                    self.memo.insert(id, t);
-                }
-                b'q' | b'r' => {
-                    let id = if op == b'q' { self.uint(1, "BINPUT")? } else { self.uint(4, "LONG_BINPUT")? };
-                    let t = self.top()?;
-                    self.memo.insert(id, t);
-                }
-                0x94 => {
-                    let t = self.top()?;
-                    let id = self.memo.len() as u64;
-                    self.memo.insert(id, t);
-                }
-                b'g' | b'h' | b'j' => {
-                    let id = match op {
-                        b'g' => self.line("GET")?.parse().map_err(|_| Fault::Data("bad GET index".into()))?,
-                        b'h' => self.uint(1, "BINGET")?,
-                        _ => self.uint(4, "LONG_BINGET")?,
-                    };
-                    let t = *self
-                        .memo
-                        .get(&id)
-                        .ok_or_else(|| Fault::Data(format!("memo entry {id} read before it was written")))?;
-                    self.stack.push(Slot::Ref(t));
-                }
-                b'P' | b'Q' => {
-                    return Err(Fault::Unsupported(
-                        "persistent ids (torch tensors): save NumPy arrays, or load the file as a checkpoint".into(),
-                    ));
-                }
-                other => {
-                    return Err(Fault::Unsupported(format!("pickle opcode {other:#04x} at byte {}", self.pos - 1)));
-                }
+            if op == b'.' {
+                return self.pop();
+            }
+            let known =
+                self.framing(op)? || self.scalar(op)? || self.container(op)? || self.object(op)? || self.memo_op(op)?;
+            if !known {
+                return Err(Fault::Unsupported(format!("pickle opcode {op:#04x} at byte {}", self.pos - 1)));
             }
         }
+    }
+
+    /// The protocol, framing and stack opcodes (PROTO, FRAME, MARK, POP, POP_MARK, DUP, buffers).
+    /// Returns whether `op` is one of them.
+    fn framing(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
+            0x80 => {
+                let proto = self.take(1, "PROTO")?[0];
+                if proto > 5 {
+                    return Err(Fault::Unsupported(format!("pickle protocol {proto}")));
+                }
+            }
+            0x95 => {
+                self.take(8, "FRAME")?;
+            }
+            b'(' => self.stack.push(Slot::Mark),
+            b'0' => {
+                self.stack.pop().ok_or_else(|| Fault::Data("POP on an empty stack".into()))?;
+            }
+            b'1' => {
+                self.pop_mark()?;
+            }
+            b'2' => {
+                let t = self.top()?;
+                self.stack.push(Slot::Ref(t));
+            }
+            0x98 => {} // READONLY_BUFFER: in-band buffers are plain bytes here.
+            0x97 => return Err(Fault::Unsupported("out-of-band buffers (pickle protocol 5 NEXT_BUFFER)".into())),
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The opcodes that push one value: None, booleans, ints, floats, strings, bytes.
+    /// Returns whether `op` is one of them.
+    fn scalar(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
+            b'N' => self.value(PyObject::None),
+            0x88 => self.value(PyObject::Bool(true)),
+            0x89 => self.value(PyObject::Bool(false)),
+            b'J' => {
+                let v = self.uint(4, "BININT")? as u32 as i32;
+                self.value(PyObject::Int(v.into()));
+            }
+            b'K' => {
+                let v = self.uint(1, "BININT1")?;
+                self.value(PyObject::Int(v as i64));
+            }
+            b'M' => {
+                let v = self.uint(2, "BININT2")?;
+                self.value(PyObject::Int(v as i64));
+            }
+            0x8a | 0x8b => {
+                let n = if op == 0x8a { self.uint(1, "LONG1")? } else { self.uint(4, "LONG4")? };
+                let b = self.sized(n, "LONG1")?;
+                if b.len() > 8 {
+                    return Err(Fault::Unsupported(format!("an int of {} bytes", b.len())));
+                }
+                // Little-endian two's complement, sign-extended.
+                let neg = b.last().is_some_and(|&x| x & 0x80 != 0);
+                let mut raw = [if neg { 0xff } else { 0 }; 8];
+                raw[..b.len()].copy_from_slice(&b);
+                self.value(PyObject::Int(i64::from_le_bytes(raw)));
+            }
+            b'I' | b'L' => {
+                let s = self.line("INT")?;
+                let s = s.trim_end_matches('L');
+                let v = match s {
+                    "00" => PyObject::Bool(false),
+                    "01" => PyObject::Bool(true),
+                    _ => PyObject::Int(s.parse().map_err(|_| Fault::Data(format!("bad int literal {s:?}")))?),
+                };
+                self.value(v);
+            }
+            b'G' => {
+                let b = self.take(8, "BINFLOAT")?;
+                let v = f64::from_be_bytes(b.try_into().expect("8 bytes"));
+                self.value(PyObject::Float(v));
+            }
+            b'F' => {
+                let s = self.line("FLOAT")?;
+                self.value(PyObject::Float(s.parse().map_err(|_| Fault::Data(format!("bad float literal {s:?}")))?));
+            }
+            b'X' | 0x8c | 0x8d => {
+                let n = match op {
+                    b'X' => self.uint(4, "BINUNICODE")?,
+                    0x8c => self.uint(1, "SHORT_BINUNICODE")?,
+                    _ => self.uint(8, "BINUNICODE8")?,
+                };
+                let b = self.sized(n, "a string")?;
+                let s = String::from_utf8(b).map_err(|_| Fault::Data("a pickled str is not UTF-8".into()))?;
+                self.value(PyObject::Str(s));
+            }
+            b'V' => {
+                let s = self.line("UNICODE")?;
+                self.value(PyObject::Str(s));
+            }
+            b'T' | b'U' | b'B' | b'C' | 0x8e | 0x96 => {
+                let n = match op {
+                    b'T' | b'B' => self.uint(4, "BINBYTES")?,
+                    b'U' | b'C' => self.uint(1, "SHORT_BINBYTES")?,
+                    _ => self.uint(8, "BINBYTES8")?,
+                };
+                let b = self.sized(n, "bytes")?;
+                self.value(PyObject::Bytes(b));
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The opcodes that make or fill a list, tuple, dict or set.
+    /// Returns whether `op` is one of them.
+    fn container(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
+            b']' => self.push(Node::List(Vec::new())),
+            b'l' => {
+                let items = self.pop_mark()?;
+                self.push(Node::List(items));
+            }
+            b')' => self.push(Node::Tuple(Vec::new())),
+            b't' => {
+                let items = self.pop_mark()?;
+                self.push(Node::Tuple(items));
+            }
+            0x85..=0x87 => {
+                let n = usize::from(op - 0x84);
+                let mut items = (0..n).map(|_| self.pop()).collect::<Result<Vec<_>, _>>()?;
+                items.reverse();
+                self.push(Node::Tuple(items));
+            }
+            b'}' => self.push(Node::Dict(Vec::new())),
+            b'd' => {
+                let items = self.pop_mark()?;
+                let pairs = pairs_of(&items)?;
+                self.push(Node::Dict(pairs));
+            }
+            0x8f => self.push(Node::Set(Vec::new())),
+            0x91 => {
+                let items = self.pop_mark()?;
+                self.push(Node::Set(items));
+            }
+            b'a' => {
+                let v = self.pop()?;
+                let l = self.top()?;
+                self.extend(l, vec![v])?;
+            }
+            b'e' | 0x90 => {
+                let items = self.pop_mark()?;
+                let l = self.top()?;
+                self.extend(l, items)?;
+            }
+            b's' => {
+                let v = self.pop()?;
+                let k = self.pop()?;
+                let d = self.top()?;
+                self.set_items(d, vec![(k, v)])?;
+            }
+            b'u' => {
+                let items = self.pop_mark()?;
+                let pairs = pairs_of(&items)?;
+                let d = self.top()?;
+                self.set_items(d, pairs)?;
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The opcodes of objects: globals, calls (REDUCE, NEWOBJ, NEWOBJ_EX), BUILD, persistent ids.
+    /// Returns whether `op` is one of them.
+    fn object(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
+            b'c' => {
+                let module = self.line("GLOBAL")?;
+                let name = self.line("GLOBAL")?;
+                self.push(Node::Global(format!("{module}.{name}")));
+            }
+            0x93 => {
+                let name = self.pop()?;
+                let module = self.pop()?;
+                let (module, name) = (self.text(module)?, self.text(name)?);
+                self.push(Node::Global(format!("{module}.{name}")));
+            }
+            b'R' | 0x81 => {
+                let args = self.pop()?;
+                let func = self.pop()?;
+                let node = self.call(func, args)?;
+                self.push(node);
+            }
+            0x92 => {
+                let _kwargs = self.pop()?;
+                let args = self.pop()?;
+                let class = self.pop()?;
+                let node = self.call(class, args)?;
+                self.push(node);
+            }
+            b'b' => {
+                let state = self.pop()?;
+                let obj = self.top()?;
+                self.build(obj, state)?;
+            }
+            b'P' | b'Q' => {
+                return Err(Fault::Unsupported(
+                    "persistent ids (torch tensors): save NumPy arrays, or load the file as a checkpoint".into(),
+                ));
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The memo's opcodes: PUT, BINPUT, LONG_BINPUT, MEMOIZE, GET, BINGET, LONG_BINGET.
+    /// Returns whether `op` is one of them.
+    fn memo_op(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
+            b'p' => {
+                let id = self.line("PUT")?.parse().map_err(|_| Fault::Data("bad PUT index".into()))?;
+                let t = self.top()?;
+                self.memo.insert(id, t);
+            }
+            b'q' | b'r' => {
+                let id = if op == b'q' { self.uint(1, "BINPUT")? } else { self.uint(4, "LONG_BINPUT")? };
+                let t = self.top()?;
+                self.memo.insert(id, t);
+            }
+            0x94 => {
+                let t = self.top()?;
+                let id = self.memo.len() as u64;
+                self.memo.insert(id, t);
+            }
+            b'g' | b'h' | b'j' => {
+                let id = match op {
+                    b'g' => self.line("GET")?.parse().map_err(|_| Fault::Data("bad GET index".into()))?,
+                    b'h' => self.uint(1, "BINGET")?,
+                    _ => self.uint(4, "LONG_BINGET")?,
+                };
+                let t = *self
+                    .memo
+                    .get(&id)
+                    .ok_or_else(|| Fault::Data(format!("memo entry {id} read before it was written")))?;
+                self.stack.push(Slot::Ref(t));
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
     }
 
     fn text(&self, i: usize) -> Result<String, Fault> {
