@@ -241,8 +241,12 @@ impl Machine<'_> {
             if op == b'.' {
                 return self.pop();
             }
-            let known =
-                self.framing(op)? || self.scalar(op)? || self.container(op)? || self.object(op)? || self.memo_op(op)?;
+            let known = self.framing(op)?
+                || self.number(op)?
+                || self.string_or_bytes(op)?
+                || self.container(op)?
+                || self.object(op)?
+                || self.memo_op(op)?;
             if !known {
                 return Err(Fault::Unsupported(format!("pickle opcode {op:#04x} at byte {}", self.pos - 1)));
             }
@@ -280,9 +284,9 @@ impl Machine<'_> {
         Ok(true)
     }
 
-    /// The opcodes that push one value: None, booleans, ints, floats, strings, bytes.
+    /// The opcodes that push one number: None, booleans, ints, floats.
     /// Returns whether `op` is one of them.
-    fn scalar(&mut self, op: u8) -> Result<bool, Fault> {
+    fn number(&mut self, op: u8) -> Result<bool, Fault> {
         match op {
             b'N' => self.value(PyObject::None),
             0x88 => self.value(PyObject::Bool(true)),
@@ -330,6 +334,15 @@ impl Machine<'_> {
                 let s = self.line("FLOAT")?;
                 self.value(PyObject::Float(s.parse().map_err(|_| Fault::Data(format!("bad float literal {s:?}")))?));
             }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The opcodes that push a string or bytes.
+    /// Returns whether `op` is one of them.
+    fn string_or_bytes(&mut self, op: u8) -> Result<bool, Fault> {
+        match op {
             b'X' | 0x8c | 0x8d => {
                 let n = match op {
                     b'X' => self.uint(4, "BINUNICODE")?,
