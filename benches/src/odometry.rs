@@ -184,7 +184,7 @@ fn report(
     Report {
         title: "odometry: the cofinet-rs front-end and KISS-ICP on the same scans, same run".into(),
         facts: vec![
-            ("scans".into(), format!("{} scans of {}", scans.len(), bench.input.display())),
+            ("scans".into(), format!("{} scans of `{}`", scans.len(), folder_name(&bench.input))),
             ("machine".into(), format!("{threads} hardware threads")),
             ("cofinet-rs".into(), ours),
             ("KISS-ICP".into(), theirs),
@@ -193,6 +193,11 @@ fn report(
         rows: Vec::new(),
         tables,
     }
+}
+
+/// The input's own name, without the machine's path to it.
+fn folder_name(input: &Path) -> String {
+    input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().into_owned())
 }
 
 /// Our median per stage, and how each scan got its pose.
