@@ -118,95 +118,27 @@ pub fn clique_pose(
     tgt: &[[f32; 3]],
     settings: &CliqueSettings,
 ) -> Result<CliqueResult, RegistrationError> {
-    // Step 0: checks.
     let s = settings;
-    if src.len() != tgt.len() {
-        return Err(RegistrationError::LengthMismatch { left: src.len(), right: tgt.len() });
-    }
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !positive(s.noise_bound) || !positive(s.pair_bound) {
-        return Err(RegistrationError::InvalidSettings("noise_bound and pair_bound must be finite and > 0"));
-    }
-    if s.max_seeds == 0 || s.candidates == 0 {
-        return Err(RegistrationError::InvalidSettings("max_seeds and candidates must be >= 1"));
-    }
-    if src.len() < 3 {
-        return Err(RegistrationError::TooFewCorrespondences { found: src.len(), required: 3 });
-    }
-    if !src.iter().chain(tgt).flatten().all(|v| v.is_finite()) {
-        return Err(RegistrationError::NonFinite);
-    }
+    check(src, tgt, s)?;
     // Step 1: the graph (on an even subset past `MAX_GRAPH_NODES`) and every node's degree.
     let pick =
         |v: &[[f32; 3]]| -> Vec<[f32; 3]> { (0..MAX_GRAPH_NODES).map(|k| v[k * v.len() / MAX_GRAPH_NODES]).collect() };
     let thinned = (src.len() > MAX_GRAPH_NODES).then(|| (pick(src), pick(tgt)));
     let (gsrc, gtgt) = thinned.as_ref().map_or((src, tgt), |(a, b)| (a.as_slice(), b.as_slice()));
-    let n = gsrc.len();
     let graph = ConsistencyGraph::new(gsrc, gtgt, s.pair_bound as f32);
-    let degree: Vec<usize> = (0..n).into_par_iter().map(|i| graph.degree(i)).collect();
+    let degree: Vec<usize> = (0..gsrc.len()).into_par_iter().map(|i| graph.degree(i)).collect();
     let edges = degree.iter().sum::<usize>() / 2;
-    // Step 2: seeds. Every node's triangles estimated from a sample of its neighbours over a sample of the
-    // columns, the `candidates` with the most estimated again on all columns, and ranked. (Degree alone does
-    // not rank inliers first: an inlier whose target lies where few outliers do has few chance edges.)
-    let approx = graph.sampled_triangles(SAMPLED_NEIGHBOURS, &degree);
-    let mut ranked: Vec<usize> = (0..n).filter(|&i| degree[i] >= 2).collect();
-    ranked.sort_by(|&a, &b| approx[b].total_cmp(&approx[a]).then(a.cmp(&b)));
-    let rest = ranked.split_off(s.candidates.min(ranked.len()));
-    let mut seeds: Vec<(usize, f64)> =
-        ranked.par_iter().map(|&i| (i, graph.triangles(i, 4 * SAMPLED_NEIGHBOURS, None))).collect();
-    seeds.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    // Past the candidates, the first estimate's order (seeds of other motions, once the leaders are covered).
-    seeds.extend(rest.into_iter().map(|i| (i, approx[i])));
-    // Step 3: a greedy maximal clique from each seed; step 4: its fit, scored over all correspondences. A
-    // seed that is an inlier of an earlier hypothesis would fit the same pose again: skipped, so that the
-    // seeds reach other motions (batches of seeds run in parallel; the order is fixed, so is the result).
+    let seeds = ranked_seeds(&graph, &degree, s.candidates);
+    // Steps 3 and 4 score over all correspondences; which graph nodes a hypothesis covers is scored on the
+    // graph's own.
     let scorer = Scorer::new(src, tgt);
-    // Which graph nodes a hypothesis covers: scored on the graph's own correspondences.
     let graph_scorer = thinned.as_ref().map(|(a, b)| Scorer::new(a, b));
     let cover = graph_scorer.as_ref().unwrap_or(&scorer);
     let eps2 = (s.noise_bound * s.noise_bound) as f32;
-    let mut covered = vec![false; n];
-    let mut fitted: Vec<Result<Hypothesis, RegistrationError>> = Vec::with_capacity(s.max_seeds);
-    let mut next = seeds.iter().map(|&(seed, _)| seed);
-    while fitted.len() < s.max_seeds {
-        let batch: Vec<usize> = next.by_ref().filter(|&i| !covered[i]).take(SEED_BATCH).collect();
-        if batch.is_empty() {
-            break;
-        }
-        let results: Vec<Result<Hypothesis, RegistrationError>> = batch
-            .par_iter()
-            .map(|&seed| {
-                let clique = grow_clique(&graph, seed);
-                if clique.len() < 3 {
-                    return Err(RegistrationError::NoValidHypothesis);
-                }
-                let transform = fit(gsrc, gtgt, &clique)?;
-                let (inliers, score) = score(&scorer, &transform, eps2);
-                Ok(Hypothesis { transform, inliers, score, clique: clique.len() })
-            })
-            .collect();
-        for h in results.iter().flatten() {
-            for i in cover.inliers(&h.transform, eps2).0 {
-                covered[i] = true;
-            }
-        }
-        fitted.extend(results);
-    }
-    let mut hypotheses: Vec<Hypothesis> = Vec::with_capacity(fitted.len());
-    let mut degenerate = false;
-    for h in fitted {
-        match h {
-            Ok(h) => hypotheses.push(h),
-            Err(RegistrationError::Degenerate) => degenerate = true,
-            Err(_) => {}
-        }
-    }
-    if hypotheses.is_empty() {
-        return Err(if degenerate { RegistrationError::Degenerate } else { RegistrationError::NoValidHypothesis });
-    }
+    let mut hypotheses = hypotheses_from(&graph, (gsrc, gtgt), &seeds, (&scorer, cover), eps2, s.max_seeds)?;
     // Best first (score, then the larger clique, then seed order: the sort is stable).
     hypotheses.sort_by(|a, b| b.score.total_cmp(&a.score).then(b.clique.cmp(&a.clique)));
-    // The best refitted on its inliers while the score grows.
+    // The best refitted on its inliers while the score grows; then the distinct runners-up.
     let best = refine(src, tgt, &scorer, hypotheses[0].clone(), eps2);
     let mut alternatives: Vec<Hypothesis> = Vec::new();
     for h in &hypotheses[1..] {
@@ -229,6 +161,90 @@ pub fn clique_pose(
         alternatives,
         edges,
     })
+}
+
+/// Step 0: the correspondences pair up, the settings make sense, there are three and all are finite.
+fn check(src: &[[f32; 3]], tgt: &[[f32; 3]], s: &CliqueSettings) -> Result<(), RegistrationError> {
+    if src.len() != tgt.len() {
+        return Err(RegistrationError::LengthMismatch { left: src.len(), right: tgt.len() });
+    }
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(s.noise_bound) || !positive(s.pair_bound) {
+        return Err(RegistrationError::InvalidSettings("noise_bound and pair_bound must be finite and > 0"));
+    }
+    if s.max_seeds == 0 || s.candidates == 0 {
+        return Err(RegistrationError::InvalidSettings("max_seeds and candidates must be >= 1"));
+    }
+    if src.len() < 3 {
+        return Err(RegistrationError::TooFewCorrespondences { found: src.len(), required: 3 });
+    }
+    if !src.iter().chain(tgt).flatten().all(|v| v.is_finite()) {
+        return Err(RegistrationError::NonFinite);
+    }
+    Ok(())
+}
+
+/// Step 2: seeds. Every node's triangles estimated from a sample of its neighbours over a sample of the
+/// columns, the `candidates` with the most estimated again on all columns, and ranked; past the candidates,
+/// the first estimate's order (seeds of other motions, once the leaders are covered). Degree alone does not
+/// rank inliers first: an inlier whose target lies where few outliers do has few chance edges.
+fn ranked_seeds(graph: &ConsistencyGraph, degree: &[usize], candidates: usize) -> Vec<(usize, f64)> {
+    let approx = graph.sampled_triangles(SAMPLED_NEIGHBOURS, degree);
+    let mut ranked: Vec<usize> = (0..degree.len()).filter(|&i| degree[i] >= 2).collect();
+    ranked.sort_by(|&a, &b| approx[b].total_cmp(&approx[a]).then(a.cmp(&b)));
+    let rest = ranked.split_off(candidates.min(ranked.len()));
+    let mut seeds: Vec<(usize, f64)> =
+        ranked.par_iter().map(|&i| (i, graph.triangles(i, 4 * SAMPLED_NEIGHBOURS, None))).collect();
+    seeds.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    seeds.extend(rest.into_iter().map(|i| (i, approx[i])));
+    seeds
+}
+
+/// Steps 3 and 4: a greedy maximal clique from each seed, its fit, scored over all correspondences, until
+/// `max_seeds` are fitted. A seed that is an inlier of an earlier hypothesis would fit the same pose again:
+/// skipped, so that the seeds reach other motions (batches of seeds run in parallel; the order is fixed, so
+/// is the result). No hypothesis at all is an error: degenerate when a clique was.
+fn hypotheses_from(
+    graph: &ConsistencyGraph,
+    (gsrc, gtgt): (&[[f32; 3]], &[[f32; 3]]),
+    seeds: &[(usize, f64)],
+    (scorer, cover): (&Scorer, &Scorer),
+    eps2: f32,
+    max_seeds: usize,
+) -> Result<Vec<Hypothesis>, RegistrationError> {
+    let mut covered = vec![false; gsrc.len()];
+    let mut fitted: Vec<Result<Hypothesis, RegistrationError>> = Vec::with_capacity(max_seeds);
+    let mut next = seeds.iter().map(|&(seed, _)| seed);
+    while fitted.len() < max_seeds {
+        let batch: Vec<usize> = next.by_ref().filter(|&i| !covered[i]).take(SEED_BATCH).collect();
+        if batch.is_empty() {
+            break;
+        }
+        let results: Vec<Result<Hypothesis, RegistrationError>> = batch
+            .par_iter()
+            .map(|&seed| {
+                let clique = grow_clique(graph, seed);
+                if clique.len() < 3 {
+                    return Err(RegistrationError::NoValidHypothesis);
+                }
+                let transform = fit(gsrc, gtgt, &clique)?;
+                let (inliers, score) = score(scorer, &transform, eps2);
+                Ok(Hypothesis { transform, inliers, score, clique: clique.len() })
+            })
+            .collect();
+        for h in results.iter().flatten() {
+            for i in cover.inliers(&h.transform, eps2).0 {
+                covered[i] = true;
+            }
+        }
+        fitted.extend(results);
+    }
+    let degenerate = fitted.iter().any(|h| matches!(h, Err(RegistrationError::Degenerate)));
+    let hypotheses: Vec<Hypothesis> = fitted.into_iter().flatten().collect();
+    if hypotheses.is_empty() {
+        return Err(if degenerate { RegistrationError::Degenerate } else { RegistrationError::NoValidHypothesis });
+    }
+    Ok(hypotheses)
 }
 
 /// A maximal clique containing `seed`: its neighbours by most common neighbours with it (then index), each
