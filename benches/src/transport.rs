@@ -296,48 +296,101 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
     if paths.python.is_some() {
         names.push("iceoryx2, Python client register (numpy, copy into shm)");
     }
-    let mut py = Table::new(
-        "Python client - Rust client register (copy), the same requests in the same rounds, microseconds",
-        &["payload", "pace", "Rust p50", "Python p50", "extra p50", "Rust p99", "Python p99", "extra p99"],
-    );
-    let mut lat = Table::new(
-        "round trip (client send to answer decoded), microseconds",
-        &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "server p50 us", "stages p50 us"],
-    );
-    let mut over = Table::new(
-        "transport overhead: round trip - server time - the client's writing of the points (in place and register_with), microseconds",
-        &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"],
-    );
-    let mut ratio = Table::new(
-        "Unix socket / iceoryx2 (above 1: iceoryx2 is faster)",
-        &[
-            "payload",
-            "p50 vs copy",
-            "p99 vs copy",
-            "p50 vs in-place",
-            "p99 vs in-place",
-            "p50 vs register_with",
-            "p99 vs register_with",
-        ],
-    );
+    let mut t = Tables::new();
     for (i, (label, n)) in PAYLOADS.into_iter().enumerate() {
-        let src = cloud(n / 2, 2 * i as u64);
-        let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
-        if let Some(peer) = paths.python.as_mut() {
-            peer.load(&src, &tgt)?;
+        let (s, stall) = measure(&mut paths, &names, i, n, quick)?;
+        t.add(label, &names, &s, &stall);
+    }
+    let Tables { mut lat, mut over, ratio, py } = t;
+    lat.caption = Some(CAPTION.into());
+    over.caption = Some(OVERHEAD.into());
+    Ok(Report {
+        title: match python {
+            Some(_) => "transport: iceoryx2 service (Rust and Python clients) vs Unix socket, echo engine".into(),
+            None => "transport: iceoryx2 service vs Unix socket, echo engine".into(),
+        },
+        facts: facts(quick, python),
+        rows: Vec::new(),
+        tables: if py.rows.is_empty() { vec![lat, over, ratio] } else { vec![lat, over, ratio, py] },
+    })
+}
+
+/// Every path's samples at each pace, and the machine's two stall probes of every round.
+type Measured = (Vec<[Samples; 2]>, Vec<[f64; 2]>);
+
+/// One payload's rounds (10 warm-up, then the counted ones): every path's samples at each pace, and the
+/// machine's stalls in the same rounds.
+fn measure(paths: &mut Paths, names: &[&str], i: usize, n: usize, quick: bool) -> Result<Measured, BenchError> {
+    let src = cloud(n / 2, 2 * i as u64);
+    let tgt = cloud(n - n / 2, 2 * i as u64 + 1);
+    if let Some(peer) = paths.python.as_mut() {
+        peer.load(&src, &tgt)?;
+    }
+    let fresh = || -> Measured { (names.iter().map(|_| Default::default()).collect(), Vec::new()) };
+    let (mut s, mut stall) = fresh();
+    let mut rng = ChaCha8Rng::seed_from_u64(i as u64);
+    for _ in 0..10 {
+        round(paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
+    }
+    (s, stall) = fresh();
+    for _ in 0..reps(n, quick) {
+        round(paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
+    }
+    Ok((s, stall))
+}
+
+/// The report's tables, filled a payload at a time.
+struct Tables {
+    py: Table,
+    lat: Table,
+    over: Table,
+    ratio: Table,
+}
+
+impl Tables {
+    fn new() -> Self {
+        Self {
+            py: Table::new(
+                "Python client - Rust client register (copy), the same requests in the same rounds, microseconds",
+                &["payload", "pace", "Rust p50", "Python p50", "extra p50", "Rust p99", "Python p99", "extra p99"],
+            ),
+            lat: Table::new(
+                "round trip (client send to answer decoded), microseconds",
+                &[
+                    "payload",
+                    "transport",
+                    "n",
+                    "p50 us",
+                    "p90 us",
+                    "p99 us",
+                    "max us",
+                    "server p50 us",
+                    "stages p50 us",
+                ],
+            ),
+            over: Table::new(
+                "transport overhead: round trip - server time - the client's writing of the points (in place and register_with), microseconds",
+                &["payload", "transport", "n", "p50 us", "p90 us", "p99 us", "max us", "below 50 us p99"],
+            ),
+            ratio: Table::new(
+                "Unix socket / iceoryx2 (above 1: iceoryx2 is faster)",
+                &[
+                    "payload",
+                    "p50 vs copy",
+                    "p99 vs copy",
+                    "p50 vs in-place",
+                    "p99 vs in-place",
+                    "p50 vs register_with",
+                    "p99 vs register_with",
+                ],
+            ),
         }
-        let fresh = || -> (Vec<[Samples; 2]>, Vec<[f64; 2]>) {
-            (names.iter().map(|_| Default::default()).collect(), Vec::new())
-        };
-        let (mut s, mut stall) = fresh();
-        let mut rng = ChaCha8Rng::seed_from_u64(i as u64);
-        for _ in 0..10 {
-            round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
-        }
-        (s, stall) = fresh();
-        for _ in 0..reps(n, quick) {
-            round(&mut paths, &src, &tgt, &mut s, &mut stall, &mut rng)?;
-        }
+    }
+
+    /// One payload's rows: round trips and overheads per path and pace, the machine's stalls, the Python
+    /// client beside the Rust one, and the socket's ratios.
+    fn add(&mut self, label: &str, names: &[&str], s: &[[Samples; 2]], stall: &[[f64; 2]]) {
+        let Self { py, lat, over, ratio } = self;
         let mut p: Vec<[Percentiles; 2]> = names.iter().map(|_| Default::default()).collect();
         for (k, name) in names.iter().enumerate() {
             for (m, pace) in PACES.iter().enumerate() {
@@ -394,27 +447,21 @@ pub fn run(quick: bool, python: Option<&Path>) -> Result<Report, BenchError> {
             ]);
         }
     }
-    lat.caption = Some(CAPTION.into());
-    over.caption = Some(OVERHEAD.into());
-    Ok(Report {
-        title: match python {
-            Some(_) => "transport: iceoryx2 service (Rust and Python clients) vs Unix socket, echo engine".into(),
-            None => "transport: iceoryx2 service vs Unix socket, echo engine".into(),
-        },
-        facts: vec![
-            ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
-            ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
-            ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, then on the server thread (the echo engine runs inline: no pipeline threads) one copy of both clouds out of shared memory into kept buffers (a memory copy whose faults are caught), check_cloud on the copy, the EchoEngine, the response loan, the reply event".into()),
-            ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
-            ("Python side".into(), match python {
-                Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", crate::python::versions(p, &[("numpy", "numpy")])),
-                None => "not run (--python PYTHON adds it)".into(),
-            }),
-            ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),
-        ],
-        rows: Vec::new(),
-        tables: if py.rows.is_empty() { vec![lat, over, ratio] } else { vec![lat, over, ratio, py] },
-    })
+}
+
+/// What ran, how and on what.
+fn facts(quick: bool, python: Option<&Path>) -> Vec<(String, String)> {
+    vec![
+        ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
+        ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
+        ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, then on the server thread (the echo engine runs inline: no pipeline threads) one copy of both clouds out of shared memory into kept buffers (a memory copy whose faults are caught), check_cloud on the copy, the EchoEngine, the response loan, the reply event".into()),
+        ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
+        ("Python side".into(), match python {
+            Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", crate::python::versions(p, &[("numpy", "numpy")])),
+            None => "not run (--python PYTHON adds it)".into(),
+        }),
+        ("build".into(), "dev profile of the workspace (service, protocol, client and benches at opt-level 3, dependencies at 3)".into()),
+    ]
 }
 
 const CAPTION: &str = "Round trip: from the client's call until its answer is decoded, including the client's copy of the points (into shared memory, into the socket buffer; in-place and register_with: a memcpy into the loaned buffer, zeroed first for register_in_place, not for register_with). Server: receipt to response as the server measured it (iceoryx2: after the request is in shared memory, the WaitSet woke the loop and it was received; Unix socket: after the payload was read). Stages (response timings.total): the service's copy of the points out of shared memory, check_cloud and the echo engine's centroid; on the socket the same checks and centroid (its copy of the points is the read before receipt). Included in both the round trip and the server time.";
