@@ -2,7 +2,7 @@
 //! and the project's safetensors files (official key names and layouts) both ways. Every tensor is checked:
 //! a missing, unexpected or mis-shaped key is an error naming it.
 
-use crate::cofinet::CoFiNet;
+use crate::network::CoFiNet;
 use burn::module::Module;
 use burn::store::{ModuleSnapshot, ModuleStore, PytorchStore, SafetensorsStore, bridge};
 use burn::tensor::TensorData;

@@ -1,7 +1,7 @@
 //! # cofinet-model
 //!
-//! The CoFiNet network (NeurIPS 2021) in burn, computing what the official PyTorch code computes
-//! (see `../shared/reference/cofinet/ARCHITECTURE.md`). Data flow, top to bottom:
+//! The CoFiNet network (Yu et al., NeurIPS 2021, Sec. 3) in burn, computing what the official PyTorch code
+//! computes; [`network`] holds its parameters and its forward pass. Data flow, top to bottom:
 //!
 //! points -> [`cofinet::geometry::Pyramid`] -> [`encoder`] -> [`attention`] + [`sinkhorn`] (coarse) ->
 //! [`coarse`] selection (tau_c, tau_m) -> [`decoder`] -> [`patches`] -> local attention + fine Sinkhorn ->
@@ -11,7 +11,6 @@ pub mod attention;
 pub mod backend;
 pub mod checkpoint;
 pub mod coarse;
-pub mod cofinet;
 pub mod config;
 pub mod decoder;
 pub mod encoder;
@@ -20,11 +19,12 @@ pub mod host;
 pub mod inputs;
 pub mod kpconv;
 pub mod layers;
+pub mod network;
 pub mod patches;
 pub mod pipeline;
 pub mod readback;
 pub mod registrar;
 pub mod sinkhorn;
 
-pub use crate::cofinet::CoFiNet;
+pub use crate::network::CoFiNet;
 pub use config::ModelConfig;

@@ -2,9 +2,9 @@
 //! pyramid -> encoder -> coarse attention + OT -> tau_c selection -> decoder -> patches -> fine matches.
 
 use crate::coarse::{CoarsePairs, select_pairs};
-use crate::cofinet::CoFiNet;
 use crate::fine::{FineMatches, PatchPairs, extract};
 use crate::inputs::PyramidTensors;
+use crate::network::CoFiNet;
 use crate::patches::{build_patches, point_to_node};
 use crate::readback::to_host;
 use burn::prelude::*;

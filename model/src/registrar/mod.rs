@@ -27,8 +27,8 @@ pub use settings::{LIDAR_ABOVE_M, LIDAR_BELOW_M, OBJECT_BELOW_M, PoseEstimator, 
 pub use verdict::{ConfidenceRule, Doubt, Support, Verdict};
 
 use crate::checkpoint::load;
-use crate::cofinet::CoFiNet;
 use crate::layers::{MAX_BUFFER_BYTES, host_fast_path};
+use crate::network::CoFiNet;
 pub use crate::pipeline::MatchOutput;
 use crate::pipeline::{MAX_DEVICE_POINTS, match_pyramid};
 use burn::prelude::*;
