@@ -54,28 +54,9 @@ pub struct OdometryBench {
 }
 
 /// A Python with kiss-icp and Open3D: the given one, `$COFINET_KISS_ICP_PYTHON`, else the peers' virtual
-/// environment (`~/.cache/cofinet/peers-venv`) with `pip install kiss-icp open3d` run in it when missing.
+/// environment (`pip install kiss-icp open3d` there when missing).
 fn kiss_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
-    if let Some(p) = given.or_else(|| std::env::var_os("COFINET_KISS_ICP_PYTHON").map(PathBuf::from)) {
-        return Ok(p);
-    }
-    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
-    let venv = home.join(".cache/cofinet/peers-venv");
-    let ready = |p: &Path| Command::new(p).args(["-c", "import kiss_icp, open3d"]).status().is_ok_and(|s| s.success());
-    let python = venv.join("bin/python");
-    if python.is_file() && ready(&python) {
-        return Ok(python);
-    }
-    eprintln!("odometry: installing kiss-icp and open3d into {} (once)", venv.display());
-    if !python.is_file() {
-        let s = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().map_err(io("python3 -m venv"))?;
-        s.success().then_some(()).ok_or_else(|| BenchError::Child(format!("python3 -m venv failed ({s})")))?;
-    }
-    let s = Command::new(venv.join("bin/pip"))
-        .args(["install", "--quiet", "kiss-icp", "open3d"])
-        .status()
-        .map_err(io("pip install"))?;
-    s.success().then_some(python).ok_or_else(|| BenchError::Child(format!("pip install kiss-icp open3d failed ({s})")))
+    crate::python::peers_venv(given, "COFINET_KISS_ICP_PYTHON", "kiss_icp, open3d", &["kiss-icp", "open3d"])
 }
 
 /// One KISS-ICP run: its poses and its loop's seconds.

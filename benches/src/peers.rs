@@ -14,7 +14,6 @@ use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
 use nalgebra::Isometry3;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// The Python peers' `handle` ([`PeerProcess`]): a job `{"method": "open3d" | "kiss", "src", "tgt", "voxel",
@@ -140,29 +139,10 @@ fn read_pairs(dir: &Path) -> Result<Vec<Entry>, BenchError> {
     Ok(out)
 }
 
-/// A Python with Open3D and KISS-Matcher: `--python`, else `$COFINET_OPEN3D_PYTHON`, else a virtual
-/// environment under `~/.cache/cofinet/peers-venv`, created (`python3 -m venv`, `pip install open3d
-/// kiss-matcher`) when missing.
+/// A Python with Open3D and KISS-Matcher: `--python`, else `$COFINET_OPEN3D_PYTHON`, else the peers'
+/// virtual environment (`pip install open3d kiss-matcher` there when missing).
 fn peers_python(given: Option<PathBuf>) -> Result<PathBuf, BenchError> {
-    if let Some(p) = given.or_else(|| std::env::var_os("COFINET_OPEN3D_PYTHON").map(PathBuf::from)) {
-        return Ok(p);
-    }
-    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
-    let venv = home.join(".cache/cofinet/peers-venv");
-    let python = venv.join("bin/python");
-    let ready =
-        |p: &Path| Command::new(p).args(["-c", "import open3d, kiss_matcher"]).status().is_ok_and(|s| s.success());
-    if python.is_file() && ready(&python) {
-        return Ok(python);
-    }
-    eprintln!("peers: creating {} with open3d and kiss-matcher (once; several hundred MB)", venv.display());
-    let run = |c: &mut Command, what: &str| -> Result<(), BenchError> {
-        let s = c.status().map_err(io(what.to_owned()))?;
-        s.success().then_some(()).ok_or_else(|| BenchError::Child(format!("{what} failed ({s})")))
-    };
-    run(Command::new("python3").arg("-m").arg("venv").arg(&venv), "python3 -m venv")?;
-    run(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "open3d", "kiss-matcher"]), "pip install")?;
-    Ok(python)
+    crate::python::peers_venv(given, "COFINET_OPEN3D_PYTHON", "open3d, kiss_matcher", &["open3d", "kiss-matcher"])
 }
 
 /// A Python peer's configuration.

@@ -6,6 +6,7 @@
 //! estimate are registered onto it by the service in the background: the confident answers are loop edges
 //! of the pose graph (`--g2o`), beside one odometry edge per step.
 
+use crate::pool::read_cloud;
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
 use cofinet::eval::trajectory::{RelativeError, ate_rmse, rpe};
 use cofinet::geometry::se3;
@@ -171,7 +172,7 @@ pub struct Odometry {
     pub records: Vec<ScanRecord>,
     /// The keyframes' scan indices.
     pub keyframes: Vec<usize>,
-    /// Loop candidates registered.
+    /// Loop candidates the service answered (confident or not).
     pub loop_candidates: usize,
     /// The confident ones.
     pub loops: Vec<LoopEdge>,
@@ -185,10 +186,6 @@ pub struct Odometry {
 struct LoopJob {
     from: Keyframe,
     to: Keyframe,
-}
-
-fn read(path: &Path) -> Result<Vec<[f32; 3]>, String> {
-    cofinet_io::read_points(path).map_err(|e| format!("reading {}: {e}", path.display()))
 }
 
 /// Runs the front-end over `scans`; `on_scan` sees each record as it is made.
@@ -206,7 +203,7 @@ pub fn run(
         s.spawn(move || {
             for p in scans {
                 let t = Instant::now();
-                let points = read(p);
+                let points = read_cloud(p);
                 if scan_tx.send((points, t.elapsed().as_micros() as u64)).is_err() {
                     return;
                 }
@@ -371,24 +368,25 @@ impl<'a> Front<'a> {
     }
 }
 
-/// The loop-closure worker: registers each candidate's keyframe onto the earlier one, in its own client.
+/// The loop-closure worker: registers each candidate's keyframe onto the earlier one, in its own client;
+/// returns how many the service answered and the confident ones as edges.
 fn register_loops(
     scans: &[PathBuf],
     options: &ClientOptions,
     register: &RegisterOptions,
     jobs: mpsc::Receiver<LoopJob>,
 ) -> (usize, Vec<LoopEdge>) {
-    let (mut tried, mut found) = (0, Vec::new());
+    let (mut answered, mut found) = (0, Vec::new());
     let mut client: Option<Client> = None;
     for job in jobs {
-        tried += 1;
         if client.is_none() {
             client = Client::connect(options.clone()).ok();
         }
         let Some(c) = client.as_mut() else { continue };
-        let answer = read(&scans[job.to.index])
-            .and_then(|src| Ok((src, read(&scans[job.from.index])?)))
+        let answer = read_cloud(&scans[job.to.index])
+            .and_then(|src| Ok((src, read_cloud(&scans[job.from.index])?)))
             .and_then(|(src, tgt)| c.register(&src, &tgt, register).map_err(|e| e.to_string()));
+        answered += usize::from(answer.is_ok());
         if let Some(r) = answer.ok().filter(|r| r.confident) {
             let motion = crate::pool::rigid_transform(&r);
             let info = Matrix6::from_fn(|a, b| r.information[a][b]);
@@ -396,7 +394,7 @@ fn register_loops(
             found.push(LoopEdge { edge, registration: r });
         }
     }
-    (tried, found)
+    (answered, found)
 }
 
 impl Odometry {

@@ -88,8 +88,12 @@ pub fn register_all(
 type Clouds = (Vec<[f32; 3]>, Vec<[f32; 3]>);
 
 fn read_pair(src: &Path, tgt: &Path) -> Result<Clouds, String> {
-    let read = |p: &Path| cofinet_io::read_points(p).map_err(|e| format!("reading {}: {e}", p.display()));
-    Ok((read(src)?, read(tgt)?))
+    Ok((read_cloud(src)?, read_cloud(tgt)?))
+}
+
+/// A cloud file's points, or why not (the file named).
+pub(crate) fn read_cloud(path: &Path) -> Result<Vec<[f32; 3]>, String> {
+    cofinet_io::read_points(path).map_err(|e| format!("reading {}: {e}", path.display()))
 }
 
 /// p50 and p99 of the latencies, milliseconds.

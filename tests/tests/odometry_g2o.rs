@@ -34,7 +34,7 @@ fn poses(path: &Path) -> Vec<Isometry3<f64>> {
 }
 
 #[test]
-#[ignore = "needs Python with gtsam: cargo test -- --ignored g2o_"]
+#[ignore = "needs Python with gtsam (COFINET_PYTHON): .ci/run runs it (cargo test --workspace -- --ignored g2o_)"]
 fn g2o_a_synthetic_loop_with_known_drift_closes_in_gtsam() {
     let env = Env::new("g2o-synthetic");
     // A square of 40 m walked in 1 m steps; the odometry turns half a degree too far every step.
@@ -81,7 +81,7 @@ fn g2o_a_synthetic_loop_with_known_drift_closes_in_gtsam() {
 }
 
 #[test]
-#[ignore = "needs Python with gtsam: cargo test -- --ignored g2o_"]
+#[ignore = "needs Python with gtsam (COFINET_PYTHON): .ci/run runs it (cargo test --workspace -- --ignored g2o_)"]
 fn g2o_the_graph_of_real_scans_driven_there_and_back_loads_and_optimises_in_gtsam() {
     let env = Env::new("g2o-real");
     let _service = env.start_service(&["--engine", "model"]);

@@ -47,20 +47,16 @@ pub struct Alignment {
 struct Normal {
     jtj: Matrix6<f64>,
     jtr: Vector6<f64>,
-    pairs: usize,
-    sse: f64,
 }
 
 impl Normal {
     fn zero() -> Self {
-        Self { jtj: Matrix6::zeros(), jtr: Vector6::zeros(), pairs: 0, sse: 0.0 }
+        Self { jtj: Matrix6::zeros(), jtr: Vector6::zeros() }
     }
 
     fn add(mut self, o: Self) -> Self {
         self.jtj += o.jtj;
         self.jtr += o.jtr;
-        self.pairs += o.pairs;
-        self.sse += o.sse;
         self
     }
 }
@@ -100,8 +96,6 @@ fn normal(pairs: &[(Vector3<f64>, Vector3<f64>)], kappa: f64) -> Normal {
             j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(p)));
             n.jtj += w * j.transpose() * j;
             n.jtr += w * j.transpose() * r;
-            n.pairs += 1;
-            n.sse += e2;
             n
         })
         .reduce(Normal::zero, Normal::add)

@@ -14,7 +14,7 @@ use crate::fine::FineMatches;
 use crate::pipeline::{MatchOutput, StageTimings};
 use cofinet::geometry::se3::{point_map, same_pose};
 use cofinet::registration::{
-    IcpMetric, IcpResult, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
+    IcpMetric, IcpResult, IcpSettings, IcpTarget, RansacSettings, RegistrationError, clique_pose, kabsch, ransac,
     weighted_sample_without_replacement,
 };
 use cofinet_protocol::{Correspondence, MatchSource, PoseSource};
@@ -97,9 +97,10 @@ impl RegistrarSettings {
         // Every correspondence once (the union, or the one set), for the support of the chosen pose.
         let all = sets.last().filter(|s| s.source == PoseSource::Both).or(sets.first());
         let Candidates { distinct, held_by, doubt } = self.candidate_poses(&sets)?;
-        let verify_at = self.icp.as_ref().map_or_else(|| self.default_icp(), Clone::clone).max_correspondence_distance;
-        let candidates = self.verified_candidates(prepared, &distinct, all)?;
-        let outcome = match self.choose(candidates, &held_by, sets.len() > 1, verify_at) {
+        // The preset's ICP, else the default one: its distance is where every candidate's overlap is verified.
+        let icp = self.icp.clone().unwrap_or_else(|| self.default_icp());
+        let candidates = self.verified_candidates(prepared, &distinct, all, &icp)?;
+        let outcome = match self.choose(candidates, &held_by, sets.len() > 1, icp.max_correspondence_distance) {
             Some((c, geometric_agrees)) => self.judged(prepared, c, all, geometric_agrees),
             None => {
                 let found = sets.iter().map(|s| s.src.len()).max().unwrap_or(0);
@@ -196,9 +197,9 @@ impl RegistrarSettings {
         prepared: &PreparedPair,
         distinct: &[(PoseSource, Estimate)],
         all: Option<&MatchSet>,
+        icp_settings: &IcpSettings,
     ) -> Result<Vec<Candidate>, RegistrarError> {
         let (src_pts, tgt_pts) = (&prepared.src, &prepared.tgt);
-        let icp_settings = self.icp.clone().unwrap_or_else(|| self.default_icp());
         let verify_at = icp_settings.max_correspondence_distance;
         let metric =
             if self.icp.is_some() || prepared.guess.is_some() { icp_settings.metric } else { IcpMetric::PointToPoint };
@@ -207,7 +208,7 @@ impl RegistrarSettings {
         let icp_src: Vec<[f32; 3]> = src_pts.iter().step_by(step).copied().collect();
         let within = self.estimator.inlier_distance().unwrap_or(self.refinement_distance());
         let refine = |initial: &Isometry3<f64>, always: bool| -> Option<IcpResult> {
-            (self.icp.is_some() || always).then(|| target.align(&icp_src, initial, &icp_settings).ok()).flatten()
+            (self.icp.is_some() || always).then(|| target.align(&icp_src, initial, icp_settings).ok()).flatten()
         };
         let verified = |initial: Isometry3<f64>, refined: Option<IcpResult>, e: (f64, Option<usize>), source| {
             let transform = refined.as_ref().map_or(initial, |r| r.transform);
