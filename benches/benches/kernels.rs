@@ -7,13 +7,13 @@
 //! synthetic room pair; seeded random weights, which time the same as trained ones).
 
 use burn::prelude::*;
-use cofinet::features::{GeometricSettings, estimate_normals, fpfh, mutual_matches};
-use cofinet::geometry::{Pyramid, PyramidSettings};
-use cofinet::registration::{CliqueSettings, RansacSettings, clique_pose, ransac};
 use cofinet_benches::data::{correspondences, parity_pair, ransac_correspondences};
-use cofinet_model::host::sinkhorn::fine_log_ot_host;
-use cofinet_model::inputs::PyramidTensors;
-use cofinet_model::{CoFiNet, ModelConfig};
+use cofinet_geometry::cloud::{Pyramid, PyramidSettings};
+use cofinet_geometry::features::{GeometricSettings, estimate_normals, fpfh, mutual_matches};
+use cofinet_geometry::registration::{CliqueSettings, RansacSettings, clique_pose, ransac};
+use cofinet_network::host::sinkhorn::fine_log_ot_host;
+use cofinet_network::inputs::PyramidTensors;
+use cofinet_network::{CoFiNet, ModelConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -112,7 +112,7 @@ fn geometric(c: &mut Criterion) {
         });
     }
     if let Ok(pair) = parity_pair() {
-        let cloud = cofinet::geometry::grid_subsample(&pair.tgt, 0.05);
+        let cloud = cofinet_geometry::cloud::grid_subsample(&pair.tgt, 0.05);
         let s = GeometricSettings::for_voxel(0.05);
         let tree = kiddo::ImmutableKdTree::<f32, 3>::new_from_slice(&cloud).expect("tree");
         let normals = estimate_normals(&cloud, &tree, s.normal_radius, s.normal_max_nn, s.viewpoint);

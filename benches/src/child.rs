@@ -2,7 +2,7 @@
 //! (own service prefix and iceoryx2 file prefix), stopped with SIGTERM and killed on drop.
 
 use crate::error::{BenchError, io};
-use cofinet_client::{Client, ClientOptions};
+use cofinet_ipc_client::{Client, ClientOptions};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};

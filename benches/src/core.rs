@@ -2,8 +2,8 @@
 
 use crate::data::{parity_pair, ransac_correspondences};
 use crate::report::{Report, Row, time};
-use cofinet::geometry::{Pyramid, PyramidSettings, grid_subsample};
-use cofinet::registration::{RansacSettings, ransac};
+use cofinet_geometry::cloud::{Pyramid, PyramidSettings, grid_subsample};
+use cofinet_geometry::registration::{RansacSettings, ransac};
 
 /// Runs the core benchmark.
 pub fn run(reps: usize) -> Result<Report, String> {

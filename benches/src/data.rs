@@ -1,6 +1,6 @@
 //! Bench inputs: the parity pair from ../shared when present, else a synthetic pair.
 
-use cofinet::geometry::se3::{apply_all, random_rigid};
+use cofinet_geometry::cloud::se3::{apply_all, random_rigid};
 use rand::{RngExt, SeedableRng};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -36,9 +36,10 @@ pub fn parity_pair() -> Result<Pair, String> {
             origin: "parity pair (3DMatch, ../shared)".into(),
         });
     }
-    let p = cofinet::synth::make_pair(1, &cofinet::synth::PairSettings::default()).map_err(|e| e.to_string())?;
-    let src = cofinet::geometry::grid_subsample(&p.src, 0.025);
-    let tgt = cofinet::geometry::grid_subsample(&p.tgt, 0.025);
+    let p = cofinet_geometry::synth::make_pair(1, &cofinet_geometry::synth::PairSettings::default())
+        .map_err(|e| e.to_string())?;
+    let src = cofinet_geometry::cloud::grid_subsample(&p.src, 0.025);
+    let tgt = cofinet_geometry::cloud::grid_subsample(&p.tgt, 0.025);
     Ok(Pair { src, tgt, origin: "synthetic room pair (../shared absent)".into() })
 }
 
@@ -54,7 +55,7 @@ pub enum PairSpec {
         /// Target cloud file.
         tgt: PathBuf,
     },
-    /// `cofinet::synth::make_pair(seed, default settings)`.
+    /// `cofinet_geometry::synth::make_pair(seed, default settings)`.
     Synthetic(u64),
 }
 
@@ -118,7 +119,7 @@ pub fn load_pair(spec: &PairSpec, cache: &mut HashMap<PathBuf, Cloud>) -> Result
             Ok(StreamPair { name: name.clone(), src: get(src)?, tgt: get(tgt)? })
         }
         PairSpec::Synthetic(seed) => {
-            let p = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
+            let p = cofinet_geometry::synth::make_pair(*seed, &cofinet_geometry::synth::PairSettings::default())
                 .map_err(|e| e.to_string())?;
             Ok(StreamPair { name: format!("synthetic seed {seed}"), src: Arc::new(p.src), tgt: Arc::new(p.tgt) })
         }

@@ -9,7 +9,7 @@ use crate::latency::Percentiles;
 use crate::plot::{self, COLOURS};
 use crate::report::{Report, results_dir};
 use crate::table::Table;
-use cofinet_client::{Client, RegisterOptions};
+use cofinet_ipc_client::{Client, RegisterOptions};
 use serde_json::json;
 use std::collections::HashMap;
 use std::time::Duration;

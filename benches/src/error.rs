@@ -1,6 +1,6 @@
 //! Errors of the latency harness, with what was being done.
 
-use cofinet_client::ClientError;
+use cofinet_ipc_client::ClientError;
 
 /// Why a benchmark could not finish.
 #[derive(Debug, thiserror::Error)]

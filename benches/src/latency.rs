@@ -1,8 +1,8 @@
-//! Latency samples for the tables and plots (percentiles: [`cofinet::eval::Percentiles`]).
+//! Latency samples for the tables and plots (percentiles: [`cofinet_geometry::eval::Percentiles`]).
 
 use serde_json::{Value, json};
 
-pub use cofinet::eval::Percentiles;
+pub use cofinet_geometry::eval::Percentiles;
 
 /// `[p50, p90, p99, max]` of `p` as JSON numbers, scaled by `scale`.
 pub fn cells(p: &Percentiles, scale: f64) -> Vec<Value> {

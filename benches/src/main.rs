@@ -26,8 +26,8 @@ mod uds;
 mod wire;
 
 use clap::{Parser, Subcommand};
-use cofinet_client::{MatchSource, Preset};
-use cofinet_model::backend::DeviceChoice;
+use cofinet_ipc_client::{MatchSource, Preset};
+use cofinet_network::backend::DeviceChoice;
 use error::BenchError;
 use std::path::PathBuf;
 
@@ -125,12 +125,12 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Which correspondences feed the pose (default: the preset's).
-        #[arg(long, value_parser = cofinet_client::choice::choice(MatchSource::ALL, MatchSource::name))]
+        #[arg(long, value_parser = cofinet_ipc_client::choice::choice(MatchSource::ALL, MatchSource::name))]
         matches: Option<MatchSource>,
         /// The preset of the requests and of the weights (default: the service's).
-        #[arg(long, value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        #[arg(long, value_parser = cofinet_ipc_client::choice::choice(Preset::ALL, Preset::name))]
         preset: Option<Preset>,
-        /// Weights for the service the bench starts (a .safetensors of `cofinet export`, or the authors'
+        /// Weights for the service the bench starts (a .safetensors of `cofinet-weights export`, or the authors'
         /// best_3dmatch.pth with --preset indoor_3dmatch); default: the embedded weights.
         #[arg(long, value_name = "FILE", conflicts_with = "service")]
         weights: Option<PathBuf>,
@@ -140,7 +140,7 @@ enum Command {
         service: Option<String>,
         /// Only every N-th pair from the K-th (K/N): one machine's part; join the parts with --merge.
         #[arg(long, value_name = "K/N", conflicts_with = "merge")]
-        shard: Option<cofinet_client::batch::Shard>,
+        shard: Option<cofinet_ipc_client::batch::Shard>,
         /// Results folders of shards to join into --out and score as one run (registers nothing).
         #[arg(long, value_name = "DIR", num_args = 1..)]
         merge: Vec<PathBuf>,
@@ -172,7 +172,7 @@ enum Command {
         #[arg(long)]
         weights: Option<PathBuf>,
         /// The preset of those weights.
-        #[arg(long, value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        #[arg(long, value_parser = cofinet_ipc_client::choice::choice(Preset::ALL, Preset::name))]
         preset: Option<Preset>,
     },
     /// (internal) The Unix-socket echo server of `transport`.
@@ -195,7 +195,7 @@ enum Command {
         #[arg(long)]
         python: Option<PathBuf>,
         /// Preset of the full registrations.
-        #[arg(long, default_value = "outdoor_kitti", value_parser = cofinet_client::choice::choice(Preset::ALL, Preset::name))]
+        #[arg(long, default_value = "outdoor_kitti", value_parser = cofinet_ipc_client::choice::choice(Preset::ALL, Preset::name))]
         preset: Preset,
     },
     /// (internal) One producer process of `e2e`.
@@ -207,7 +207,7 @@ fn main() {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     // The network and the service run with the allocator policy the daemon uses.
-    cofinet_model::host::memory::retain_freed_memory();
+    cofinet_network::host::memory::retain_freed_memory();
     let reps = if cli.quick { 3 } else { 7 };
     let device = cli.device.name();
     let mut save_as: Option<String> = None;

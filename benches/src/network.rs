@@ -5,9 +5,9 @@ use crate::data::{parity_pair, reference_dir};
 use crate::error::BenchError;
 use crate::reference::{ReferencePeer, ReferenceRun};
 use crate::report::{Report, Row, peak_rss_mib, stats};
-use cofinet_model::backend::{BackendError, DeviceChoice, select};
-use cofinet_model::pipeline::{MatchSettings, StageTimings, match_points};
-use cofinet_model::{CoFiNet, ModelConfig};
+use cofinet_network::backend::{BackendError, DeviceChoice, select};
+use cofinet_network::pipeline::{MatchSettings, StageTimings, match_points};
+use cofinet_network::{CoFiNet, ModelConfig};
 
 /// Runs the network benchmark on `device` (cpu, gpu or auto), beside `reference` when given.
 pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Result<Report, BenchError> {
@@ -18,7 +18,7 @@ pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Resu
     let mut model = CoFiNet::new(&ModelConfig::default(), 0, &device);
     let mut weights = "seeded random init".to_string();
     if let Some(dir) = reference_dir() {
-        model = cofinet_model::checkpoint::load_pth(model, &dir.join("weights_random_seed0.pth"))
+        model = cofinet_network::checkpoint::load_pth(model, &dir.join("weights_random_seed0.pth"))
             .map_err(|e| BenchError::Data(e.to_string()))?;
         weights = "weights_random_seed0.pth".into();
     }
@@ -34,7 +34,7 @@ pub fn run(reps: usize, device: &str, reference: Option<&ReferencePeer>) -> Resu
             theirs.push(r.run_once()?);
         }
     }
-    let median = |v: Vec<f64>| cofinet::eval::Percentiles::median(&v);
+    let median = |v: Vec<f64>| cofinet_geometry::eval::Percentiles::median(&v);
     let ref_pyramid = median(theirs.iter().map(|r| r.pyramid_ms).collect());
     let ref_forward = median(theirs.iter().map(|r| r.forward_ms).collect());
     let ref_total = median(theirs.iter().map(|r| r.pyramid_ms + r.forward_ms).collect());

@@ -7,9 +7,9 @@ use crate::child::Namespace;
 use crate::error::{BenchError, io};
 use crate::report::Report;
 use crate::table::Table;
-use cofinet::eval::trajectory::{ate_rmse, rpe};
-use cofinet_client::odometry::{Action, Odometry, OdometrySettings, list_scans, rigid_poses};
-use cofinet_client::{Preset, RegisterOptions};
+use cofinet_geometry::eval::trajectory::{ate_rmse, rpe};
+use cofinet_ipc_client::odometry::{Action, Odometry, OdometrySettings, list_scans, rigid_poses};
+use cofinet_ipc_client::{Preset, RegisterOptions};
 use nalgebra::Isometry3;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -111,7 +111,7 @@ pub fn run(bench: &OdometryBench) -> Result<Report, BenchError> {
     let mut first: Option<(Odometry, Vec<Isometry3<f64>>, Value)> = None;
     for k in 0..bench.runs.max(1) {
         eprintln!("odometry: run {}/{}", k + 1, bench.runs.max(1));
-        let run = cofinet_client::odometry::run(&scans, &options, &settings, |_| {}).map_err(BenchError::Child)?;
+        let run = cofinet_ipc_client::odometry::run(&scans, &options, &settings, |_| {}).map_err(BenchError::Child)?;
         let (poses, v) = kiss(&python, &scans, &kiss_out)?;
         ours.push(run.scans_per_s());
         theirs.push(scans.len() as f64 / v["wall_s"].as_f64().unwrap_or(f64::NAN));
@@ -153,7 +153,7 @@ fn report(
     tables.extend(gt.filter(|g| g.len() == poses.len()).map(|gt| truth_table(&poses, kiss_poses, gt)));
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
     let ours = format!(
-        "cofinet_client::odometry (what `cofinet-client odometry` runs): tracking in this process (voxel {:.2} m, max range {:.0} m), lost scans registered by a model service of this build ({} preset), all on the CPU",
+        "cofinet_ipc_client::odometry (what `cofinet-client odometry` runs): tracking in this process (voxel {:.2} m, max range {:.0} m), lost scans registered by a model service of this build ({} preset), all on the CPU",
         run.tracker.voxel,
         run.tracker.max_range,
         bench.preset.name()

@@ -8,9 +8,9 @@ use crate::error::{BenchError, client, io};
 use crate::peer_process::PeerProcess;
 use crate::report::Report;
 use crate::table::Table;
-use cofinet::eval::{PairKind, rre_deg, rte};
-use cofinet::geometry::se3::from_rows;
-use cofinet_client::{Client, Estimator, MatchSource, RegisterOptions};
+use cofinet_geometry::cloud::se3::from_rows;
+use cofinet_geometry::eval::{PairKind, rre_deg, rte};
+use cofinet_ipc_client::{Client, Estimator, MatchSource, RegisterOptions};
 use nalgebra::Isometry3;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -290,7 +290,7 @@ pub fn run(dir: &Path, python: Option<PathBuf>, strong: bool) -> Result<Report, 
 /// The median of the finite values (a failed pair has no compute time).
 fn median(v: Vec<f64>) -> Option<f64> {
     let finite: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
-    cofinet::eval::Percentiles::median(&finite)
+    cofinet_geometry::eval::Percentiles::median(&finite)
 }
 
 /// Where the Python peers' own output goes: beside their virtual environment, one file a run.

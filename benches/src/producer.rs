@@ -5,7 +5,7 @@
 
 use crate::data::{StreamPair, load_pair, stream_pairs};
 use crate::error::{BenchError, io};
-use cofinet_client::{Client, ClientError, ClientOptions, RegisterOptions, StatusCode};
+use cofinet_ipc_client::{Client, ClientError, ClientOptions, RegisterOptions, StatusCode};
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::io::{BufRead, Write};

@@ -1,8 +1,8 @@
-//! Hidden `serve` subcommand: the service's server loop (`cofinet_service::run`) in a child process, in the
+//! Hidden `serve` subcommand: the service's server loop (`cofinet_daemon::run`) in a child process, in the
 //! namespace the parent put into the environment.
 
 use crate::error::BenchError;
-use cofinet_service::{Config, engine};
+use cofinet_daemon::{Config, engine};
 
 /// What `serve` runs.
 pub struct Serve {
@@ -17,7 +17,7 @@ pub struct Serve {
     /// Weights of the model engine (default: the embedded ones).
     pub weights: Option<std::path::PathBuf>,
     /// Their preset (default: the shipped one for the embedded weights).
-    pub preset: Option<cofinet_client::Preset>,
+    pub preset: Option<cofinet_ipc_client::Preset>,
 }
 
 /// Builds the engine and serves until SIGTERM or the idle timeout.
@@ -42,7 +42,7 @@ pub fn run(serve: &Serve) -> Result<(), BenchError> {
     }
     let engine = engine::build(&config)
         .map_err(|e| BenchError::Service(format!("cannot build the {engine_name:?} engine: {e}")))?;
-    let summary = cofinet_service::run(&config, engine).map_err(|e| BenchError::Service(e.to_string()))?;
+    let summary = cofinet_daemon::run(&config, engine).map_err(|e| BenchError::Service(e.to_string()))?;
     eprintln!(
         "serve: stopped ({:?}), {} ok, {} failed, {} abandoned",
         summary.reason, summary.ok, summary.failed, summary.abandoned

@@ -5,7 +5,7 @@ use crate::child::Namespace;
 use crate::data::{load_pair, stream_pairs};
 use crate::error::{BenchError, client};
 use crate::report::{Report, Row, stats};
-use cofinet_client::{Client, RegisterOptions, StageTimings};
+use cofinet_ipc_client::{Client, RegisterOptions, StageTimings};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 

@@ -9,7 +9,7 @@ use crate::latency::Percentiles;
 use crate::report::Report;
 use crate::table::Table;
 use crate::uds::UdsClient;
-use cofinet_client::{Client, RegisterOptions};
+use cofinet_ipc_client::{Client, RegisterOptions};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
@@ -229,7 +229,7 @@ fn request(
             (r.service_us, r.timings.total, [0, 1, 2].map(|i| r.transform[i][3]))
         }
         2 => {
-            let fill = |w: &mut cofinet_client::PointWriter<'_>| {
+            let fill = |w: &mut cofinet_ipc_client::PointWriter<'_>| {
                 filled = elapsed(|| (w.extend_from_slice(src), w.extend_from_slice(tgt)))
             };
             let r = p
@@ -454,7 +454,7 @@ fn facts(quick: bool, python: Option<&Path>) -> Vec<(String, String)> {
     vec![
         ("payloads".into(), "1 KB = 85 points, 64 KB = 5,461, 600 KB = 51,200, 2.4 MB = 200,000 (12 bytes a point, split into src and tgt)".into()),
         ("rounds".into(), format!("each round runs the paths in a random order, each once isolated (after a 2 ms pause: the service has stopped polling and must be woken) and once back-to-back (right after that answer); 10 warm-up rounds per payload; {}", if quick { "--quick (a fifth of the full count)" } else { "full count" })),
-        ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_service::run with --engine echo: WaitSet wake-up, check_header, then on the server thread (the echo engine runs inline: no pipeline threads) one copy of both clouds out of shared memory into kept buffers (a memory copy whose faults are caught), check_cloud on the copy, the EchoEngine, the response loan, the reply event".into()),
+        ("iceoryx2 side".into(), "this binary's `serve` child runs cofinet_daemon::run with --engine echo: WaitSet wake-up, check_header, then on the server thread (the echo engine runs inline: no pipeline threads) one copy of both clouds out of shared memory into kept buffers (a memory copy whose faults are caught), check_cloud on the copy, the EchoEngine, the response loan, the reply event".into()),
         ("Unix-socket side".into(), "this binary's `uds-echo` child: header + f32 payload bytes on one stream, bytes to floats, the same check_header and check_cloud, the same EchoEngine inline (no pipeline threads), the response header bytes back".into()),
         ("Python side".into(), match python {
             Some(p) => format!("{}: python/cofinet_client on iceoryx2's Python package, one numpy float32 array per cloud copied into the loaned request (ctypes.memmove); it times its own register() calls (perf_counter_ns), the pipe to it is outside the measurement", crate::python::versions(p, &[("numpy", "numpy")])),

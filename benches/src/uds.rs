@@ -7,10 +7,10 @@ use crate::error::{BenchError, io};
 use crate::wire::{
     REQUEST_BYTES, RESPONSE_BYTES, ResponseSummary, decode_request, decode_response, encode_request, encode_response,
 };
-use cofinet_protocol::{FLOATS_PER_POINT, RequestHeader, ResponseHeader, StatusCode};
-use cofinet_service::Limits;
-use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
-use cofinet_service::validate::{check_cloud, check_header};
+use cofinet_daemon::Limits;
+use cofinet_daemon::engine::{EchoEngine, Engine, RegisterInput};
+use cofinet_daemon::validate::{check_cloud, check_header};
+use cofinet_protocol::{FLOATS_PER_POINT, RequestHeader, ResponseHeader, StageTimings, StatusCode};
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
@@ -75,7 +75,7 @@ fn serve_client(mut stream: UnixStream) -> Result<(), BenchError> {
             Ok(out) => {
                 let mut r = ResponseHeader { request_id: h.request_id, ..out.header };
                 // As the service's stages: the checks and the engine (its copy of the points was the read).
-                r.timings.total = micros(received.elapsed());
+                r.timings_us = StageTimings { total: micros(received.elapsed()), ..out.timings }.as_array();
                 r
             }
             Err(e) => ResponseHeader::failure(h.request_id, StatusCode::Internal, &e.to_string()),

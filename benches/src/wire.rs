@@ -85,11 +85,11 @@ pub fn encode_response(h: &ResponseHeader, out: &mut [u8]) {
         w.put(&t.to_le_bytes());
     }
     for v in
-        [h.inliers, h.n_correspondences, h.fitness.to_bits(), h.inlier_rmse.to_bits(), h.confidence.to_bits(), h.flags]
+        [h.inliers, h.n_correspondences, h.overlap.to_bits(), h.inlier_rmse.to_bits(), h.confidence.to_bits(), h.flags]
     {
         w.put(&v.to_le_bytes());
     }
-    for v in h.timings.as_array() {
+    for v in h.timings_us {
         w.put(&v.to_le_bytes());
     }
     w.put(&h.queue_us.to_le_bytes());
@@ -140,7 +140,7 @@ mod tests {
         assert_eq!(decode_request(&b), h);
         let mut r = ResponseHeader { request_id: 9, service_us: 12, ..ResponseHeader::default() };
         r.transform[3] = 1.5;
-        r.timings.total = 4;
+        r.timings_us[10] = 4;
         let mut rb = [0u8; RESPONSE_BYTES];
         encode_response(&r, &mut rb);
         let s = decode_response(&rb);

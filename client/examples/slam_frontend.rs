@@ -9,7 +9,7 @@
 //! DIR holds the scans (ply, pcd, KITTI bin, npy), taken in natural file order. Needs a running service
 //! (`cofinet-service`, or any `cofinet-client register` started one).
 
-use cofinet_client::{Client, ClientOptions, RegisterOptions};
+use cofinet_ipc_client::{Client, ClientOptions, RegisterOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
@@ -42,7 +42,7 @@ fn parse() -> Result<Args, String> {
 
 /// One producer: publishes the scans at the rate, skipping any that arrive while an answer is out.
 fn produce(args: &Args, id: usize) -> Result<(), String> {
-    let scans = cofinet_client::odometry::list_scans(&args.dir)?;
+    let scans = cofinet_ipc_client::odometry::list_scans(&args.dir)?;
     let clouds: Vec<Vec<[f32; 3]>> =
         scans.iter().map(|p| cofinet_io::read_points(p).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
     let busy = Arc::new(AtomicBool::new(false));

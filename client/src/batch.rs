@@ -6,7 +6,7 @@
 //! text file with `SRC TGT` a line.
 
 use crate::pool::Job;
-use cofinet::geometry::se3;
+use cofinet_geometry::cloud::se3;
 use nalgebra::{Isometry3, Matrix4};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -28,7 +28,7 @@ pub struct BatchPair {
 /// on several machines together register each pair once. Written `K/N`.
 ///
 /// ```
-/// use cofinet_client::batch::Shard;
+/// use cofinet_ipc_client::batch::Shard;
 /// let s: Shard = "2/3".parse().expect("a shard");
 /// assert_eq!((0..7).filter(|&i| s.takes(i)).collect::<Vec<_>>(), [1, 4]);
 /// assert!("0/3".parse::<Shard>().is_err() && "4/3".parse::<Shard>().is_err() && "1".parse::<Shard>().is_err());

@@ -9,7 +9,7 @@ use std::str::FromStr;
 ///
 /// ```
 /// use clap::Parser;
-/// use cofinet_client::{MatchSource, choice::choice};
+/// use cofinet_ipc_client::{MatchSource, choice::choice};
 /// #[derive(Parser)]
 /// struct Args {
 ///     #[arg(long, value_parser = choice(MatchSource::ALL, MatchSource::name))]

@@ -304,7 +304,7 @@ impl BatchArgs {
                     confident += usize::from(r.confident);
                     line["result"] = registration_json(r);
                     if let Some(gt) = &pair.gt {
-                        let (rre, rte) = (cofinet::eval::rre_deg(&t, gt), cofinet::eval::rte(&t, gt));
+                        let (rre, rte) = (cofinet_geometry::eval::rre_deg(&t, gt), cofinet_geometry::eval::rte(&t, gt));
                         with_gt += 1;
                         right += usize::from(rre < 15.0 && rte < 0.3);
                         line["rre_deg"] = json!(rre);
@@ -400,7 +400,7 @@ impl OdometryArgs {
         &self,
         run: &crate::odometry::Odometry,
         csv: &Path,
-        errors: Option<&(f64, cofinet::eval::trajectory::RelativeError)>,
+        errors: Option<&(f64, cofinet_geometry::eval::trajectory::RelativeError)>,
         spawned: bool,
     ) -> Value {
         use crate::odometry::Action;
@@ -429,7 +429,7 @@ impl OdometryArgs {
         &self,
         run: &crate::odometry::Odometry,
         csv: &Path,
-        errors: Option<&(f64, cofinet::eval::trajectory::RelativeError)>,
+        errors: Option<&(f64, cofinet_geometry::eval::trajectory::RelativeError)>,
     ) {
         use crate::odometry::Action;
         let (tracked, registered) = (run.count(Action::Tracked), run.count(Action::Registered));
@@ -499,7 +499,7 @@ impl RegisterArgs {
             guess: init.as_deref().map(parse_transform).transpose()?,
         };
         let (src_pts, tgt_pts, gt) = if *demo {
-            let pair = cofinet::synth::make_pair(*seed, &cofinet::synth::PairSettings::default())
+            let pair = cofinet_geometry::synth::make_pair(*seed, &cofinet_geometry::synth::PairSettings::default())
                 .map_err(|e| Failure::from(("making the demo pair", e)))?;
             eprintln!(
                 "demo pair (seed {seed}): {} src / {} tgt points, overlap {:.0} %",
@@ -530,7 +530,7 @@ impl RegisterArgs {
         }
         let errors = gt.map(|gt| {
             let est = crate::pool::rigid_transform(&r);
-            (cofinet::eval::rre_deg(&est, &gt), cofinet::eval::rte(&est, &gt))
+            (cofinet_geometry::eval::rre_deg(&est, &gt), cofinet_geometry::eval::rte(&est, &gt))
         });
         if *json {
             let mut v = registration_json(&r);
@@ -618,7 +618,7 @@ fn registration_json(r: &Registration) -> Value {
     json!({
         "transform": r.transform,
         "inliers": r.inliers,
-        "fitness": r.fitness,
+        "overlap": r.overlap,
         "inlier_rmse": r.inlier_rmse,
         "confidence": r.confidence,
         "confident": r.confident,
@@ -640,9 +640,9 @@ fn print_registration(r: &Registration, status: Option<&ServiceStatus>) {
         println!("  {:>12.6} {:>12.6} {:>12.6} {:>12.6}", row[0], row[1], row[2], row[3]);
     }
     println!(
-        "inliers {}  fitness {:.3}  inlier RMSE {:.4} m  confidence {:.3}{}",
+        "inliers {}  overlap {:.3}  inlier RMSE {:.4} m  confidence {:.3}{}",
         r.inliers,
-        r.fitness,
+        r.overlap,
         r.inlier_rmse,
         r.confidence,
         if r.confident { "" } else { "  (NOT confident: treat as failed)" }

@@ -21,13 +21,13 @@ pub const MAX_RESENDS: u32 = 4;
 /// single-threaded): create one per thread.
 ///
 /// ```no_run
-/// use cofinet_client::{Client, ClientOptions, RegisterOptions};
+/// use cofinet_ipc_client::{Client, ClientOptions, RegisterOptions};
 /// let mut client = Client::connect(ClientOptions::default())?;
 /// let src = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 /// let tgt = src.clone();
 /// let r = client.register(&src, &tgt, &RegisterOptions::default())?;
 /// println!("{:?}", r.transform);
-/// # Ok::<(), cofinet_client::ClientError>(())
+/// # Ok::<(), cofinet_ipc_client::ClientError>(())
 /// ```
 pub struct Client {
     names: ServiceNames,
@@ -175,10 +175,10 @@ impl Client {
     /// (from the start again if the request is sent again, see [`Client::register`]).
     ///
     /// ```no_run
-    /// # let mut client = cofinet_client::Client::connect(Default::default())?;
+    /// # let mut client = cofinet_ipc_client::Client::connect(Default::default())?;
     /// // A producer that computes its points writes them into shared memory directly.
     /// let r = client.register_from_fn(1000, 1000, &Default::default(), |i| (i % 97) as f32 * 0.01)?;
-    /// # Ok::<(), cofinet_client::ClientError>(())
+    /// # Ok::<(), cofinet_ipc_client::ClientError>(())
     /// ```
     pub fn register_from_fn(
         &mut self,

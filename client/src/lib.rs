@@ -2,14 +2,14 @@
 //! `cli` feature the library depends on the protocol, iceoryx2 and thiserror alone.
 //!
 //! ```no_run
-//! use cofinet_client::{Client, ClientOptions, RegisterOptions};
+//! use cofinet_ipc_client::{Client, ClientOptions, RegisterOptions};
 //! let mut client = Client::connect(ClientOptions::default())?;
 //! // Two scans in metres, e.g. from the sensor driver.
 //! let src: Vec<[f32; 3]> = (0..5000).map(|i| [(i % 70) as f32 * 0.05, (i / 70) as f32 * 0.05, 0.0]).collect();
 //! let tgt: Vec<[f32; 3]> = src.iter().map(|p| [p[0] + 0.1, p[1], p[2]]).collect();
 //! let r = client.register(&src, &tgt, &RegisterOptions { icp: Some(true), ..Default::default() })?;
 //! println!("T = {:?}, inliers = {}", r.transform, r.inliers);
-//! # Ok::<(), cofinet_client::ClientError>(())
+//! # Ok::<(), cofinet_ipc_client::ClientError>(())
 //! ```
 
 #[cfg(feature = "cli")]

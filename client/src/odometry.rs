@@ -1,5 +1,5 @@
 //! `cofinet-client odometry`: a SLAM front-end's odometry over a sequence of scans. Each scan is tracked
-//! against a local map ([`cofinet::odometry`], KISS-ICP's scan-to-map ICP) in this process; a scan the
+//! against a local map ([`cofinet_geometry::odometry`], KISS-ICP's scan-to-map ICP) in this process; a scan the
 //! tracker loses (ICP does not converge, too little overlap with the map, a residual out of bounds) is
 //! registered onto the previous scan by the service's full pipeline, from no prior, and tracking restarts
 //! from that pose. Every few metres a scan becomes a keyframe, and earlier keyframes near it in the current
@@ -8,9 +8,9 @@
 
 use crate::pool::read_cloud;
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
-use cofinet::eval::trajectory::{RelativeError, ate_rmse, rpe};
-use cofinet::geometry::se3;
-use cofinet::odometry::{Edge, Keyframe, Keyframes, StageTimes, Step, Tracker, TrackerConfig, scan_range};
+use cofinet_geometry::cloud::se3;
+use cofinet_geometry::eval::trajectory::{RelativeError, ate_rmse, rpe};
+use cofinet_geometry::odometry::{Edge, Keyframe, Keyframes, StageTimes, Step, Tracker, TrackerConfig, scan_range};
 use nalgebra::{Isometry3, Matrix4, Matrix6};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;

@@ -5,7 +5,7 @@ use std::time::Duration;
 /// Connection settings.
 ///
 /// ```
-/// let o = cofinet_client::ClientOptions::default().with_timeout(std::time::Duration::from_secs(5));
+/// let o = cofinet_ipc_client::ClientOptions::default().with_timeout(std::time::Duration::from_secs(5));
 /// assert_eq!(o.timeout.as_secs(), 5);
 /// ```
 #[derive(Debug, Clone, PartialEq)]

@@ -2,7 +2,7 @@
 //! answer reported as it comes. The service queues what arrives while it is busy.
 
 use crate::{Client, ClientOptions, RegisterOptions, Registration};
-use cofinet::geometry::se3;
+use cofinet_geometry::cloud::se3;
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -98,6 +98,6 @@ pub(crate) fn read_cloud(path: &Path) -> Result<Vec<[f32; 3]>, String> {
 
 /// p50 and p99 of the latencies, milliseconds.
 pub fn p50_p99(done: &[Done]) -> (f64, f64) {
-    let p = cofinet::eval::Percentiles::of(&done.iter().map(|d| d.latency_ms).collect::<Vec<_>>());
+    let p = cofinet_geometry::eval::Percentiles::of(&done.iter().map(|d| d.latency_ms).collect::<Vec<_>>());
     (p.p50, p.p99)
 }

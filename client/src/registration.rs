@@ -13,7 +13,7 @@ pub struct Registration {
     pub inliers: u32,
     /// The verified overlap: the fraction of the (prepared) source within the refinement distance of the
     /// target under the transform.
-    pub fitness: f32,
+    pub overlap: f32,
     /// RMS residual (metres): ICP's when it ran, else the estimator's.
     pub inlier_rmse: f32,
     /// `inliers` over the correspondences that fed the estimator, in [0, 1].
@@ -55,7 +55,7 @@ impl Registration {
             request_id: h.request_id,
             transform: h.transform_rows(),
             inliers: h.inliers,
-            fitness: h.fitness,
+            overlap: h.overlap,
             inlier_rmse: h.inlier_rmse,
             confidence: h.confidence,
             confident: h.has(ResponseFlags::CONFIDENT),
@@ -67,7 +67,7 @@ impl Registration {
             dropped: h.dropped,
             pose_source: h.pose_source(),
             clique: h.clique,
-            timings: h.timings,
+            timings: h.timings(),
             queue_us: h.queue_us,
             service_us: h.service_us,
             correspondences: correspondences.to_vec(),
@@ -77,7 +77,7 @@ impl Registration {
     /// Applies the transform to points (e.g. to align the source with the target).
     ///
     /// ```
-    /// # let mut r = cofinet_client::Registration::identity_for_docs();
+    /// # let mut r = cofinet_ipc_client::Registration::identity_for_docs();
     /// r.transform[0][3] = 2.0;
     /// assert_eq!(r.apply(&[[1.0, 0.0, 0.0]]), vec![[3.0, 0.0, 0.0]]);
     /// ```

@@ -7,7 +7,7 @@ use std::mem::MaybeUninit;
 /// request only if exactly `n_src + n_tgt` points were written.
 ///
 /// ```no_run
-/// # let mut client = cofinet_client::Client::connect(Default::default())?;
+/// # let mut client = cofinet_ipc_client::Client::connect(Default::default())?;
 /// # let (src, tgt) = (vec![[0.0f32; 3]; 100], vec![[1.0f32; 3]; 100]);
 /// let r = client.register_with(src.len(), tgt.len(), &Default::default(), |w| {
 ///     w.extend_from_slice(&src);
@@ -15,7 +15,7 @@ use std::mem::MaybeUninit;
 ///         w.push(*p);
 ///     }
 /// })?;
-/// # Ok::<(), cofinet_client::ClientError>(())
+/// # Ok::<(), cofinet_ipc_client::ClientError>(())
 /// ```
 pub struct PointWriter<'a> {
     buf: &'a mut [MaybeUninit<f32>],

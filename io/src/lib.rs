@@ -1,7 +1,7 @@
 //! Point-cloud and benchmark-file input/output.
 //!
 //! Points are `[f32; 3]` in metres; transforms are `nalgebra::Matrix4<f64>` as the files store them (rounded,
-//! not re-orthonormalised: `cofinet::geometry::se3::from_matrix` gives the nearest rigid transform).
+//! not re-orthonormalised: `cofinet_geometry::cloud::se3::from_matrix` gives the nearest rigid transform).
 //! Every reader returns [`IoError`] on malformed input instead of panicking; error
 //! messages name the file and what is wrong with it.
 //!

@@ -8,6 +8,10 @@
 //! protocol 5's `numpy.core.numeric._frombuffer`. Any other call is kept as an opaque [`PyObject::Object`].
 //! Containers are built in an arena and referenced by index, so a memoised list that is filled later (what
 //! the pickler writes) is seen with its contents everywhere.
+//!
+//! Why our own: the official `.pth` checkpoints are read with burn's reader (`burn::store::PytorchStore`), but
+//! that reader leaves NumPy arrays undecoded, and the pair lists and fragments are NumPy arrays (the test
+//! `burns_reader_leaves_the_numpy_arrays_this_one_reads` pins it).
 
 use std::io::Read;
 use std::path::Path;
@@ -699,6 +703,28 @@ mod tests {
         assert_eq!(rot.as_f64_vec()[..9], [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         let Some(PyObject::Array(overlap)) = p2.get("overlap") else { panic!("overlap") };
         assert_eq!(overlap.data, NpyData::F64(vec![0.75, 0.3125]));
+    }
+
+    /// burn's own pickle reader (`pytorch-reader`, which `burn::store::PytorchStore` loads the official
+    /// `.pth` checkpoints with, in `cofinet-network`) decodes the containers of these files but not the NumPy
+    /// arrays in them: the pair lists' poses and overlaps and the fragments' points, which are what this
+    /// reader is for. When burn's reader decodes them, this test fails and this reader can go.
+    #[test]
+    fn burns_reader_leaves_the_numpy_arrays_this_one_reads() {
+        use pytorch_reader::{PickleValue, PytorchReader};
+        let list = PytorchReader::read_pickle_data(fixture("info_p4.pkl"), None);
+        match &list {
+            Ok(PickleValue::Dict(d)) => {
+                assert!(matches!(d.get("src"), Some(PickleValue::List(_))), "{list:?}");
+                assert!(matches!(d.get("rot"), Some(PickleValue::Unsupported(_))), "{list:?}");
+            }
+            other => assert!(other.is_err(), "{other:?}"),
+        }
+        let cloud = PytorchReader::read_pickle_data(fixture("cloud_bin_0.pth"), None);
+        assert!(matches!(cloud, Err(_) | Ok(PickleValue::Unsupported(_))), "{cloud:?}");
+        let Ok(PyObject::Dict(d)) = read_pickle(fixture("info_p4.pkl")) else { panic!("ours: not a dict") };
+        assert!(d.iter().any(|(k, v)| *k == PyObject::Str("rot".into()) && matches!(v, PyObject::Array(_))));
+        assert!(matches!(read_torch_pickle(fixture("cloud_bin_0.pth")), Ok(PyObject::Array(_))));
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! One correspondence of the response payload.
+//! One correspondence of the response payload: the wire's form of [`cofinet_vocab::Correspondence`].
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -14,4 +14,16 @@ pub struct Correspondence {
     pub tgt: u32,
     /// Confidence in [0, 1] (CoFiNet's c_global).
     pub confidence: f32,
+}
+
+impl From<cofinet_vocab::Correspondence> for Correspondence {
+    fn from(c: cofinet_vocab::Correspondence) -> Self {
+        Self { src: c.src, tgt: c.tgt, confidence: c.confidence }
+    }
+}
+
+impl From<Correspondence> for cofinet_vocab::Correspondence {
+    fn from(c: Correspondence) -> Self {
+        Self { src: c.src, tgt: c.tgt, confidence: c.confidence }
+    }
 }

@@ -15,38 +15,28 @@
 //! Transforms are 4x4 row-major and map source into target: `tgt = T * src`.
 
 mod correspondence;
-mod estimator;
 mod fixed_text;
 mod iox;
 mod ipc_error;
-mod match_source;
 mod names;
 mod options;
-mod pose_source;
-mod preset;
 mod request;
 mod response;
 mod status_code;
 mod status_report;
-mod timings;
-mod wire_enum;
 
+/// The choices and timings a registration names, carried here as they are (the choices as their `u32` codes).
+pub use cofinet_vocab::{Estimator, MatchSource, PoseSource, Preset, STAGE_NAMES, StageTimings, UnknownName};
 pub use correspondence::Correspondence;
-pub use estimator::Estimator;
 pub use fixed_text::FixedText;
 pub use iox::{IOX2_PREFIX_ENV, iox_config};
 pub use ipc_error::IpcError;
-pub use match_source::MatchSource;
 pub use names::{NameError, SERVICE_PREFIX_ENV, ServiceNames};
 pub use options::{MAX_SAMPLES, RegisterOptions, check_rigid};
-pub use pose_source::PoseSource;
-pub use preset::Preset;
 pub use request::{RequestFlags, RequestHeader};
 pub use response::{IDENTITY, ResponseFlags, ResponseHeader};
 pub use status_code::StatusCode;
 pub use status_report::{StageStats, StatusReport, StatusRequest};
-pub use timings::{STAGE_NAMES, StageTimings};
-pub use wire_enum::UnknownName;
 
 /// Version of this wire format. A request with another version is answered with
 /// [`StatusCode::VersionMismatch`]. Bump it with any change of a `#[repr(C)]` type below, which also renames
@@ -82,7 +72,7 @@ mod layout {
             offset_of!(ResponseHeader, transform),
             offset_of!(ResponseHeader, inliers),
             offset_of!(ResponseHeader, flags),
-            offset_of!(ResponseHeader, timings),
+            offset_of!(ResponseHeader, timings_us),
             offset_of!(ResponseHeader, queue_us),
             offset_of!(ResponseHeader, message),
             offset_of!(ResponseHeader, information),

@@ -1,6 +1,5 @@
 //! Registration options, decoded from and encoded into a [`RequestHeader`].
 
-use crate::wire_enum::encode;
 use crate::{Estimator, MatchSource, Preset, RequestFlags, RequestHeader};
 use std::time::Duration;
 
@@ -174,6 +173,11 @@ pub fn check_rigid(t: &[f64; 16]) -> Result<[f64; 16], String> {
         return Err("the rotation block is a reflection (determinant -1)".into());
     }
     Ok(*t)
+}
+
+/// Encodes an optional choice: 0 for `None`.
+fn encode<T: Into<u32>>(value: Option<T>) -> u32 {
+    value.map_or(0, Into::into)
 }
 
 #[cfg(test)]

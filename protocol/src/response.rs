@@ -1,6 +1,7 @@
 //! The response's user header.
 
 use crate::{FixedText, PoseSource, StageTimings, StatusCode};
+use cofinet_vocab::STAGE_NAMES;
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bits of [`ResponseHeader::flags`].
@@ -8,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 pub struct ResponseFlags;
 
 impl ResponseFlags {
-    /// The engine trusts the transform (enough inliers, fitness above its threshold). Without it the
+    /// The engine trusts the transform (enough inliers, verified overlap above its threshold). Without it the
     /// transform is a best effort: treat it as a failed registration.
     pub const CONFIDENT: u32 = 1;
     /// The answer came after the request's deadline: the engine had started on it in time and was not
@@ -37,8 +38,8 @@ pub struct ResponseHeader {
     /// Correspondences in the payload.
     pub n_correspondences: u32,
     /// The verified overlap: the fraction of the prepared source within the refinement distance of the
-    /// target under `transform` (ICP's fitness when ICP refined it).
-    pub fitness: f32,
+    /// target under `transform` (ICP's overlap when ICP refined it).
+    pub overlap: f32,
     /// RMS residual in metres: ICP's over the overlapping points when it ran, else the estimator's over its
     /// inliers.
     pub inlier_rmse: f32,
@@ -46,8 +47,8 @@ pub struct ResponseHeader {
     pub confidence: f32,
     /// [`ResponseFlags`] bits.
     pub flags: u32,
-    /// Engine stages.
-    pub timings: StageTimings,
+    /// Engine stages in microseconds, in the order of [`STAGE_NAMES`] ([`ResponseHeader::timings`]).
+    pub timings_us: [u64; STAGE_NAMES.len()],
     /// Time the request waited in the queue.
     pub queue_us: u64,
     /// From receipt to response, as the service saw it.
@@ -99,6 +100,11 @@ impl ResponseHeader {
         self.flags & flag != 0
     }
 
+    /// The engine's stage timings.
+    pub fn timings(&self) -> StageTimings {
+        StageTimings::from_array(self.timings_us)
+    }
+
     /// The decoded pose source; `None` for a value this client does not know.
     pub fn pose_source(&self) -> Option<PoseSource> {
         PoseSource::from_wire(self.pose_source)
@@ -114,11 +120,11 @@ impl Default for ResponseHeader {
             transform: IDENTITY,
             inliers: 0,
             n_correspondences: 0,
-            fitness: 0.0,
+            overlap: 0.0,
             inlier_rmse: 0.0,
             confidence: 0.0,
             flags: 0,
-            timings: StageTimings::default(),
+            timings_us: [0; STAGE_NAMES.len()],
             queue_us: 0,
             service_us: 0,
             message: FixedText::default(),

@@ -47,7 +47,7 @@ class Registration:
     #: Those correspondences (a count), the verified overlap (the fraction of the prepared source within the
     #: refinement distance of the target) and the RMS residual (metres).
     inliers: int
-    fitness: float
+    overlap: float
     inlier_rmse: float
     #: (6, 6) float64 information matrix over (rotation x, y, z; translation x, y, z), the convention of
     #: Open3D's ``get_information_matrix_from_point_clouds``: what a pose-graph edge needs.
@@ -505,7 +505,7 @@ def _decode(request_id: int, response) -> Registration:
         geometric_agrees=bool(h.flags & w.FLAG_GEOMETRIC_AGREES),
         confidence=h.confidence,
         inliers=h.inliers,
-        fitness=h.fitness,
+        overlap=h.overlap,
         inlier_rmse=h.inlier_rmse,
         information=np.array(h.information[:], dtype=np.float64).reshape(6, 6),
         doubt=message if (not confident and message) else None,

@@ -112,7 +112,7 @@ class ResponseHeader(C.Structure):
         ("transform", C.c_double * 16),
         ("inliers", C.c_uint32),
         ("n_correspondences", C.c_uint32),
-        ("fitness", C.c_float),
+        ("overlap", C.c_float),
         ("inlier_rmse", C.c_float),
         ("confidence", C.c_float),
         ("flags", C.c_uint32),

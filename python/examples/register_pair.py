@@ -43,14 +43,14 @@ def main() -> int:
             "confident": r.confident,
             "doubt": r.doubt,
             "inliers": r.inliers,
-            "fitness": r.fitness,
+            "overlap": r.overlap,
             "information": r.information.tolist(),
             "timings_us": r.timings,
         }
         print(json.dumps(out))
     else:
         print(np.array2string(r.transform, precision=6, suppress_small=True))
-        print(f"confident {r.confident}  inliers {r.inliers}  fitness {r.fitness:.3f}  " + (r.doubt or ""))
+        print(f"confident {r.confident}  inliers {r.inliers}  overlap {r.overlap:.3f}  " + (r.doubt or ""))
         print(f"engine {r.timings['total'] / 1e3:.1f} ms, service {r.timings['service'] / 1e3:.1f} ms")
     return 0 if r.confident else 1
 

@@ -32,7 +32,7 @@ class Layout(unittest.TestCase):
 
     def test_response_header(self):
         fields = {"version": 0, "status": 4, "request_id": 8, "transform": 16, "inliers": 144}
-        fields |= {"n_correspondences": 148, "fitness": 152, "inlier_rmse": 156, "confidence": 160, "flags": 164}
+        fields |= {"n_correspondences": 148, "overlap": 152, "inlier_rmse": 156, "confidence": 160, "flags": 164}
         fields |= {"timings": 168, "queue_us": 256, "service_us": 264, "message": 272, "information": 464}
         fields |= {"dropped": 752, "pose_source": 760, "clique": 764}
         self.assert_layout(w.ResponseHeader, 768, 8, fields)

@@ -135,7 +135,7 @@ pub fn main() -> ExitCode {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     exit_on_main_thread_panic();
     // Freed buffers of one forward serve the next instead of being mapped and zeroed again.
-    cofinet_model::host::memory::retain_freed_memory();
+    cofinet_network::host::memory::retain_freed_memory();
 
     let args = Args::parse();
     let config = match args.config() {

@@ -50,7 +50,7 @@ impl Default for Limits {
 /// Everything the service needs to start.
 ///
 /// ```
-/// let c: cofinet_service::Config = toml::from_str("engine = \"echo\"\n[limits]\nqueue_depth = 4").unwrap();
+/// let c: cofinet_daemon::Config = toml::from_str("engine = \"echo\"\n[limits]\nqueue_depth = 4").unwrap();
 /// assert_eq!(c.limits.queue_depth, 4);
 /// assert!(c.validate().is_ok());
 /// ```
@@ -133,7 +133,7 @@ impl Config {
         if !(1..=4096).contains(&self.limits.queue_depth) {
             return bad(format!("limits.queue_depth = {} must be in 1..=4096", self.limits.queue_depth));
         }
-        if let Err(e) = self.device.parse::<cofinet_model::backend::DeviceChoice>() {
+        if let Err(e) = self.device.parse::<cofinet_network::backend::DeviceChoice>() {
             return bad(format!("device: {e}"));
         }
         if self.housekeeping_ms == 0 {

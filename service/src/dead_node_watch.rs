@@ -50,7 +50,7 @@ struct Flags {
 /// Stopped and joined on drop.
 ///
 /// ```
-/// use cofinet_service::{DeadNodeWatch, Pace};
+/// use cofinet_daemon::{DeadNodeWatch, Pace};
 /// use std::time::Duration;
 /// let config = iceoryx2::config::Config::default();
 /// let watch = DeadNodeWatch::start(config, Duration::from_millis(10))?;

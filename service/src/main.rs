@@ -1,5 +1,5 @@
 //! `cofinet-service`: the registration daemon. See `cofinet-service --help`.
 
 fn main() -> std::process::ExitCode {
-    cofinet_service::cli::main()
+    cofinet_daemon::cli::main()
 }

@@ -12,8 +12,8 @@
 use crate::clouds::{Clouds, Spare};
 use crate::engine::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::validate::{Rejection, check_cloud, check_cloud_dropping_invalid};
-use cofinet_model::registrar::PreparedPair;
 use cofinet_protocol::{RegisterOptions, StatusCode};
+use cofinet_registrar::PreparedPair;
 use std::collections::VecDeque;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
@@ -219,7 +219,7 @@ impl Pipeline {
                     None => copy_and_check(&mut job, spare).and_then(|()| {
                         guarded("register", || engine.register(&input(&job, None))).map(|o| {
                             let mut o = o.output;
-                            o.header.timings.total = micros(start);
+                            o.timings.total = micros(start);
                             o
                         })
                     }),
@@ -370,7 +370,7 @@ fn finish_loop(
                 let prepared = staged.prepared.as_ref().ok().and_then(|p| p.as_ref());
                 guarded("finish", || s.finish(&input(&staged.job, prepared), matches, &mut o))?;
             }
-            o.header.timings.total = staged.prepare_us + device_us + micros(start);
+            o.timings.total = staged.prepare_us + device_us + micros(start);
             Ok(o)
         });
         // The job (and its view of shared memory) ends here, before the server learns it may let go; its
@@ -398,14 +398,14 @@ mod tests {
 
     impl CpuStages for Count {
         fn prepare(&self, input: &RegisterInput<'_>) -> Result<PreparedPair, EngineError> {
-            cofinet_model::registrar::RegistrarSettings::indoor_light()
+            cofinet_registrar::RegistrarSettings::indoor_light()
                 .prepare(input.src, input.tgt)
                 .map_err(|e| EngineError::Failed(e.to_string()))
         }
         fn finish(
             &self,
             input: &RegisterInput<'_>,
-            matches: Option<cofinet_model::registrar::MatchOutput>,
+            matches: Option<cofinet_registrar::MatchOutput>,
             output: &mut RegisterOutput,
         ) -> Result<(), EngineError> {
             assert!(matches.is_none(), "the echo engine computes no correspondences");
@@ -517,7 +517,7 @@ mod tests {
         assert!(p.submit(on_time).is_ok());
         let r = p.result_timeout(Duration::from_secs(10)).expect("result");
         let wall = micros(received);
-        let total = r.outcome.expect("registered").header.timings.total;
+        let total = r.outcome.expect("registered").timings.total;
         // Queue time and stage time add up to at most the time since receipt: prepare is counted once.
         assert!(r.queue_us + total <= wall, "queue {} us + stages {total} us > {wall} us", r.queue_us);
         p.shutdown();

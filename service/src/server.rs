@@ -560,15 +560,15 @@ impl Loop<'_> {
                 info!(
                     request_id = f.request_id,
                     inliers = out.header.inliers,
-                    fitness = out.header.fitness,
-                    total_us = out.header.timings.total,
+                    overlap = out.header.overlap,
+                    total_us = out.timings.total,
                     queue_us = result.queue_us,
                     service_us,
                     "registered"
                 );
                 let corr = if h.n_correspondences > 0 { &out.correspondences[..] } else { &[] };
                 self.respond(&f.active, f.request_id, f.reply_to, &h, corr);
-                self.stats.record_ok(&out.header.timings, result.queue_us, service_us);
+                self.stats.record_ok(&out.timings, result.queue_us, service_us);
             }
             Err(r) => {
                 warn!(request_id = f.request_id, status = r.code.name(), "failed: {}", r.message);
@@ -715,6 +715,7 @@ fn ok_header(request_id: u64, out: &RegisterOutput, queue_us: u64, service_us: u
         n_correspondences: u32::try_from(out.correspondences.len()).unwrap_or(u32::MAX),
         queue_us,
         service_us,
+        timings_us: out.timings.as_array(),
         ..out.header
     }
 }

@@ -20,7 +20,7 @@ impl Series {
 
     fn stats(&self) -> StageStats {
         let v: Vec<f64> = self.0.iter().map(|&x| x as f64).collect();
-        let p = cofinet::eval::Percentiles::of(&v);
+        let p = cofinet_geometry::eval::Percentiles::of(&v);
         StageStats { p50_us: p.p50 as u64, p99_us: p.p99 as u64 }
     }
 }
@@ -28,7 +28,7 @@ impl Series {
 /// What the service has done so far.
 ///
 /// ```
-/// use cofinet_service::Stats;
+/// use cofinet_daemon::Stats;
 /// let mut s = Stats::default();
 /// for t in [10, 20, 30] {
 ///     s.record_ok(&cofinet_protocol::StageTimings { total: t, ..Default::default() }, 1, t);

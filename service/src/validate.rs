@@ -28,7 +28,7 @@ impl Rejection {
 ///
 /// ```
 /// use cofinet_protocol::{RequestHeader, StatusCode};
-/// use cofinet_service::{Limits, validate::check_header};
+/// use cofinet_daemon::{Limits, validate::check_header};
 /// let h = RequestHeader::new(1, 2, 5);
 /// let err = check_header(&h, 21, &Limits::default()).unwrap_err();
 /// assert_eq!(err.code, StatusCode::InvalidInput);
@@ -71,7 +71,7 @@ pub fn check_header(header: &RequestHeader, payload_len: usize, limits: &Limits)
 /// identical.
 ///
 /// ```
-/// use cofinet_service::validate::check_cloud;
+/// use cofinet_daemon::validate::check_cloud;
 /// let err = check_cloud("tgt", &[1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 1.0, 2.0, 3.0]).unwrap_err();
 /// assert!(err.message.contains("identical"));
 /// ```
@@ -128,7 +128,7 @@ pub fn check_cloud(name: &str, floats: &[f32]) -> Result<(), Rejection> {
 /// not count, and the finite ones must pass the checks. Returns how many points will be dropped.
 ///
 /// ```
-/// use cofinet_service::validate::check_cloud_dropping_invalid;
+/// use cofinet_daemon::validate::check_cloud_dropping_invalid;
 /// let floats = [0.0, 0.0, 0.0, f32::NAN, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
 /// assert_eq!(check_cloud_dropping_invalid("src", &floats), Ok(1));
 /// ```
@@ -137,7 +137,7 @@ pub fn check_cloud_dropping_invalid(name: &str, floats: &[f32]) -> Result<usize,
         Ok(()) => Ok(0),
         Err(r) if floats.iter().all(|v| v.is_finite()) => Err(r),
         Err(_) => {
-            let (finite, _) = cofinet::geometry::finite_points(floats.as_chunks::<FLOATS_PER_POINT>().0);
+            let (finite, _) = cofinet_geometry::cloud::finite_points(floats.as_chunks::<FLOATS_PER_POINT>().0);
             let (n, kept) = (floats.len() / FLOATS_PER_POINT, finite.len());
             if kept < 3 {
                 return Err(Rejection::invalid(format!(

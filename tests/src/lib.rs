@@ -6,7 +6,7 @@
 
 pub mod raw;
 
-use cofinet_client::{Client, ClientError, ClientOptions, RegisterOptions, Registration};
+use cofinet_ipc_client::{Client, ClientError, ClientOptions, RegisterOptions, Registration};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
@@ -323,8 +323,8 @@ pub fn kitti_sequence() -> Vec<PathBuf> {
 }
 
 /// The demo pair of `seed` (small settings so tests stay fast).
-pub fn pair(seed: u64) -> cofinet::synth::SyntheticPair {
-    cofinet::synth::make_pair(seed, &cofinet::synth::PairSettings::default()).expect("synthetic pair")
+pub fn pair(seed: u64) -> cofinet_geometry::synth::SyntheticPair {
+    cofinet_geometry::synth::make_pair(seed, &cofinet_geometry::synth::PairSettings::default()).expect("synthetic pair")
 }
 
 /// A simple valid cloud of `n` points.

@@ -1,7 +1,7 @@
 //! Requests whose clients gave up hold no slot of the queue and are not run; an answer after its deadline
 //! says so.
 
-use cofinet_client::{Client, ClientError, RegisterOptions};
+use cofinet_ipc_client::{Client, ClientError, RegisterOptions};
 use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 
@@ -30,7 +30,7 @@ fn requests_of_clients_that_gave_up_hold_no_slot_and_are_not_run() {
     wait_in_flight(&mut probe, 4);
     for g in ghosts {
         let e = g.join().expect("ghost").expect_err("the ghost gives up after 1 s");
-        assert!(matches!(e, cofinet_client::ClientError::Timeout { .. }), "{e}");
+        assert!(matches!(e, cofinet_ipc_client::ClientError::Timeout { .. }), "{e}");
     }
     let t = Instant::now();
     let r = fresh.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default());

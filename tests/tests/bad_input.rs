@@ -1,6 +1,6 @@
 //! Bad input is answered with the right status, and the service keeps serving.
 
-use cofinet_client::{ClientError, RegisterOptions, StatusCode};
+use cofinet_ipc_client::{ClientError, RegisterOptions, StatusCode};
 use cofinet_protocol::RequestHeader;
 use cofinet_tests::{Env, cloud};
 use std::time::Duration;

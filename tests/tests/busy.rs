@@ -1,6 +1,6 @@
 //! A full queue answers Busy at once.
 
-use cofinet_client::{RegisterOptions, StatusCode};
+use cofinet_ipc_client::{RegisterOptions, StatusCode};
 use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 

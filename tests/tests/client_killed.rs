@@ -1,6 +1,6 @@
 //! A client killed mid-request: the service keeps serving and nothing leaks.
 
-use cofinet_client::RegisterOptions;
+use cofinet_ipc_client::RegisterOptions;
 use cofinet_tests::{Env, Proc, cloud};
 use std::time::{Duration, Instant};
 
@@ -76,7 +76,7 @@ fn killed_client_leaves_nothing_behind() {
 fn a_client_dead_before_its_points_are_read_is_processed_and_the_service_serves() {
     let env = Env::new("dead-read");
     let service = env.start_service(&["--engine", "echo"]);
-    let mut probe = cofinet_client::Client::probe(env.client_options(Duration::from_secs(10))).expect("probe");
+    let mut probe = cofinet_ipc_client::Client::probe(env.client_options(Duration::from_secs(10))).expect("probe");
     for i in 1..=3u64 {
         let mut victim = Proc::new(
             env.command("t-send-and-die")

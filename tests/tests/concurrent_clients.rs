@@ -1,7 +1,7 @@
 //! The service in its own process, 4 client processes registering concurrently: each result equals the
 //! in-process engine's result for the same input.
 
-use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
+use cofinet_daemon::engine::{EchoEngine, Engine, RegisterInput};
 use cofinet_tests::{Env, pair};
 use std::time::Duration;
 

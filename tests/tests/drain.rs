@@ -1,6 +1,6 @@
 //! SIGTERM drains in-flight requests and exits cleanly.
 
-use cofinet_client::{RegisterOptions, StatusCode};
+use cofinet_ipc_client::{RegisterOptions, StatusCode};
 use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 

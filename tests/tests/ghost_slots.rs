@@ -26,7 +26,7 @@ fn demo_client(env: &Env, timeout_s: u64, seed: u64) -> Proc {
 
 /// Waits (at most a minute) until the service has nothing in flight, so that each round starts alike.
 fn wait_idle(env: &Env) {
-    let mut probe = cofinet_client::Client::probe(env.client_options(Duration::from_secs(5))).expect("probe");
+    let mut probe = cofinet_ipc_client::Client::probe(env.client_options(Duration::from_secs(5))).expect("probe");
     let start = Instant::now();
     while probe.status().map_or(u32::MAX, |s| s.queue_depth) > 0 {
         assert!(start.elapsed() < Duration::from_secs(60), "the queue never emptied");

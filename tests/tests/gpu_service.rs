@@ -1,7 +1,7 @@
 //! The service on the wgpu backend, end to end: started with `--device gpu`, it reports the wgpu device in
 //! `cofinet-client status --json` and registers the demo pair as the CPU does. Ignored in a plain
 //! `cargo test` (it needs a GPU adapter); `.ci/run` installs lavapipe and runs it with
-//! `cargo test --workspace -- --ignored gpu_`.
+//! `cargo test --workspace --features gpu -- --ignored gpu_`.
 
 use cofinet_tests::{Env, Proc};
 use std::process::Stdio;
@@ -23,7 +23,7 @@ fn client_json(env: &Env, args: &[&str], timeout: Duration) -> serde_json::Value
 }
 
 #[test]
-#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace --features gpu -- --ignored gpu_)"]
 fn gpu_service_reports_wgpu_and_registers_the_demo_pair() {
     let env = Env::new("gpu");
     let service = env.start_service(&["--engine", "model", "--device", "gpu"]);

@@ -1,7 +1,7 @@
 //! Clients that break the rules on purpose, on iceoryx2 directly: the service answers them and keeps
 //! serving everyone else.
 
-use cofinet_client::RegisterOptions;
+use cofinet_ipc_client::RegisterOptions;
 use cofinet_tests::{Env, cloud};
 use std::time::Duration;
 

@@ -3,7 +3,7 @@
 //! where a Vulkan driver exists (`.ci/run`'s GPU step, on lavapipe: the adapter probe must leave nothing
 //! running); and with a client that stays connected between its requests, as a SLAM front-end does.
 
-use cofinet_client::RegisterOptions;
+use cofinet_ipc_client::RegisterOptions;
 use cofinet_tests::{Env, Proc, cloud};
 use std::time::Duration;
 
@@ -36,7 +36,7 @@ fn a_waiting_service_on_the_cpu_costs_nothing() {
 }
 
 #[test]
-#[ignore = "needs a Vulkan driver: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+#[ignore = "needs a Vulkan driver: .ci/run runs it on lavapipe (cargo test --workspace --features gpu -- --ignored gpu_)"]
 fn gpu_a_waiting_service_with_device_auto_costs_nothing() {
     let (used, service) = idle_cost("auto");
     assert!(used <= Duration::from_millis(10), "{used:?} of CPU in 10 idle seconds\n{}", service.log());

@@ -1,6 +1,6 @@
 //! The service's limits answer with what was exceeded: a request's deadline, the number of clients.
 
-use cofinet_client::{ClientError, RegisterOptions, StatusCode};
+use cofinet_ipc_client::{ClientError, RegisterOptions, StatusCode};
 use cofinet_tests::{Env, cloud, wait_in_flight};
 use std::time::{Duration, Instant};
 
@@ -58,7 +58,7 @@ fn a_status_probe_answers_with_every_client_slot_taken() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
         assert_eq!(v["ready"], true, "{v}");
     }
-    let mut probe = cofinet_client::Client::probe(env.client_options(Duration::from_secs(5))).expect("probe");
+    let mut probe = cofinet_ipc_client::Client::probe(env.client_options(Duration::from_secs(5))).expect("probe");
     assert!(probe.status().expect("status").ready);
     // The register clients still work beside the probes.
     first.register(&cloud(10, 0.0), &cloud(10, 0.5), &RegisterOptions::default()).expect("register");

@@ -3,8 +3,8 @@
 //! also when the processes use the same request ids at the same time.
 
 use burn::prelude::Device;
-use cofinet_model::registrar::{Registrar, RegistrarSettings};
-use cofinet_service::engine::{EMBEDDED_NAME, EMBEDDED_WEIGHTS, SHIPPED_PRESET, SHIPPED_WEIGHTS};
+use cofinet_daemon::engine::{EMBEDDED_NAME, EMBEDDED_WEIGHTS, SHIPPED_PRESET, SHIPPED_WEIGHTS};
+use cofinet_registrar::{Registrar, RegistrarSettings};
 use cofinet_tests::{Env, pair};
 use std::time::Duration;
 
@@ -49,10 +49,10 @@ fn four_client_processes_match_the_in_process_registrar() {
         assert!(worst < 1e-9, "seed {seed}: service and library disagree by {worst}: {got:?} vs {}", want.transform);
         assert_eq!(v["service"]["engine"], "model");
         // The answer's inliers: the correspondences that agree with the returned pose, as the library counts
-        // them; its fitness the verified overlap.
+        // them; its overlap the verified overlap.
         assert_eq!(v["inliers"].as_u64(), Some(want.support.inliers as u64), "seed {seed}: inliers");
-        let fitness = v["fitness"].as_f64().unwrap_or(f64::NAN);
-        assert!((fitness - want.support.fitness).abs() < 1e-6, "seed {seed}: fitness {fitness}");
+        let overlap = v["overlap"].as_f64().unwrap_or(f64::NAN);
+        assert!((overlap - want.support.overlap).abs() < 1e-6, "seed {seed}: overlap {overlap}");
         assert!(v["timings_us"]["encoder"].as_u64().is_some_and(|t| t > 0), "{v}");
         // The pose-graph edge: the 6x6 information matrix (translation block: the overlapping points).
         let info: [[f64; 6]; 6] = serde_json::from_value(v["information"].clone()).expect("6x6 information matrix");

@@ -2,7 +2,7 @@
 //! sequence with ground truth: the trajectory file has one KITTI pose per scan, every scan is registered by
 //! the service, and the ATE stays bounded. (Tracking is checked on real LiDAR scans, `odometry_kitti.rs`.)
 
-use cofinet::synth::{SequenceSettings, make_sequence};
+use cofinet_geometry::synth::{SequenceSettings, make_sequence};
 use cofinet_tests::Env;
 
 #[test]

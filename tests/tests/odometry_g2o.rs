@@ -2,7 +2,7 @@
 //! `readG2o` and Levenberg-Marquardt, in the Python that `COFINET_PYTHON` names (default `python3`; `pip
 //! install gtsam`). Ignored in a plain `cargo test` (`.ci/run` runs them, `-- --ignored g2o_`).
 
-use cofinet::odometry::Edge;
+use cofinet_geometry::odometry::Edge;
 use cofinet_tests::Env;
 use nalgebra::{Isometry3, Matrix6, Vector3};
 use std::path::{Path, PathBuf};
@@ -30,7 +30,7 @@ fn gtsam(g2o: &Path, out: &Path) -> serde_json::Value {
 }
 
 fn poses(path: &Path) -> Vec<Isometry3<f64>> {
-    cofinet_io::read_kitti_poses(path).expect("poses").iter().map(cofinet::geometry::se3::from_matrix).collect()
+    cofinet_io::read_kitti_poses(path).expect("poses").iter().map(cofinet_geometry::cloud::se3::from_matrix).collect()
 }
 
 #[test]
@@ -62,7 +62,7 @@ fn g2o_a_synthetic_loop_with_known_drift_closes_in_gtsam() {
     let closing = truth[0].inverse() * truth[39];
     edges.push(Edge::from_left_information(0, 39, closing, &(info * 10.0), &closing));
     let g2o = env.dir.join("loop.g2o");
-    let edges: Vec<cofinet_io::G2oEdge> = edges.iter().map(cofinet_client::odometry::g2o_edge).collect();
+    let edges: Vec<cofinet_io::G2oEdge> = edges.iter().map(cofinet_ipc_client::odometry::g2o_edge).collect();
     cofinet_io::write_g2o(&g2o, &chained.iter().map(Isometry3::to_homogeneous).collect::<Vec<_>>(), &edges)
         .expect("write g2o");
     let out = env.dir.join("optimised.txt");

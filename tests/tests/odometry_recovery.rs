@@ -16,8 +16,11 @@ fn odometry(env: &Env, name: &str, scans: &[PathBuf]) -> (Vec<Isometry3<f64>>, V
     let out = env.dir.join(format!("{name}.poses"));
     let flags = ["odometry", "--preset", "outdoor_kitti", "--json", "--quiet", "--out"];
     env.client_json(flags.iter().map(std::ffi::OsStr::new).chain([out.as_os_str(), list.as_os_str()]));
-    let poses =
-        cofinet_io::read_kitti_poses(&out).expect("poses").iter().map(cofinet::geometry::se3::from_matrix).collect();
+    let poses = cofinet_io::read_kitti_poses(&out)
+        .expect("poses")
+        .iter()
+        .map(cofinet_geometry::cloud::se3::from_matrix)
+        .collect();
     let csv = std::fs::read_to_string(env.dir.join(format!("{name}.poses.steps.csv"))).expect("steps");
     let actions = csv.lines().skip(1).map(|l| l.split(',').nth(2).expect("action").to_owned()).collect();
     (poses, actions)
@@ -69,7 +72,7 @@ fn dropped_scans_and_a_turned_sensor_are_registered_by_the_service_and_tracking_
             }
             let points = cofinet_io::read_points(p).expect("scan");
             let out = dir.join(format!("{i:02}.pcd"));
-            let moved = cofinet::geometry::se3::apply_all(&turn, &points);
+            let moved = cofinet_geometry::cloud::se3::apply_all(&turn, &points);
             cofinet_io::write_pcd(&out, &moved, cofinet_io::PcdEncoding::Binary).expect("write");
             out
         })

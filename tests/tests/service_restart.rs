@@ -1,7 +1,7 @@
 //! The service killed with SIGKILL and restarted: clients get a clear error within their timeout, then
 //! work again against the new service.
 
-use cofinet_client::{ClientError, RegisterOptions};
+use cofinet_ipc_client::{ClientError, RegisterOptions};
 use cofinet_tests::{Env, cloud};
 use std::time::{Duration, Instant};
 

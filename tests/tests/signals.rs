@@ -1,7 +1,7 @@
 //! Signals that interrupt the service's wait (a pause and resume, a debugger attaching) do not stop it;
 //! SIGINT does, cleanly.
 
-use cofinet_client::RegisterOptions;
+use cofinet_ipc_client::RegisterOptions;
 use cofinet_tests::{Env, cloud};
 use std::time::Duration;
 
@@ -39,7 +39,7 @@ fn sigterm_stops_a_service_under_back_to_back_requests() {
     let flag = stop.clone();
     // Clients are not Send: this one lives on the load thread.
     let load = std::thread::spawn(move || {
-        let mut client = cofinet_client::Client::connect(options).expect("connect");
+        let mut client = cofinet_ipc_client::Client::connect(options).expect("connect");
         let mut ok = 0usize;
         while !flag.load(std::sync::atomic::Ordering::Relaxed) {
             match client.register(&src, &tgt, &RegisterOptions::default()) {

@@ -4,7 +4,7 @@
 //! (8 x 1,000 echo requests, 2 x 50 model requests) runs with `cargo test -p cofinet-tests --test soak --
 //! --ignored`.
 
-use cofinet_client::{Client, RegisterOptions};
+use cofinet_ipc_client::{Client, RegisterOptions};
 use cofinet_tests::{Env, Proc, cloud};
 use std::process::Stdio;
 use std::time::Duration;

@@ -3,8 +3,8 @@
 //! `cargo run -p cofinet-train --example coarse_diag -- WEIGHTS PAIRS_DIR [TAU_M]`
 
 use burn::prelude::*;
-use cofinet::eval::inlier_ratio;
-use cofinet_model::registrar::Registrar;
+use cofinet_geometry::eval::inlier_ratio;
+use cofinet_registrar::Registrar;
 use cofinet_train::eval::{load_inputs, settings_for};
 use std::path::PathBuf;
 

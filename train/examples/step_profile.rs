@@ -4,8 +4,8 @@
 //! `cargo run -p cofinet-train --example step_profile -- [STEPS] [PAIRS_DIR]`
 
 use burn::optim::{AdamConfig, GradientsParams};
-use cofinet_model::CoFiNet;
-use cofinet_model::inputs::PyramidTensors;
+use cofinet_network::CoFiNet;
+use cofinet_network::inputs::PyramidTensors;
 use cofinet_train::data::{CropSettings, CropSource, FolderSource, MixedSource, PairSource, SyntheticSource};
 use cofinet_train::loss::{coarse_loss, fine_loss};
 use cofinet_train::{TrainConfig, Trainer};
@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 fn median(v: Vec<f64>) -> f64 {
-    cofinet::eval::Percentiles::median(&v).unwrap_or(0.0)
+    cofinet_geometry::eval::Percentiles::median(&v).unwrap_or(0.0)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

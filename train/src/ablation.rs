@@ -1,12 +1,12 @@
-//! `cofinet eval --ablation`: the pose stage's variants side by side on the same network output. Each pair
+//! `cofinet-weights eval --ablation`: the pose stage's variants side by side on the same network output. Each pair
 //! is prepared (with its geometric correspondences) and passed through the network once; then every
 //! estimator (RANSAC, cliques) runs on every correspondence source (learned, geometric, both), with the
 //! preset's ICP, candidate competition and confidence rule, and is scored by the criterion of its kind.
 
 use crate::data::TrainPair;
-use cofinet::eval::{PairKind, rre_deg, rte};
-use cofinet_model::CoFiNet;
-use cofinet_model::registrar::{MatchSource, Registrar, RegistrarSettings};
+use cofinet_geometry::eval::{PairKind, rre_deg, rte};
+use cofinet_network::CoFiNet;
+use cofinet_registrar::{MatchSource, Registrar, RegistrarSettings};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -52,14 +52,14 @@ pub struct AblationResult {
     pub rte_m: f64,
     /// Which candidate won.
     pub pose_source: String,
-    /// Support of the returned pose: inliers, inlier fraction, clique, fitness.
+    /// Support of the returned pose: inliers, inlier fraction, clique, overlap.
     pub inliers: usize,
     /// Inliers over the correspondences that fed the estimator.
     pub inlier_fraction: f64,
     /// Clique size (clique estimator).
     pub clique: Option<usize>,
     /// Verified overlap.
-    pub fitness: f64,
+    pub overlap: f64,
     /// Time of the pose stage, milliseconds.
     pub pose_ms: f64,
     /// Why the pair failed before the pose stage, if it did.
@@ -93,7 +93,7 @@ pub fn run(
             inliers: 0,
             inlier_fraction: 0.0,
             clique: None,
-            fitness: 0.0,
+            overlap: 0.0,
             pose_ms: 0.0,
             error: Some(e),
         };
@@ -120,7 +120,7 @@ pub fn run(
                             inliers: reg.support.inliers,
                             inlier_fraction: reg.support.inlier_fraction,
                             clique: reg.support.clique,
-                            fitness: reg.support.fitness,
+                            overlap: reg.support.overlap,
                             pose_ms: t.elapsed().as_secs_f64() * 1e3,
                             error: None,
                         }),

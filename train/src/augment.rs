@@ -2,8 +2,8 @@
 
 use crate::config::{NoiseKind, TrainConfig};
 use crate::data::TrainPair;
-use cofinet::geometry::grid_subsample;
-use cofinet::geometry::se3::{apply_all, from_rotation_translation, random_rotation};
+use cofinet_geometry::cloud::grid_subsample;
+use cofinet_geometry::cloud::se3::{apply_all, from_rotation_translation, random_rotation};
 use nalgebra::{Isometry3, Vector3};
 use rand::RngExt;
 use rand::seq::SliceRandom;
@@ -63,7 +63,7 @@ pub fn prepare_pair(pair: &TrainPair, cfg: &TrainConfig, rng: &mut ChaCha8Rng) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet::geometry::se3::apply;
+    use cofinet_geometry::cloud::se3::apply;
     use rand::SeedableRng;
 
     #[test]

@@ -1,13 +1,13 @@
 //! Calibrating the registrar's confidence rule on evaluated pairs (the grid and the choice are the model
 //! crate's `registrar::calibration`), and writing held-in pairs drawn from a training source as a pairs
-//! folder, so `cofinet eval` can register them.
+//! folder, so `cofinet-weights eval` can register them.
 
 use crate::data::{PairSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::PairResult;
 use cofinet_io::{PlyFormat, write_ply};
-use cofinet_model::registrar::Support;
-pub use cofinet_model::registrar::calibration::{Judged, Scored, choose, score, sweep};
+use cofinet_registrar::Support;
+pub use cofinet_registrar::calibration::{Judged, Scored, choose, score, sweep};
 use std::path::Path;
 
 /// The evaluated pairs as the calibration judges them: the support of each pose, right when registered.
@@ -19,7 +19,7 @@ pub fn judged(pairs: &[PairResult]) -> Vec<Judged> {
                 inliers: p.inliers,
                 inlier_fraction: p.inlier_fraction,
                 clique: p.clique,
-                fitness: p.fitness,
+                overlap: p.overlap,
                 geometric_agrees: p.geometric_agrees,
             }),
             right: p.registered,
@@ -48,7 +48,7 @@ pub fn write_pairs(
             let path = dir.join(format!("{name}_{side}.ply"));
             write_ply(&path, pts, PlyFormat::BinaryLittleEndian).map_err(|e| TrainError::io(&path, e))?;
         }
-        let overlap = cofinet::synth::overlap_ratio(&pair.src, &pair.tgt, &pair.gt, radius).unwrap_or(0.0);
+        let overlap = cofinet_geometry::synth::overlap_ratio(&pair.src, &pair.tgt, &pair.gt, radius).unwrap_or(0.0);
         let gt = pair.gt.to_homogeneous();
         let rows: Vec<[f64; 4]> = (0..4).map(|r| std::array::from_fn(|c| gt[(r, c)])).collect();
         entries.push(serde_json::json!({

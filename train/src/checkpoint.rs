@@ -11,8 +11,8 @@ use crate::error::TrainError;
 use crate::trainer::{Trainer, make_optimizer};
 use burn::prelude::*;
 use burn::store::ModuleSnapshot;
-use cofinet_model::CoFiNet;
-use cofinet_model::checkpoint::{load_safetensors, save_safetensors};
+use cofinet_network::CoFiNet;
+use cofinet_network::checkpoint::{load_safetensors, save_safetensors};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -143,7 +143,7 @@ pub fn warm_start(
 ) -> Result<Trainer, TrainError> {
     cfg.validate()?;
     let device = Device::flex().autodiff();
-    let model = cofinet_model::checkpoint::load(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;
+    let model = cofinet_network::checkpoint::load(CoFiNet::new(&cfg.model_config(), cfg.seed, &device), weights)?;
     Ok(Trainer::from_parts(cfg.clone(), model, make_optimizer(&cfg), step, source))
 }
 

@@ -3,9 +3,9 @@
 
 use crate::data::CropSettings;
 use crate::error::TrainError;
-use cofinet::geometry::PyramidSettings;
-use cofinet::synth::PairSettings;
-use cofinet_model::ModelConfig;
+use cofinet_geometry::cloud::PyramidSettings;
+use cofinet_geometry::synth::PairSettings;
+use cofinet_network::ModelConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -58,11 +58,11 @@ pub enum NoiseKind {
     Uniform,
 }
 
-/// Kinds of pair sources (see `cofinet train --help`).
+/// Kinds of pair sources (see `cofinet-weights train --help`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum SourceKind {
-    /// Endless synthetic indoor rooms (cofinet::synth).
+    /// Endless synthetic indoor rooms (cofinet_geometry::synth).
     Synthetic,
     /// The pairs of a folder with pairs.json (--data).
     Folder,

@@ -1,7 +1,7 @@
 //! Ground-truth point correspondences: every (src, tgt) pair with |T src - tgt| < radius (kiddo radius search).
 
 use crate::error::TrainError;
-use cofinet::geometry::se3::apply_all;
+use cofinet_geometry::cloud::se3::apply_all;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Isometry3;
 use rayon::prelude::*;

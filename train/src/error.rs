@@ -30,7 +30,7 @@ pub enum TrainError {
     Config(String),
     /// Weights in/out.
     #[error(transparent)]
-    Weights(#[from] cofinet_model::checkpoint::CheckpointError),
+    Weights(#[from] cofinet_network::checkpoint::CheckpointError),
     /// Optimizer state in/out.
     #[error("optimizer state {path}: {message}")]
     Optimizer { path: PathBuf, message: String },
@@ -42,7 +42,7 @@ pub enum TrainError {
     Tree(String),
     /// Registration failed during validation or evaluation.
     #[error(transparent)]
-    Registration(#[from] cofinet_model::registrar::RegistrarError),
+    Registration(#[from] cofinet_registrar::RegistrarError),
 }
 
 impl TrainError {

@@ -1,14 +1,14 @@
-//! `cofinet eval`: a pairs folder, a weights file, per-pair and summary IR / FMR / RR / RRE / RTE.
+//! `cofinet-weights eval`: a pairs folder, a weights file, per-pair and summary IR / FMR / RR / RRE / RTE.
 
 use crate::checkpoint::config_for_weights;
 use crate::data::{FolderSource, ListSource, PairSource, TrainPair};
 use crate::error::TrainError;
 use crate::validate::{EvalSummary, PairResult, evaluate, registrar_settings};
 use burn::prelude::*;
-use cofinet::geometry::se3::{scale_points, scale_translation};
-use cofinet_model::CoFiNet;
-use cofinet_model::checkpoint::load;
-use cofinet_model::registrar::{PoseEstimator, Preset, RegistrarSettings, scene_scale};
+use cofinet_geometry::cloud::se3::{scale_points, scale_translation};
+use cofinet_network::CoFiNet;
+use cofinet_network::checkpoint::load;
+use cofinet_registrar::{PoseEstimator, Preset, RegistrarSettings, scene_scale};
 use serde::Serialize;
 use std::path::Path;
 
@@ -75,7 +75,7 @@ pub fn load_inputs(
     // that it is not thinner here than the service would see it.
     let voxel = |points: &[[f32; 3]]| {
         // The registrar's own factor for a pair of two such clouds; LiDAR scans (scaled down) keep the plain one.
-        let diag = cofinet::geometry::voxel::diagonal(points) * scale;
+        let diag = cofinet_geometry::cloud::voxel::diagonal(points) * scale;
         let up = scene_scale(diag, diag, settings).max(1.0);
         settings.voxel_size / scale / up / 16.0
     };
@@ -165,7 +165,7 @@ fn ratio(a: usize, b: usize) -> String {
 mod tests {
     use super::*;
 
-    /// Plain `cofinet eval` on the shipped weights registers as the service does: their preset, with ICP.
+    /// Plain `cofinet-weights eval` on the shipped weights registers as the service does: their preset, with ICP.
     #[test]
     fn shipped_weights_evaluate_with_the_service_preset() {
         let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/cofinet-indoor-light.safetensors");

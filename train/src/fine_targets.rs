@@ -3,8 +3,8 @@
 //! corner 0. The sums run over real slots only: padded slots are zeroed before the slack is computed (the
 //! reference zeroes them after, so a real point whose only partner is the padding point 0 gets slack 0 there).
 
-use cofinet::geometry::se3::apply;
-use cofinet_model::fine::PatchPairs;
+use cofinet_geometry::cloud::se3::apply;
+use cofinet_network::fine::PatchPairs;
 use nalgebra::Isometry3;
 
 /// B~ of every patch pair, row-major (K, k+1, k+1).

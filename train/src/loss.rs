@@ -40,7 +40,7 @@ pub fn scalar(t: &Tensor<1>) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet_model::sinkhorn::{coarse_log_ot, fine_log_ot};
+    use cofinet_network::sinkhorn::{coarse_log_ot, fine_log_ot};
 
     fn matrix(n: usize, f: impl Fn(usize, usize) -> f32) -> Vec<f32> {
         (0..n * n).map(|e| f(e / n, e % n)).collect()

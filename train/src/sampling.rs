@@ -2,7 +2,7 @@
 //! does instead of thresholding the predicted confidences.
 
 use crate::overlap::CoarseWeights;
-use cofinet_model::coarse::CoarsePairs;
+use cofinet_network::coarse::CoarsePairs;
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;

@@ -10,11 +10,11 @@ use crate::loss::{coarse_loss, fine_loss, scalar};
 use crate::overlap::{CoarseWeights, coarse_weights};
 use crate::sampling::sample_pairs;
 use burn::prelude::*;
-use cofinet::geometry::Pyramid;
-use cofinet_model::CoFiNet;
-use cofinet_model::fine::PatchPairs;
-use cofinet_model::inputs::PyramidTensors;
-use cofinet_model::patches::{build_patches, point_to_node};
+use cofinet_geometry::cloud::Pyramid;
+use cofinet_network::CoFiNet;
+use cofinet_network::fine::PatchPairs;
+use cofinet_network::inputs::PyramidTensors;
+use cofinet_network::patches::{build_patches, point_to_node};
 use nalgebra::Isometry3;
 use rand_chacha::ChaCha8Rng;
 

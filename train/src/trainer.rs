@@ -11,7 +11,7 @@ use crate::step::{StepInputs, build_inputs, forward_loss};
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, SgdConfig};
 use burn::prelude::*;
-use cofinet_model::CoFiNet;
+use cofinet_network::CoFiNet;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;

@@ -1,17 +1,17 @@
 //! Registration metrics of a model on a list of pairs: per pair IR (0.1 m), registered (RMSE over the src
 //! points <= 0.2 m), RRE, RTE; summary IR / FMR (IR > 5 %) / RR. Used for validation during training and by
-//! `cofinet eval`.
+//! `cofinet-weights eval`.
 
 use crate::config::TrainConfig;
 use crate::data::TrainPair;
 use burn::prelude::*;
-use cofinet::eval::{
+use cofinet_geometry::eval::{
     EvalThresholds, PairMetrics, RegistrationRecall, Summary, inlier_ratio, rmse_on_points, rre_deg, rte,
 };
-use cofinet::registration::RansacSettings;
-use cofinet_model::CoFiNet;
-use cofinet_model::pipeline::MatchSettings;
-use cofinet_model::registrar::{PoseEstimator, Registrar, RegistrarSettings};
+use cofinet_geometry::registration::RansacSettings;
+use cofinet_network::CoFiNet;
+use cofinet_network::pipeline::MatchSettings;
+use cofinet_registrar::{PoseEstimator, Registrar, RegistrarSettings};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -40,8 +40,8 @@ pub struct PairResult {
     pub inlier_fraction: f64,
     /// Size of the consistency clique the pose was fitted on (clique estimator).
     pub clique: Option<usize>,
-    /// Verified overlap of the pose (ICP's fitness when ICP ran).
-    pub fitness: f64,
+    /// Verified overlap of the pose (ICP's overlap when ICP ran).
+    pub overlap: f64,
     /// With both correspondence sources: whether the geometric candidate ends at the pose.
     pub geometric_agrees: Option<bool>,
     /// Which candidate won (`learned`, `geometric`, `both`, `guess`).
@@ -123,7 +123,7 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         inliers: 0,
         inlier_fraction: 0.0,
         clique: None,
-        fitness: 0.0,
+        overlap: 0.0,
         geometric_agrees: None,
         pose_source: String::new(),
         secs: t.elapsed().as_secs_f64(),
@@ -149,7 +149,7 @@ pub fn evaluate_pair(registrar: &Registrar, pair: &TrainPair, th: &EvalThreshold
         inliers: reg.support.inliers,
         inlier_fraction: reg.support.inlier_fraction,
         clique: reg.support.clique,
-        fitness: reg.support.fitness,
+        overlap: reg.support.overlap,
         geometric_agrees: reg.support.geometric_agrees,
         pose_source: reg.pose_source.name().into(),
         secs: t.elapsed().as_secs_f64(),

@@ -1,12 +1,12 @@
 //! Training on the wgpu backend against the CPU. Ignored in a plain `cargo test`: they need a GPU adapter.
 //! `.ci/run` installs lavapipe (a Vulkan device on the CPU) and runs them with
-//! `cargo test --workspace -- --ignored gpu_`.
+//! `cargo test --workspace --features gpu -- --ignored gpu_`.
 
 mod common;
 
 use burn::prelude::*;
-use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::layers::{SELECT_GRADIENT_MAX, select_rows};
+use cofinet_network::backend::{DeviceChoice, select};
+use cofinet_network::layers::{SELECT_GRADIENT_MAX, select_rows};
 use cofinet_train::data::MemorySource;
 use cofinet_train::trainer::Trainer;
 
@@ -25,7 +25,7 @@ fn trainer() -> Trainer {
 /// within 1e-3 relative: the forward passes differ by float32 rounding only (different summation orders),
 /// and three small updates do not amplify that beyond it.
 #[test]
-#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace --features gpu -- --ignored gpu_)"]
 fn gpu_training_steps_give_the_cpu_losses() {
     let mut on_cpu = trainer();
     let mut on_gpu = trainer().on_device(&gpu());
@@ -47,7 +47,7 @@ fn gpu_training_steps_give_the_cpu_losses() {
 /// The gradient of a gather of more than [`SELECT_GRADIENT_MAX`] rows is the CPU's on wgpu: every index
 /// contributes (burn-wgpu 0.22.1's own `select` drops those beyond 65,535 from its gradient).
 #[test]
-#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace -- --ignored gpu_)"]
+#[ignore = "needs a GPU adapter: .ci/run runs it on lavapipe (cargo test --workspace --features gpu -- --ignored gpu_)"]
 fn gpu_gather_gradient_counts_every_index() {
     let (n, c, m) = (1000usize, 4usize, 3 * SELECT_GRADIENT_MAX + 17);
     let x: Vec<f32> = (0..n * c).map(|i| ((i * 7 % 13) as f32 - 6.0) * 0.1).collect();

@@ -5,8 +5,8 @@ mod common;
 
 use burn::module::Param;
 use burn::prelude::*;
-use cofinet_model::CoFiNet;
-use cofinet_model::sinkhorn::{coarse_log_ot, fine_log_ot};
+use cofinet_network::CoFiNet;
+use cofinet_network::sinkhorn::{coarse_log_ot, fine_log_ot};
 use cofinet_train::augment::prepare_pair;
 use cofinet_train::loss::{coarse_loss, fine_loss, scalar};
 use cofinet_train::overlap::CoarseWeights;

@@ -7,7 +7,7 @@
 mod common;
 
 use burn::store::{ModuleSnapshot, bridge};
-use cofinet_model::CoFiNet;
+use cofinet_network::CoFiNet;
 use cofinet_train::checkpoint;
 use cofinet_train::data::MemorySource;
 use cofinet_train::trainer::Trainer;

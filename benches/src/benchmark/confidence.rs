@@ -5,8 +5,8 @@
 
 use super::layout::{BENCHMARKS, Scene};
 use crate::table::Table;
-use cofinet_model::registrar::ConfidenceRule;
-use cofinet_model::registrar::calibration::{Judged, Scored, choose, score, sweep};
+use cofinet_registrar::ConfidenceRule;
+use cofinet_registrar::calibration::{Judged, Scored, choose, score, sweep};
 use serde_json::{Value, json};
 
 /// What `--calibrate` asks for.
@@ -42,7 +42,7 @@ pub fn describe(rule: &ConfidenceRule) -> String {
         rule.min_inliers,
         rule.min_inlier_fraction,
         rule.min_clique,
-        rule.min_fitness,
+        rule.min_overlap,
         if rule.require_geometric_agreement { ", the geometric candidate at the same pose" } else { "" }
     )
 }

@@ -2,7 +2,7 @@
 //! with `gt.log` (the pairs and their true poses) and `gt.info` (each pair's information matrix).
 
 use crate::error::BenchError;
-use cofinet::geometry::se3;
+use cofinet_geometry::cloud::se3;
 use nalgebra::{Isometry3, Matrix6};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -14,10 +14,10 @@ use crate::child::Namespace;
 use crate::error::{BenchError, io};
 use crate::report::Report;
 use crate::table::Table;
-use cofinet::eval::inlier_ratio;
-use cofinet_client::batch::Shard;
-use cofinet_client::pool::{Job, register_all, rigid_transform};
-use cofinet_client::{ClientOptions, MatchSource, Preset, RegisterOptions};
+use cofinet_geometry::eval::inlier_ratio;
+use cofinet_ipc_client::batch::Shard;
+use cofinet_ipc_client::pool::{Job, register_all, rigid_transform};
+use cofinet_ipc_client::{ClientOptions, MatchSource, Preset, RegisterOptions};
 pub use confidence::Calibration;
 use layout::Scene;
 use score::Score;
@@ -202,7 +202,11 @@ fn register_missing(plan: &Plan, scenes: &[Scene]) -> Result<(), BenchError> {
 
 /// The inlier ratio (at 10 cm under the true pose) of the correspondences the service returned: the
 /// network's fine matches, indices into the clouds as sent.
-fn learned_inlier_ratio(job: &Job, reg: &cofinet_client::Registration, gt: &nalgebra::Isometry3<f64>) -> Option<f64> {
+fn learned_inlier_ratio(
+    job: &Job,
+    reg: &cofinet_ipc_client::Registration,
+    gt: &nalgebra::Isometry3<f64>,
+) -> Option<f64> {
     if reg.correspondences.is_empty() {
         return None;
     }
@@ -212,7 +216,7 @@ fn learned_inlier_ratio(job: &Job, reg: &cofinet_client::Registration, gt: &nalg
         a.push(*src.get(c.src as usize)?);
         b.push(*tgt.get(c.tgt as usize)?);
     }
-    Some(inlier_ratio(&a, &b, gt, cofinet::eval::INLIER_DISTANCE))
+    Some(inlier_ratio(&a, &b, gt, cofinet_geometry::eval::INLIER_DISTANCE))
 }
 
 /// Joins the records of the `merge` folders into `out`, scene by scene (a pair in several keeps the first).
@@ -252,7 +256,7 @@ fn recall(s: &Score) -> String {
 
 fn median(v: impl IntoIterator<Item = f64>) -> Option<f64> {
     let v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
-    cofinet::eval::Percentiles::median(&v)
+    cofinet_geometry::eval::Percentiles::median(&v)
 }
 
 fn fixed(v: Option<f64>, digits: usize) -> Value {
@@ -336,7 +340,7 @@ fn report(plan: &Plan, scenes: &[Scene], ours: &[Score], others: &[(String, Vec<
          fraction of those pairs with IR > {}. Confident: the service's flag on registered (right) and \
          unregistered (wrong) scored pairs. Compared rows score their est.log on the same pairs.",
         score::RMSE,
-        cofinet::eval::INLIER_DISTANCE,
+        cofinet_geometry::eval::INLIER_DISTANCE,
         score::FMR_RATIO
     ));
     let mut facts = vec![

@@ -4,7 +4,7 @@
 
 use super::layout::Scene;
 use crate::error::{BenchError, io};
-use cofinet::geometry::se3;
+use cofinet_geometry::cloud::se3;
 use nalgebra::{Isometry3, Matrix4};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -51,11 +51,11 @@ pub struct Support {
 
 impl Support {
     /// The support of a service's answer.
-    pub fn of(reg: &cofinet_client::Registration) -> Self {
+    pub fn of(reg: &cofinet_ipc_client::Registration) -> Self {
         Self {
             inliers: reg.inliers,
             inlier_fraction: f64::from(reg.confidence),
-            overlap: f64::from(reg.fitness),
+            overlap: f64::from(reg.overlap),
             clique: reg.clique,
             pose_source: reg.pose_source.map(|p| p.name()),
             geometric_agrees: reg.geometric_agrees,
@@ -81,7 +81,7 @@ impl Support {
             clique: u32::try_from(v["clique"].as_u64()?).ok()?,
             pose_source: v["pose_source"]
                 .as_str()
-                .and_then(|n| cofinet_client::PoseSource::ALL.iter().find(|p| p.name() == n))
+                .and_then(|n| cofinet_ipc_client::PoseSource::ALL.iter().find(|p| p.name() == n))
                 .map(|p| p.name()),
             geometric_agrees: v["geometric_agrees"].as_bool().unwrap_or(false),
         })

@@ -5,9 +5,9 @@
 
 use super::layout::Scene;
 use super::record::Records;
-use cofinet::eval::{registration_success, rre_deg, rte};
-use cofinet_model::registrar::Support;
-use cofinet_model::registrar::calibration::Judged;
+use cofinet_geometry::eval::{registration_success, rre_deg, rte};
+use cofinet_registrar::Support;
+use cofinet_registrar::calibration::Judged;
 use nalgebra::Isometry3;
 use std::collections::BTreeMap;
 
@@ -126,7 +126,7 @@ pub fn judged(scene: &Scene, records: &Records, both_sources: bool) -> Vec<(bool
             inliers: s.inliers as usize,
             inlier_fraction: s.inlier_fraction,
             clique: (s.clique > 0).then_some(s.clique as usize),
-            fitness: s.overlap,
+            overlap: s.overlap,
             geometric_agrees: both_sources.then_some(s.geometric_agrees),
         });
         out.push((r.confident, Judged { support, right: r.transform.is_some_and(|t| registered(scene, k, &t)) }));

@@ -8,7 +8,7 @@ use cofinet_protocol::{Correspondence, FixedText, ResponseHeader};
 /// back-end would trust). Correspondences (if asked for) pair point `i` with point `i`.
 ///
 /// ```
-/// use cofinet_service::engine::{EchoEngine, Engine, RegisterInput};
+/// use cofinet_daemon::engine::{EchoEngine, Engine, RegisterInput};
 /// let src = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 /// let tgt = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
 /// let input = RegisterInput { job_id: 0, request_id: 0, src: &src, tgt: &tgt, options: Default::default(), prepared: None };
@@ -51,7 +51,7 @@ fn centroid(points: &[[f32; 3]]) -> [f64; 3] {
 pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
     // Non-finite points are dropped, as the request allows (the service has refused them otherwise).
     let finite = |pts: &[[f32; 3]]| -> ([f64; 3], u32) {
-        let (kept, _) = cofinet::geometry::finite_points(pts);
+        let (kept, _) = cofinet_geometry::cloud::finite_points(pts);
         (centroid(&kept), u32::try_from(pts.len() - kept.len()).unwrap_or(u32::MAX))
     };
     let (src, tgt) = (finite(input.src), finite(input.tgt));
@@ -69,13 +69,13 @@ pub(super) fn echo(input: &RegisterInput<'_>) -> RegisterOutput {
     let header = ResponseHeader {
         transform,
         inliers: n as u32,
-        fitness: 1.0,
+        overlap: 1.0,
         confidence: 1.0,
         message: FixedText::new("the echo engine (a wiring check) matches centroids only; no registration was done"),
         dropped: [src.1, tgt.1],
         ..ResponseHeader::default()
     };
-    RegisterOutput { header, correspondences }
+    RegisterOutput { header, correspondences, ..RegisterOutput::default() }
 }
 
 impl Engine for EchoEngine {

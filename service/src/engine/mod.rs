@@ -14,7 +14,7 @@ pub use model::{EMBEDDED_NAME, EMBEDDED_WEIGHTS, ModelEngine, SHIPPED_PRESET, SH
 pub use slow::SlowEngine;
 pub use types::{EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 
-use cofinet_model::registrar::{MatchOutput, PreparedPair};
+use cofinet_registrar::{MatchOutput, PreparedPair};
 
 use crate::Config;
 use std::sync::Arc;
@@ -60,8 +60,8 @@ pub trait CpuStages: Send + Sync {
 /// Builds the engine `config.engine` names: `model` (CoFiNet), `echo` or `slow` (wiring tests).
 ///
 /// ```
-/// let config = cofinet_service::Config { engine: "echo".into(), ..Default::default() };
-/// let engine = cofinet_service::engine::build(&config).unwrap();
+/// let config = cofinet_daemon::Config { engine: "echo".into(), ..Default::default() };
+/// let engine = cofinet_daemon::engine::build(&config).unwrap();
 /// assert_eq!(engine.describe().name, "echo");
 /// ```
 pub fn build(config: &Config) -> Result<Box<dyn Engine>, EngineError> {

@@ -3,10 +3,10 @@
 
 use super::{CpuStages, Engine, EngineError, EngineInfo, EngineOutput, RegisterInput, RegisterOutput};
 use crate::Config;
-use cofinet::geometry::se3;
-use cofinet_model::backend::{DeviceChoice, select};
-use cofinet_model::registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings};
-use cofinet_protocol::{Estimator, Preset, RegisterOptions};
+use cofinet_geometry::cloud::se3;
+use cofinet_network::backend::{DeviceChoice, select};
+use cofinet_protocol::{Estimator, FixedText, Preset, RegisterOptions, ResponseFlags, ResponseHeader};
+use cofinet_registrar::{MatchOutput, PreparedPair, Registrar, RegistrarError, RegistrarSettings, Registration};
 use nalgebra::Matrix4;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -143,8 +143,8 @@ impl CpuStages for ModelStages {
         matches: Option<MatchOutput>,
         output: &mut RegisterOutput,
     ) -> Result<(), EngineError> {
-        let s = self.settings_for(&input.options)?;
         let prepared = prepared(input)?;
+        let s = prepared.settings();
         let matches = matches.ok_or_else(|| {
             EngineError::Failed(format!("job {}: the device stage returned no correspondences", input.job_id))
         })?;
@@ -157,9 +157,33 @@ impl CpuStages for ModelStages {
             inliers = reg.inliers,
             "pose estimated"
         );
-        output.header = reg.header();
-        output.correspondences = reg.correspondences.unwrap_or_default();
+        output.header = response_header(&reg);
+        output.timings = reg.timings;
+        output.correspondences = reg.correspondences.unwrap_or_default().into_iter().map(Into::into).collect();
         Ok(())
+    }
+}
+
+/// The registration as the response header carries it, the one place the registrar's values meet the wire
+/// (the server adds the request's id, its queue and service times, and the payload's correspondence count).
+fn response_header(reg: &Registration) -> ResponseHeader {
+    let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+    let rmse = reg.refinement.map_or(reg.inlier_rmse, |r| r.inlier_rmse);
+    let m = reg.transform.to_homogeneous();
+    ResponseHeader {
+        transform: std::array::from_fn(|k| m[(k / 4, k % 4)]),
+        inliers: count(reg.support.inliers),
+        overlap: reg.support.overlap as f32,
+        inlier_rmse: rmse as f32,
+        confidence: reg.support.inlier_fraction as f32,
+        flags: if reg.confident() { ResponseFlags::CONFIDENT } else { 0 }
+            | if reg.support.geometric_agrees == Some(true) { ResponseFlags::GEOMETRIC_AGREES } else { 0 },
+        message: FixedText::new(&reg.verdict.doubt().map(ToString::to_string).unwrap_or_default()),
+        information: std::array::from_fn(|k| reg.information[(k / 6, k % 6)]),
+        dropped: reg.dropped.map(count),
+        pose_source: reg.pose_source as u32,
+        clique: reg.support.clique.map_or(0, count),
+        ..ResponseHeader::default()
     }
 }
 

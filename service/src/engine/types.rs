@@ -1,7 +1,7 @@
 //! What goes into and out of an engine.
 
-use cofinet_model::registrar::{MatchOutput, PreparedPair};
-use cofinet_protocol::{Correspondence, RegisterOptions, ResponseHeader};
+use cofinet_protocol::{Correspondence, RegisterOptions, ResponseHeader, StageTimings};
+use cofinet_registrar::{MatchOutput, PreparedPair};
 
 /// One validated registration request: both clouds have >= 3 finite points, are not degenerate and
 /// are within the service's limits.
@@ -39,8 +39,10 @@ impl std::fmt::Debug for RegisterInput<'_> {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RegisterOutput {
     /// Transform, scores, flags (CONFIDENT), the doubt as the message, information matrix, dropped points,
-    /// pose source, clique size and stage timings (the pipeline sets `timings.total`).
+    /// pose source and clique size (the server adds `timings_us` from `timings`).
     pub header: ResponseHeader,
+    /// The engine's stage timings (the pipeline sets `total`).
+    pub timings: StageTimings,
     /// Correspondences, when the request asked for them.
     pub correspondences: Vec<Correspondence>,
 }

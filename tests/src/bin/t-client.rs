@@ -1,5 +1,5 @@
 //! `cofinet-client` for the tests.
 
 fn main() -> std::process::ExitCode {
-    cofinet_client::cli::main()
+    cofinet_ipc_client::cli::main()
 }

@@ -2,7 +2,7 @@
 //! many clients SIGKILLed with requests in flight. Prints `sent N` once every request is out; the namespace
 //! comes from `COFINET_SERVICE_PREFIX` and `COFINET_IOX2_PREFIX`, as for `t-client`.
 
-use cofinet_client::{Client, ClientOptions, RegisterOptions};
+use cofinet_ipc_client::{Client, ClientOptions, RegisterOptions};
 use std::process::ExitCode;
 use std::sync::{Arc, Barrier};
 use std::time::Duration;

@@ -4,7 +4,7 @@
 //! `{"request_id": .., "transform": [[..]; 4]}`; the namespace comes from `COFINET_SERVICE_PREFIX` and
 //! `COFINET_IOX2_PREFIX`, as for `t-client`.
 
-use cofinet_client::{Client, ClientOptions};
+use cofinet_ipc_client::{Client, ClientOptions};
 use cofinet_protocol::RequestHeader;
 use std::process::ExitCode;
 use std::time::Duration;

@@ -1,5 +1,5 @@
 //! `cofinet-service` for the tests.
 
 fn main() -> std::process::ExitCode {
-    cofinet_service::cli::main()
+    cofinet_daemon::cli::main()
 }

@@ -5,7 +5,7 @@
 //! transform), a malformed one its typed status. Prints one JSON summary line; exits non-zero on any
 //! mismatch. The namespace comes from `COFINET_SERVICE_PREFIX` and `COFINET_IOX2_PREFIX`.
 
-use cofinet_client::{Client, ClientOptions, StatusCode};
+use cofinet_ipc_client::{Client, ClientOptions, StatusCode};
 use cofinet_protocol::{PROTOCOL_VERSION, RequestFlags, RequestHeader};
 use rand::{RngExt, SeedableRng};
 use std::process::ExitCode;

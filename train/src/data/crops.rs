@@ -3,7 +3,7 @@
 
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::geometry::se3::{apply_all, random_rigid};
+use cofinet_geometry::cloud::se3::{apply_all, random_rigid};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -8,8 +8,8 @@
 
 use super::{NamedCloud, PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::geometry::grid_subsample;
-use cofinet::geometry::se3;
+use cofinet_geometry::cloud::grid_subsample;
+use cofinet_geometry::cloud::se3;
 use nalgebra::Isometry3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

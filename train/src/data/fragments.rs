@@ -12,8 +12,8 @@
 
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::geometry::grid_subsample;
-use cofinet::geometry::se3::{apply_all, from_matrix};
+use cofinet_geometry::cloud::grid_subsample;
+use cofinet_geometry::cloud::se3::{apply_all, from_matrix};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Isometry3, Matrix4};
 use rand::SeedableRng;
@@ -249,7 +249,7 @@ impl PairSource for FragmentSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet::geometry::se3::same_pose;
+    use cofinet_geometry::cloud::se3::same_pose;
 
     /// A scene of two fragments cut from one wall, posed in the scene: the pair's ground truth maps the src
     /// points onto the tgt points, the overlap is the shared share, and a name matching no scene is an error.

@@ -8,7 +8,7 @@
 
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::geometry::grid_subsample;
+use cofinet_geometry::cloud::grid_subsample;
 use nalgebra::Matrix4;
 use std::path::{Path, PathBuf};
 
@@ -135,7 +135,7 @@ impl PairSource for KittiSource {
     fn pair(&self, index: u64) -> Result<TrainPair, DataError> {
         let p = &self.pairs[(index % self.pairs.len().max(1) as u64) as usize];
         let name = format!("kitti_{}_{:06}_to_{:06}", p.sequence, p.src, p.tgt);
-        let gt = cofinet::geometry::se3::from_matrix(&p.gt);
+        let gt = cofinet_geometry::cloud::se3::from_matrix(&p.gt);
         Ok(TrainPair { name, src: self.scan(&p.sequence, p.src)?, tgt: self.scan(&p.sequence, p.tgt)?, gt })
     }
 
@@ -147,7 +147,7 @@ impl PairSource for KittiSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cofinet::geometry::se3::apply_all;
+    use cofinet_geometry::cloud::se3::apply_all;
 
     fn row_3x4(m: &Matrix4<f64>) -> String {
         (0..3)
@@ -201,7 +201,7 @@ mod tests {
         let tr_inv = tr.try_inverse().expect("invertible");
         for (k, p) in poses.iter().enumerate() {
             let to_velo = tr_inv * p.try_inverse().expect("invertible");
-            let to_velo = cofinet::geometry::se3::from_matrix(&to_velo);
+            let to_velo = cofinet_geometry::cloud::se3::from_matrix(&to_velo);
             let bin = cofinet_io::encode_kitti_bin(&apply_all(&to_velo, &world), None).expect("encode");
             std::fs::write(seq.join(format!("velodyne/{k:06}.bin")), bin).expect("bin");
         }

@@ -64,7 +64,7 @@ impl PairSource for ListSource {
             name: format!("{scene}_{}_to_{}", stem(&p.src), stem(&p.tgt)),
             src: read_cloud(&self.root.join(&p.src), self.voxel)?,
             tgt: read_cloud(&self.root.join(&p.tgt), self.voxel)?,
-            gt: cofinet::geometry::se3::from_matrix(&p.transform),
+            gt: cofinet_geometry::cloud::se3::from_matrix(&p.transform),
         })
     }
 
@@ -95,7 +95,7 @@ mod tests {
         let p = s.pair(1).expect("pair");
         assert_eq!(p.name, "scene-a_cloud_bin_2_to_cloud_bin_0");
         assert_eq!(p.src.len(), 4);
-        assert_eq!(p.gt, cofinet::geometry::se3::from_matrix(&s.listed()[1].transform));
+        assert_eq!(p.gt, cofinet_geometry::cloud::se3::from_matrix(&s.listed()[1].transform));
         // Overlap filter: only the 0.75 pair is above 0.5.
         assert_eq!(ListSource::open(&root, &list, 0.0, 0.5).expect("opens").len(), Some(1));
         // A root without the fragments is refused up front.

@@ -1,8 +1,8 @@
-//! Endless synthetic indoor pairs from `cofinet::synth` (pair i = `make_pair(seed + i)`).
+//! Endless synthetic indoor pairs from `cofinet_geometry::synth` (pair i = `make_pair(seed + i)`).
 
 use super::{PairSource, TrainPair};
 use crate::error::DataError;
-use cofinet::synth::{PairSettings, make_pair};
+use cofinet_geometry::synth::{PairSettings, make_pair};
 
 /// Synthetic pairs, deterministic by index.
 #[derive(Debug, Clone)]

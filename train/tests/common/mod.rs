@@ -2,7 +2,7 @@
 
 #![allow(dead_code)]
 
-use cofinet::synth::{DepthCamera, PairSettings, make_pair};
+use cofinet_geometry::synth::{DepthCamera, PairSettings, make_pair};
 use cofinet_train::config::TrainConfig;
 use cofinet_train::data::TrainPair;
 
