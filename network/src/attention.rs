@@ -1,6 +1,6 @@
-//! Attention as the reference computes it (Sec. 3.1, attentional feature aggregation): interleaved heads, scale 1/sqrt(d_head),
-//! a conv-IN-ReLU-conv MLP on [x; message] returning a residual delta, and the self / cross (sequential) /
-//! self pattern shared by the coarse nodes and the local patches.
+//! Attention as the reference computes it (Sec. 3.1, attentional feature aggregation): interleaved heads,
+//! scale 1/sqrt(d_head), a conv-IN-ReLU-conv MLP on [x; message] returning a residual delta, and the
+//! self / cross (sequential) / self pattern shared by the coarse nodes and the local patches.
 
 use crate::host::attention::{multi_head, norm_relu};
 use crate::host::dense::Rows;

@@ -1,6 +1,6 @@
 #![allow(non_snake_case)] // the official key `KPConv` names a field
-//! The KPConv encoder (Sec. 3.1, point encoding; the Appendix's architecture): a simple block, then resnet bottleneck blocks with a
-//! strided block between levels, and the 1x1 bottleneck down to the coarse width.
+//! The KPConv encoder (Sec. 3.1, point encoding; the Appendix's architecture): a simple block, then resnet
+//! bottleneck blocks with a strided block between levels, and the 1x1 bottleneck down to the coarse width.
 
 use crate::host::dense::{self, Rows};
 use crate::inputs::PyramidTensors;

@@ -1,7 +1,7 @@
 //! How the confidence flag splits the scored poses, per scene: the flag as the service answered it, and with
-//! `--calibrate SCENES` the rule chosen on those scenes' answers (the grid of the model crate's
-//! `registrar::calibration`: the highest recall at the precision asked), applied to every scene. Scenes the
-//! rule was chosen on are marked; the others say how it transfers to rooms it has not seen.
+//! `--calibrate SCENES` the rule chosen on those scenes' answers (the grid of `cofinet_registrar::calibration`:
+//! the highest recall at the precision asked), applied to every scene. Scenes the rule was chosen on are
+//! marked; the others say how it transfers to rooms it has not seen.
 
 use super::layout::{BENCHMARKS, Scene};
 use crate::table::Table;
