@@ -1,7 +1,7 @@
 """The Python client against a running cofinet-service (the model engine on the CPU).
 
-Needs the binaries: COFINET_SERVICE_BIN (cofinet-service) and COFINET_BIN (cofinet, for a generated scan
-pair with ground truth), e.g. ``target/debug``. Without them the tests are skipped, and reported as such;
+Needs the binaries: COFINET_SERVICE_BIN (cofinet-service) and COFINET_WEIGHTS_BIN (cofinet-weights, for a
+generated scan pair with ground truth), e.g. ``target/debug``. Without them the tests are skipped, and reported as such;
 with COFINET_REQUIRE_SERVICE=1 (set by .ci/run) a missing binary fails instead.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 import cofinet_client as cc
 
 SERVICE_BIN = os.environ.get("COFINET_SERVICE_BIN")
-COFINET_BIN = os.environ.get("COFINET_BIN")
+COFINET_WEIGHTS_BIN = os.environ.get("COFINET_WEIGHTS_BIN")
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 
 
@@ -38,7 +38,9 @@ def kitti_poses(path):
 class Service(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        missing = [n for n, v in [("COFINET_SERVICE_BIN", SERVICE_BIN), ("COFINET_BIN", COFINET_BIN)] if not v]
+        missing = [
+            n for n, v in [("COFINET_SERVICE_BIN", SERVICE_BIN), ("COFINET_WEIGHTS_BIN", COFINET_WEIGHTS_BIN)] if not v
+        ]
         if missing:
             why = f"set {' and '.join(missing)} (the built binaries) to run the service tests"
             if os.environ.get("COFINET_REQUIRE_SERVICE") == "1":
@@ -47,7 +49,7 @@ class Service(unittest.TestCase):
         cls.tmp = tempfile.TemporaryDirectory()
         seq = Path(cls.tmp.name) / "seq"
         subprocess.run(
-            [COFINET_BIN, "synth-sequence", "--out", str(seq), "--frames", "2"], check=True, capture_output=True
+            [COFINET_WEIGHTS_BIN, "synth-sequence", "--out", str(seq), "--frames", "2"], check=True, capture_output=True
         )
         cls.frames = [cc.read_ply(seq / f"frame_{i:06}.ply") for i in range(2)]
         cls.poses = kitti_poses(seq / "poses_gt.txt")
