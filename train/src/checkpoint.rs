@@ -1,4 +1,4 @@
-//! Checkpoints: `step_NNNNNNN.safetensors` (weights, official key names, via the model crate),
+//! Checkpoints: `step_NNNNNNN.safetensors` (weights, official key names, via cofinet-network),
 //! `step_NNNNNNN.optim.bpk` (Adam moments and step counts, burn's optimizer record) and `step_NNNNNNN.json`
 //! (step, lr, config, and the parameter ids the optimizer record is keyed by). `latest.json` names the newest.
 //!
