@@ -21,9 +21,3 @@ impl From<cofinet_vocab::Correspondence> for Correspondence {
         Self { src: c.src, tgt: c.tgt, confidence: c.confidence }
     }
 }
-
-impl From<Correspondence> for cofinet_vocab::Correspondence {
-    fn from(c: Correspondence) -> Self {
-        Self { src: c.src, tgt: c.tgt, confidence: c.confidence }
-    }
-}

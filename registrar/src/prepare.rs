@@ -8,7 +8,7 @@ use crate::error::RegistrarError;
 use crate::settings::{RegistrarSettings, scene_scale};
 use cofinet_geometry::cloud::se3::{scale_points, scale_translation};
 use cofinet_geometry::cloud::{self, Pyramid, first_non_finite, grid_subsample_with_first, voxel};
-use cofinet_geometry::features::{FeatureMatch, GeometricSettings, geometric_correspondences};
+use cofinet_geometry::features::{FeatureMatch, geometric_correspondences};
 use cofinet_vocab::MatchSource;
 use nalgebra::Isometry3;
 use rand::SeedableRng;
@@ -41,8 +41,6 @@ pub struct PreparedPair {
     pub dropped: [usize; 2],
     /// An initial estimate of the transform in the prepared units (see [`Self::with_guess`]).
     pub guess: Option<Isometry3<f64>>,
-    /// The FPFH settings when the preset's matches are geometric or both; `None`: learned only.
-    geometric_settings: Option<GeometricSettings>,
     /// The FPFH correspondences and the time they took, once computed.
     geometric: OnceLock<(Vec<FeatureMatch>, u64)>,
     /// The settings the pair was prepared with, for the stages after it.
@@ -72,9 +70,11 @@ impl PreparedPair {
     fn geometric_with_time(&self) -> &(Vec<FeatureMatch>, u64) {
         self.geometric.get_or_init(|| {
             let t = Instant::now();
-            let matches = match &self.geometric_settings {
-                Some(g) => geometric_correspondences(&self.src, &self.tgt, g),
-                None => Vec::new(),
+            let matches = match self.settings.matches {
+                MatchSource::Learned => Vec::new(),
+                MatchSource::Geometric | MatchSource::Both => {
+                    geometric_correspondences(&self.src, &self.tgt, &self.settings.geometric)
+                }
             };
             (matches, t.elapsed().as_micros() as u64)
         })
@@ -130,11 +130,8 @@ impl RegistrarSettings {
         let t = Instant::now();
         let pyramid = Pyramid::build(&src_pts, &tgt_pts, &self.matcher.pyramid);
         let pyramid_us = t.elapsed().as_micros() as u64;
-        // Step 3: what the geometric correspondences need, when the preset uses them (found on first use).
-        let geometric_settings = match self.matches {
-            MatchSource::Learned => None,
-            MatchSource::Geometric | MatchSource::Both => Some(self.geometric.clone()),
-        };
+        // The geometric correspondences, when the preset uses them, are found on first use (with the
+        // settings kept here).
         Ok(PreparedPair {
             src_idx,
             src: src_pts,
@@ -146,7 +143,6 @@ impl RegistrarSettings {
             scale,
             dropped,
             guess: None,
-            geometric_settings,
             geometric: OnceLock::new(),
             settings: self.clone(),
         })
